@@ -1,0 +1,61 @@
+<?xml version="1.0" encoding="UTF-8" ?>
+<!--
+  drillstring_vibration: loopback-only Fast DDS profile (default for tests, CI and demo).
+
+  * Builtin transports (UDPv4 on every interface + shared memory) are disabled.
+  * A single UDPv4 transport is allowed to use only the loopback interface
+    (interface allow-list 127.0.0.1), so every socket is bound to 127.0.0.1.
+  * Discovery is unicast only: no multicast locators, initial peer 127.0.0.1.
+
+  To discover nodes on a rig network, point DRILLSTRING_DDS_PROFILE at your own
+  profile file, or set it to the empty string to use the Fast DDS defaults
+  (see README.md, "Networking / DDS").
+-->
+<dds xmlns="http://www.eprosima.com/XMLSchemas/fastRTPS_Profiles">
+  <profiles>
+    <transport_descriptors>
+      <transport_descriptor>
+        <transport_id>drillstring_loopback_udpv4</transport_id>
+        <type>UDPv4</type>
+        <interfaceWhiteList>
+          <address>127.0.0.1</address>
+        </interfaceWhiteList>
+      </transport_descriptor>
+    </transport_descriptors>
+
+    <participant profile_name="drillstring_loopback_participant" is_default_profile="true">
+      <rtps>
+        <useBuiltinTransports>false</useBuiltinTransports>
+        <userTransports>
+          <transport_id>drillstring_loopback_udpv4</transport_id>
+        </userTransports>
+        <defaultUnicastLocatorList>
+          <locator>
+            <udpv4>
+              <address>127.0.0.1</address>
+            </udpv4>
+          </locator>
+        </defaultUnicastLocatorList>
+        <builtin>
+          <discovery_config>
+            <discoveryProtocol>SIMPLE</discoveryProtocol>
+          </discovery_config>
+          <metatrafficUnicastLocatorList>
+            <locator>
+              <udpv4>
+                <address>127.0.0.1</address>
+              </udpv4>
+            </locator>
+          </metatrafficUnicastLocatorList>
+          <initialPeersList>
+            <locator>
+              <udpv4>
+                <address>127.0.0.1</address>
+              </udpv4>
+            </locator>
+          </initialPeersList>
+        </builtin>
+      </rtps>
+    </participant>
+  </profiles>
+</dds>

@@ -1,0 +1,1 @@
+"""Plain-Python analysis of drill-collar vibration: Lyapunov exponents, Poincare sections, spectra."""

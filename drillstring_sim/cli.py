@@ -1,0 +1,70 @@
+"""Command-line plumbing shared by every executable: configuration options and clean errors.
+
+Every executable accepts
+
+* ``--config FILE``      a JSON configuration (as printed by ``--print-config``),
+* ``--set NAME=VALUE``   any configuration field, repeatable (booleans as true/false),
+* ``--<field-name> VALUE`` the same for each field, e.g. ``--collar-length 20 --drag false``,
+* ``--print-config``     print the JSON configuration it would use and exit.
+
+Invalid input ends the program with exit status 2 and a one-line message naming the field,
+never a traceback.
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from typing import Callable, Sequence
+
+from .config import ModelConfig, apply_overrides, coerce_field, field_names, field_type
+
+EXIT_USAGE = 2
+
+
+def add_config_arguments(parser: argparse.ArgumentParser) -> None:
+    group = parser.add_argument_group("model configuration")
+    group.add_argument("--config", metavar="FILE", help="JSON configuration file")
+    group.add_argument("--set", metavar="NAME=VALUE", action="append", default=[],
+                       help="override a configuration field (repeatable)")
+    group.add_argument("--print-config", action="store_true",
+                       help="print the configuration as JSON and exit")
+    defaults = ModelConfig()
+    for name in field_names():
+        kind = field_type(name).__name__
+        group.add_argument("--" + name.replace("_", "-"), dest="cfg_" + name, metavar=kind.upper(),
+                           default=None, help=f"{name} (default {getattr(defaults, name)!r})")
+
+
+def config_from_args(args: argparse.Namespace) -> ModelConfig:
+    """The validated configuration: file, then --<field> options, then --set (last wins)."""
+    cfg = ModelConfig()
+    if args.config:
+        with open(args.config, encoding="utf-8") as handle:
+            cfg = ModelConfig.from_dict(json.load(handle))
+    named = {name: coerce_field(name, getattr(args, "cfg_" + name)) for name in field_names()
+             if getattr(args, "cfg_" + name) is not None}
+    if named:
+        cfg = cfg.replace(**named)
+    return apply_overrides(cfg, args.set)
+
+
+def run(main: Callable[[Sequence[str] | None], int], argv: Sequence[str] | None = None) -> int:
+    """Run ``main`` turning ValueError/OSError into a one-line error and exit status 2."""
+    try:
+        return main(argv)
+    except (ValueError, OSError) as err:
+        print(f"error: {err}", file=sys.stderr)
+        return EXIT_USAGE
+    except KeyboardInterrupt:
+        return 130
+
+
+def print_json(data) -> None:
+    print(json.dumps(data, indent=2, allow_nan=False, default=_json_default))
+
+
+def _json_default(value):
+    if hasattr(value, "tolist"):
+        return value.tolist()
+    raise TypeError(f"not JSON serialisable: {type(value).__name__}")

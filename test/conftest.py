@@ -1,0 +1,86 @@
+"""Session-wide test environment for drillstring_vibration.
+
+Runs at import time (before any test module is imported, so before rclpy is loaded):
+
+* ROS_DOMAIN_ID: a fresh random domain for every test session, so concurrent or
+  leftover nodes never talk to the tests.  To pin one explicitly, set
+  DRILLSTRING_TEST_DOMAIN_ID (e.g. ``DRILLSTRING_TEST_DOMAIN_ID=42 make test``).
+* DDS stays on this machine: RMW_IMPLEMENTATION=rmw_fastrtps_cpp and the Fast DDS
+  profile variables point at config/fastdds_loopback.xml (unless the caller chose
+  another profile via DRILLSTRING_DDS_PROFILE, as tools/env.sh does).
+* AMENT_PREFIX_PATH contains sys.prefix (where the ROS wheels put share/ament_index).
+* The repository root is on sys.path, so ``import drillstring_sim`` works without
+  an install.
+
+Child processes started by tests inherit all of this through os.environ.
+"""
+import os
+import random
+import sys
+from pathlib import Path
+
+import pytest
+
+REPO_ROOT = Path(__file__).resolve().parent.parent
+LOOPBACK_PROFILE = REPO_ROOT / 'config' / 'fastdds_loopback.xml'
+
+
+def _fresh_domain_id(avoid):
+    rng = random.SystemRandom()
+    while True:
+        candidate = rng.randint(1, 100)
+        if str(candidate) != avoid:
+            return candidate
+
+
+def _setup_environment():
+    env = os.environ
+
+    explicit = env.get('DRILLSTRING_TEST_DOMAIN_ID', '').strip()
+    if explicit:
+        env['ROS_DOMAIN_ID'] = explicit
+    else:
+        env['ROS_DOMAIN_ID'] = str(_fresh_domain_id(avoid=env.get('ROS_DOMAIN_ID')))
+
+    env['RMW_IMPLEMENTATION'] = 'rmw_fastrtps_cpp'
+
+    profile = env.get('DRILLSTRING_DDS_PROFILE')
+    if profile is None:  # not opted out / not overridden: loopback only
+        profile = str(LOOPBACK_PROFILE)
+    if profile:
+        env['FASTRTPS_DEFAULT_PROFILES_FILE'] = profile
+        env['FASTDDS_DEFAULT_PROFILES_FILE'] = profile
+    if profile == str(LOOPBACK_PROFILE):
+        # See tools/env.sh: the localhost-only switches make rmw_fastrtps_cpp replace
+        # the profile's loopback transport and bind 0.0.0.0 / other interfaces.
+        env.pop('ROS_LOCALHOST_ONLY', None)
+        env['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'SYSTEM_DEFAULT'
+
+    prefixes = [p for p in env.get('AMENT_PREFIX_PATH', '').split(os.pathsep) if p]
+    if sys.prefix not in prefixes:
+        env['AMENT_PREFIX_PATH'] = os.pathsep.join([sys.prefix] + prefixes)
+
+    root = str(REPO_ROOT)
+    if root not in sys.path:
+        sys.path.insert(0, root)
+
+
+_setup_environment()
+
+
+def pytest_report_header(config):
+    return (f"drillstring: ROS_DOMAIN_ID={os.environ['ROS_DOMAIN_ID']} "
+            f"RMW={os.environ['RMW_IMPLEMENTATION']} "
+            f"profile={os.environ.get('FASTDDS_DEFAULT_PROFILES_FILE', '<Fast DDS defaults>')}")
+
+
+@pytest.fixture(scope='session')
+def repo_root():
+    """Absolute path of the repository root."""
+    return REPO_ROOT
+
+
+@pytest.fixture(scope='session')
+def ros_domain_id():
+    """The ROS_DOMAIN_ID chosen for this test session."""
+    return int(os.environ['ROS_DOMAIN_ID'])

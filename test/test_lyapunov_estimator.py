@@ -1,0 +1,297 @@
+"""Tests of drillstring_analysis.lyapunov_estimator against closed forms and known values."""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from drillstring_analysis.lyapunov_estimator import (
+    LyapunovAccumulator, OdeTangentFlow, StreamingLyapunov, lyapunov_spectrum,
+    substep_count)
+
+# Lorenz system, classical parameters.
+SIGMA, RHO, BETA = 10.0, 28.0, 8.0 / 3.0
+#: Published Lorenz spectrum (e.g. Sprott, "Chaos and Time-Series Analysis", 2003) [1/s].
+LORENZ_L1, LORENZ_L3 = 0.9056, -14.5723
+#: Divergence of the Lorenz vector field (constant): the exact sum of its exponents [1/s].
+LORENZ_TRACE = -(SIGMA + 1.0 + BETA)
+LORENZ_X0 = np.array([1.0, 1.0, 1.0])
+LORENZ_STEP = 0.01          # s, RK4 step
+LORENZ_SETTLE = 50.0        # s, onto the attractor
+LORENZ_INTERVAL = 0.5       # s, renormalisation interval
+
+
+def lorenz_rhs(t, x):
+    return np.array([SIGMA * (x[1] - x[0]), x[0] * (RHO - x[2]) - x[1],
+                     x[0] * x[1] - BETA * x[2]])
+
+
+def lorenz_jac(t, x):
+    return np.array([[-SIGMA, SIGMA, 0.0],
+                     [RHO - x[2], -1.0, -x[0]],
+                     [x[1], x[0], -BETA]])
+
+
+def lorenz_flow(max_step=LORENZ_STEP):
+    return OdeTangentFlow(lorenz_rhs, lorenz_jac, dim=3, max_step=max_step)
+
+
+@pytest.fixture(scope="module")
+def lorenz_full_spectrum():
+    return lyapunov_spectrum(lorenz_flow(), LORENZ_X0, settle_time=LORENZ_SETTLE,
+                             n_intervals=2000, interval=LORENZ_INTERVAL, k=3)
+
+
+def test_lorenz_full_spectrum_matches_published_values(lorenz_full_spectrum):
+    l1, l2, l3 = lorenz_full_spectrum.exponents
+    assert l1 == pytest.approx(LORENZ_L1, abs=0.02)
+    assert abs(l2) < 0.02
+    assert l3 == pytest.approx(LORENZ_L3, abs=0.1)
+
+
+def test_lorenz_exponent_sum_equals_divergence(lorenz_full_spectrum):
+    # Sum of all exponents = time average of tr J, which is constant for Lorenz.
+    assert lorenz_full_spectrum.exponents.sum() == pytest.approx(LORENZ_TRACE, abs=0.02)
+    # Holds along the whole run, not just at the end (RK4 error ~1e-4 at h = 0.01 s).
+    np.testing.assert_allclose(lorenz_full_spectrum.history.sum(axis=1), LORENZ_TRACE,
+                               atol=1e-3)
+
+
+def test_lorenz_orthonormality_and_bookkeeping(lorenz_full_spectrum):
+    res = lorenz_full_spectrum
+    assert res.orthonormality_error.shape == (2000,)
+    assert res.orthonormality_error.max() < 1e-12
+    assert res.history.shape == (2000, 3)
+    assert res.history_t[0] == pytest.approx(LORENZ_SETTLE + LORENZ_INTERVAL)
+    assert res.final_time == pytest.approx(LORENZ_SETTLE + 2000 * LORENZ_INTERVAL)
+    np.testing.assert_array_equal(res.history[-1], res.exponents)
+    assert res.converged and res.convergence < 0.05
+
+
+def test_damped_oscillator_exponents_are_minus_zeta_omega():
+    omega, zeta = 1.0, 0.2                       # rad/s, -
+    A = np.array([[0.0, 1.0], [-omega ** 2, -2.0 * zeta * omega]])
+    flow = OdeTangentFlow(lambda t, x: A @ x, lambda t, x: A, dim=2, max_step=0.05)
+    res = lyapunov_spectrum(flow, [1.0, 0.0], n_intervals=2000, interval=1.0, k=2)
+    expected = -zeta * omega
+    np.testing.assert_allclose(res.exponents, [expected, expected], rtol=1e-3)
+    # tr A = -2 zeta omega exactly; only the RK4 truncation error (~(h w)^4/120) remains.
+    assert res.exponents.sum() == pytest.approx(2.0 * expected, rel=1e-6)
+    assert res.orthonormality_error.max() < 1e-12
+
+
+def test_undamped_oscillator_finite_time_exponent_matches_closed_form():
+    omega, duration = 2.0, 400.0                   # rad/s, s
+    A = np.array([[0.0, 1.0], [-omega ** 2, 0.0]])
+    flow = OdeTangentFlow(lambda t, x: A @ x, lambda t, x: A, dim=2, max_step=0.02)
+    res = lyapunov_spectrum(flow, [1.0, 0.0], n_intervals=400, interval=1.0, k=1)
+    # eta(t) = (cos wt, -w sin wt) from eta(0) = e1; with k = 1 renormalising only rescales,
+    # so lambda(T) = ln|eta(T)| / T exactly -> 0 like 1/T (lambda_max = 0 for a centre).
+    exact = math.log(math.hypot(math.cos(omega * duration),
+                                omega * math.sin(omega * duration))) / duration
+    assert res.exponents[0] == pytest.approx(exact, rel=1e-4)
+    assert abs(exact) > 1e-4                       # the check is not vacuous
+
+
+def test_extra_state_entries_are_integrated_but_not_perturbed():
+    # Forced oscillator with the forcing phase carried as a third state entry.
+    omega, zeta, Omega = 1.0, 0.1, 1.3
+    def rhs(t, x):
+        return np.array([x[1], -omega ** 2 * x[0] - 2 * zeta * omega * x[1] + np.cos(x[2]),
+                         Omega])
+    jac = lambda t, x: np.array([[0.0, 1.0], [-omega ** 2, -2 * zeta * omega]])
+    flow = OdeTangentFlow(rhs, jac, dim=2, max_step=0.05)
+    res = lyapunov_spectrum(flow, [0.0, 0.0, 0.0], n_intervals=50, interval=2.0, k=2)
+    assert res.final_state[2] == pytest.approx(Omega * 100.0, rel=1e-12)
+    assert res.exponents.sum() == pytest.approx(-2 * zeta * omega, rel=1e-6)
+
+
+def test_configuration_errors_raise():
+    with pytest.raises(ValueError):
+        lyapunov_spectrum(lorenz_flow(), LORENZ_X0, n_intervals=1, k=4)
+    with pytest.raises(ValueError):
+        lyapunov_spectrum(lorenz_flow(), LORENZ_X0, n_intervals=1, k=2, Q0=np.eye(3))
+    with pytest.raises(ValueError):
+        StreamingLyapunov(lorenz_flow(), interval=0.0)
+
+
+def test_given_q0_is_orthonormalised_not_accumulated():
+    # Normal linear flow -0.3 I + rotation: every vector shrinks like exp(-0.3 t) exactly.
+    A = np.array([[-0.3, 1.0], [-1.0, -0.3]])
+    flow = OdeTangentFlow(lambda t, x: A @ x, lambda t, x: A, dim=2, max_step=0.05)
+    res = lyapunov_spectrum(flow, [1.0, 0.0], n_intervals=20, interval=1.0, k=2,
+                            Q0=np.array([[5.0, 1.0], [0.0, 1.0]]))
+    np.testing.assert_allclose(res.exponents, [-0.3, -0.3], rtol=1e-6)
+
+
+def test_substep_count_ignores_round_off():
+    assert substep_count(0.3 - 0.2, 0.1) == 1      # 0.09999999999999998
+    assert substep_count(0.1 + 0.2, 0.1) == 3      # 0.30000000000000004
+    assert substep_count(0.25, 0.1) == 3
+
+
+def test_accumulator_qr_has_positive_diagonal_and_sums_logs():
+    acc = LyapunovAccumulator(k=2, t0=0.0)
+    Y = np.array([[-2.0, 0.0], [0.0, 3.0], [0.0, 0.0]])
+    Q = acc.renormalise(0.5, Y)
+    np.testing.assert_allclose(Q, [[-1.0, 0.0], [0.0, 1.0], [0.0, 0.0]])
+    np.testing.assert_allclose(acc.exponents, np.log([2.0, 3.0]) / 0.5)
+    assert acc.convergence() == math.inf      # too few intervals to judge
+
+
+def test_convergence_measure_is_relative_spread_of_tail():
+    acc = LyapunovAccumulator(k=1, t0=0.0)
+    # Stretch e^1 per 1-s interval except the first -> running estimate (m-1)/m.
+    acc.renormalise(1.0, np.array([[1.0]]))
+    for m in range(2, 101):
+        acc.renormalise(float(m), np.array([[math.e]]))
+    hist = acc.history[:, 0]
+    np.testing.assert_allclose(hist, (np.arange(1, 101) - 1) / np.arange(1, 101))
+    expected = (hist[-1] - hist[-20]) / hist[-1]   # last 20 % of 100 intervals
+    assert acc.convergence(window_fraction=0.2) == pytest.approx(expected)
+    assert acc.converged(tol=0.01) and not acc.converged(tol=0.001)
+
+
+# --- streaming ----------------------------------------------------------------------
+
+def batch_trajectory(flow, x0, settle, interval, n_intervals):
+    """States at the batch integrator's own substep times (same arithmetic as the batch)."""
+    t_start = settle
+    x = flow.advance_state(0.0, np.asarray(x0, float), settle)
+    n_sub = substep_count(interval, flow.max_step)
+    h = interval / n_sub
+    times, states = [t_start], [x]
+    for m in range(n_intervals):
+        for j in range(n_sub):
+            x = flow.advance_state(t_start + m * interval + j * h, x, h)
+            times.append(t_start + m * interval + (j + 1) * h)
+            states.append(x)
+    return np.array(times), np.array(states)
+
+
+STREAM_INTERVALS = 400
+
+
+@pytest.fixture(scope="module")
+def lorenz_batch_and_trajectory():
+    flow = lorenz_flow()
+    batch = lyapunov_spectrum(flow, LORENZ_X0, settle_time=LORENZ_SETTLE,
+                              n_intervals=STREAM_INTERVALS, interval=LORENZ_INTERVAL, k=3)
+    times, states = batch_trajectory(flow, LORENZ_X0, LORENZ_SETTLE, LORENZ_INTERVAL,
+                                     STREAM_INTERVALS)
+    return batch, times, states
+
+
+def test_trajectory_helper_reproduces_batch_state(lorenz_batch_and_trajectory):
+    batch, times, states = lorenz_batch_and_trajectory
+    np.testing.assert_array_equal(states[-1], batch.final_state)
+
+
+def test_stream_fed_every_step_reproduces_batch(lorenz_batch_and_trajectory):
+    batch, times, states = lorenz_batch_and_trajectory
+    stream = StreamingLyapunov(lorenz_flow(), interval=LORENZ_INTERVAL, k=3)
+    assert all(stream.feed(t, x) for t, x in zip(times, states))
+    assert stream.intervals_done == STREAM_INTERVALS
+    np.testing.assert_allclose(stream.exponents, batch.exponents, rtol=1e-6, atol=1e-9)
+    np.testing.assert_allclose(stream.history, batch.history, rtol=1e-6, atol=1e-9)
+    np.testing.assert_allclose(stream.history_t, batch.history_t, rtol=1e-12)
+    res = stream.result()
+    assert res.converged == batch.converged
+    assert res.convergence == pytest.approx(batch.convergence, rel=1e-6)
+    np.testing.assert_array_equal(res.final_state, states[-1])
+    assert res.orthonormality_error.max() < 1e-12
+
+
+def test_stream_fed_every_tenth_step_stays_close(lorenz_batch_and_trajectory):
+    batch, times, states = lorenz_batch_and_trajectory
+    # 0.1-s samples with 0.25-s intervals: boundaries fall between samples.
+    interval = 0.25
+    batch_q = lyapunov_spectrum(lorenz_flow(), LORENZ_X0, settle_time=LORENZ_SETTLE,
+                                n_intervals=2 * STREAM_INTERVALS, interval=interval, k=3)
+    stream = StreamingLyapunov(lorenz_flow(), interval=interval, k=3)
+    for t, x in zip(times[::10], states[::10]):
+        stream.feed(t, x)
+    assert stream.intervals_done == 2 * STREAM_INTERVALS
+    np.testing.assert_allclose(stream.exponents[[0, 2]], batch_q.exponents[[0, 2]],
+                               rtol=0.05)
+    assert abs(stream.exponents[1]) < 0.05
+
+
+def test_stream_shadows_data_from_a_different_integrator():
+    # Data from a finer integrator (h = 0.0025 s) than the stream's model (h = 0.01 s),
+    # sampled every 0.02 s: model and data states genuinely differ between samples.
+    fine = lorenz_flow(max_step=0.0025)
+    n_intervals = 200
+    reference = lyapunov_spectrum(fine, LORENZ_X0, settle_time=LORENZ_SETTLE,
+                                  n_intervals=n_intervals, interval=LORENZ_INTERVAL, k=1)
+    times, states = batch_trajectory(fine, LORENZ_X0, LORENZ_SETTLE, LORENZ_INTERVAL,
+                                     n_intervals)
+    stream = StreamingLyapunov(lorenz_flow(max_step=0.01), interval=LORENZ_INTERVAL)
+    for t, x in zip(times[::8], states[::8]):
+        stream.feed(t, x)
+    # Same trajectory, tangent dynamics integrated more coarsely: agreement ~1e-4.
+    assert stream.exponents[0] == pytest.approx(reference.exponents[0], rel=0.01)
+
+
+def test_stream_fed_a_steady_state_uses_the_jacobian_there():
+    # Feeding the (unstable) fixed point C+ for 200 s: shadowing keeps the tangent dynamics
+    # linearised at C+, so the exponents are the real parts of J(C+)'s eigenvalues
+    # (0.0940 +- 10.19i, -13.855).  A free-running model would drift onto the attractor.
+    c = math.sqrt(BETA * (RHO - 1.0))
+    fixed_point = np.array([c, c, RHO - 1.0])
+    eig_real = np.sort(np.linalg.eigvals(lorenz_jac(0.0, fixed_point)).real)[::-1]
+    stream = StreamingLyapunov(lorenz_flow(), interval=LORENZ_INTERVAL, k=3)
+    for i in range(2001):
+        stream.feed(0.1 * i, fixed_point)
+    l1, _, l3 = stream.exponents
+    # lambda_1 of the complex pair carries an O(1/T) alignment term: ~3.5 % at T = 200 s.
+    assert l1 == pytest.approx(eig_real[0], rel=0.05)
+    assert l3 == pytest.approx(eig_real[2], rel=1e-3)
+
+
+def test_stream_rejects_bad_samples_without_changing_the_estimate(
+        lorenz_batch_and_trajectory):
+    batch, times, states = lorenz_batch_and_trajectory
+    n = 2000
+    clean = StreamingLyapunov(lorenz_flow(), interval=LORENZ_INTERVAL, k=3)
+    dirty = StreamingLyapunov(lorenz_flow(), interval=LORENZ_INTERVAL, k=3)
+    bad = 0
+    for i, (t, x) in enumerate(zip(times[:n], states[:n])):
+        clean.feed(t, x)
+        assert dirty.feed(t, x)
+        if i % 100 == 50:
+            assert not dirty.feed(t, x + 1.0)                    # repeated time
+            assert not dirty.feed(t - 0.005, x)                  # time going back
+            assert not dirty.feed(t + 1e-4, [np.nan, 0.0, 0.0])  # non-finite state
+            assert not dirty.feed(np.inf, x)                     # non-finite time
+            assert not dirty.feed(t + 1e-4, x[:2])               # wrong shape
+            assert not dirty.feed("soon", x)                     # not a time at all
+            bad += 6
+    assert dirty.rejected_count == bad and clean.rejected_count == 0
+    np.testing.assert_array_equal(dirty.exponents, clean.exponents)
+    # Samples span 1999 steps of 0.01 s = 19.99 s -> boundaries at 0.5, 1.0, ..., 19.5 s.
+    assert dirty.intervals_done == clean.intervals_done == 39
+
+
+def test_stream_gap_resets_and_settles_again(lorenz_batch_and_trajectory):
+    _, times, states = lorenz_batch_and_trajectory
+    settle = 1.0
+    stream = StreamingLyapunov(lorenz_flow(), interval=LORENZ_INTERVAL, k=1,
+                               settle_time=settle, max_gap=0.5)
+    n_first = 1001                                   # samples over 10 s
+    for t, x in zip(times[:n_first], states[:n_first]):
+        stream.feed(t, x)
+    # 10 s of samples, 1 s settling -> 9 s / 0.5 s intervals.
+    assert stream.intervals_done == 18
+    assert stream.history_t[0] == pytest.approx(times[0] + settle + LORENZ_INTERVAL)
+    # Skip 1 s (> max_gap): the estimator resets and the settling starts again.
+    resume = n_first + 100
+    assert stream.feed(times[resume], states[resume])
+    assert stream.reset_count == 1 and stream.intervals_done == 0
+    assert np.all(np.isnan(stream.exponents))
+    for t, x in zip(times[resume + 1:resume + 301], states[resume + 1:resume + 301]):
+        stream.feed(t, x)
+    assert stream.intervals_done == 4                # 3 s of samples - 1 s settling
+    assert stream.history_t[0] == pytest.approx(times[resume] + settle + LORENZ_INTERVAL)
+    assert stream.rejected_count == 0
