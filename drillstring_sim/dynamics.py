@@ -24,6 +24,7 @@ import numpy as np
 from numba import njit
 
 from . import forces
+from .forces import FASTMATH
 from .config import ModelConfig
 from .modal import ModalModel
 
@@ -98,7 +99,7 @@ class ModalSystem:
         return total
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, inline="always", fastmath=FASTMATH)
 def _point_state(phi, z, n):
     ux = uy = vx = vy = 0.0
     for i in range(n):
@@ -109,14 +110,14 @@ def _point_state(phi, z, n):
     return ux, uy, vx, vy
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, inline="always", fastmath=FASTMATH)
 def _in_contact(flag, ux, uy, p):
     if flag >= 0:
         return flag == 1
     return forces.contact_gap(ux, uy, p) > 0.0
 
 
-@njit(cache=True)
+@njit(cache=True, fastmath=FASTMATH)
 def modal_rhs(z, omega, flags, omega2, damping, mid, stab, p, out):
     """dz/dt of the modal state z (see module docstring), written into ``out``."""
     n = omega2.size
@@ -136,7 +137,7 @@ def modal_rhs(z, omega, flags, omega2, damping, mid, stab, p, out):
     out[2 * n] = omega
 
 
-@njit(cache=True)
+@njit(cache=True, fastmath=FASTMATH)
 def point_jacobians(z, omega, flags, mid, stab, p, du, dv):
     """dF/du, dF/dv (2x2) at midspan (index 0) and each stabilizer (1, 2) into du, dv (3,2,2)."""
     n = mid.shape[1]
@@ -148,7 +149,7 @@ def point_jacobians(z, omega, flags, mid, stab, p, du, dv):
                                    du[s + 1], dv[s + 1])
 
 
-@njit(cache=True)
+@njit(cache=True, fastmath=FASTMATH)
 def tangent_rhs(eta, omega2, damping, mid, stab, du, dv, out):
     """d(eta)/dt = J eta for each column of eta (2N x k), given the point Jacobians."""
     n = omega2.size

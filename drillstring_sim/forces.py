@@ -31,6 +31,10 @@ from numba import njit
 
 from .config import ModelConfig
 
+#: Floating-point licences for the compiled kernels: reassociation and fused multiply-add
+#: let loops vectorise; NaN/Inf semantics are kept (no "nnan"/"ninf") so divergence checks work.
+FASTMATH = {"reassoc", "contract", "arcp", "nsz"}
+
 # Indices into the packed parameter vector.
 P_IMBALANCE = 0        # m_e e0 [kg m]; 0 when the imbalance is off
 P_DRAG = 1             # c_f [kg/m]; 0 when drag is off
@@ -62,14 +66,14 @@ def force_parameters(cfg: ModelConfig) -> np.ndarray:
     return p
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, inline="always", fastmath=FASTMATH)
 def imbalance_force(theta, omega, p):
     """m_e e0 Omega^2 (cos theta, sin theta) [N]."""
     amp = p[P_IMBALANCE] * omega * omega
     return amp * math.cos(theta), amp * math.sin(theta)
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, inline="always", fastmath=FASTMATH)
 def drag_force(ux, uy, vx, vy, p):
     """Quadratic mud drag at midspan [N]."""
     c = p[P_DRAG]
@@ -79,7 +83,7 @@ def drag_force(ux, uy, vx, vy, p):
     return -c * scale * vx, -c * scale * vy
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, inline="always", fastmath=FASTMATH)
 def midspan_force(ux, uy, vx, vy, theta, omega, p):
     """Imbalance plus drag at the midspan node [N]."""
     ex, ey = imbalance_force(theta, omega, p)
@@ -87,7 +91,7 @@ def midspan_force(ux, uy, vx, vy, theta, omega, p):
     return ex + dx, ey + dy
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, inline="always", fastmath=FASTMATH)
 def friction_argument(ux, uy, vx, vy, omega, p):
     """(q / q_s) whose tanh signs the friction: whirl speed or slip velocity over its scale."""
     r2 = ux * ux + uy * uy
@@ -97,7 +101,7 @@ def friction_argument(ux, uy, vx, vy, omega, p):
     return cross / r2 / p[P_FRICTION_SCALE]
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, inline="always", fastmath=FASTMATH)
 def stabilizer_force(ux, uy, vx, vy, omega, in_contact, p):
     """Damper, wellbore contact spring and friction at one stabilizer [N].
 
@@ -122,7 +126,7 @@ def stabilizer_force(ux, uy, vx, vy, omega, in_contact, p):
     return fx, fy
 
 
-@njit(cache=True)
+@njit(cache=True, fastmath=FASTMATH)
 def midspan_jacobian(ux, uy, vx, vy, p, du, dv):
     """dF/du and dF/dv (2x2, written into ``du``, ``dv``) of the midspan force."""
     du[:] = 0.0
@@ -145,7 +149,7 @@ def midspan_jacobian(ux, uy, vx, vy, p, du, dv):
         dv[1, 1] = -c * (speed + vy * vy / speed)
 
 
-@njit(cache=True)
+@njit(cache=True, fastmath=FASTMATH)
 def stabilizer_jacobian(ux, uy, vx, vy, omega, in_contact, p, du, dv):
     """dF/du and dF/dv (2x2) of the stabilizer force."""
     du[:] = 0.0
@@ -194,7 +198,7 @@ def stabilizer_jacobian(ux, uy, vx, vy, omega, in_contact, p, du, dv):
     dv[1, 1] += -ux * da_vy
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, inline="always", fastmath=FASTMATH)
 def contact_gap(ux, uy, p):
     """r - s0 [m]: positive while the stabilizer presses into the wellbore."""
     return math.hypot(ux, uy) - p[P_CLEARANCE]

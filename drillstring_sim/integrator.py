@@ -47,6 +47,7 @@ import numpy as np
 from numba import njit
 
 from . import forces
+from .forces import FASTMATH
 from .config import ModelConfig
 from .dynamics import (N_STABILIZERS, ModalSystem, PhysicalSystem, modal_rhs, point_jacobians,
                        tangent_rhs)
@@ -104,7 +105,7 @@ class IntegrationError(RuntimeError):
 # ---------------------------------------------------------------------------------------------
 # Compiled kernel
 # ---------------------------------------------------------------------------------------------
-@njit(cache=True)
+@njit(cache=True, fastmath=FASTMATH)
 def _augmented_rhs(z, eta, omega, flags, omega2, damping, mid, stab, p, dz, deta, du, dv):
     modal_rhs(z, omega, flags, omega2, damping, mid, stab, p, dz)
     if eta.shape[1] > 0:
@@ -112,7 +113,7 @@ def _augmented_rhs(z, eta, omega, flags, omega2, damping, mid, stab, p, dz, deta
         tangent_rhs(eta, omega2, damping, mid, stab, du, dv, deta)
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, inline="always", fastmath=FASTMATH)
 def _combine(z, eta, h, kz, keta, a1, a2, a3, a4, a5, a6, zt, etat):
     """zt = z + h (a1 k1 + ... + a6 k6); the same for the tangent vectors."""
     for i in range(z.size):
@@ -124,12 +125,12 @@ def _combine(z, eta, h, kz, keta, a1, a2, a3, a4, a5, a6, zt, etat):
                                           + a4 * keta[3, i, j] + a5 * keta[4, i, j] + a6 * keta[5, i, j])
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, inline="always", fastmath=FASTMATH)
 def _error_term(k, i, h):
     return h * (E1 * k[0, i] + E3 * k[2, i] + E4 * k[3, i] + E5 * k[4, i] + E6 * k[5, i] + E7 * k[6, i])
 
 
-@njit(cache=True)
+@njit(cache=True, fastmath=FASTMATH)
 def _dopri_step(z, eta, h, omega, flags, omega2, damping, mid, stab, p, kz, keta, zt, etat,
                 znew, etanew, du, dv, atol, rtol):
     """One DP5 step from (z, eta) with k1 = kz[0] given. Returns the scaled error norm.
@@ -173,7 +174,7 @@ def _dopri_step(z, eta, h, omega, flags, omega2, damping, mid, stab, p, kz, keta
     return err
 
 
-@njit(cache=True)
+@njit(cache=True, fastmath=FASTMATH)
 def _dense(z, znew, h, kz, theta, out):
     """4th-order dense output of the state at fraction theta of the last step."""
     th1 = 1.0 - theta
@@ -185,7 +186,7 @@ def _dense(z, znew, h, kz, theta, out):
         out[i] = z[i] + theta * (r2 + th1 * (r3 + theta * (r4 + th1 * r5)))
 
 
-@njit(cache=True)
+@njit(cache=True, fastmath=FASTMATH)
 def _project_dense(z, znew, h, kz, phi, c):
     """Dense-output coefficients of one stabilizer's (ux, uy): c[k, 0:2] = Phi_s r_k."""
     n = phi.shape[1]
@@ -204,7 +205,7 @@ def _project_dense(z, znew, h, kz, phi, c):
             c[4, a] += w * r5
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, inline="always", fastmath=FASTMATH)
 def _gap_at(c, theta, p):
     """r - s0 of a stabilizer at fraction theta of the step, from projected coefficients."""
     th1 = 1.0 - theta
@@ -213,14 +214,16 @@ def _gap_at(c, theta, p):
     return forces.contact_gap(ux, uy, p)
 
 
-@njit(cache=True)
-def _first_crossing(z, znew, h, kz, flags, stab, p, c):
+@njit(cache=True, fastmath=FASTMATH)
+def _first_crossing(z, znew, h, kz, flags, stab, p, c, tol):
     """Earliest fraction of the step at which a stabilizer's contact state changes.
 
     Returns (theta, stabilizer) or (2.0, -1) when none changes.  A stabilizer whose gap at
     the step start already lies on the new side (a crossing landed on in the previous step)
     is reported at theta = 0.  Interior points of the dense output are checked too, so a
-    graze that enters and leaves within one step is caught.
+    graze that enters and leaves within one step is caught.  ``tol`` [m] is the hysteresis of
+    the boundary: a state within tol of r = s0 keeps its flag, so a step that lands on a
+    crossing (with its own local error) does not flip straight back.
     """
     best, which = 2.0, -1
     for s in range(stab.shape[0]):
@@ -229,24 +232,24 @@ def _first_crossing(z, znew, h, kz, flags, stab, p, c):
         _project_dense(z, znew, h, kz, stab[s], c)
         sign_in = 1.0 if flags[s] == 1 else -1.0      # inside the current state: sign_in * gap >= 0
         g0 = sign_in * _gap_at(c, 0.0, p)
-        if g0 < 0.0:
+        if g0 < -tol:
             return 0.0, s
         lo, hi = 0.0, -1.0
         for m in range(1, GRAZE_CHECKS + 2):
             th = m / (GRAZE_CHECKS + 1.0)
-            if sign_in * _gap_at(c, th, p) < 0.0:
+            if sign_in * _gap_at(c, th, p) < -tol:
                 hi = th
                 break
             lo = th
         if hi < 0.0 or lo >= best:
             continue
-        theta = _locate(c, p, sign_in, lo, hi)
+        theta = lo if sign_in * _gap_at(c, lo, p) <= 0.0 else _locate(c, p, sign_in, lo, hi)
         if theta < best:
             best, which = theta, s
     return best, which
 
 
-@njit(cache=True)
+@njit(cache=True, fastmath=FASTMATH)
 def _locate(c, p, sign_in, lo, hi):
     """Illinois regula falsi for sign_in * gap(theta) = 0 in [lo, hi]; returns the far end."""
     glo = sign_in * _gap_at(c, lo, p)
@@ -272,9 +275,9 @@ def _locate(c, p, sign_in, lo, hi):
     return hi
 
 
-@njit(cache=True)
+@njit(cache=True, fastmath=FASTMATH)
 def integrate_kernel(z, eta, t, t_end, h, flags, omega, omega2, damping, mid, stab, p,
-                     rtol, atol, h_max, h_contact, max_steps,
+                     rtol, atol, h_max, h_contact, gap_tol, max_steps,
                      sample_mode, sample_dt, sample_phase, t_next,
                      out_t, out_z, n_out, stats,
                      kz, keta, zt, etat, znew, etanew, zd, du, dv, cproj):
@@ -313,7 +316,7 @@ def integrate_kernel(z, eta, t, t_end, h, flags, omega, omega2, damping, mid, st
             stats[ST_REJECTED] += 1
             continue
         # Accepted by the error test: look for a contact change inside the step.
-        theta, which = _first_crossing(z, znew, h, kz, flags, stab, p, cproj)
+        theta, which = _first_crossing(z, znew, h, kz, flags, stab, p, cproj, gap_tol)
         event = which >= 0
         if event:
             h_event = theta * h
@@ -330,7 +333,7 @@ def integrate_kernel(z, eta, t, t_end, h, flags, omega, omega2, damping, mid, st
             stats[ST_RHS] += 6
             h = h_event
         h_step = h
-        t_new = t + h_step
+        t_new = t_end if h_step >= t_end - t else t + h_step    # land exactly on t_end
         # Samples inside (t, t_new] come from the dense output of this step.
         if sample_mode == SAMPLE_RATE or sample_mode == SAMPLE_REVOLUTION:
             while t_next <= t_new and n_out < capacity:
@@ -371,7 +374,7 @@ def integrate_kernel(z, eta, t, t_end, h, flags, omega, omega2, damping, mid, st
 # ---------------------------------------------------------------------------------------------
 # Plain fixed-step RK4 (reference / baseline: contact read off the state in every stage)
 # ---------------------------------------------------------------------------------------------
-@njit(cache=True)
+@njit(cache=True, fastmath=FASTMATH)
 def rk4_kernel(z, t, n_steps, h, omega, omega2, damping, mid, stab, p, k1, k2, k3, k4, zt):
     """n_steps classical RK4 steps of the modal state (no events, contact kinks inside steps)."""
     flags = np.full(stab.shape[0], -1, dtype=np.int64)
@@ -483,6 +486,7 @@ def advance(system: ModalSystem, state: IntegratorState, omega: float, t_end: fl
     t, h, t_next, n_out, status = integrate_kernel(
         state.z, eta, state.t, float(t_end), h, state.flags, omega, system.omega2, system.damping,
         system.midspan_map, system.stabilizer_maps, system.params, cfg.rtol, cfg.atol, h_max, h_contact,
+        cfg.rtol * cfg.clearance,
         max_steps, sample_mode, sample_dt, 0.0, t_next, out_t, out_z, 0, state.stats,
         work.kz, work.keta, work.zt, work.etat, work.znew, work.etanew, work.zd, work.du, work.dv, work.cproj)
     state.t, state.h = t, h
