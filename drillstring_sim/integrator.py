@@ -80,6 +80,8 @@ PI_BETA = 0.04
 GRAZE_CHECKS = 3
 # Illinois iterations locating a contact crossing (to ~1e-14 of the step).
 ROOT_ITERATIONS = 60
+# Re-takes of a step that ends on a contact crossing (each re-checks the shorter step).
+EVENT_REFINEMENTS = 4
 # Smallest step relative to the time scale before giving up (1e-14 s at t ~ 1 s).
 MIN_STEP_RELATIVE = 1e-13
 # First step after a contact change: this fraction of the contact spring's period.
@@ -279,7 +281,7 @@ def _locate(c, p, sign_in, lo, hi):
 def integrate_kernel(z, eta, t, t_end, h, flags, omega, omega2, damping, mid, stab, p,
                      rtol, atol, h_max, h_contact, gap_tol, max_steps,
                      sample_mode, sample_dt, sample_phase, t_next,
-                     out_t, out_z, n_out, stats,
+                     out_t, out_z, out_f, n_out, stats,
                      kz, keta, zt, etat, znew, etanew, zd, du, dv, cproj):
     """Advance (z, eta) from t to t_end in place.  Returns (t, h, t_next, n_out, status).
 
@@ -297,8 +299,14 @@ def integrate_kernel(z, eta, t, t_end, h, flags, omega, omega2, damping, mid, st
             return t, h, t_next, n_out, STATUS_MAX_STEPS
         if sample_mode != SAMPLE_NONE and n_out >= capacity:
             return t, h, t_next, n_out, STATUS_BUFFER_FULL
+        tiny = MIN_STEP_RELATIVE * max(1.0, abs(t))
+        if t_end - t <= tiny:
+            # A remainder below the time resolution (e.g. a sample a rounding error before a
+            # boundary): the state cannot change measurably; finish without a step.
+            t = t_end
+            break
         h = min(h, h_max, t_end - t)
-        if h <= MIN_STEP_RELATIVE * max(1.0, abs(t)):
+        if h <= tiny:
             return t, h, t_next, n_out, STATUS_STEP_TOO_SMALL
         err = _dopri_step(z, eta, h, omega, flags, omega2, damping, mid, stab, p, kz, keta, zt, etat,
                           znew, etanew, du, dv, atol, rtol)
@@ -328,10 +336,18 @@ def integrate_kernel(z, eta, t, t_end, h, flags, omega, omega2, damping, mid, st
                 _augmented_rhs(z, eta, omega, flags, omega2, damping, mid, stab, p, kz[0], keta[0], du, dv)
                 h = min(h, h_contact)
                 continue
-            err = _dopri_step(z, eta, h_event, omega, flags, omega2, damping, mid, stab, p, kz, keta,
-                              zt, etat, znew, etanew, du, dv, atol, rtol)
-            stats[ST_RHS] += 6
-            h = h_event
+            # Re-take the step to the crossing; check the re-taken step itself too (its own
+            # trajectory may reach another crossing first), so an accepted step never hides
+            # a contact change.
+            for _ in range(EVENT_REFINEMENTS):
+                err = _dopri_step(z, eta, h_event, omega, flags, omega2, damping, mid, stab, p, kz, keta,
+                                  zt, etat, znew, etanew, du, dv, atol, rtol)
+                stats[ST_RHS] += 6
+                h = h_event
+                theta2, which2 = _first_crossing(z, znew, h, kz, flags, stab, p, cproj, gap_tol)
+                if which2 < 0 or theta2 * h <= MIN_STEP_RELATIVE * max(1.0, abs(t)):
+                    break
+                which, h_event = which2, theta2 * h
         h_step = h
         t_new = t_end if h_step >= t_end - t else t + h_step    # land exactly on t_end
         # Samples inside (t, t_new] come from the dense output of this step.
@@ -340,6 +356,7 @@ def integrate_kernel(z, eta, t, t_end, h, flags, omega, omega2, damping, mid, st
                 _dense(z, znew, h_step, kz, (t_next - t) / h_step, zd)
                 out_t[n_out] = t_next
                 out_z[n_out, :] = zd
+                out_f[n_out, :] = flags
                 n_out += 1
                 t_next += sample_dt
         for s in range(flags.size):
@@ -350,16 +367,19 @@ def integrate_kernel(z, eta, t, t_end, h, flags, omega, omega2, damping, mid, st
         eta[:, :] = etanew
         steps += 1
         stats[ST_STEPS] += 1
-        if sample_mode == SAMPLE_STEPS:
-            out_t[n_out] = t
-            out_z[n_out, :] = z
-            n_out += 1
         if event:
             flags[which] = 1 - flags[which]
             stats[ST_EVENTS] += 1
             _augmented_rhs(z, eta, omega, flags, omega2, damping, mid, stab, p, kz[0], keta[0], du, dv)
             err_old = 1e-4
             h = min(h_step, h_contact) if h_step > 0.0 else h_contact
+        if sample_mode == SAMPLE_STEPS:
+            # After the flag switch: the sample carries the contact state the next step uses.
+            out_t[n_out] = t
+            out_z[n_out, :] = z
+            out_f[n_out, :] = flags
+            n_out += 1
+        if event:
             continue
         kz[0, :] = kz[6]
         keta[0, :, :] = keta[6]
@@ -473,13 +493,15 @@ def advance(system: ModalSystem, state: IntegratorState, omega: float, t_end: fl
             eta: np.ndarray | None = None, work: Workspace | None = None,
             sample_mode: int = SAMPLE_NONE, sample_dt: float = 0.0, t_next: float = 0.0,
             out_t: np.ndarray | None = None, out_z: np.ndarray | None = None,
-            max_steps: int = 2 ** 62) -> tuple[int, float, int]:
+            out_f: np.ndarray | None = None, max_steps: int = 2 ** 62) -> tuple[int, float, int]:
     """Run the kernel from state.t to t_end (in place). Returns (n_out, t_next, status)."""
     k = 0 if eta is None else eta.shape[1]
     work = work if (work is not None and work.k == k) else Workspace(system, k)
     eta = np.zeros((system.tangent_size, 0)) if eta is None else eta
     if out_t is None:
         out_t, out_z = np.zeros(0), np.zeros((0, system.state_size))
+    if out_f is None:
+        out_f = np.zeros((len(out_t), N_STABILIZERS), dtype=np.int64)
     h_max, h_contact = step_limits(system, omega)
     h = state.h if state.h > 0.0 else h_contact
     cfg = system.cfg
@@ -487,7 +509,7 @@ def advance(system: ModalSystem, state: IntegratorState, omega: float, t_end: fl
         state.z, eta, state.t, float(t_end), h, state.flags, omega, system.omega2, system.damping,
         system.midspan_map, system.stabilizer_maps, system.params, cfg.rtol, cfg.atol, h_max, h_contact,
         cfg.rtol * cfg.clearance,
-        max_steps, sample_mode, sample_dt, 0.0, t_next, out_t, out_z, 0, state.stats,
+        max_steps, sample_mode, sample_dt, 0.0, t_next, out_t, out_z, out_f, 0, state.stats,
         work.kz, work.keta, work.zt, work.etat, work.znew, work.etanew, work.zd, work.du, work.dv, work.cproj)
     state.t, state.h = t, h
     if status == STATUS_NON_FINITE or not np.all(np.isfinite(state.z)):
@@ -508,6 +530,7 @@ class SimulationResult:
     rpm: float
     wall_time_s: float
     stats: dict[str, float]
+    contact_flags: np.ndarray       # (n, 2) contact state of each stabilizer at each sample
 
     @property
     def sim_time_s(self) -> float:
@@ -543,14 +566,16 @@ def simulate(system: ModalSystem, rpm: float, duration_s: float | None = None,
     capacity = min(capacity, max_samples)
     wall0 = time.perf_counter()
     stats0 = state.stats.copy()
-    times, states = [], []
+    times, states, contact = [], [], []
     work = Workspace(system)
     while True:
         out_t, out_z = np.zeros(capacity), np.zeros((capacity, system.state_size))
+        out_f = np.zeros((capacity, N_STABILIZERS), dtype=np.int64)
         n, t_next, status = advance(system, state, omega, t_end, work=work, sample_mode=mode,
-                                    sample_dt=dt, t_next=t_next, out_t=out_t, out_z=out_z)
+                                    sample_dt=dt, t_next=t_next, out_t=out_t, out_z=out_z, out_f=out_f)
         times.append(out_t[:n])
         states.append(out_z[:n])
+        contact.append(out_f[:n])
         if status != STATUS_BUFFER_FULL or sum(len(a) for a in times) >= max_samples:
             break
     t = np.concatenate(times) if times else np.zeros(0)
@@ -562,7 +587,8 @@ def simulate(system: ModalSystem, rpm: float, duration_s: float | None = None,
              "contact_events": delta[ST_EVENTS], "rhs_evaluations": delta[ST_RHS],
              "contact_fraction_upper": delta[ST_CONTACT_UPPER] / sim_time if sim_time > 0 else 0.0,
              "contact_fraction_lower": delta[ST_CONTACT_LOWER] / sim_time if sim_time > 0 else 0.0}
-    return SimulationResult(t, zs, system.points(zs), state, rpm, wall, stats)
+    flags = np.concatenate(contact) if contact else np.zeros((0, N_STABILIZERS), dtype=np.int64)
+    return SimulationResult(t, zs, system.points(zs), state, rpm, wall, stats, flags)
 
 
 def _sampling_plan(sampling: str, state: IntegratorState, omega: float, span: float,

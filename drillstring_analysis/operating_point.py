@@ -1,0 +1,134 @@
+"""Analysis of one operating point: settle, Poincare section, Lyapunov exponents, spectrum.
+
+The procedure follows the thesis (§2.5, §4.1): start from rest (or a given state), integrate
+``settle_revolutions`` revolutions to reach the attractor while sampling the midspan once per
+revolution at a fixed spindle phase (the Poincare section; the last ``poincare_revolutions``
+are kept), then integrate the variational equations for ``intervals`` intervals of
+``interval_revolutions`` revolutions each, re-orthonormalising at every interval.  The regime
+combines the Poincare classifier with the sign of lambda_max.
+"""
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+
+import numpy as np
+
+from drillstring_sim import integrator
+from drillstring_sim.config import ModelConfig
+from drillstring_sim.dynamics import ModalSystem
+
+from . import poincare, spectrum
+from .drillstring_flow import DrillstringTangentFlow
+from .lyapunov_estimator import lyapunov_spectrum
+
+#: Midspan quantities recorded on the Poincare section, in this column order.
+POINCARE_COLUMNS = ("x_m", "y_m", "vx_m_s", "vy_m_s")
+
+
+@dataclass(frozen=True)
+class AnalysisSettings:
+    """How an operating point is analysed (thesis defaults: N_s = 2000, N_t = 500, 0.1 rev)."""
+
+    settle_revolutions: float = 2000.0   # N_s
+    intervals: int = 500                 # N_t
+    interval_revolutions: float = 0.1    # Delta t as a fraction of a revolution
+    exponents: int = 1                   # k: 1 = lambda_max only, up to 2 N_r
+    poincare_revolutions: int = 500      # last section points kept from the settling run
+    poincare_phase_rad: float = 0.0      # spindle phase of the section [rad]
+    spectrum_revolutions: float = 0.0    # > 0: also sample the midspan for a spectrum
+    spectrum_rate_hz: float = 20.0       # sample rate of that record [Hz]
+
+    def __post_init__(self) -> None:
+        checks = {"settle_revolutions": self.settle_revolutions >= 0,
+                  "intervals": self.intervals >= 1,
+                  "interval_revolutions": self.interval_revolutions > 0,
+                  "exponents": self.exponents >= 1,
+                  "poincare_revolutions": self.poincare_revolutions >= 0,
+                  "spectrum_revolutions": self.spectrum_revolutions >= 0,
+                  "spectrum_rate_hz": self.spectrum_rate_hz > 0}
+        for name, ok in checks.items():
+            if not ok or not np.isfinite(getattr(self, name)):
+                raise ValueError(f"{name}: invalid value {getattr(self, name)!r}")
+
+
+@dataclass
+class PointResult:
+    """Outcome at one operating point (JSON-friendly via :meth:`summary`)."""
+
+    rpm: float
+    exponents: np.ndarray               # 1/s
+    history_t: np.ndarray               # s
+    history: np.ndarray                 # 1/s, running estimates per interval
+    orthonormality_error: np.ndarray
+    converged: bool
+    convergence: float
+    poincare: np.ndarray                # (n, 4) midspan x, y, vx, vy on the section
+    regime: str
+    period: int | None
+    poincare_spread: float
+    contact_fraction: float
+    final_state: np.ndarray
+    wall_time_s: float
+    spectrum: dict | None = None
+
+    @property
+    def max_lyapunov(self) -> float:
+        return float(self.exponents[0])
+
+    def summary(self, history: bool = False) -> dict:
+        out = {"rpm": self.rpm, "max_lyapunov": self.max_lyapunov,
+               "exponents": [float(e) for e in self.exponents], "regime": self.regime,
+               "period": self.period, "converged": bool(self.converged),
+               "convergence": float(self.convergence) if np.isfinite(self.convergence) else None,
+               "poincare_spread": float(self.poincare_spread),
+               "contact_fraction": float(self.contact_fraction),
+               "max_orthonormality_error": float(np.max(self.orthonormality_error, initial=0.0)),
+               "wall_time_s": self.wall_time_s}
+        if self.spectrum is not None:
+            out["spectrum"] = self.spectrum
+        if history:
+            out["history_t_s"] = self.history_t.tolist()
+            out["history"] = self.history[:, 0].tolist()
+        return out
+
+
+def classify_regime(points: np.ndarray, max_lyapunov: float) -> poincare.PoincareClass:
+    """Poincare classification with lambda_max as the tie-breaker (see poincare.classify_poincare)."""
+    return poincare.classify_poincare(points, max_lyapunov=max_lyapunov)
+
+
+def analyse_point(cfg: ModelConfig, rpm: float, settings: AnalysisSettings = AnalysisSettings(),
+                  state: integrator.IntegratorState | None = None,
+                  system: ModalSystem | None = None) -> PointResult:
+    """Settle, record the Poincare section, estimate the exponents (and optionally a spectrum)."""
+    wall0 = time.perf_counter()
+    system = ModalSystem.from_config(cfg) if system is None else system
+    rpm = integrator.check_rpm(rpm)
+    if settings.exponents > system.tangent_size:
+        raise ValueError(f"exponents: at most {system.tangent_size} for {system.n_modes} modes")
+    period_s = 60.0 / rpm
+    settle = integrator.simulate(system, rpm, revolutions=settings.settle_revolutions, state=state,
+                                 sampling="revolution", phase_rad=settings.poincare_phase_rad)
+    section = np.column_stack([settle.points["midspan_displacement"], settle.points["midspan_velocity"]])
+    section = section[-settings.poincare_revolutions:] if settings.poincare_revolutions else section[:0]
+    contact = max(settle.stats["contact_fraction_upper"], settle.stats["contact_fraction_lower"])
+    final = settle.final
+    flow = DrillstringTangentFlow(system, rpm)
+    lyap = lyapunov_spectrum(flow, final.z, t0=final.t, settle_time=0.0, n_intervals=settings.intervals,
+                             interval=settings.interval_revolutions * period_s, k=settings.exponents)
+    spec = None
+    if settings.spectrum_revolutions > 0:
+        after = integrator.new_state(system, lyap.final_state, lyap.final_time)
+        run = integrator.simulate(system, rpm, revolutions=settings.spectrum_revolutions, state=after,
+                                  sampling="rate", sample_rate_hz=settings.spectrum_rate_hz)
+        spec = spectrum.spectrum_summary(run.points["midspan_displacement"][:, 0], settings.spectrum_rate_hz)
+    cls = classify_regime(section, float(lyap.exponents[0])) if len(section) else None
+    return PointResult(
+        rpm=rpm, exponents=lyap.exponents, history_t=lyap.history_t, history=lyap.history,
+        orthonormality_error=lyap.orthonormality_error, converged=lyap.converged,
+        convergence=lyap.convergence, poincare=section,
+        regime=cls.regime if cls else ("chaotic" if lyap.exponents[0] > 0 else "non-chaotic"),
+        period=cls.period if cls else None, poincare_spread=cls.spread if cls else float("nan"),
+        contact_fraction=contact, final_state=np.asarray(lyap.final_state),
+        wall_time_s=time.perf_counter() - wall0, spectrum=spec)
