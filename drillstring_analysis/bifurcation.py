@@ -176,7 +176,7 @@ def _continuation(spec: SweepSpec, progress) -> list[PointResult]:
         system = ModalSystem.from_config(cfg)
         start = None if state is None else integrator.new_state(system, state.z, state.t)
         results[i] = analyse_point(cfg, rpm, spec.settings, state=start, system=system)
-        state = integrator.new_state(system, results[i].final_state, 0.0)
+        state = integrator.new_state(system, results[i].final_state[:system.state_size], 0.0)
         _report(progress, i, results, spec)
     return results  # type: ignore[return-value]
 

@@ -79,11 +79,18 @@ class DrillstringTangentFlow(TangentFlow):
         while True:
             out_t, out_z = np.zeros(4096), np.zeros((4096, self.system.state_size))
             out_f = np.zeros((4096, integrator.N_STABILIZERS), dtype=np.int64)
+            # Slot 0 holds the start state: the kernel corrects its contact flags when they
+            # switch before the first step, and the last recorded sample (the same time and
+            # state) must then carry them too, so a replay from it takes the same step.
+            out_t[0], out_z[0], out_f[0] = state.t, state.z, state.flags
             n, _, status = integrator.advance(self.system, state, self.omega, t_end, eta=eta,
                                               work=self._workspace(k), sample_mode=integrator.SAMPLE_STEPS,
-                                              out_t=out_t, out_z=out_z, out_f=out_f)
-            self.recorded_t.append(out_t[:n])
-            self.recorded_z.append(np.hstack([out_z[:n], out_f[:n].astype(float)]))
+                                              out_t=out_t, out_z=out_z, out_f=out_f, n_out=1)
+            previous = next((z for z in reversed(self.recorded_z) if len(z)), None)
+            if previous is not None and np.array_equal(previous[-1, :-integrator.N_STABILIZERS], out_z[0]):
+                previous[-1, -integrator.N_STABILIZERS:] = out_f[0]
+            self.recorded_t.append(out_t[1:n])
+            self.recorded_z.append(np.hstack([out_z[1:n], out_f[1:n].astype(float)]))
             if status != integrator.STATUS_BUFFER_FULL:
                 return
 

@@ -119,7 +119,7 @@ def analyse_point(cfg: ModelConfig, rpm: float, settings: AnalysisSettings = Ana
                              interval=settings.interval_revolutions * period_s, k=settings.exponents)
     spec = None
     if settings.spectrum_revolutions > 0:
-        after = integrator.new_state(system, lyap.final_state, lyap.final_time)
+        after = flow.unpack(lyap.final_state, lyap.final_time)   # z + contact flags
         run = integrator.simulate(system, rpm, revolutions=settings.spectrum_revolutions, state=after,
                                   sampling="rate", sample_rate_hz=settings.spectrum_rate_hz)
         spec = spectrum.spectrum_summary(run.points["midspan_displacement"][:, 0], settings.spectrum_rate_hz)

@@ -67,6 +67,13 @@ def force_parameters(cfg: ModelConfig) -> np.ndarray:
 
 
 @njit(cache=True, inline="always", fastmath=FASTMATH)
+def norm2(x, y):
+    """sqrt(x^2 + y^2): displacements and velocities here are far from overflow, so the plain
+    square root replaces math.hypot, which is several times slower in the hot loop."""
+    return math.sqrt(x * x + y * y)
+
+
+@njit(cache=True, inline="always", fastmath=FASTMATH)
 def imbalance_force(theta, omega, p):
     """m_e e0 Omega^2 (cos theta, sin theta) [N]."""
     amp = p[P_IMBALANCE] * omega * omega
@@ -79,7 +86,7 @@ def drag_force(ux, uy, vx, vy, p):
     c = p[P_DRAG]
     if c == 0.0:
         return 0.0, 0.0
-    scale = math.hypot(ux, uy) if p[P_DRAG_PRINTED] != 0.0 else math.hypot(vx, vy)
+    scale = norm2(ux, uy) if p[P_DRAG_PRINTED] != 0.0 else norm2(vx, vy)
     return -c * scale * vx, -c * scale * vy
 
 
@@ -113,7 +120,7 @@ def stabilizer_force(ux, uy, vx, vy, omega, in_contact, p):
     kb = p[P_WELL_STIFFNESS]
     if not in_contact or kb == 0.0:
         return fx, fy
-    r = math.hypot(ux, uy)
+    r = norm2(ux, uy)
     spring = kb * (1.0 - p[P_CLEARANCE] / r)          # F_normal / r
     fx -= spring * ux
     fy -= spring * uy
@@ -135,13 +142,13 @@ def midspan_jacobian(ux, uy, vx, vy, p, du, dv):
     if c == 0.0:
         return
     if p[P_DRAG_PRINTED] != 0.0:
-        r = math.hypot(ux, uy)
+        r = norm2(ux, uy)
         dv[0, 0] = dv[1, 1] = -c * r
         if r > 0.0:
             du[0, 0], du[0, 1] = -c * vx * ux / r, -c * vx * uy / r
             du[1, 0], du[1, 1] = -c * vy * ux / r, -c * vy * uy / r
         return
-    speed = math.hypot(vx, vy)
+    speed = norm2(vx, vy)
     if speed > 0.0:
         dv[0, 0] = -c * (speed + vx * vx / speed)
         dv[0, 1] = -c * vx * vy / speed
@@ -201,12 +208,12 @@ def stabilizer_jacobian(ux, uy, vx, vy, omega, in_contact, p, du, dv):
 @njit(cache=True, inline="always", fastmath=FASTMATH)
 def contact_gap(ux, uy, p):
     """r - s0 [m]: positive while the stabilizer presses into the wellbore."""
-    return math.hypot(ux, uy) - p[P_CLEARANCE]
+    return norm2(ux, uy) - p[P_CLEARANCE]
 
 
 def contact_energy(ux: float, uy: float, in_contact: bool, p: np.ndarray) -> float:
     """Potential energy in one stabilizer's contact spring [J]."""
     if not in_contact or p[P_WELL_STIFFNESS] == 0.0:
         return 0.0
-    gap = math.hypot(ux, uy) - p[P_CLEARANCE]
+    gap = norm2(ux, uy) - p[P_CLEARANCE]
     return 0.5 * p[P_WELL_STIFFNESS] * gap * gap

@@ -128,6 +128,19 @@ def _combine(z, eta, h, kz, keta, a1, a2, a3, a4, a5, a6, zt, etat):
 
 
 @njit(cache=True, inline="always", fastmath=FASTMATH)
+def _all_finite(z, eta):
+    """True when every entry of the state and of the tangent vectors is finite."""
+    for i in range(z.size):
+        if not math.isfinite(z[i]):
+            return False
+    for i in range(eta.shape[0]):
+        for j in range(eta.shape[1]):
+            if not math.isfinite(eta[i, j]):
+                return False
+    return True
+
+
+@njit(cache=True, inline="always", fastmath=FASTMATH)
 def _error_term(k, i, h):
     return h * (E1 * k[0, i] + E3 * k[2, i] + E4 * k[3, i] + E5 * k[4, i] + E6 * k[5, i] + E7 * k[6, i])
 
@@ -311,8 +324,9 @@ def integrate_kernel(z, eta, t, t_end, h, flags, omega, omega2, damping, mid, st
         err = _dopri_step(z, eta, h, omega, flags, omega2, damping, mid, stab, p, kz, keta, zt, etat,
                           znew, etanew, du, dv, atol, rtol)
         stats[ST_RHS] += 6
-        if not math.isfinite(err):
+        if not (math.isfinite(err) and _all_finite(znew, etanew)):
             # A non-finite trial: shrink and retry; if the state itself is bad, stop.
+            # (The max-norm alone would miss a NaN: max(x, nan) keeps x.)
             for i in range(z.size):
                 if not math.isfinite(z[i]):
                     return t, h, t_next, n_out, STATUS_NON_FINITE
@@ -333,6 +347,10 @@ def integrate_kernel(z, eta, t, t_end, h, flags, omega, omega2, damping, mid, st
                 # on the crossing): switch the flag and redo the step with the new field.
                 flags[which] = 1 - flags[which]
                 stats[ST_EVENTS] += 1
+                if sample_mode == SAMPLE_STEPS and n_out > 0 and out_t[n_out - 1] == t:
+                    # The sample at this time must carry the contact state the next step
+                    # uses (a replay from it, e.g. a shadowing estimator, takes that step).
+                    out_f[n_out - 1, which] = flags[which]
                 _augmented_rhs(z, eta, omega, flags, omega2, damping, mid, stab, p, kz[0], keta[0], du, dv)
                 h = min(h, h_contact)
                 continue
@@ -442,6 +460,11 @@ class Workspace:
         self.etat, self.etanew = np.zeros((m, k)), np.zeros((m, k))
         self.du, self.dv = np.zeros((3, 2, 2)), np.zeros((3, 2, 2))
         self.cproj = np.zeros((5, 2))
+        # Empty stand-ins for "no tangent vectors" / "no samples", so a real-time caller
+        # (Stepper.advance every few ms) allocates nothing per call.
+        self.no_tangent = np.zeros((m, 0))
+        self.no_samples_t, self.no_samples_z = np.zeros(0), np.zeros((0, n))
+        self.no_samples_f = np.zeros((0, N_STABILIZERS), dtype=np.int64)
         self.k = k
 
 
@@ -493,15 +516,21 @@ def advance(system: ModalSystem, state: IntegratorState, omega: float, t_end: fl
             eta: np.ndarray | None = None, work: Workspace | None = None,
             sample_mode: int = SAMPLE_NONE, sample_dt: float = 0.0, t_next: float = 0.0,
             out_t: np.ndarray | None = None, out_z: np.ndarray | None = None,
-            out_f: np.ndarray | None = None, max_steps: int = 2 ** 62) -> tuple[int, float, int]:
-    """Run the kernel from state.t to t_end (in place). Returns (n_out, t_next, status)."""
+            out_f: np.ndarray | None = None, max_steps: int = 2 ** 62,
+            n_out: int = 0) -> tuple[int, float, int]:
+    """Run the kernel from state.t to t_end (in place). Returns (n_out, t_next, status).
+
+    ``n_out``: samples already in the output buffers; new ones are written after them (with
+    SAMPLE_STEPS, a sample at state.t there gets its flags corrected if they switch before the
+    first step).
+    """
     k = 0 if eta is None else eta.shape[1]
     work = work if (work is not None and work.k == k) else Workspace(system, k)
-    eta = np.zeros((system.tangent_size, 0)) if eta is None else eta
+    eta = work.no_tangent if eta is None else eta
     if out_t is None:
-        out_t, out_z = np.zeros(0), np.zeros((0, system.state_size))
+        out_t, out_z = work.no_samples_t, work.no_samples_z
     if out_f is None:
-        out_f = np.zeros((len(out_t), N_STABILIZERS), dtype=np.int64)
+        out_f = work.no_samples_f if len(out_t) == 0 else np.zeros((len(out_t), N_STABILIZERS), dtype=np.int64)
     h_max, h_contact = step_limits(system, omega)
     h = state.h if state.h > 0.0 else h_contact
     cfg = system.cfg
@@ -509,7 +538,7 @@ def advance(system: ModalSystem, state: IntegratorState, omega: float, t_end: fl
         state.z, eta, state.t, float(t_end), h, state.flags, omega, system.omega2, system.damping,
         system.midspan_map, system.stabilizer_maps, system.params, cfg.rtol, cfg.atol, h_max, h_contact,
         cfg.rtol * cfg.clearance,
-        max_steps, sample_mode, sample_dt, 0.0, t_next, out_t, out_z, out_f, 0, state.stats,
+        max_steps, sample_mode, sample_dt, 0.0, t_next, out_t, out_z, out_f, n_out, state.stats,
         work.kz, work.keta, work.zt, work.etat, work.znew, work.etanew, work.zd, work.du, work.dv, work.cproj)
     state.t, state.h = t, h
     if status == STATUS_NON_FINITE or not np.all(np.isfinite(state.z)):
@@ -648,11 +677,14 @@ class Stepper:
 
 
 def simulate_physical(cfg: ModelConfig, rpm: float, duration_s: float, sample_rate_hz: float = 100.0,
-                      rtol: float = 1e-6, atol: float = 1e-9):
-    """The full physical-coordinate model (all free DOFs) with scipy's implicit Radau solver.
+                      rtol: float = 1e-6, atol: float = 1e-9, method: str = "BDF"):
+    """The full physical-coordinate model (all free DOFs) with one of scipy's implicit solvers.
 
     Returns (t, states, points).  The contact state is read off the displacement in every
-    evaluation (the solver's step control handles the kink).
+    evaluation (the solver's step control handles the kink).  The solver gets the full
+    analytic Jacobian (linear part plus the point-force Jacobians), so its Newton iterations
+    converge through impacts.  BDF is the default: it factors real matrices only, whereas
+    Radau's complex LU is far slower with a multi-threaded BLAS; ``method="Radau"`` is kept.
     """
     import scipy.integrate
 
@@ -661,9 +693,9 @@ def simulate_physical(cfg: ModelConfig, rpm: float, duration_s: float, sample_ra
     phys = PhysicalSystem(cfg)
     y0 = np.zeros(2 * phys.n + 1)
     t_eval = np.arange(0.0, duration_s, 1.0 / sample_rate_hz)
-    jac = phys.linear_jacobian()
     sol = scipy.integrate.solve_ivp(lambda t, y: phys.rhs(t, y, omega), (0.0, duration_s), y0,
-                                    method="Radau", t_eval=t_eval, rtol=rtol, atol=atol, jac=jac)
+                                    method=method, t_eval=t_eval, rtol=rtol, atol=atol,
+                                    jac=lambda t, y: phys.jacobian(t, y, omega))
     if not sol.success:
         raise IntegrationError(f"physical model integration failed: {sol.message}")
     states = sol.y.T
