@@ -151,9 +151,10 @@ def _dopri_step(z, eta, h, omega, flags, omega2, damping, mid, stab, p, kz, keta
     """One DP5 step from (z, eta) with k1 = kz[0] given. Returns the scaled error norm.
 
     On return kz[6]/keta[6] hold f(znew) (FSAL) and znew/etanew the 5th-order solution.
-    The error is measured norm-wise: relative to the largest modal displacement and the
-    largest modal velocity (and each tangent vector's largest entry), so the tiny high modes
-    are held to the accuracy of the response, not to their own size.
+    The error is the RMS of the components' local errors (Hairer's norm), each scaled
+    norm-wise: relative to the largest modal displacement, the largest modal velocity and each
+    tangent vector's largest entry, so the tiny high modes are held to the accuracy of the
+    response, not to their own size.
     """
     n = omega2.size
     _combine(z, eta, h, kz, keta, A21, 0.0, 0.0, 0.0, 0.0, 0.0, zt, etat)
@@ -176,7 +177,10 @@ def _dopri_step(z, eta, h, omega, flags, omega2, damping, mid, stab, p, kz, keta
     v_scale = atol + rtol * v_scale
     err = 0.0
     for i in range(n):
-        err = max(err, abs(_error_term(kz, i, h)) / y_scale, abs(_error_term(kz, n + i, h)) / v_scale)
+        ey = _error_term(kz, i, h) / y_scale
+        ev = _error_term(kz, n + i, h) / v_scale
+        err += ey * ey + ev * ev
+    count = 2 * n
     for j in range(eta.shape[1]):
         e_scale = 0.0
         for i in range(eta.shape[0]):
@@ -185,8 +189,9 @@ def _dopri_step(z, eta, h, omega, flags, omega2, damping, mid, stab, p, kz, keta
         for i in range(eta.shape[0]):
             e = h * (E1 * keta[0, i, j] + E3 * keta[2, i, j] + E4 * keta[3, i, j] + E5 * keta[4, i, j]
                      + E6 * keta[5, i, j] + E7 * keta[6, i, j])
-            err = max(err, abs(e) / e_scale)
-    return err
+            err += (e / e_scale) ** 2
+        count += eta.shape[0]
+    return math.sqrt(err / count)
 
 
 @njit(cache=True, fastmath=FASTMATH)
