@@ -76,7 +76,7 @@ class ModelConfig:
     friction_slip_scale: float = 0.005      # m/s, tanh regularisation of sign(slip velocity)
     stabilizer_radius: float = 0.1143       # m, radius of the stabilizer blades (slip velocity only)
     # --- time integration -----------------------------------------------------------------
-    rtol: float = 1.0e-5                    # -, local error tolerance relative to the largest modal displacement/velocity
+    rtol: float = 2.0e-5                    # -, local error tolerance relative to the largest modal displacement/velocity
     atol: float = 1.0e-8                    # sqrt(kg) m and sqrt(kg) m/s (modal units), absolute error floor
     max_step_fraction: float = 0.1          # -, max step = fraction of the shortest retained/contact period
     steps_per_revolution: int = 16          # -, max step is also at most one revolution / this

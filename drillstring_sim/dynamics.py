@@ -171,6 +171,26 @@ def tangent_rhs(eta, omega2, damping, mid, stab, du, dv, out):
                 out[n + i, j] += phi[0, i] * fx + phi[1, i] * fy
 
 
+@njit(cache=True, fastmath=FASTMATH)
+def point_loads(z, omega, flags, mid, stab, p, out):
+    """Work-equivalent loads sum_p P_p^T F_p [N, N m] of the point forces, written into ``out``.
+
+    ``z = [q, q', theta]`` over the n = mid.shape[1] coordinates the maps act on (physical
+    DOFs or modal coordinates); contact per ``flags`` as in :func:`modal_rhs`.
+    """
+    n = mid.shape[1]
+    ux, uy, vx, vy = _point_state(mid, z, n)
+    fx, fy = forces.midspan_force(ux, uy, vx, vy, z[2 * n], omega, p)
+    for i in range(n):
+        out[i] = mid[0, i] * fx + mid[1, i] * fy
+    for s in range(stab.shape[0]):
+        phi = stab[s]
+        ux, uy, vx, vy = _point_state(phi, z, n)
+        fx, fy = forces.stabilizer_force(ux, uy, vx, vy, omega, _in_contact(flags[s], ux, uy, p), p)
+        for i in range(n):
+            out[i] += phi[0, i] * fx + phi[1, i] * fy
+
+
 def modal_jacobian(system: ModalSystem, z: np.ndarray, omega: float, flags=None) -> np.ndarray:
     """The full 2N x 2N Jacobian d(z')/dz of the modal equations (tests, small studies)."""
     flags = np.full(N_STABILIZERS, -1, dtype=np.int64) if flags is None else np.asarray(flags, np.int64)
@@ -199,28 +219,28 @@ class PhysicalSystem:
         self.stiffness = fe.free_stiffness
         self.damping = cfg.rayleigh_alpha * self.mass + cfg.rayleigh_beta * self.stiffness
         self.mass_inv = np.linalg.inv(self.mass)
-        self.midspan_map = fe.lateral_point_matrix(fe.midspan_x)
-        self.stabilizer_maps = np.stack([fe.lateral_point_matrix(x) for x in fe.stabilizer_x])
+        self.midspan_map = np.ascontiguousarray(fe.lateral_point_matrix(fe.midspan_x))
+        self.stabilizer_maps = np.ascontiguousarray(np.stack([fe.lateral_point_matrix(x) for x in fe.stabilizer_x]))
         self.params = forces.force_parameters(cfg)
         self.n = self.mass.shape[0]
+        self._stiffness_per_mass = self.mass_inv @ self.stiffness     # M^-1 K [1/s^2]
+        self._damping_per_mass = self.mass_inv @ self.damping         # M^-1 C [1/s]
+        self._flags = np.full(N_STABILIZERS, -1, dtype=np.int64)      # contact read off q
+        self._loads = np.zeros(self.n)
 
     def nodal_force(self, q, v, theta, omega):
         """Work-equivalent nodal loads of the point forces [N, N m]."""
-        ux, uy = self.midspan_map @ q
-        vx, vy = self.midspan_map @ v
-        f = self.midspan_map.T @ np.array(forces.midspan_force(ux, uy, vx, vy, theta, omega, self.params))
-        for phi in self.stabilizer_maps:
-            ux, uy = phi @ q
-            vx, vy = phi @ v
-            contact = forces.contact_gap(ux, uy, self.params) > 0.0
-            f += phi.T @ np.array(forces.stabilizer_force(ux, uy, vx, vy, omega, contact, self.params))
-        return f
+        point_loads(np.concatenate([q, v, [theta]]), omega, self._flags, self.midspan_map,
+                    self.stabilizer_maps, self.params, self._loads)
+        return self._loads.copy()
 
     def rhs(self, t, state, omega):
         """d/dt [q, q', theta] with theta' = omega."""
         n = self.n
-        q, v, theta = state[:n], state[n:2 * n], state[2 * n]
-        acc = self.mass_inv @ (self.nodal_force(q, v, theta, omega) - self.damping @ v - self.stiffness @ q)
+        v = state[n:2 * n]
+        point_loads(state, omega, self._flags, self.midspan_map, self.stabilizer_maps, self.params,
+                    self._loads)
+        acc = self.mass_inv @ self._loads - self._damping_per_mass @ v - self._stiffness_per_mass @ state[:n]
         return np.concatenate([v, acc, [omega]])
 
     def linear_jacobian(self) -> np.ndarray:
@@ -228,8 +248,23 @@ class PhysicalSystem:
         n = self.n
         jac = np.zeros((2 * n + 1, 2 * n + 1))
         jac[:n, n:2 * n] = np.eye(n)
-        jac[n:2 * n, :n] = -self.mass_inv @ self.stiffness
-        jac[n:2 * n, n:2 * n] = -self.mass_inv @ self.damping
+        jac[n:2 * n, :n] = -self._stiffness_per_mass
+        jac[n:2 * n, n:2 * n] = -self._damping_per_mass
+        return jac
+
+    def jacobian(self, t, state, omega) -> np.ndarray:
+        """Full Jacobian d(state')/d(state): the linear part, M^-1 P^T (dF/du, dF/dv) P of the
+        point forces and the imbalance's dependence on the spindle angle."""
+        n = self.n
+        du, dv = np.zeros((3, 2, 2)), np.zeros((3, 2, 2))
+        point_jacobians(state, omega, self._flags, self.midspan_map, self.stabilizer_maps, self.params,
+                        du, dv)
+        jac = self.linear_jacobian()
+        for k, phi in enumerate((self.midspan_map, *self.stabilizer_maps)):
+            jac[n:2 * n, :n] += self.mass_inv @ (phi.T @ du[k] @ phi)
+            jac[n:2 * n, n:2 * n] += self.mass_inv @ (phi.T @ dv[k] @ phi)
+        ex, ey = forces.imbalance_force(state[2 * n], omega, self.params)
+        jac[n:2 * n, 2 * n] = self.mass_inv @ (self.midspan_map.T @ np.array([-ey, ex]))
         return jac
 
     def points(self, states: np.ndarray) -> dict[str, np.ndarray]:

@@ -151,7 +151,9 @@ def _dopri_step(z, eta, h, omega, flags, omega2, damping, mid, stab, p, kz, keta
     """One DP5 step from (z, eta) with k1 = kz[0] given. Returns the scaled error norm.
 
     On return kz[6]/keta[6] hold f(znew) (FSAL) and znew/etanew the 5th-order solution.
-    The error is the RMS of the components' local errors (Hairer's norm), each scaled
+    The error is the largest component's local error (a max norm: an RMS norm took 16 % fewer
+    steps but let the tangent vectors drift from the finite-difference flow derivative by
+    3e-6 through impacts even at rtol 1e-10, against 1e-8 here), each component scaled
     norm-wise: relative to the largest modal displacement, the largest modal velocity and each
     tangent vector's largest entry, so the tiny high modes are held to the accuracy of the
     response, not to their own size.
@@ -175,23 +177,25 @@ def _dopri_step(z, eta, h, omega, flags, omega2, damping, mid, stab, p, kz, keta
         v_scale = max(v_scale, abs(z[n + i]), abs(znew[n + i]))
     y_scale = atol + rtol * y_scale
     v_scale = atol + rtol * v_scale
-    err = 0.0
+    sq = 0.0
     for i in range(n):
         ey = _error_term(kz, i, h) / y_scale
         ev = _error_term(kz, n + i, h) / v_scale
-        err += ey * ey + ev * ev
-    count = 2 * n
+        sq = max(sq, ey * ey, ev * ev)
+    err = math.sqrt(sq)
+    # Each tangent vector is held to the tolerance relative to its own size.
     for j in range(eta.shape[1]):
         e_scale = 0.0
         for i in range(eta.shape[0]):
             e_scale = max(e_scale, abs(eta[i, j]), abs(etanew[i, j]))
         e_scale = rtol * e_scale + 1e-300
+        sq = 0.0
         for i in range(eta.shape[0]):
             e = h * (E1 * keta[0, i, j] + E3 * keta[2, i, j] + E4 * keta[3, i, j] + E5 * keta[4, i, j]
                      + E6 * keta[5, i, j] + E7 * keta[6, i, j])
-            err += (e / e_scale) ** 2
-        count += eta.shape[0]
-    return math.sqrt(err / count)
+            sq = max(sq, (e / e_scale) ** 2)
+        err = max(err, math.sqrt(sq))
+    return err
 
 
 @njit(cache=True, fastmath=FASTMATH)
