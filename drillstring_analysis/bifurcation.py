@@ -25,9 +25,9 @@ import multiprocessing
 import os
 import sys
 import time
-from concurrent.futures import ProcessPoolExecutor
-from dataclasses import dataclass, replace
-from typing import Iterable, Sequence
+from concurrent.futures import ProcessPoolExecutor, as_completed
+from dataclasses import dataclass
+from typing import Sequence
 
 import numpy as np
 
@@ -159,7 +159,6 @@ def _independent(spec: SweepSpec, workers: int, progress) -> list[PointResult]:
     method = "fork" if "fork" in multiprocessing.get_all_start_methods() else "spawn"
     with ProcessPoolExecutor(max_workers=workers, mp_context=multiprocessing.get_context(method)) as pool:
         futures = {pool.submit(_run_independent, job): i for i, job in enumerate(jobs)}
-        from concurrent.futures import as_completed
         for fut in as_completed(futures):
             i = futures[fut]
             results[i] = fut.result()
@@ -291,12 +290,7 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
-def _main(argv: Sequence[str] | None = None) -> int:
-    args = build_parser().parse_args(argv)
-    cfg = cli.config_from_args(args)
-    if args.print_config:
-        print(cfg.to_json())
-        return 0
+def run_command(args: argparse.Namespace, cfg) -> int:
     if args.param == "rpm":
         values = parse_range(args.values or args.rpm, "--rpm")
         for v in values:
@@ -327,7 +321,7 @@ def _main(argv: Sequence[str] | None = None) -> int:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    return cli.run(_main, argv)
+    return cli.run_executable(build_parser, run_command, argv)
 
 
 if __name__ == "__main__":

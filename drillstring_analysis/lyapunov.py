@@ -48,12 +48,7 @@ def format_text(summary: dict) -> str:
     return "\n".join(lines)
 
 
-def _main(argv: Sequence[str] | None = None) -> int:
-    args = build_parser().parse_args(argv)
-    cfg = cli.config_from_args(args)
-    if args.print_config:
-        print(cfg.to_json())
-        return 0
+def run_command(args: argparse.Namespace, cfg) -> int:
     settings = settings_from_args(args, spectrum_revolutions=args.spectrum_revolutions)
     summary = analyse_point(cfg, args.rpm, settings).summary(history=args.history)
     if args.json:
@@ -64,7 +59,7 @@ def _main(argv: Sequence[str] | None = None) -> int:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    return cli.run(_main, argv)
+    return cli.run_executable(build_parser, run_command, argv)
 
 
 if __name__ == "__main__":

@@ -20,6 +20,8 @@ from typing import Callable, Sequence
 from .config import ModelConfig, apply_overrides, coerce_field, field_names, field_type
 
 EXIT_USAGE = 2
+EXIT_FAILED = 1
+EXIT_INTERRUPTED = 130
 
 
 def add_config_arguments(parser: argparse.ArgumentParser) -> None:
@@ -50,14 +52,33 @@ def config_from_args(args: argparse.Namespace) -> ModelConfig:
 
 
 def run(main: Callable[[Sequence[str] | None], int], argv: Sequence[str] | None = None) -> int:
-    """Run ``main`` turning ValueError/OSError into a one-line error and exit status 2."""
+    """Run ``main``: invalid input (ValueError/OSError) exits 2, a failed computation
+    (RuntimeError, e.g. a diverging integration) exits 1, each with one line on stderr."""
     try:
         return main(argv)
     except (ValueError, OSError) as err:
         print(f"error: {err}", file=sys.stderr)
         return EXIT_USAGE
+    except RuntimeError as err:
+        print(f"error: {err}", file=sys.stderr)
+        return EXIT_FAILED
     except KeyboardInterrupt:
-        return 130
+        return EXIT_INTERRUPTED
+
+
+def run_executable(build_parser: Callable[[], argparse.ArgumentParser],
+                   command: Callable[[argparse.Namespace, ModelConfig], int],
+                   argv: Sequence[str] | None = None) -> int:
+    """The common ``main`` of the executables: parse, build the validated configuration,
+    answer ``--print-config``, else run ``command(args, cfg)`` under :func:`run`."""
+    def _main(arguments: Sequence[str] | None) -> int:
+        args = build_parser().parse_args(arguments)
+        cfg = config_from_args(args)
+        if args.print_config:
+            print(cfg.to_json())
+            return 0
+        return command(args, cfg)
+    return run(_main, argv)
 
 
 def print_json(data) -> None:

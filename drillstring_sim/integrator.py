@@ -198,6 +198,16 @@ def _dopri_step(z, eta, h, omega, flags, omega2, damping, mid, stab, p, kz, keta
     return err
 
 
+@njit(cache=True, inline="always", fastmath=FASTMATH)
+def _copy_step(z_src, eta_src, z_dst, eta_dst):
+    """z_dst, eta_dst = z_src, eta_src by explicit loops (cheaper than slice assignment)."""
+    for i in range(z_src.size):
+        z_dst[i] = z_src[i]
+    for i in range(eta_src.shape[0]):
+        for j in range(eta_src.shape[1]):
+            eta_dst[i, j] = eta_src[i, j]
+
+
 @njit(cache=True, fastmath=FASTMATH)
 def _dense(z, znew, h, kz, theta, out):
     """4th-order dense output of the state at fraction theta of the last step."""
@@ -390,8 +400,7 @@ def integrate_kernel(z, eta, t, t_end, h, flags, omega, omega2, damping, mid, st
             if flags[s] == 1:
                 stats[ST_CONTACT_UPPER + s] += h_step
         t = t_new
-        z[:] = znew
-        eta[:, :] = etanew
+        _copy_step(znew, etanew, z, eta)
         steps += 1
         stats[ST_STEPS] += 1
         if event:
@@ -408,8 +417,7 @@ def integrate_kernel(z, eta, t, t_end, h, flags, omega, omega2, damping, mid, st
             n_out += 1
         if event:
             continue
-        kz[0, :] = kz[6]
-        keta[0, :, :] = keta[6]
+        _copy_step(kz[6], keta[6], kz[0], keta[0])
         # PI step-size control (Lund stabilisation).
         err_c = max(err, 1e-10)
         fac = SAFETY * err_c ** (-0.2 + 0.75 * PI_BETA) * err_old ** PI_BETA

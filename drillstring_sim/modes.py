@@ -72,12 +72,7 @@ def format_table(report: dict) -> str:
     return "\n".join(lines)
 
 
-def _main(argv: Sequence[str] | None = None) -> int:
-    args = build_parser().parse_args(argv)
-    cfg = cli.config_from_args(args)
-    if args.print_config:
-        print(cfg.to_json())
-        return 0
+def run_command(args: argparse.Namespace, cfg) -> int:
     if args.count < 1:
         raise ValueError(f"--count: must be >= 1, got {args.count}")
     report = modal_report(ModalModel(cfg), args.count)
@@ -91,7 +86,7 @@ def _main(argv: Sequence[str] | None = None) -> int:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    return cli.run(_main, argv)
+    return cli.run_executable(build_parser, run_command, argv)
 
 
 if __name__ == "__main__":

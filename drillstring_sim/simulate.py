@@ -55,7 +55,6 @@ METRES_PER_MILLIMETRE = 1e-3
 #: Tick count on the orbit axes (keeps the labels apart).
 ORBIT_TICKS = 4
 #: Exit status when the integration itself fails (diverges); invalid input exits with 2.
-EXIT_INTEGRATION_FAILED = 1
 
 
 @dataclass
@@ -274,12 +273,7 @@ def write_plot(path: str, run: Run, rpm: float, cfg: ModelConfig) -> None:
 
 
 # --- entry point ------------------------------------------------------------------------------
-def _main(argv: Sequence[str] | None = None) -> int:
-    args = build_parser().parse_args(argv)
-    cfg = cli.config_from_args(args)
-    if args.print_config:
-        print(cfg.to_json())
-        return 0
+def run_command(args: argparse.Namespace, cfg) -> int:
     rpm = integrator.check_rpm(args.rpm)
     seconds = span_seconds(args, rpm)
     check_options(args)
@@ -302,12 +296,7 @@ def _main(argv: Sequence[str] | None = None) -> int:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    """Exit 0 on success, 2 on invalid input (cli.run), 1 when the integration fails."""
-    try:
-        return cli.run(_main, argv)
-    except integrator.IntegrationError as err:
-        print(f"error: {err}", file=sys.stderr)
-        return EXIT_INTEGRATION_FAILED
+    return cli.run_executable(build_parser, run_command, argv)
 
 
 if __name__ == "__main__":

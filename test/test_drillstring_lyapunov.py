@@ -159,7 +159,6 @@ def tangent_vs_finite_differences(system, x0, t0, span, eps_rel):
 def test_tangent_integration_matches_finite_difference_trajectories_out_of_contact():
     # A tolerance tighter than the default, so the check is about the Jacobian, not the step.
     system = ModalSystem.from_config(ModelConfig(rtol=1e-7, atol=1e-10))
-    n = system.n_modes
     s0 = system.cfg.clearance
     maps = np.vstack([system.midspan_map, system.stabilizer_maps[0], system.stabilizer_maps[1]])
     u = np.array([0.5, -0.2, 0.3, 0.2, -0.25, 0.3]) * s0
