@@ -54,7 +54,6 @@ POINTS = ("midspan", "upper_stabilizer", "lower_stabilizer")
 METRES_PER_MILLIMETRE = 1e-3
 #: Tick count on the orbit axes (keeps the labels apart).
 ORBIT_TICKS = 4
-#: Exit status when the integration itself fails (diverges); invalid input exits with 2.
 
 
 @dataclass
