@@ -56,7 +56,7 @@ ACCURACY_SAMPLES_PER_REVOLUTION = 1000
 WARM_UP_REVOLUTIONS = 2
 #: Tolerance ladders (loose to tight) searched for matched accuracy; atol = rtol * ATOL_PER_RTOL
 #: (the ratio of the defaults).
-KERNEL_LADDER = (1e-6, 1e-7, 1e-8, 1e-9, 1e-10)
+KERNEL_LADDER = (1e-6, 5e-7, 2e-7, 1e-7, 5e-8, 2e-8, 1e-8, 5e-9, 2e-9, 1e-9, 1e-10)
 SCIPY_LADDER = (1e-3, 1e-4, 1e-5, 1e-6)
 ATOL_PER_RTOL = 1e-3
 POINT_NAMES = ("midspan_displacement", "upper_stabilizer_displacement", "lower_stabilizer_displacement")
