@@ -115,7 +115,7 @@ def analyse_point(cfg: ModelConfig, rpm: float, settings: AnalysisSettings = Ana
     contact = max(settle.stats["contact_fraction_upper"], settle.stats["contact_fraction_lower"])
     final = settle.final
     flow = DrillstringTangentFlow(system, rpm)
-    lyap = lyapunov_spectrum(flow, final.z, t0=final.t, settle_time=0.0, n_intervals=settings.intervals,
+    lyap = lyapunov_spectrum(flow, flow.pack(final), t0=final.t, settle_time=0.0, n_intervals=settings.intervals,
                              interval=settings.interval_revolutions * period_s, k=settings.exponents)
     spec = None
     if settings.spectrum_revolutions > 0:

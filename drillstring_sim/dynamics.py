@@ -31,6 +31,18 @@ from .modal import ModalModel
 N_STABILIZERS = 2
 
 
+def point_motion(states: np.ndarray, n: int, midspan_map: np.ndarray,
+                 stabilizer_maps: np.ndarray) -> dict[str, np.ndarray]:
+    """Displacement [m] and velocity [m/s] at midspan and both stabilizers from states laid out
+    as [coordinates (n), velocities (n), theta]; the maps are (2, n) and (2, 2, n)."""
+    q, v = states[..., :n], states[..., n:2 * n]
+    out = {"midspan_displacement": q @ midspan_map.T, "midspan_velocity": v @ midspan_map.T}
+    for s, name in enumerate(("upper", "lower")):
+        out[f"{name}_stabilizer_displacement"] = q @ stabilizer_maps[s].T
+        out[f"{name}_stabilizer_velocity"] = v @ stabilizer_maps[s].T
+    return out
+
+
 @dataclass(frozen=True)
 class ModalSystem:
     """The arrays the compiled kernels need, built once from a configuration."""
@@ -78,13 +90,7 @@ class ModalSystem:
 
     def points(self, states: np.ndarray) -> dict[str, np.ndarray]:
         """Midspan and stabilizer displacement/velocity [m, m/s] for states (..., 2N+1)."""
-        n = self.n_modes
-        y, v = states[..., :n], states[..., n:2 * n]
-        out = {"midspan_displacement": y @ self.midspan_map.T, "midspan_velocity": v @ self.midspan_map.T}
-        for s, name in enumerate(("upper", "lower")):
-            out[f"{name}_stabilizer_displacement"] = y @ self.stabilizer_maps[s].T
-            out[f"{name}_stabilizer_velocity"] = v @ self.stabilizer_maps[s].T
-        return out
+        return point_motion(states, self.n_modes, self.midspan_map, self.stabilizer_maps)
 
     def energy(self, z: np.ndarray, contact_flags: np.ndarray | None = None) -> float:
         """Mechanical energy [J]: modal kinetic + modal potential + contact springs."""
@@ -268,10 +274,5 @@ class PhysicalSystem:
         return jac
 
     def points(self, states: np.ndarray) -> dict[str, np.ndarray]:
-        n = self.n
-        q, v = states[..., :n], states[..., n:2 * n]
-        out = {"midspan_displacement": q @ self.midspan_map.T, "midspan_velocity": v @ self.midspan_map.T}
-        for s, name in enumerate(("upper", "lower")):
-            out[f"{name}_stabilizer_displacement"] = q @ self.stabilizer_maps[s].T
-            out[f"{name}_stabilizer_velocity"] = v @ self.stabilizer_maps[s].T
-        return out
+        """Midspan and stabilizer displacement/velocity [m, m/s] for states (..., 2n+1)."""
+        return point_motion(states, self.n, self.midspan_map, self.stabilizer_maps)
