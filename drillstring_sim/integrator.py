@@ -107,7 +107,7 @@ class IntegrationError(RuntimeError):
 # ---------------------------------------------------------------------------------------------
 # Compiled kernel
 # ---------------------------------------------------------------------------------------------
-@njit(cache=True, fastmath=FASTMATH)
+@njit(cache=True, inline="always", fastmath=FASTMATH)
 def _augmented_rhs(z, eta, omega, flags, omega2, damping, mid, stab, p, dz, deta, du, dv):
     modal_rhs(z, omega, flags, omega2, damping, mid, stab, p, dz)
     if eta.shape[1] > 0:
