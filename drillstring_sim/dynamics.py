@@ -19,6 +19,7 @@ spindle angle is driven, not a degree of freedom, so it carries no perturbation.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import cached_property
 
 import numpy as np
 from numba import njit
@@ -82,6 +83,12 @@ class ModalSystem:
         z[-1] = theta
         return z
 
+    @cached_property
+    def max_modal_frequency(self) -> float:
+        """The stiffest retained mode's omega [rad/s] (computed once: read on every advance)."""
+        return float(np.sqrt(self.omega2.max()))
+
+    @cached_property
     def contact_stiffness_frequency(self) -> float:
         """sqrt(k_b |Phi_s|^2) of the stiffer stabilizer [rad/s]: the contact's modal frequency."""
         kb = self.params[forces.P_WELL_STIFFNESS]

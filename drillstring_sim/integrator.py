@@ -312,14 +312,15 @@ def _locate(c, p, sign_in, lo, hi):
 @njit(cache=True, fastmath=FASTMATH)
 def integrate_kernel(z, eta, t, t_end, h, flags, omega, omega2, damping, mid, stab, p,
                      rtol, atol, h_max, h_contact, gap_tol, max_steps,
-                     sample_mode, sample_dt, sample_phase, t_next,
+                     sample_mode, sample_dt, t_next,
                      out_t, out_z, out_f, n_out, stats,
                      kz, keta, zt, etat, znew, etanew, zd, du, dv, cproj):
     """Advance (z, eta) from t to t_end in place.  Returns (t, h, t_next, n_out, status).
 
     Sampling: SAMPLE_STEPS stores every accepted step; SAMPLE_RATE stores the dense output at
     t_next, t_next + sample_dt, ...; SAMPLE_REVOLUTION stores it each time the spindle angle
-    passes sample_phase (mod 2 pi), t_next being the next such time.  Stops early with
+    passes the section phase (mod 2 pi), t_next being the next such time (the caller
+    computes it; the angle advances at the constant Omega).  Stops early with
     STATUS_BUFFER_FULL when out_t is full (call again to continue).
     """
     capacity = out_t.size
@@ -488,11 +489,11 @@ class Workspace:
 def step_limits(system: ModalSystem, omega: float) -> tuple[float, float]:
     """(h_max, h_contact) [s] from the stiffest retained mode, the revolution and the contact."""
     cfg = system.cfg
-    omega_max = float(np.sqrt(system.omega2.max()))
+    omega_max = system.max_modal_frequency
     h_max = TWO_PI / omega / cfg.steps_per_revolution
     if omega_max > 0.0:
         h_max = min(h_max, cfg.max_step_fraction * TWO_PI / omega_max)
-    omega_contact = system.contact_stiffness_frequency()
+    omega_contact = system.contact_stiffness_frequency
     h_contact = CONTACT_STEP_FRACTION * TWO_PI / omega_contact if omega_contact > 0 else h_max
     return h_max, min(h_contact, h_max)
 
@@ -555,7 +556,7 @@ def advance(system: ModalSystem, state: IntegratorState, omega: float, t_end: fl
         state.z, eta, state.t, float(t_end), h, state.flags, omega, system.omega2, system.damping,
         system.midspan_map, system.stabilizer_maps, system.params, cfg.rtol, cfg.atol, h_max, h_contact,
         cfg.rtol * cfg.clearance,
-        max_steps, sample_mode, sample_dt, 0.0, t_next, out_t, out_z, out_f, n_out, state.stats,
+        max_steps, sample_mode, sample_dt, t_next, out_t, out_z, out_f, n_out, state.stats,
         work.kz, work.keta, work.zt, work.etat, work.znew, work.etanew, work.zd, work.du, work.dv, work.cproj)
     state.t, state.h = t, h
     if status == STATUS_NON_FINITE or not np.all(np.isfinite(state.z)):
