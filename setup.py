@@ -27,7 +27,7 @@ setup(
             'modes = drillstring_sim.modes:main',
             'simulate = drillstring_sim.simulate:main',
             'lyapunov = drillstring_analysis.lyapunov:main',
-            'bifurcation = drillstring_analysis.bifurcation:main',
+            'bifurcation = drillstring_analysis.bifurcation_cli:main',
         ],
     },
 )

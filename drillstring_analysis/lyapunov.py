@@ -17,8 +17,7 @@ from typing import Sequence
 
 from drillstring_sim import cli
 
-from .bifurcation import add_settings_arguments, settings_from_args
-from .operating_point import AnalysisSettings, analyse_point
+from .operating_point import add_settings_arguments, analyse_point, settings_from_args
 
 #: Default length of the record for the midspan spectrum [revolutions].
 DEFAULT_SPECTRUM_REVOLUTIONS = 200.0
@@ -31,7 +30,7 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--spectrum-revolutions", type=float, default=DEFAULT_SPECTRUM_REVOLUTIONS,
                         help="length of the midspan record for the spectrum (0: none)")
     parser.add_argument("--json", action="store_true", help="print JSON")
-    add_settings_arguments(parser, AnalysisSettings())
+    add_settings_arguments(parser)
     cli.add_config_arguments(parser)
     return parser
 

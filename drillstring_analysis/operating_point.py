@@ -9,6 +9,7 @@ combines the Poincare classifier with the sign of lambda_max.
 """
 from __future__ import annotations
 
+import argparse
 import time
 from dataclasses import dataclass
 
@@ -22,8 +23,8 @@ from . import poincare, spectrum
 from .drillstring_flow import DrillstringTangentFlow
 from .lyapunov_estimator import lyapunov_spectrum
 
-#: Midspan quantities recorded on the Poincare section, in this column order.
-POINCARE_COLUMNS = ("x_m", "y_m", "vx_m_s", "vy_m_s")
+__all__ = ["AnalysisSettings", "PointResult", "analyse_point", "classify_regime",
+           "add_settings_arguments", "settings_from_args"]
 
 
 @dataclass(frozen=True)
@@ -132,3 +133,28 @@ def analyse_point(cfg: ModelConfig, rpm: float, settings: AnalysisSettings = Ana
         period=cls.period if cls else None, poincare_spread=cls.spread if cls else float("nan"),
         contact_fraction=contact, final_state=np.asarray(lyap.final_state),
         wall_time_s=time.perf_counter() - wall0, spectrum=spec)
+
+
+# --- command-line options of the settings (shared by the lyapunov and bifurcation executables) ----
+def add_settings_arguments(parser: argparse.ArgumentParser,
+                           defaults: AnalysisSettings = AnalysisSettings()) -> None:
+    """Add the :class:`AnalysisSettings` options (``--settle-revolutions``, ``--intervals``, ...)."""
+    g = parser.add_argument_group("Lyapunov / Poincare settings")
+    g.add_argument("--settle-revolutions", type=float, default=defaults.settle_revolutions,
+                   help="N_s, revolutions to reach the attractor")
+    g.add_argument("--intervals", type=int, default=defaults.intervals, help="N_t, renormalisation intervals")
+    g.add_argument("--interval-revolutions", type=float, default=defaults.interval_revolutions,
+                   help="Delta t as a fraction of a revolution")
+    g.add_argument("--exponents", type=int, default=defaults.exponents, help="number of exponents k")
+    g.add_argument("--poincare-revolutions", type=int, default=defaults.poincare_revolutions,
+                   help="section points kept (last revolutions of the settling run)")
+    g.add_argument("--phase", type=float, default=defaults.poincare_phase_rad, help="section phase [rad]")
+
+
+def settings_from_args(args: argparse.Namespace, **extra) -> AnalysisSettings:
+    """The validated :class:`AnalysisSettings` from :func:`add_settings_arguments` options;
+    ``extra`` sets fields that have no option there (e.g. ``spectrum_revolutions``)."""
+    return AnalysisSettings(settle_revolutions=args.settle_revolutions, intervals=args.intervals,
+                            interval_revolutions=args.interval_revolutions, exponents=args.exponents,
+                            poincare_revolutions=args.poincare_revolutions,
+                            poincare_phase_rad=args.phase, **extra)

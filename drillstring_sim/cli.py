@@ -15,7 +15,8 @@ from __future__ import annotations
 import argparse
 import json
 import sys
-from typing import Callable, Sequence
+from contextlib import contextmanager
+from typing import Callable, Iterator, Sequence
 
 from .config import ModelConfig, apply_overrides, coerce_field, field_names, field_type
 
@@ -89,3 +90,18 @@ def _json_default(value):
     if hasattr(value, "tolist"):
         return value.tolist()
     raise TypeError(f"not JSON serialisable: {type(value).__name__}")
+
+
+@contextmanager
+def progress_bar(total: int, unit: str = "point", quiet: bool = False) -> Iterator[Callable[..., None]]:
+    """A tqdm bar on stderr (rate and ETA) for ``total`` items; yields ``advance(text="")`` to call
+    once per finished item.  Silent with ``quiet`` or when stderr is not a terminal."""
+    from tqdm import tqdm
+
+    with tqdm(total=total, unit=unit, file=sys.stderr, disable=True if quiet else None,
+              dynamic_ncols=True) as bar:
+        def advance(text: str = "") -> None:
+            if text:
+                bar.set_postfix_str(text, refresh=False)
+            bar.update(1)
+        yield advance

@@ -11,8 +11,8 @@ from types import SimpleNamespace
 import numpy as np
 import pytest
 
-from drillstring_analysis import bifurcation, lyapunov
-from drillstring_analysis.bifurcation import SweepResult, SweepSpec, parse_range, run_sweep
+from drillstring_analysis import bifurcation_cli, lyapunov
+from drillstring_analysis.bifurcation import SweepResult, SweepSpec, find_onset, parse_range, run_sweep
 from drillstring_analysis.operating_point import AnalysisSettings, analyse_point
 from drillstring_sim import integrator
 from drillstring_sim.config import ModelConfig
@@ -81,6 +81,21 @@ def test_onset_is_none_without_an_upward_crossing(lambdas):
     assert synthetic(values, lambdas).onset() == (None, False)
 
 
+def test_find_onset_is_the_library_form_of_the_sweep_onset():
+    # Sweep engines for grids call it per line with plain arrays.
+    assert find_onset([55.0, 40.0, 50.0], [0.3, -0.5, 0.1], [0.5, 0.0, 1e-4]) == (50.0, False)
+    assert find_onset([40.0], [0.2], [0.5]).value is None
+
+
+def test_sweep_jobs_are_picklable_point_calls():
+    import pickle
+    spec = SweepSpec(ModelConfig(), "clearance", (0.0127, 0.0254), rpm=52.0, settings=SMALL)
+    jobs = pickle.loads(pickle.dumps(spec.jobs()))
+    assert [(job.cfg.clearance, job.rpm) for job in jobs] == [(0.0127, 52.0), (0.0254, 52.0)]
+    assert jobs[0].settings == SMALL
+    assert pickle.loads(pickle.dumps(analyse_point)) is analyse_point   # a top-level function
+
+
 def test_result_arrays_follow_the_given_order():
     result = synthetic([50, 40, 45], [0.1, -0.5, -0.2])
     np.testing.assert_array_equal(result.max_lyapunov, [0.1, -0.5, -0.2])
@@ -130,6 +145,18 @@ def test_process_pool_gives_identical_results(serial_sweep):
     assert parallel.onset() == serial_sweep.onset()
 
 
+def test_any_executor_runs_the_independent_points(serial_sweep):
+    # A thread pool stands in for an external engine (e.g. a Dask client's executor).
+    from concurrent.futures import ThreadPoolExecutor
+    seen = []
+    with ThreadPoolExecutor(max_workers=2) as pool:
+        threaded = run_sweep(SweepSpec(ModelConfig(), "rpm", SWEEP_RPM, settings=SMALL), executor=pool,
+                             progress=lambda done, total, value, point: seen.append((done, total)))
+    assert sorted(seen) == [(1, 3), (2, 3), (3, 3)]
+    for a, b in zip(serial_sweep.points, threaded.points):
+        np.testing.assert_array_equal(a.exponents, b.exponents)
+
+
 def test_continuation_up_starts_each_point_from_the_previous_final_state(serial_sweep):
     up = run_sweep(SweepSpec(ModelConfig(), "rpm", SWEEP_RPM, settings=SMALL, start="up"))
     # The first point starts from rest as in the independent sweep: identical.
@@ -167,7 +194,7 @@ def test_bifurcation_cli_json_output_and_plot(tmp_path, capsys):
     npz, csv, png = tmp_path / "sweep.npz", tmp_path / "sweep.csv", tmp_path / "sweep.png"
     argv = ["--rpm", "45,50,55", *SMALL_CLI, "--workers", "2", "--json", "--quiet",
             "--output", str(npz), "--plot", str(png)]
-    assert bifurcation.main(argv) == 0
+    assert bifurcation_cli.main(argv) == 0
     out = capsys.readouterr()
     summary = json.loads(out.out)
     assert out.err == ""
@@ -191,13 +218,35 @@ def test_bifurcation_cli_json_output_and_plot(tmp_path, capsys):
     assert ModelConfig.from_json(str(data["config"])) == ModelConfig()
     assert png.stat().st_size > 1000 and png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     # CSV: one row per section point.
-    assert bifurcation.main(["--rpm", "45", *SMALL_CLI, "--quiet", "--output", str(csv)]) == 0
+    # Without --quiet the progress bar stays silent when stderr is not a terminal.
+    assert bifurcation_cli.main(["--rpm", "45", *SMALL_CLI, "--output", str(csv)]) == 0
+    out = capsys.readouterr()
+    assert out.err == "" and "chaos onset" in out.out
     rows = csv.read_text().splitlines()
     assert rows[0] == "rpm,max_lyapunov_per_s,regime,section_vx_m_s"
     assert len(rows) == 1 + 100
     assert rows[1].split(",")[0] == "45.0"
-    text = capsys.readouterr().out
-    assert "chaos onset" in text
+
+
+def test_progress_bar_draws_on_a_terminal_and_counts_points(monkeypatch):
+    import io
+    from drillstring_sim import cli
+
+    class Terminal(io.StringIO):
+        def isatty(self):
+            return True
+
+    term = Terminal()
+    monkeypatch.setattr(sys, "stderr", term)
+    with cli.progress_bar(3) as advance:
+        for value in (45, 50, 55):
+            advance(f"{value}: chaotic")
+    assert "3/3" in term.getvalue() and "55: chaotic" in term.getvalue()
+    quiet = Terminal()
+    monkeypatch.setattr(sys, "stderr", quiet)
+    with cli.progress_bar(3, quiet=True) as advance:
+        advance()
+    assert quiet.getvalue() == ""
 
 
 @pytest.mark.parametrize("argv, needle", [
@@ -210,14 +259,14 @@ def test_bifurcation_cli_json_output_and_plot(tmp_path, capsys):
 ])
 def test_bifurcation_cli_bad_input_exits_2_with_one_line(argv, needle, capsys, tmp_path, monkeypatch):
     monkeypatch.chdir(tmp_path)
-    assert bifurcation.main([*argv, "--quiet"]) == 2
+    assert bifurcation_cli.main([*argv, "--quiet"]) == 2
     err = capsys.readouterr().err
     assert err.startswith("error: ") and err.count("\n") == 1
     assert needle in err
 
 
 def test_bifurcation_executable_exit_status_in_a_subprocess():
-    proc = subprocess.run([sys.executable, "-m", "drillstring_analysis.bifurcation", "--rpm", "50:40:1"],
+    proc = subprocess.run([sys.executable, "-m", "drillstring_analysis.bifurcation_cli", "--rpm", "50:40:1"],
                           cwd=ROOT, capture_output=True, text=True, timeout=120)
     assert proc.returncode == 2
     assert proc.stdout == ""

@@ -258,3 +258,17 @@ def test_pubsub_two_processes_over_loopback_profile():
         except subprocess.TimeoutExpired:
             child.kill()
             child.wait()
+
+
+# --------------------------------------------------------------------------- public API
+
+@pytest.mark.parametrize('package', ['drillstring_sim', 'drillstring_analysis'])
+def test_declared_public_api_resolves(package):
+    import importlib
+
+    module = importlib.import_module(package)
+    assert module.__all__, f'{package} declares no public API'
+    for name in module.__all__:
+        assert getattr(module, name).__name__ == name
+    with pytest.raises(AttributeError, match='no_such_name'):
+        getattr(module, 'no_such_name')
