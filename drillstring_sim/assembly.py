@@ -124,7 +124,7 @@ class FiniteElementModel:
                     length=float(self.node_x[node + 1] - self.node_x[node]),
                     outer_diameter=sec.outer_diameter, inner_diameter=sec.inner_diameter,
                     youngs_modulus=cfg.youngs_modulus, shear_modulus=cfg.shear_modulus,
-                    density=cfg.density, shear_coefficient=ks,
+                    density=cfg.density, shear_coefficient=ks, rotary_inertia=cfg.rotary_inertia,
                     tension_start=top, tension_end=bottom))
                 node += 1
         return out

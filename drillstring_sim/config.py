@@ -47,7 +47,8 @@ class ModelConfig:
     youngs_modulus: float = 2.1e11          # Pa, E
     density: float = 7850.0                 # kg/m^3, rho
     poisson_ratio: float = 0.3              # -, gives G = E / (2 (1 + nu))
-    shear_coefficient: str = "cowper"       # Cowper's hollow-circle k_s, or "none" (Euler-Bernoulli limit)
+    shear_coefficient: str = "cowper"       # Cowper's hollow-circle k_s (Timoshenko), or "none" (no shear: Rayleigh beam)
+    rotary_inertia: bool = True             # rotary inertia of the sections; off with shear "none": Euler-Bernoulli
     # --- gravity and stress stiffening ----------------------------------------------------
     gravity: float = 9.81                   # m/s^2
     gravity_tension: str = "element_top"    # "element_top" (thesis, reproduces Table 4.1) or "exact"

@@ -5,7 +5,7 @@ Degrees of freedom per node, in this order (thesis Eq. 2.11)::
     u1 (axial), u2, u3 (lateral), theta1 (torsion), theta2, theta3 (bending rotations)
 
 so an element has 12 DOFs, node 1 first.  The x1-x2 bending plane carries (u2, theta3) with
-theta3 = +du2/dx1 in the Euler-Bernoulli limit; the x1-x3 plane carries (u3, theta2) with
+theta3 = +du2/dx1 without shear deformation; the x1-x3 plane carries (u3, theta2) with
 theta2 = -du3/dx1 (right-hand rule), exactly the sign pattern of the thesis's Eq. 2.14-2.15.
 
 Bending uses the interdependent (Friedman-Kosmatka) Timoshenko interpolation: cubic lateral
@@ -19,8 +19,20 @@ Shear coefficient: Cowper (1966) for a hollow circle with diameter ratio m = ID/
 
     k_s = 6 (1 + nu) (1 + m^2)^2 / ((7 + 6 nu) (1 + m^2)^2 + (20 + 12 nu) m^2),
 
-(0.7140 for nu = 0.3, m = 1/3: the thesis's collar; 0.886 would be a solid circle); ``shear_coefficient = "none"`` gives the
-Euler-Bernoulli limit Phi = 0.
+(0.7140 for nu = 0.3, m = 1/3: the thesis's collar; 0.886 would be a solid circle).
+
+Beam theories, by the two switches of the element:
+
+=================  =====================  ==================  ==========================
+beam               ``shear_coefficient``  ``rotary_inertia``  configuration
+=================  =====================  ==================  ==========================
+Timoshenko         k_s > 0                True                ``shear_coefficient="cowper"``
+Rayleigh           0 (Phi = 0)            True                ``shear_coefficient="none"``
+Euler-Bernoulli    0 (Phi = 0)            False               ... and ``rotary_inertia=false``
+=================  =====================  ==================  ==========================
+
+With Phi = 0 the shape functions are the cubic Hermite polynomials; dropping the rotary mass
+M_R as well leaves the classical Euler-Bernoulli element.
 """
 from __future__ import annotations
 
@@ -57,7 +69,8 @@ class TimoshenkoBeamElement:
 
     ``tension_start`` and ``tension_end`` are the axial tension F_G [N] at node 1 and node 2;
     the stress-stiffening matrix integrates a tension varying linearly between them.
-    ``shear_coefficient`` of 0 means no shear deformation (Euler-Bernoulli).
+    ``shear_coefficient`` of 0 means no shear deformation (a Rayleigh beam while
+    ``rotary_inertia`` is on, Euler-Bernoulli with it off).
     """
 
     length: float                 # m
@@ -66,9 +79,10 @@ class TimoshenkoBeamElement:
     youngs_modulus: float         # Pa
     shear_modulus: float          # Pa
     density: float                # kg/m^3
-    shear_coefficient: float      # -, k_s (0: Euler-Bernoulli)
+    shear_coefficient: float      # -, k_s (0: no shear deformation)
     tension_start: float = 0.0    # N
     tension_end: float = 0.0      # N
+    rotary_inertia: bool = True   # include M_R (False with k_s = 0: Euler-Bernoulli)
 
     # --- section properties ---------------------------------------------------------------
     @property
@@ -117,7 +131,10 @@ class TimoshenkoBeamElement:
         return _assemble(axial=axial, bending=lateral)
 
     def rotary_mass(self) -> np.ndarray:
-        """M_R = int N_R^T rho I N_R dx (Eq. 2.23): rotary inertia of the bending rotations."""
+        """M_R = int N_R^T rho I N_R dx (Eq. 2.23): rotary inertia of the bending rotations
+        [kg m^2]; zero without ``rotary_inertia``."""
+        if not self.rotary_inertia:
+            return np.zeros((12, 12))
         rho_i = self.density * self.second_moment
         rotary = rho_i * self._integrate(lambda n_v, dn_v, n_t, dn_t, f: np.outer(n_t, n_t))
         return _assemble(bending=rotary)
@@ -143,7 +160,7 @@ class TimoshenkoBeamElement:
         return _assemble(bending=ei * self._integrate(lambda n_v, dn_v, n_t, dn_t, f: np.outer(dn_t, dn_t)))
 
     def shear_stiffness(self) -> np.ndarray:
-        """K_S = int k_s G A (N_T' - N_R)^T (N_T' - N_R) dx (Eq. 2.38); zero in the E-B limit."""
+        """K_S = int k_s G A (N_T' - N_R)^T (N_T' - N_R) dx (Eq. 2.38); zero without shear."""
         if self.shear_coefficient == 0.0:
             return np.zeros((12, 12))
         kga = self.shear_coefficient * self.shear_modulus * self.area
@@ -159,7 +176,7 @@ class TimoshenkoBeamElement:
         """Plane shape functions at xi = x/l in [0, 1] for DOFs (v1, phi1, v2, phi2).
 
         Returns (N_v, dN_v/dx, N_phi, dN_phi/dx): lateral displacement, its slope, the section
-        rotation and its derivative.  phi is +dv/dx in the Euler-Bernoulli limit.
+        rotation and its derivative.  phi is +dv/dx without shear (Phi = 0).
         """
         l, p = self.length, self.shear_parameter
         c = 1.0 / (1.0 + p)

@@ -2,8 +2,8 @@
 
 Every matrix of :class:`TimoshenkoBeamElement` is compared entry by entry with the
 closed-form matrices of Przemieniecki (Theory of Matrix Structural Analysis, 1968) and the
-classical Euler-Bernoulli consistent matrices, and the static cantilever deflection is compared
-with the Timoshenko beam solution.
+classical consistent matrices of the cubic Hermite (shear-free) element, and the static
+cantilever deflection is compared with the Timoshenko beam solution.
 """
 from __future__ import annotations
 
@@ -23,12 +23,14 @@ _M2 = (1.0 / 3.0) ** 2
 COLLAR_KS = 6 * 1.3 * (1 + _M2) ** 2 / (8.8 * (1 + _M2) ** 2 + 23.6 * _M2)   # 0.714024...
 
 
-def make_element(length=2.3, shear_coefficient=COLLAR_KS, tension_start=0.0, tension_end=0.0):
+def make_element(length=2.3, shear_coefficient=COLLAR_KS, tension_start=0.0, tension_end=0.0,
+                 rotary_inertia=True):
     return TimoshenkoBeamElement(
         length=length, outer_diameter=CFG.collar_outer_diameter,
         inner_diameter=CFG.collar_inner_diameter, youngs_modulus=CFG.youngs_modulus,
         shear_modulus=CFG.shear_modulus, density=CFG.density,
-        shear_coefficient=shear_coefficient, tension_start=tension_start, tension_end=tension_end)
+        shear_coefficient=shear_coefficient, tension_start=tension_start, tension_end=tension_end,
+        rotary_inertia=rotary_inertia)
 
 
 def plane_block(matrix, dofs=PLANE_X2_DOFS):
@@ -58,10 +60,7 @@ def test_section_properties_closed_form():
 # --- Cowper's shear coefficient -----------------------------------------------------------
 def test_cowper_coefficient_of_the_collar():
     ks = cowper_shear_coefficient(CFG.collar_outer_diameter, CFG.collar_inner_diameter, 0.3)
-    # Cowper (1966) hollow circle with m = 1/3 gives 0.71402.  NOTE: the brief (and the module
-    # docstring of elements.py) quote 0.8862, but that is the *solid*-circle value
-    # 6(1+nu)/(7+6nu) = 0.88636; with 0.8862 the model misses Table 4.1 by up to 0.08 %, with
-    # 0.71402 it reproduces it to 1e-5 (see test_modal.py), so 0.71402 is the right number.
+    # Cowper (1966), hollow circle with m = 1/3: 0.71402 (Table 4.1 pins it, see test_modal.py).
     assert ks == pytest.approx(COLLAR_KS, abs=1e-12)
     assert ks == pytest.approx(0.71402, abs=1e-4)
 
@@ -131,7 +130,7 @@ def test_axial_and_torsional_stiffness_and_mass_blocks():
             assert np.all(k[np.ix_(a, b)] == 0.0) and np.all(m[np.ix_(a, b)] == 0.0)
 
 
-def test_euler_bernoulli_consistent_translational_mass():
+def test_shear_free_consistent_translational_mass():
     l = 2.3
     e = make_element(length=l, shear_coefficient=0.0)
     expected = CFG.density * e.area * l / 420 * np.array([
@@ -142,7 +141,7 @@ def test_euler_bernoulli_consistent_translational_mass():
     assert_matrix_close(plane_block(e.translational_mass()), expected)
 
 
-def test_euler_bernoulli_rotary_mass():
+def test_rayleigh_rotary_mass_and_its_switch():
     l = 2.3
     e = make_element(length=l, shear_coefficient=0.0)
     expected = CFG.density * e.second_moment / (30 * l) * np.array([
@@ -151,6 +150,10 @@ def test_euler_bernoulli_rotary_mass():
         [-36, -3 * l, 36, -3 * l],
         [3 * l, -l ** 2, -3 * l, 4 * l ** 2]])
     assert_matrix_close(plane_block(e.rotary_mass()), expected)
+    # Euler-Bernoulli: no rotary mass, the rest of the mass matrix unchanged
+    eb = make_element(length=l, shear_coefficient=0.0, rotary_inertia=False)
+    assert np.abs(eb.rotary_mass()).max() == 0.0
+    assert_matrix_close(eb.mass_matrix(), e.mass_matrix() - e.rotary_mass(), rtol=1e-15)
 
 
 def eb_geometric(p, l):
@@ -192,18 +195,34 @@ def test_geometric_stiffness_is_linear_in_the_nodal_tensions():
     assert trace == pytest.approx(p1 / (30 * l) * (72 + 8 * l ** 2), rel=1e-12)
 
 
+def lateral_rotation(alpha):
+    """12 x 12 map of the element DOFs under a rotation by ``alpha`` about the beam axis x1:
+    (u2, u3) and (theta2, theta3) rotate as vectors; axial and torsional DOFs stay."""
+    c, s_ = math.cos(alpha), math.sin(alpha)
+    rot = np.array([[c, -s_], [s_, c]])
+    out = np.eye(12)
+    for node in (0, 6):
+        out[np.ix_([node + 1, node + 2], [node + 1, node + 2])] = rot   # (u2, u3)
+        out[np.ix_([node + 4, node + 5], [node + 4, node + 5])] = rot   # (theta2, theta3)
+    return out
+
+
 @pytest.mark.parametrize("ks", [COLLAR_KS, 0.0])
-def test_x3_plane_block_is_x2_block_with_rotation_sign_flip(ks):
+def test_matrices_are_invariant_under_rotation_about_the_axis(ks):
+    # An axisymmetric section has no preferred lateral direction: R^T A R = A for any rotation
+    # about x1.  A wrong sign of the x1-x3 plane's rotation (theta2 = -du3/dx1) breaks it.
     e = make_element(shear_coefficient=ks, tension_start=5.0e4, tension_end=2.0e4)
-    signs = np.array([1.0, -1.0, 1.0, -1.0])
-    flip = np.outer(signs, signs)
-    for matrix in (e.mass_matrix(), e.stiffness_matrix(), e.geometric_stiffness(), e.rotary_mass()):
-        x2 = plane_block(matrix, PLANE_X2_DOFS)
-        x3 = plane_block(matrix, PLANE_X3_DOFS)
-        assert np.abs(x2).max() > 0
-        assert_matrix_close(x3, x2 * flip, rtol=1e-15)
-        # the flip is not trivial: the coupling u-theta terms really change sign
-        assert x3[0, 1] == pytest.approx(-x2[0, 1], rel=1e-15) and x2[0, 1] != 0.0
+    for alpha in (0.3, math.pi / 2, 2.0):
+        r = lateral_rotation(alpha)
+        for matrix in (e.mass_matrix(), e.stiffness_matrix()):
+            assert_matrix_close(r.T @ matrix @ r, matrix, rtol=1e-13)
+    # the check is sensitive: flipping the sign convention of theta2 breaks the invariance
+    wrong = e.stiffness_matrix().copy()
+    flip = np.ones(12)
+    flip[[4, 10]] = -1.0
+    wrong = wrong * np.outer(flip, flip)
+    r = lateral_rotation(0.3)
+    assert np.abs(r.T @ wrong @ r - wrong).max() > 1e-3 * np.abs(wrong).max()
 
 
 @pytest.mark.parametrize("ks", [COLLAR_KS, 0.0])
@@ -239,7 +258,7 @@ def test_cantilever_tip_deflection_one_element(ks, length):
         assert rot_sign * u[rot] == pytest.approx(p * length ** 2 / (2 * ei), rel=1e-10)
 
 
-def test_cantilever_tip_deflection_euler_bernoulli_limit():
+def test_cantilever_tip_deflection_without_shear():
     length, p = 2.3, 1.0e4
     e = make_element(length=length, shear_coefficient=0.0)
     k = e.stiffness_matrix()

@@ -10,6 +10,7 @@ import math
 
 import numpy as np
 import pytest
+import scipy.integrate
 import scipy.linalg
 
 from drillstring_sim.assembly import THETA1, THETA2, THETA3, U1, U2, U3, FiniteElementModel
@@ -36,8 +37,13 @@ TABLE_4_6_FREQUENCIES = (0.0, 0.2643, 2.1654, 5.8332, 11.3734)
 TABLE_4_6_DAMPING = (0.0166, 0.1361, 0.3665, 0.7146)
 #: Table 4.7: analytical lowest frequencies [Hz] (Blevins).
 TABLE_4_7_AXIAL, TABLE_4_7_TORSIONAL, TABLE_4_7_LATERAL = 56.219, 34.869, 2.097
-#: Free-free Euler-Bernoulli first root of cos(bL) cosh(bL) = 1.
-BETA_L_FREE_FREE = 4.7300407
+#: Free-free Euler-Bernoulli roots of cos(bL) cosh(bL) = 1 (Blevins, Table 8-1).
+BETA_L_FREE_FREE_ROOTS = (4.7300407, 7.8532046, 10.9956078, 14.1371655)
+BETA_L_FREE_FREE = BETA_L_FREE_FREE_ROOTS[0]
+#: The three beam theories as configuration switches.
+TIMOSHENKO = {}
+RAYLEIGH = {"shear_coefficient": "none"}
+EULER_BERNOULLI = {"shear_coefficient": "none", "rotary_inertia": False}
 
 
 @functools.lru_cache(maxsize=None)
@@ -244,16 +250,67 @@ def test_table_4_7_lateral_free_free():
     area, second_moment = collar_section(cfg)
     eb = BETA_L_FREE_FREE ** 2 / (2 * math.pi * cfg.collar_length ** 2) * math.sqrt(
         cfg.youngs_modulus * second_moment / (cfg.density * area))
-    cowper = first_of_kind(model(gravity=0.0).analysis, "flexible", "x2")
-    euler = first_of_kind(model(gravity=0.0, shear_coefficient="none").analysis, "flexible", "x2")
-    assert cowper == pytest.approx(eb, rel=1e-2)
-    # shear flexibility and rotary inertia both lower the Timoshenko frequency below E-B ...
-    assert cowper < eb
-    # ... and without shear (rotary inertia only) it is closer to the E-B value
-    assert abs(euler - eb) < abs(cowper - eb)
-    assert euler < eb
-    assert cowper == pytest.approx(2.0967, abs=1e-4)
-    assert euler == pytest.approx(2.0970, abs=1e-4)
+    assert eb == pytest.approx(TABLE_4_7_LATERAL, abs=5e-4)       # the thesis's analytical value
+    timoshenko = first_of_kind(model(gravity=0.0).analysis, "flexible", "x2")
+    assert timoshenko == pytest.approx(eb, rel=1e-3)
+    assert timoshenko < eb             # shear flexibility and rotary inertia both lower it
+
+
+def free_free_lateral_hz(count: int = 4, elements: int = 40, **theory) -> np.ndarray:
+    """Lowest ``count`` flexible x1-x2 frequencies of the weightless collar [Hz]."""
+    analysis = model(gravity=0.0, elements=elements, **theory).analysis
+    return np.array([m.frequency_hz for m in analysis.modes if m.kind == "flexible" and m.plane == "x2"][:count])
+
+
+def euler_bernoulli_free_free_hz(cfg: ModelConfig) -> np.ndarray:
+    area, second_moment = collar_section(cfg)
+    beta_l = np.array(BETA_L_FREE_FREE_ROOTS)
+    return beta_l ** 2 / (2 * math.pi * cfg.collar_length ** 2) * math.sqrt(
+        cfg.youngs_modulus * second_moment / (cfg.density * area))
+
+
+def test_euler_bernoulli_free_free_closed_form():
+    exact = euler_bernoulli_free_free_hz(ModelConfig())
+    got = free_free_lateral_hz(**EULER_BERNOULLI)
+    np.testing.assert_allclose(got, exact, rtol=2e-5)     # 40 elements: 1.5e-7 ... 1.1e-5
+    # the consistent cubic Hermite element converges as h^4 from above: halving the element
+    # length divides the error by about 16 (measured 14.3 ... 15.5 from 10 to 20 elements)
+    coarse, fine = (free_free_lateral_hz(elements=n, **EULER_BERNOULLI) for n in (10, 20))
+    assert np.all(coarse > fine) and np.all(fine > got) and np.all(got > exact)
+    ratio = (coarse - exact) / (fine - exact)
+    assert np.all((13.0 < ratio) & (ratio < 17.0))
+
+
+def test_rayleigh_beam_is_the_rotary_inertia_rayleigh_quotient():
+    """Rayleigh / Euler-Bernoulli frequency ratio against first-order perturbation theory.
+
+    Adding rotary inertia rho I to the kinetic energy of the exact E-B mode phi gives
+    omega_R^2 = omega_EB^2 / (1 + r^2 int phi'^2 / int phi^2), r^2 = I / A; the error of that
+    estimate is second order in r^2 beta^2 (<= 1e-6 here), the effect itself 1.7e-4 ... 1e-3.
+    """
+    cfg = ModelConfig()
+    length = cfg.collar_length
+    area, second_moment = collar_section(cfg)
+    predicted = []
+    for beta_l in BETA_L_FREE_FREE_ROOTS:
+        b = beta_l / length
+        sigma = (math.cosh(beta_l) - math.cos(beta_l)) / (math.sinh(beta_l) - math.sin(beta_l))
+        x = np.linspace(0.0, length, 4001)
+        phi = np.cosh(b * x) + np.cos(b * x) - sigma * (np.sinh(b * x) + np.sin(b * x))
+        slope = b * (np.sinh(b * x) - np.sin(b * x) - sigma * (np.cosh(b * x) + np.cos(b * x)))
+        ratio = scipy.integrate.simpson(slope ** 2, x=x) / scipy.integrate.simpson(phi ** 2, x=x)
+        predicted.append(1.0 / math.sqrt(1.0 + second_moment / area * ratio))
+    got = free_free_lateral_hz(**RAYLEIGH) / free_free_lateral_hz(**EULER_BERNOULLI)
+    effect = 1.0 - np.array(predicted)
+    assert effect.min() > 1e-4
+    np.testing.assert_allclose(1.0 - got, effect, rtol=1e-3)
+
+
+@pytest.mark.parametrize("elements", [10, 40])
+def test_timoshenko_below_rayleigh_below_euler_bernoulli(elements):
+    t, r, eb = (free_free_lateral_hz(elements=elements, **theory)
+                for theory in (TIMOSHENKO, RAYLEIGH, EULER_BERNOULLI))
+    assert np.all(t < r) and np.all(r < eb)
 
 
 # --- Table 4.6: damping ratios ------------------------------------------------------------------
