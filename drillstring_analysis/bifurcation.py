@@ -26,6 +26,7 @@ from __future__ import annotations
 import json
 import multiprocessing
 import os
+import signal
 import time
 from concurrent.futures import Executor, ProcessPoolExecutor, as_completed
 from dataclasses import dataclass
@@ -249,9 +250,30 @@ def run_sweep(spec: SweepSpec, workers: int | None = None, progress: Progress | 
     else:
         # fork: the workers inherit the compiled kernels; spawn would re-load them in each.
         method = "fork" if "fork" in multiprocessing.get_all_start_methods() else "spawn"
-        with ProcessPoolExecutor(max_workers=workers, mp_context=multiprocessing.get_context(method)) as pool:
+        pool = ProcessPoolExecutor(max_workers=workers, mp_context=multiprocessing.get_context(method),
+                                   initializer=_ignore_sigint)
+        try:
             points = run_independent(spec, pool, progress)
+        except BaseException:
+            _abandon(pool)      # Ctrl-C or a failed point: do not wait for the other points
+            raise
+        pool.shutdown()
     return SweepResult(spec, points, time.perf_counter() - wall0)
+
+
+def _ignore_sigint() -> None:
+    """Pool workers leave Ctrl-C to the parent, which stops them (no traceback per worker)."""
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+
+
+def _abandon(pool: ProcessPoolExecutor) -> None:
+    """Cancel the queued points and stop the workers of ``pool`` now."""
+    workers = list(getattr(pool, "_processes", {}).values())   # CPython's pool keeps them here
+    pool.shutdown(wait=False, cancel_futures=True)
+    for process in workers:
+        process.terminate()
+    for process in workers:
+        process.join(timeout=2.0)
 
 
 def _run_serial(spec: SweepSpec, progress: Progress | None) -> list[PointResult]:

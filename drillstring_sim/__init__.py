@@ -17,7 +17,7 @@ _EXPORTS = {
     "assembly": ("FiniteElementModel",),
     "modal": ("ModalAnalysis", "ModalModel"),
     "dynamics": ("ModalSystem", "PhysicalSystem"),
-    "integrator": ("Stepper", "simulate", "IntegrationError"),
+    "integrator": ("Stepper", "IntegrationError"),   # integrator.simulate: the name is the executable module
 }
 _MODULE_OF = {name: module for module, names in _EXPORTS.items() for name in names}
 __all__ = sorted(_MODULE_OF)

@@ -61,19 +61,18 @@ class FiniteElementModel:
     def __init__(self, cfg: ModelConfig):
         self.cfg = cfg
         self.sections = sections_of(cfg)
-        self.node_x, self.node_section = self._mesh()
+        self.node_x = self._mesh()
         self.elements = self._elements()
 
     # --- mesh -------------------------------------------------------------------------------
-    def _mesh(self) -> tuple[np.ndarray, list[str]]:
-        xs, owner, x0 = [0.0], [self.sections[0].name], 0.0
+    def _mesh(self) -> np.ndarray:
+        """Node positions [m], measured down from the top, uniform within each section."""
+        xs, x0 = [0.0], 0.0
         for sec in self.sections:
             h = sec.length / sec.elements
-            for i in range(1, sec.elements + 1):
-                xs.append(x0 + i * h)
-                owner.append(sec.name)
+            xs.extend(x0 + i * h for i in range(1, sec.elements + 1))
             x0 += sec.length
-        return np.array(xs), owner
+        return np.array(xs)
 
     @property
     def n_nodes(self) -> int:
@@ -90,10 +89,6 @@ class FiniteElementModel:
     @property
     def collar_top_node(self) -> int:
         return self.n_nodes - 1 - self.cfg.elements
-
-    @property
-    def collar_bottom_node(self) -> int:
-        return self.n_nodes - 1
 
     @property
     def collar_top_x(self) -> float:

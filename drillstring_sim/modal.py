@@ -221,10 +221,6 @@ class ModalModel:
         """2 (upper, lower) x 2 (u2, u3) x N_r."""
         return np.stack([self.point_modal_matrix(x) for x in self.fe.stabilizer_x])
 
-    def physical_displacement(self, y: np.ndarray) -> np.ndarray:
-        """q = Phi y over the free DOFs (Eq. 2.51)."""
-        return self.shapes @ y
-
     def summary(self) -> list[dict]:
         """One JSON-friendly record per retained mode."""
         return [{"index": i, "frequency_hz": m.frequency_hz, "omega_rad_s": m.omega,

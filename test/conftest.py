@@ -19,7 +19,6 @@ import random
 import sys
 from pathlib import Path
 
-import pytest
 
 REPO_ROOT = Path(__file__).resolve().parent.parent
 LOOPBACK_PROFILE = REPO_ROOT / 'config' / 'fastdds_loopback.xml'
@@ -73,14 +72,3 @@ def pytest_report_header(config):
             f"RMW={os.environ['RMW_IMPLEMENTATION']} "
             f"profile={os.environ.get('FASTDDS_DEFAULT_PROFILES_FILE', '<Fast DDS defaults>')}")
 
-
-@pytest.fixture(scope='session')
-def repo_root():
-    """Absolute path of the repository root."""
-    return REPO_ROOT
-
-
-@pytest.fixture(scope='session')
-def ros_domain_id():
-    """The ROS_DOMAIN_ID chosen for this test session."""
-    return int(os.environ['ROS_DOMAIN_ID'])

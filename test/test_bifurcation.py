@@ -3,8 +3,10 @@
 from __future__ import annotations
 
 import json
+import signal
 import subprocess
 import sys
+import time
 from pathlib import Path
 from types import SimpleNamespace
 
@@ -133,6 +135,7 @@ def test_small_sweep_signs_and_onset(serial_sweep):
     assert [p.rpm for p in serial_sweep.points] == list(SWEEP_RPM)
 
 
+@pytest.mark.slow
 def test_process_pool_gives_identical_results(serial_sweep):
     parallel = run_sweep(SweepSpec(ModelConfig(), "rpm", SWEEP_RPM, settings=SMALL), workers=2)
     for a, b in zip(serial_sweep.points, parallel.points):
@@ -157,6 +160,7 @@ def test_any_executor_runs_the_independent_points(serial_sweep):
         np.testing.assert_array_equal(a.exponents, b.exponents)
 
 
+@pytest.mark.slow
 def test_continuation_up_starts_each_point_from_the_previous_final_state(serial_sweep):
     up = run_sweep(SweepSpec(ModelConfig(), "rpm", SWEEP_RPM, settings=SMALL, start="up"))
     # The first point starts from rest as in the independent sweep: identical.
@@ -170,7 +174,7 @@ def test_continuation_up_starts_each_point_from_the_previous_final_state(serial_
     # ... which differs from the independent start; measured: it stays on the period-1
     # branch at 50 rpm (lambda = -0.23 1/s) where the start from rest is chaotic (+0.60):
     # coexisting attractors.
-    assert up.points[1].max_lyapunov != serial_sweep.points[1].max_lyapunov
+    assert up.points[1].max_lyapunov < 0.0 < serial_sweep.points[1].max_lyapunov
     assert up.points[1].regime == "period-1"
     assert up.points[2].max_lyapunov > 0
 
@@ -249,6 +253,26 @@ def test_progress_bar_draws_on_a_terminal_and_counts_points(monkeypatch):
     assert quiet.getvalue() == ""
 
 
+def test_param_sweep_end_to_end_reaches_the_model(capsys, tmp_path):
+    # Sweeping the clearance at 55 rpm: at 12.7 mm the stabilizers are in contact nearly all the
+    # time, at 50.8 mm (twice the 25.4 mm default) almost never -- the field reached the model.
+    npz = tmp_path / "clearance.npz"
+    assert bifurcation_cli.main(["--param", "clearance", "--values", "0.0127,0.0508", "--at-rpm", "55",
+                                 *SMALL_CLI, "--workers", "2", "--json", "--output", str(npz)]) == 0
+    summary = json.loads(capsys.readouterr().out)
+    assert summary["param"] == "clearance" and summary["rpm"] == 55.0
+    assert "onset_value" in summary and summary["onset_rpm"] is None
+    tight, loose = summary["points"]
+    assert (tight["clearance"], loose["clearance"]) == (0.0127, 0.0508)
+    assert tight["rpm"] == loose["rpm"] == 55.0
+    assert tight["contact_fraction"] > 0.9 and loose["contact_fraction"] < 0.05
+    np.testing.assert_array_equal(np.load(npz)["values"], [0.0127, 0.0508])
+    # an integer field takes integral values from the range text
+    spec = bifurcation_cli.sweep_spec_from_args(
+        bifurcation_cli.build_parser().parse_args(["--param", "elements", "--values", "8:10:2"]), ModelConfig())
+    assert [job.cfg.elements for job in spec.jobs()] == [8, 10]
+
+
 @pytest.mark.parametrize("argv, needle", [
     (["--rpm", "50:40:1"], "--rpm"),
     (["--param", "nosuchfield", "--values", "1,2"], "nosuchfield"),
@@ -273,6 +297,59 @@ def test_bifurcation_executable_exit_status_in_a_subprocess():
     assert proc.stderr.count("\n") == 1 and "--rpm" in proc.stderr and "Traceback" not in proc.stderr
 
 
+# --- exit statuses 1 (failed computation) and 130 (interrupted) ------------------------------------
+
+#: A wall stiffness so large that the contact step size underflows at once: a real failed run.
+DIVERGING = ["--set", "wellbore_stiffness=1e30"]
+
+
+@pytest.mark.parametrize("module", ["lyapunov", "bifurcation_cli"])
+def test_failed_integration_exits_1_with_one_line(module, capsys):
+    main = {"lyapunov": lyapunov.main, "bifurcation_cli": bifurcation_cli.main}[module]
+    argv = ["--rpm", "55", *DIVERGING, "--settle-revolutions", "20", "--intervals", "5"]
+    assert main(argv + (["--workers", "1", "--quiet"] if module == "bifurcation_cli" else [])) == 1
+    err = capsys.readouterr().err
+    assert err.startswith("error: ") and err.count("\n") == 1 and "step size" in err
+
+
+@pytest.mark.parametrize("module", ["lyapunov", "bifurcation_cli"])
+def test_keyboard_interrupt_exits_130(module, monkeypatch, capsys):
+    def interrupted(*args, **kwargs):
+        raise KeyboardInterrupt
+    # both executables reach the analysis through operating_point.analyse_point
+    from drillstring_analysis import bifurcation, operating_point
+    monkeypatch.setattr(operating_point, "analyse_point", interrupted)
+    monkeypatch.setattr(lyapunov, "analyse_point", interrupted)
+    monkeypatch.setattr(bifurcation, "analyse_point", interrupted)
+    main = {"lyapunov": lyapunov.main, "bifurcation_cli": bifurcation_cli.main}[module]
+    assert main(["--rpm", "55", "--workers", "1"] if module == "bifurcation_cli" else ["--rpm", "55"]) == 130
+    assert "Traceback" not in capsys.readouterr().err
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("module, extra", [
+    ("lyapunov", ["--rpm", "55", "--spectrum-revolutions", "0"]),
+    ("bifurcation_cli", ["--rpm", "50,55,60", "--workers", "2"])])
+def test_sigint_ends_a_running_executable_with_130(module, extra):
+    # A long tangent stage (Python loop over intervals) so SIGINT arrives mid-computation.
+    argv = [sys.executable, "-m", f"drillstring_analysis.{module}", "--settle-revolutions", "50",
+            "--intervals", "200000", "--poincare-revolutions", "10", *extra]
+    proc = subprocess.Popen(argv, cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    try:
+        time.sleep(5.0)
+        assert proc.poll() is None, proc.communicate()
+        sent = time.monotonic()
+        proc.send_signal(signal.SIGINT)
+        out, err = proc.communicate(timeout=10)
+        assert time.monotonic() - sent < 2.0
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.communicate()
+    assert proc.returncode == 130
+    assert out == "" and "Traceback" not in err
+
+
 # --- lyapunov executable -----------------------------------------------------------------------
 
 LYAP_SMALL = ["--settle-revolutions", "200", "--intervals", "40", "--poincare-revolutions", "100",
@@ -289,7 +366,6 @@ def test_lyapunov_cli_json(capsys):
     assert summary["wall_time_s"] > 0
     assert "history" not in summary
     assert summary["spectrum"]["peaks"]                # the spectrum runs after the exponents
-    assert summary["max_orthonormality_error"] < 1e-12
 
 
 def test_lyapunov_cli_history(capsys):

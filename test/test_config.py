@@ -57,16 +57,16 @@ def test_default_switches_and_choices():
     assert not cfg.has_drillpipe
 
 
-def test_derived_quantities():
+def test_derived_quantities_against_independent_values():
     cfg = ModelConfig()
-    assert cfg.shear_modulus == pytest.approx(2.1e11 / 2.6, rel=1e-15)
-    area = math.pi / 4 * (0.2286 ** 2 - 0.0762 ** 2)
-    assert cfg.collar_area == pytest.approx(area, rel=1e-15)
-    assert cfg.collar_mass == pytest.approx(7850 * area * 23, rel=1e-15)
+    # steel, E = 210 GPa and nu = 0.3: G = 80.8 GPa (handbook value)
+    assert cfg.shear_modulus == pytest.approx(80.77e9, rel=1e-3)
     # Table 3.1's imbalance "drill collar mass" m_e = 6587 kg is the collar's rho A L
     assert cfg.collar_mass == pytest.approx(6587.0, rel=5e-4)
-    # c_f = rho_f C_d D_c L / 2 (Eq. 2.7)
-    assert cfg.fluid_damping_coefficient == pytest.approx(1500 * 1.0 * 0.2286 * 23 / 2, rel=1e-15)
+    # c_f (Eq. 2.7) is linear in the mud density and vanishes without mud
+    assert cfg.replace(mud_density=3000.0).fluid_damping_coefficient == pytest.approx(
+        2 * cfg.fluid_damping_coefficient, rel=1e-15)
+    assert cfg.replace(mud_density=0.0).fluid_damping_coefficient == 0.0
     assert ModelConfig(drillpipe_length=100.0).has_drillpipe
 
 

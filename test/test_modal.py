@@ -169,6 +169,8 @@ def test_exact_tension_pendulum_against_rigid_pendulum_bound():
     # gravity stiffness is high), lowering the potential energy per unit kinetic energy.
     assert np.all(pend <= bound_hz * (1 + 1e-12))
     assert np.all(pend >= 0.98 * bound_hz)
+    # Regression value: this model's exact-tension pendulum at 10 elements (first computed with
+    # the element code of commit 9e070b5; not in the thesis, which tabulates element_top only).
     assert pend[ELEMENT_COUNTS.index(10)] == pytest.approx(0.2518, abs=1e-4)
     # ~5 % below the thesis's element_top value at 10 elements
     top10 = first_of_kind(model(elements=10).analysis, "pendulum", "x2")
@@ -442,7 +444,12 @@ def test_lateral_pairs_exactly_degenerate_and_pure():
     x2 = [mode for mode in analysis.lateral_modes if mode.plane == "x2"]
     x3 = [mode for mode in analysis.lateral_modes if mode.plane == "x3"]
     assert len(x2) == len(x3) == 2 * fe.n_nodes
-    assert [mode.omega for mode in x2] == [mode.omega for mode in x3]
+    # the x3 modes are mapped from x2 (theta2 = -du3/dx1), not solved: check that each is an
+    # eigenvector of the assembled x1-x3 block itself, K phi = omega^2 M phi
+    mass, stiffness = free_matrices(fe)
+    for mode in x3:
+        residual = stiffness @ mode.shape - mode.omega ** 2 * (mass @ mode.shape)
+        assert np.linalg.norm(residual) <= 1e-9 * np.linalg.norm(stiffness @ mode.shape) + 1e-9
     i2, i3 = fe.free_dofs_of((U2, THETA3)), fe.free_dofs_of((U3, THETA2))
     for a, b in zip(x2, x3):
         assert np.all(np.delete(a.shape, i2) == 0.0) and np.all(np.delete(b.shape, i3) == 0.0)

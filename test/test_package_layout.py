@@ -122,15 +122,6 @@ def test_rclpy_init_shutdown():
         rclpy.shutdown(context=context)
 
 
-def test_environment_from_conftest():
-    assert os.environ['RMW_IMPLEMENTATION'] == 'rmw_fastrtps_cpp'
-    assert 1 <= int(os.environ['ROS_DOMAIN_ID']) <= 232
-    assert sys.prefix in os.environ['AMENT_PREFIX_PATH'].split(os.pathsep)
-    if os.environ.get('DRILLSTRING_DDS_PROFILE') is None:
-        assert Path(os.environ['FASTDDS_DEFAULT_PROFILES_FILE']) == PROFILE
-        assert Path(os.environ['FASTRTPS_DEFAULT_PROFILES_FILE']) == PROFILE
-
-
 # --------------------------------------------------------------------------- DDS profile
 
 def _local(tag):
@@ -272,3 +263,6 @@ def test_declared_public_api_resolves(package):
         assert getattr(module, name).__name__ == name
     with pytest.raises(AttributeError, match='no_such_name'):
         getattr(module, 'no_such_name')
+    # an exported name must not shadow a submodule (`from drillstring_sim import simulate`)
+    submodules = {p.stem for p in Path(module.__file__).parent.glob('*.py')}
+    assert not set(module.__all__) & submodules
