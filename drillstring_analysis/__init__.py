@@ -2,7 +2,7 @@
 spectra, operating points and bifurcation sweeps (no ROS import).
 
 Generic (any :class:`TangentFlow` or any sampled signal): ``lyapunov_estimator``, ``poincare``,
-``spectrum``.  Drill-string adapters: ``drillstring_flow`` (the modal model as a TangentFlow),
+``spectrum``, ``reference_systems`` (Lorenz, for tests and benchmarks).  Drill-string adapters: ``drillstring_flow`` (the modal model as a TangentFlow),
 ``operating_point`` (settle, section, exponents at one rpm), ``bifurcation`` (sweeps), ``plots``.
 Executables: ``lyapunov``, ``bifurcation_cli``.
 
@@ -13,7 +13,9 @@ from importlib import import_module
 
 _EXPORTS = {
     "lyapunov_estimator": ("TangentFlow", "OdeTangentFlow", "LyapunovAccumulator", "LyapunovResult",
-                           "lyapunov_spectrum", "StreamingLyapunov"),
+                           "lyapunov_spectrum", "StreamingLyapunov", "StoppingRule", "growth_variance",
+                           "lyapunov_verdict"),
+    "reference_systems": ("LorenzFlow",),
     "poincare": ("PoincareBuffer", "PoincareClass", "classify_poincare"),
     "spectrum": ("amplitude_spectrum", "dominant_peaks", "spectrum_summary"),
     "drillstring_flow": ("DrillstringTangentFlow",),

@@ -6,8 +6,12 @@
 
 Settles for N_s revolutions from rest, then integrates the variational equations over N_t
 intervals of Delta t revolutions (thesis defaults 2000, 500, 0.1).  ``--json`` prints at least
-``max_lyapunov`` [1/s], ``exponents``, ``regime``, ``converged`` and ``wall_time_s``; with
-``--history`` also the running estimate per interval.  A spectrum of the midspan displacement
+``max_lyapunov`` [1/s], ``max_lyapunov_ci`` ([low, high], 1/s, at ``ci_level``), ``stderr``
+[1/s], ``intervals``, ``stopped_by``, ``lyapunov_verdict`` (chaotic / periodic only when the
+interval excludes 0), ``verdict_reason``, ``exponents``, ``regime``, ``converged`` and
+``wall_time_s``; with ``--history`` also the running estimate per interval.  ``--target-ci
+0.05`` (or ``--rel-ci 0.1``) continues past ``--intervals`` until the interval is that narrow
+or ``--max-intervals`` / ``--max-wall-time`` is reached.  A spectrum of the midspan displacement
 is included (``--spectrum-revolutions 0`` skips it).
 """
 from __future__ import annotations
@@ -36,7 +40,11 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def format_text(summary: dict) -> str:
+    low, high = summary["max_lyapunov_ci"]
+    interval = (f"[{low:+.4f}, {high:+.4f}]" if low is not None else "undefined")
     lines = [f"rpm {summary['rpm']:g}: lambda_max = {summary['max_lyapunov']:+.4f} 1/s -> {summary['regime']}",
+             f"{100 * summary['ci_level']:g} % interval {interval} 1/s over {summary['intervals']} intervals "
+             f"(stopped by {summary['stopped_by']}): {summary['lyapunov_verdict']} -- {summary['verdict_reason']}",
              "exponents [1/s]: " + ", ".join(f"{e:+.4f}" for e in summary["exponents"]),
              f"converged: {summary['converged']} (relative spread {summary['convergence']})",
              f"Poincare spread {summary['poincare_spread']:.3g}, contact fraction {summary['contact_fraction']:.3f}"]

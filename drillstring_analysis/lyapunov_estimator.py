@@ -8,6 +8,25 @@ factorisation -- the numerically stable equivalent of the Gram-Schmidt procedure
 
     lambda_i = sum_m ln |R_ii^(m)| / (t - t0)        [1/s].
 
+**Uncertainty.**  The cumulative log stretch ``S(t) = sum ln R_11`` of a chaotic flow is
+``lambda t`` plus a diffusive part (variance ``D t``) plus a bounded part ``B`` (how the
+tangent vector's length happens to stand relative to its typical value at the current point
+of the attractor): ``lambda_hat = S(T) / T`` has variance ``D / T + c / T^2`` with
+``c = 2 Var(B)``.  The per-interval growth rates are strongly anti-correlated by ``B`` (their
+autocovariance oscillates and nearly cancels), so naive, batch-means and kernel estimates of
+the error are far off at the run lengths used here (batch means overstate it 2.5-4x on Lorenz
+and the drill string).  :func:`growth_variance` instead fits the variogram of ``S`` -- the
+mean square of ``S(t + tau) - S(t) - lambda_hat tau`` over all windows -- with
+``D tau + c`` (corrected for the centering) over lags from 1/50 to 1/3 of the run, and reports ``sqrt(D T + c) / T`` as
+the standard error, with a normal-quantile interval at the stated level.
+``bench/lyapunov_coverage.py`` measures its coverage; a regime verdict is "chaotic" or
+"periodic" only when the interval excludes zero.
+
+**Stopping.**  :class:`StoppingRule` lets :func:`lyapunov_spectrum` continue past
+``n_intervals`` in chunks until the interval on lambda_1 is narrow enough (absolute
+``target_ci`` [1/s] or relative ``rel_ci``), or an interval / wall-time limit is reached;
+``LyapunovResult.stopped_by`` says which.
+
 Two front ends share one :class:`LyapunovAccumulator`:
 
 * :func:`lyapunov_spectrum` -- batch: settle, then integrate ``n_intervals`` intervals.
@@ -22,11 +41,13 @@ from __future__ import annotations
 
 import abc
 import math
+import time
 from collections import deque
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Callable
 
 import numpy as np
+from scipy import stats
 
 #: Default re-orthonormalisation interval Delta t [s].
 DEFAULT_INTERVAL_S = 1.0
@@ -52,15 +73,32 @@ BOUNDARY_REL_TOL = 1e-9
 #: Default number of intervals the streaming estimator keeps in its history (bounded memory
 #: for long-running nodes).
 DEFAULT_STREAM_HISTORY_CAPACITY = 100_000
+#: Default confidence level of the interval on each exponent.
+DEFAULT_CI_LEVEL = 0.95
+#: Fewest intervals for an interval estimate (the variogram needs lags up to a third of the run).
+MIN_CI_INTERVALS = 30
+#: Lags of the variogram fit, as fractions of the run: from 1/50 (at least 2 intervals, past
+#: most of the short-range anti-correlation) to 1/3 (enough windows per lag).
+VARIOGRAM_LAG_FRACTIONS = (1.0 / 50.0, 1.0 / 3.0)
+#: Number of lags (log-spaced) in the fit.
+VARIOGRAM_LAGS = 24
+#: At most this many windows per lag (evenly strided), so the cost is bounded on long records.
+VARIOGRAM_MAX_WINDOWS = 20_000
+#: Verdicts of :func:`lyapunov_verdict`.
+VERDICTS = ("chaotic", "periodic", "undetermined")
+#: Values of ``LyapunovResult.stopped_by``.
+STOP_REASONS = ("intervals", "target_ci", "rel_ci", "max_intervals", "time_limit", "stream")
 
 
 class TangentFlow(abc.ABC):
     """A dynamical system that can advance its state together with tangent vectors.
 
-    Attributes:
-        dim: dimension ``n`` of the tangent space.  The state may carry extra entries that
-            are not perturbed (e.g. the spindle angle, a known function of time); the flow
-            knows which entries form the tangent space.
+    Attributes
+    ----------
+    dim : int
+        Dimension ``n`` of the tangent space.  The state may carry extra entries that are
+        not perturbed (e.g. the spindle angle, a known function of time); the flow knows
+        which entries form the tangent space.
     """
 
     dim: int
@@ -92,12 +130,17 @@ class OdeTangentFlow(TangentFlow):
     ``(x, Q)``; the state part of the scheme does not depend on ``Q``, so a state advanced
     with or without tangent vectors is bit-identical.
 
-    Args:
-        f: right-hand side, ``f(t [s], x) -> dx/dt``.
-        jac: Jacobian of the first ``dim`` components of ``f`` with respect to the first
-            ``dim`` components of ``x``, ``jac(t, x) -> (dim, dim)`` array [1/s].
-        dim: tangent dimension ``n``.
-        max_step: largest RK4 substep [s].
+    Parameters
+    ----------
+    f : callable
+        Right-hand side, ``f(t [s], x) -> dx/dt``.
+    jac : callable
+        Jacobian of the first ``dim`` components of ``f`` with respect to the first ``dim``
+        components of ``x``, ``jac(t, x) -> (dim, dim)`` array [1/s].
+    dim : int
+        Tangent dimension ``n``.
+    max_step : float
+        Largest RK4 substep [s].
     """
 
     def __init__(self, f: Callable[[float, np.ndarray], np.ndarray],
@@ -174,17 +217,42 @@ def max_off_diagonal_of_gram(Q: np.ndarray) -> float:
 class LyapunovResult:
     """Outcome of a Lyapunov-exponent estimate.
 
-    Attributes:
-        exponents: ``(k,)`` estimated exponents [1/s], in QR column order (largest first once
-            the tangent vectors have aligned).
-        history_t: ``(n_intervals,)`` time at the end of each interval [s].
-        history: ``(n_intervals, k)`` running estimates after each interval [1/s].
-        orthonormality_error: ``(n_intervals,)`` largest |off-diagonal| of ``Q^T Q`` after each
-            re-orthonormalisation (dimensionless; thesis Fig. 4.8).
-        converged: whether :meth:`LyapunovAccumulator.convergence` met the tolerance.
-        convergence: the relative convergence measure (dimensionless; ``inf`` if undefined).
-        final_state: state at ``final_time``.
-        final_time: time of the last state [s].
+    Attributes
+    ----------
+    exponents : ndarray, shape (k,)
+        Estimated exponents [1/s], in QR column order (largest first once the tangent
+        vectors have aligned).
+    history_t : ndarray, shape (n_recorded,)
+        Time at the end of each recorded interval [s].
+    history : ndarray, shape (n_recorded, k)
+        Running estimates after each interval [1/s].
+    orthonormality_error : ndarray, shape (n_recorded,)
+        Largest |off-diagonal| of ``Q^T Q`` after each re-orthonormalisation (dimensionless;
+        thesis Fig. 4.8).
+    converged : bool
+        Whether :meth:`LyapunovAccumulator.convergence` met the tolerance.
+    convergence : float
+        The relative convergence measure (dimensionless; ``inf`` if undefined).
+    final_state : ndarray
+        State at ``final_time``.
+    final_time : float
+        Time of the last state [s].
+    stderr : ndarray, shape (k,)
+        Standard error of each exponent [1/s] (:func:`growth_variance`); NaN with fewer than
+        :data:`MIN_CI_INTERVALS` intervals.
+    ci_low, ci_high : ndarray, shape (k,)
+        Confidence interval of each exponent at ``ci_level`` [1/s] (NaN when undefined).
+    ci_level : float
+        Confidence level of the interval (e.g. 0.95).
+    intervals : int
+        Renormalisation intervals in the estimate.
+    stopped_by : str
+        Why the run ended, one of :data:`STOP_REASONS` (``"intervals"``: the fixed count;
+        ``"stream"``: a snapshot of :class:`StreamingLyapunov`, which does not stop).
+    verdict : str
+        ``"chaotic"`` (interval above 0), ``"periodic"`` (below 0) or ``"undetermined"``.
+    verdict_reason : str
+        One sentence saying why (the interval, or what is missing).
     """
 
     exponents: np.ndarray
@@ -195,19 +263,117 @@ class LyapunovResult:
     convergence: float
     final_state: np.ndarray
     final_time: float
+    stderr: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    ci_low: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    ci_high: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    ci_level: float = DEFAULT_CI_LEVEL
+    intervals: int = 0
+    stopped_by: str = "intervals"
+    verdict: str = "undetermined"
+    verdict_reason: str = "no estimate"
+
+    @property
+    def max_lyapunov(self) -> float:
+        """lambda_1 [1/s]."""
+        return float(self.exponents[0])
+
+    @property
+    def max_lyapunov_ci(self) -> tuple[float, float]:
+        """(low, high) of lambda_1's interval [1/s]; NaN when undefined."""
+        return (float(self.ci_low[0]), float(self.ci_high[0])) if len(self.ci_low) else (math.nan, math.nan)
+
+
+def lyapunov_verdict(ci_low: float, ci_high: float, level: float = DEFAULT_CI_LEVEL) -> tuple[str, str]:
+    """Regime from the interval on lambda_1: ``(verdict, reason)``.
+
+    Parameters
+    ----------
+    ci_low, ci_high : float
+        Interval on lambda_1 [1/s]; NaN when it is undefined.
+    level : float
+        Its confidence level (for the reason text).
+
+    Returns
+    -------
+    verdict : str
+        ``"chaotic"`` if the interval lies above 0, ``"periodic"`` if below (a stable
+        periodic or steady response of the forced system), else ``"undetermined"``.
+    reason : str
+    """
+    pct = f"{100 * level:g} %"
+    if not (math.isfinite(ci_low) and math.isfinite(ci_high)):
+        return "undetermined", f"too few intervals for a {pct} interval (need {MIN_CI_INTERVALS})"
+    text = f"{pct} interval [{ci_low:+.4f}, {ci_high:+.4f}] 1/s"
+    if ci_low > 0.0:
+        return "chaotic", f"{text} lies above 0"
+    if ci_high < 0.0:
+        return "periodic", f"{text} lies below 0"
+    return "undetermined", (f"{text} contains 0: lambda_1 is near zero (e.g. quasi-periodic motion) "
+                            "or the run is too short")
+
+
+def growth_variance(log_sums: np.ndarray, interval: float, total_time: float) -> np.ndarray:
+    """Variance of ``lambda_hat = S(T) / T`` from the variogram of the cumulative log stretch.
+
+    Parameters
+    ----------
+    log_sums : ndarray, shape (n + 1, k)
+        Cumulative ``sum ln|R_ii|`` at ``n + 1`` equally spaced renormalisations (the first
+        row may be the start, 0); a recent window of the run is enough.
+    interval : float
+        Their spacing Delta t [s].
+    total_time : float
+        Length ``T`` of the whole run the estimate is over [s].
+
+    Returns
+    -------
+    ndarray, shape (k,)
+        ``(D T + c) / T^2`` [1/s^2], with ``D`` [1/s] and ``c`` [-] the least-squares fit
+        ``D tau (1 - tau/W) + c (1 + (tau/W)^2)`` of ``mean (S(t + tau) - S(t) - lambda_w tau)^2``
+        over log-spaced lags ``tau`` (fractions :data:`VARIOGRAM_LAG_FRACTIONS` of the
+        window length ``W``; ``lambda_w`` the window's mean rate, whose use gives the
+        ``tau/W`` terms), both clipped at 0.  NaN with fewer than
+        :data:`MIN_CI_INTERVALS` intervals.
+    """
+    s = np.asarray(log_sums, dtype=float)
+    n = len(s) - 1
+    if n < MIN_CI_INTERVALS:
+        return np.full(s.shape[1], np.nan)
+    rate = (s[-1] - s[0]) / (n * interval)
+    lo = max(2, int(n * VARIOGRAM_LAG_FRACTIONS[0]))
+    hi = max(lo + 2, int(n * VARIOGRAM_LAG_FRACTIONS[1]))
+    lags = np.unique(np.geomspace(lo, hi, VARIOGRAM_LAGS).astype(int))
+    stride = max(1, n // VARIOGRAM_MAX_WINDOWS)
+    variogram = np.array([np.mean((s[lag::stride] - s[:len(s) - lag:stride] - rate * lag * interval) ** 2, axis=0)
+                          for lag in lags])
+    # Centering on the window's own rate takes D tau^2 / W from the diffusive part and adds
+    # c (tau / W)^2 to the bounded one: fit those shapes, not D tau + c, or D comes out low.
+    tau = lags * interval
+    share = tau / (n * interval)
+    design = np.column_stack([tau * (1.0 - share), 1.0 + share ** 2])
+    (diffusion, offset), *_ = np.linalg.lstsq(design, variogram, rcond=None)
+    return (np.maximum(diffusion, 0.0) * total_time + np.maximum(offset, 0.0)) / total_time ** 2
 
 
 class LyapunovAccumulator:
-    """Running sums of ``ln |R_ii|`` and the per-interval history (thesis Eq. 2.58).
+    """Running sums of ``ln |R_ii|``, their batch means and the per-interval history
+    (thesis Eq. 2.58).
 
-    Args:
-        k: number of exponents (tangent vectors).
-        t0: time the accumulation starts [s] (denominator ``t - t0`` of Eq. 2.58).
-        history_capacity: keep only the last this-many intervals of history (``None``:
-            unbounded).  The exponents themselves always use the full sums.
+    Parameters
+    ----------
+    k : int
+        Number of exponents (tangent vectors).
+    t0 : float
+        Time the accumulation starts [s] (denominator ``t - t0`` of Eq. 2.58).
+    history_capacity : int, optional
+        Keep only the last this-many intervals of history (``None``: unbounded).  The
+        exponents and their intervals always use the full run.
+    ci_level : float
+        Confidence level of the intervals.
     """
 
-    def __init__(self, k: int, t0: float, history_capacity: int | None = None):
+    def __init__(self, k: int, t0: float, history_capacity: int | None = None,
+                 ci_level: float = DEFAULT_CI_LEVEL):
         if k < 1:
             raise ValueError(f"k must be >= 1, got {k}")
         self.k = int(k)
@@ -215,6 +381,11 @@ class LyapunovAccumulator:
         self.t_last = float(t0)
         self.log_sums = np.zeros(self.k)
         self.intervals_done = 0
+        if not 0.0 < ci_level < 1.0:
+            raise ValueError(f"ci_level must be in (0, 1), got {ci_level}")
+        self.ci_level = float(ci_level)
+        self._log_sum_history: deque = deque(maxlen=history_capacity)
+        self._stderr_cache: tuple[int, np.ndarray] = (-1, np.zeros(0))
         self._history_t: deque = deque(maxlen=history_capacity)
         self._history: deque = deque(maxlen=history_capacity)
         self._ortho: deque = deque(maxlen=history_capacity)
@@ -227,8 +398,9 @@ class LyapunovAccumulator:
         Q, R = orthonormalise(Y)
         # A vanished tangent direction would give ln 0; clamp to the smallest normal float
         # so the sums stay finite (its exponent then reads as "very negative").
-        stretch = np.maximum(np.abs(np.diag(R)), np.finfo(float).tiny)
-        self.log_sums += np.log(stretch)
+        stretch = np.log(np.maximum(np.abs(np.diag(R)), np.finfo(float).tiny))
+        self.log_sums += stretch
+        self._log_sum_history.append(self.log_sums.copy())
         self.t_last = float(t)
         self.intervals_done += 1
         self._history_t.append(self.t_last)
@@ -243,6 +415,32 @@ class LyapunovAccumulator:
         if self.intervals_done == 0 or elapsed <= 0.0:
             return np.full(self.k, np.nan)
         return self.log_sums / elapsed
+
+    @property
+    def stderr(self) -> np.ndarray:
+        """Standard error of each exponent [1/s] (:func:`growth_variance` over the kept
+        history; NaN with fewer than :data:`MIN_CI_INTERVALS` intervals).  Cached per interval."""
+        done, cached = self._stderr_cache
+        if done != self.intervals_done:
+            sums = np.array(self._log_sum_history, dtype=float).reshape(-1, self.k)
+            if len(sums) == self.intervals_done:          # the whole run is kept: start at 0
+                sums = np.vstack([np.zeros((1, self.k)), sums])
+            interval = (self.t_last - self.t0) / max(self.intervals_done, 1)
+            cached = np.sqrt(growth_variance(sums, interval, self.t_last - self.t0))
+            self._stderr_cache = (self.intervals_done, cached)
+        return cached
+
+    def ci_half_width(self) -> float:
+        """Half-width of lambda_1's interval at :attr:`ci_level` [1/s] (NaN: too few intervals)."""
+        return float(self._half_widths()[0])
+
+    def confidence_interval(self) -> tuple[np.ndarray, np.ndarray]:
+        """``(low, high)`` of each exponent at :attr:`ci_level` [1/s] (NaN: too few intervals)."""
+        half = self._half_widths()
+        return self.exponents - half, self.exponents + half
+
+    def _half_widths(self) -> np.ndarray:
+        return stats.norm.ppf(0.5 + 0.5 * self.ci_level) * self.stderr
 
     @property
     def history_t(self) -> np.ndarray:
@@ -286,14 +484,20 @@ class LyapunovAccumulator:
     def result(self, final_state: np.ndarray, final_time: float,
                tol: float = DEFAULT_CONVERGENCE_TOL,
                window_fraction: float = DEFAULT_WINDOW_FRACTION,
-               scale_floor: float = DEFAULT_SCALE_FLOOR_PER_S) -> LyapunovResult:
+               scale_floor: float = DEFAULT_SCALE_FLOOR_PER_S,
+               stopped_by: str = "intervals") -> LyapunovResult:
         """Snapshot of the estimate as a :class:`LyapunovResult`."""
         measure = self.convergence(window_fraction, scale_floor)
+        low, high = self.confidence_interval()
+        verdict, reason = lyapunov_verdict(float(low[0]), float(high[0]), self.ci_level)
         return LyapunovResult(
             exponents=self.exponents.copy(), history_t=self.history_t,
             history=self.history, orthonormality_error=self.orthonormality_error,
             converged=bool(measure <= tol), convergence=measure,
-            final_state=np.array(final_state, dtype=float), final_time=float(final_time))
+            final_state=np.array(final_state, dtype=float), final_time=float(final_time),
+            stderr=self.stderr, ci_low=low, ci_high=high, ci_level=self.ci_level,
+            intervals=self.intervals_done, stopped_by=stopped_by,
+            verdict=verdict, verdict_reason=reason)
 
 
 def initial_tangent_vectors(dim: int, k: int, Q0: np.ndarray | None = None) -> np.ndarray:
@@ -309,20 +513,125 @@ def initial_tangent_vectors(dim: int, k: int, Q0: np.ndarray | None = None) -> n
     return orthonormalise(Q0)[0]
 
 
+@dataclass(frozen=True)
+class StoppingRule:
+    """When :func:`lyapunov_spectrum` stops.
+
+    Without a target (the default) it runs exactly ``n_intervals`` intervals (the thesis's
+    fixed N_t).  With ``target_ci`` or ``rel_ci`` the ``n_intervals`` are the first chunk; it
+    then continues in chunks of ``chunk_intervals`` until lambda_1's interval is narrow
+    enough or a limit is hit.
+
+    Attributes
+    ----------
+    target_ci : float, optional
+        Stop once the half-width of lambda_1's interval is at most this [1/s].
+    rel_ci : float, optional
+        Stop once the half-width is at most this fraction of |lambda_1| (dimensionless).
+    max_intervals : int, optional
+        Hard limit on the intervals (default with a target: 20 x ``n_intervals``).
+    max_wall_s : float, optional
+        Stop once the tangent integration has taken this long [s of wall time] (checked
+        between chunks, so the results of a run stopped by it depend on the machine).
+    chunk_intervals : int, optional
+        Intervals between checks (default: ``n_intervals // 5``, at least 1).
+    """
+
+    target_ci: float | None = None
+    rel_ci: float | None = None
+    max_intervals: int | None = None
+    max_wall_s: float | None = None
+    chunk_intervals: int | None = None
+
+    def __post_init__(self) -> None:
+        for name in ("target_ci", "rel_ci", "max_wall_s"):
+            value = getattr(self, name)
+            if value is not None and not (math.isfinite(value) and value > 0.0):
+                raise ValueError(f"{name}: must be > 0, got {value!r}")
+        for name in ("max_intervals", "chunk_intervals"):
+            value = getattr(self, name)
+            if value is not None and value < 1:
+                raise ValueError(f"{name}: must be >= 1, got {value!r}")
+
+    @property
+    def has_target(self) -> bool:
+        return self.target_ci is not None or self.rel_ci is not None
+
+    def limit(self, n_intervals: int) -> int:
+        """Most intervals a run may take: with a target ``max_intervals`` (default
+        20 x ``n_intervals``), without one ``n_intervals`` (or fewer by ``max_intervals``)."""
+        if self.has_target:
+            return self.max_intervals or 20 * n_intervals
+        return min(n_intervals, self.max_intervals or n_intervals)
+
+    def next_goal(self, done: int, n_intervals: int) -> int:
+        """Interval count of the next check, after ``done`` intervals."""
+        if self.has_target and done == 0:
+            return min(n_intervals, self.limit(n_intervals))
+        chunked = self.has_target or self.max_wall_s is not None
+        step = (self.chunk_intervals or max(1, n_intervals // 5)) if chunked else n_intervals
+        return min(done + step, self.limit(n_intervals))
+
+    def reason_to_stop(self, acc: "LyapunovAccumulator", done: int, n_intervals: int,
+                       wall_s: float) -> str | None:
+        """One of :data:`STOP_REASONS` if the run ends after ``done`` intervals and
+        ``wall_s`` [s] of tangent integration, else ``None``."""
+        half = acc.ci_half_width()
+        if self.has_target and math.isfinite(half):
+            if self.target_ci is not None and half <= self.target_ci:
+                return "target_ci"
+            if self.rel_ci is not None and half <= self.rel_ci * abs(float(acc.exponents[0])):
+                return "rel_ci"
+        if done >= self.limit(n_intervals):
+            return "max_intervals" if self.has_target or done < n_intervals else "intervals"
+        if self.max_wall_s is not None and wall_s >= self.max_wall_s:
+            return "time_limit"
+        return None
+
+
 def lyapunov_spectrum(flow: TangentFlow, x0: np.ndarray, t0: float = 0.0,
                       settle_time: float = 0.0, n_intervals: int = DEFAULT_N_INTERVALS,
                       interval: float = DEFAULT_INTERVAL_S, k: int = 1,
-                      Q0: np.ndarray | None = None,
-                      convergence_tol: float = DEFAULT_CONVERGENCE_TOL,
-                      window_fraction: float = DEFAULT_WINDOW_FRACTION,
-                      scale_floor: float = DEFAULT_SCALE_FLOOR_PER_S) -> LyapunovResult:
-    """Batch estimate of the ``k`` largest Lyapunov exponents [1/s].
+                      Q0: np.ndarray | None = None, stop: StoppingRule = StoppingRule(),
+                      ci_level: float = DEFAULT_CI_LEVEL,
+                      convergence_tol: float = DEFAULT_CONVERGENCE_TOL) -> LyapunovResult:
+    """Batch estimate of the ``k`` largest Lyapunov exponents [1/s] with confidence intervals.
 
     The state is first integrated alone for ``settle_time`` [s] (``flow.advance_state``) so
-    it reaches the attractor, then state and tangent vectors are integrated for
-    ``n_intervals`` intervals of ``interval`` [s], re-orthonormalising after each.  Interval
-    ``m`` ends at ``t_start + m * interval`` (computed, not accumulated, so the boundaries
-    match :class:`StreamingLyapunov`'s).
+    it reaches the attractor, then state and tangent vectors are integrated over intervals
+    of ``interval`` [s], re-orthonormalising after each: ``n_intervals`` of them, or more
+    under a :class:`StoppingRule` with a target.  Interval ``m`` ends at
+    ``t_start + m * interval`` (computed, not accumulated, so the boundaries match
+    :class:`StreamingLyapunov`'s and a run continued in chunks is bit-identical to one run).
+
+    Parameters
+    ----------
+    flow : TangentFlow
+        The system.
+    x0 : array_like
+        Initial state.
+    t0 : float
+        Initial time [s].
+    settle_time : float
+        State-only integration before the exponents start [s].
+    n_intervals : int
+        Renormalisation intervals (the first chunk under a target).
+    interval : float
+        Renormalisation interval Delta t [s].
+    k : int
+        Number of exponents.
+    Q0 : ndarray, shape (dim, k), optional
+        Initial tangent vectors (orthonormalised; default: identity columns, Eq. 2.54).
+    stop : StoppingRule
+        When to stop (default: after exactly ``n_intervals``).
+    ci_level : float
+        Confidence level of the intervals.
+    convergence_tol : float
+        Tolerance of the relative-spread convergence measure (``converged``).
+
+    Returns
+    -------
+    LyapunovResult
     """
     if n_intervals < 1 or not interval > 0.0 or settle_time < 0.0:
         raise ValueError("need n_intervals >= 1, interval > 0 s and settle_time >= 0 s")
@@ -332,14 +641,17 @@ def lyapunov_spectrum(flow: TangentFlow, x0: np.ndarray, t0: float = 0.0,
     if settle_time > 0.0:
         x = flow.advance_state(t_start, x, settle_time)
         t_start += settle_time
-    acc = LyapunovAccumulator(k, t_start)
-    t = t_start
-    for m in range(1, n_intervals + 1):
-        t_end = t_start + m * interval
-        x, Y = flow.advance(t, x, Q, t_end - t)
-        Q = acc.renormalise(t_end, Y)
-        t = t_end
-    return acc.result(x, t, convergence_tol, window_fraction, scale_floor)
+    acc = LyapunovAccumulator(k, t_start, ci_level=ci_level)
+    wall0 = time.perf_counter()
+    t, m, stopped_by = t_start, 0, None
+    while stopped_by is None:
+        for m in range(m + 1, stop.next_goal(m, n_intervals) + 1):
+            t_end = t_start + m * interval
+            x, Y = flow.advance(t, x, Q, t_end - t)
+            Q = acc.renormalise(t_end, Y)
+            t = t_end
+        stopped_by = stop.reason_to_stop(acc, m, n_intervals, time.perf_counter() - wall0)
+    return acc.result(x, t, convergence_tol, stopped_by=stopped_by)
 
 
 class StreamingLyapunov:
@@ -367,24 +679,41 @@ class StreamingLyapunov:
     settling period starts again -- a gap usually means the simulation was restarted or
     reconfigured, so the old tangent vectors and sums no longer describe its trajectory.
 
-    Args:
-        flow: the model's tangent flow.
-        interval: re-orthonormalisation interval [s].
-        k: number of exponents.
-        settle_time: time after the first sample during which samples only update the state
-            (transient) [s].
-        max_gap: largest accepted time between samples before a reset [s].
-        Q0: initial tangent vectors (default: identity columns, Eq. 2.54).
-        history_capacity: intervals of history kept (bounded memory).
-        convergence_tol: tolerance of ``converged`` (see
-            :meth:`LyapunovAccumulator.convergence`).
+    **Uncertainty.**  The same batch-means interval as the batch estimator, in O(1) memory:
+    :attr:`max_lyapunov_ci` ``(low, high)`` [1/s], :attr:`stderr` [1/s], :attr:`verdict`
+    and :attr:`verdict_reason`; :meth:`result` carries them all (see :class:`LyapunovResult`).
+    They are NaN / ``"undetermined"`` until :data:`MIN_CI_INTERVALS` intervals are done and reset
+    with the estimator.
+
+    Parameters
+    ----------
+    flow : TangentFlow
+        The model's tangent flow.
+    interval : float
+        Re-orthonormalisation interval [s].
+    k : int
+        Number of exponents.
+    settle_time : float
+        Time after the first sample during which samples only update the state (transient) [s].
+    max_gap : float
+        Largest accepted time between samples before a reset [s].
+    Q0 : ndarray, optional
+        Initial tangent vectors (default: identity columns, Eq. 2.54).
+    history_capacity : int, optional
+        Intervals of history kept (bounded memory); the estimate and its interval always
+        use the whole run since the last reset.
+    convergence_tol : float
+        Tolerance of ``converged`` (see :meth:`LyapunovAccumulator.convergence`).
+    ci_level : float
+        Confidence level of the intervals.
     """
 
     def __init__(self, flow: TangentFlow, interval: float, k: int = 1,
                  settle_time: float = 0.0, max_gap: float = math.inf,
                  Q0: np.ndarray | None = None,
                  history_capacity: int | None = DEFAULT_STREAM_HISTORY_CAPACITY,
-                 convergence_tol: float = DEFAULT_CONVERGENCE_TOL):
+                 convergence_tol: float = DEFAULT_CONVERGENCE_TOL,
+                 ci_level: float = DEFAULT_CI_LEVEL):
         if not interval > 0.0 or settle_time < 0.0 or not max_gap > 0.0:
             raise ValueError("need interval > 0 s, settle_time >= 0 s and max_gap > 0 s")
         self.flow = flow
@@ -394,6 +723,9 @@ class StreamingLyapunov:
         self.max_gap = float(max_gap)
         self.history_capacity = history_capacity
         self.convergence_tol = float(convergence_tol)
+        if not 0.0 < ci_level < 1.0:
+            raise ValueError(f"ci_level must be in (0, 1), got {ci_level}")
+        self.ci_level = float(ci_level)
         self._Q_initial = initial_tangent_vectors(flow.dim, self.k, Q0)
         self.rejected_count = 0
         self.reset_count = 0
@@ -424,7 +756,7 @@ class StreamingLyapunov:
         self._t_start = t
         self._Q = self._Q_initial.copy()
         self._next_boundary_index = 1
-        self._acc = LyapunovAccumulator(self.k, t, self.history_capacity)
+        self._acc = LyapunovAccumulator(self.k, t, self.history_capacity, self.ci_level)
 
     def _next_boundary(self) -> float:
         return self._t_start + self._next_boundary_index * self.interval
@@ -496,6 +828,30 @@ class StreamingLyapunov:
         """End time of each recorded interval [s]."""
         return np.zeros(0) if self._acc is None else self._acc.history_t
 
+    @property
+    def stderr(self) -> np.ndarray:
+        """Standard error of each exponent [1/s]; NaN until :data:`MIN_CI_INTERVALS` intervals."""
+        return np.full(self.k, np.nan) if self._acc is None else self._acc.stderr
+
+    @property
+    def max_lyapunov_ci(self) -> tuple[float, float]:
+        """``(low, high)`` of lambda_1's interval at :attr:`ci_level` [1/s]; NaN until defined."""
+        if self._acc is None:
+            return math.nan, math.nan
+        low, high = self._acc.confidence_interval()
+        return float(low[0]), float(high[0])
+
+    @property
+    def verdict(self) -> str:
+        """``"chaotic"`` / ``"periodic"`` when lambda_1's interval excludes 0, else
+        ``"undetermined"`` (see :func:`lyapunov_verdict`)."""
+        return lyapunov_verdict(*self.max_lyapunov_ci, self.ci_level)[0]
+
+    @property
+    def verdict_reason(self) -> str:
+        """Why :attr:`verdict` is what it is (one sentence)."""
+        return lyapunov_verdict(*self.max_lyapunov_ci, self.ci_level)[1]
+
     def convergence(self, window_fraction: float = DEFAULT_WINDOW_FRACTION,
                     scale_floor: float = DEFAULT_SCALE_FLOOR_PER_S) -> float:
         """See :meth:`LyapunovAccumulator.convergence`; ``inf`` before accumulation."""
@@ -513,7 +869,9 @@ class StreamingLyapunov:
         x_last = np.zeros(0) if self._x_last is None else self._x_last
         t_last = math.nan if self._t_last is None else self._t_last
         if self._acc is None:
-            return LyapunovResult(np.full(self.k, np.nan), np.zeros(0),
-                                  np.zeros((0, self.k)), np.zeros(0), False, math.inf,
-                                  np.array(x_last, dtype=float), t_last)
-        return self._acc.result(x_last, t_last, self.convergence_tol)
+            nan = np.full(self.k, np.nan)
+            return LyapunovResult(nan, np.zeros(0), np.zeros((0, self.k)), np.zeros(0), False, math.inf,
+                                  np.array(x_last, dtype=float), t_last, stderr=nan, ci_low=nan,
+                                  ci_high=nan, ci_level=self.ci_level,
+                                  verdict_reason="no interval completed yet")
+        return self._acc.result(x_last, t_last, self.convergence_tol, stopped_by="stream")

@@ -5,7 +5,11 @@ The procedure follows the thesis (§2.5, §4.1): start from rest (or a given sta
 revolution at a fixed spindle phase (the Poincare section; the last ``poincare_revolutions``
 are kept), then integrate the variational equations for ``intervals`` intervals of
 ``interval_revolutions`` revolutions each, re-orthonormalising at every interval.  The regime
-combines the Poincare classifier with the sign of lambda_max.
+combines the Poincare classifier with the sign of lambda_max (as the thesis does, so its onsets
+are reproduced); ``lyapunov_verdict`` is the stricter reading of lambda_max alone: "chaotic" or
+"periodic" only when its confidence interval excludes zero.  With ``target_ci`` / ``rel_ci``
+the tangent stage continues past ``intervals`` until that interval is narrow enough
+(:class:`~drillstring_analysis.lyapunov_estimator.StoppingRule`).
 """
 from __future__ import annotations
 
@@ -21,7 +25,7 @@ from drillstring_sim.dynamics import ModalSystem
 
 from . import poincare, spectrum
 from .drillstring_flow import DrillstringTangentFlow
-from .lyapunov_estimator import lyapunov_spectrum
+from .lyapunov_estimator import DEFAULT_CI_LEVEL, StoppingRule, lyapunov_spectrum
 
 __all__ = ["AnalysisSettings", "PointResult", "analyse_point", "classify_regime",
            "add_settings_arguments", "settings_from_args"]
@@ -39,6 +43,11 @@ class AnalysisSettings:
     poincare_phase_rad: float = 0.0      # spindle phase of the section [rad]
     spectrum_revolutions: float = 0.0    # > 0: also sample the midspan for a spectrum
     spectrum_rate_hz: float = 20.0       # sample rate of that record [Hz]
+    ci_level: float = DEFAULT_CI_LEVEL   # confidence level of the interval on lambda
+    target_ci: float | None = None       # 1/s: continue until lambda_max's half-width is this small
+    rel_ci: float | None = None          # -: ... or this fraction of |lambda_max|
+    max_intervals: int | None = None     # limit with a target (default 20 x intervals)
+    max_wall_s: float | None = None      # s of wall time for the tangent stage
 
     def __post_init__(self) -> None:
         checks = {"settle_revolutions": self.settle_revolutions >= 0,
@@ -51,6 +60,14 @@ class AnalysisSettings:
         for name, ok in checks.items():
             if not ok or not np.isfinite(getattr(self, name)):
                 raise ValueError(f"{name}: invalid value {getattr(self, name)!r}")
+        if not 0.0 < self.ci_level < 1.0:
+            raise ValueError(f"ci_level: must be in (0, 1), got {self.ci_level!r}")
+        self.stopping_rule()     # validates target_ci, rel_ci, max_intervals, max_wall_s
+
+    def stopping_rule(self) -> StoppingRule:
+        """The tangent stage's :class:`StoppingRule`."""
+        return StoppingRule(target_ci=self.target_ci, rel_ci=self.rel_ci,
+                            max_intervals=self.max_intervals, max_wall_s=self.max_wall_s)
 
 
 @dataclass
@@ -72,9 +89,17 @@ class PointResult:
     final_state: np.ndarray
     wall_time_s: float
     spectrum: dict | None = None
+    max_lyapunov_ci: tuple[float, float] = (float("nan"), float("nan"))   # 1/s, at ci_level
+    stderr: float = float("nan")        # 1/s, of lambda_max
+    ci_level: float = DEFAULT_CI_LEVEL
+    intervals: int = 0                  # renormalisation intervals done
+    stopped_by: str = "intervals"       # see lyapunov_estimator.STOP_REASONS
+    lyapunov_verdict: str = "undetermined"   # chaotic / periodic / undetermined, from the interval
+    verdict_reason: str = ""
 
     @property
     def max_lyapunov(self) -> float:
+        """lambda_max [1/s]."""
         return float(self.exponents[0])
 
     def summary(self, history: bool = False) -> dict:
@@ -85,6 +110,10 @@ class PointResult:
                "poincare_spread": float(self.poincare_spread),
                "contact_fraction": float(self.contact_fraction),
                "max_orthonormality_error": float(np.max(self.orthonormality_error, initial=0.0)),
+               "max_lyapunov_ci": [_finite_or_none(v) for v in self.max_lyapunov_ci],
+               "stderr": _finite_or_none(self.stderr), "ci_level": self.ci_level,
+               "intervals": self.intervals, "stopped_by": self.stopped_by,
+               "lyapunov_verdict": self.lyapunov_verdict, "verdict_reason": self.verdict_reason,
                "wall_time_s": self.wall_time_s}
         if self.spectrum is not None:
             out["spectrum"] = self.spectrum
@@ -92,6 +121,10 @@ class PointResult:
             out["history_t_s"] = self.history_t.tolist()
             out["history"] = self.history[:, 0].tolist()
         return out
+
+
+def _finite_or_none(value: float) -> float | None:
+    return float(value) if np.isfinite(value) else None
 
 
 def classify_regime(points: np.ndarray, max_lyapunov: float) -> poincare.PoincareClass:
@@ -116,8 +149,9 @@ def analyse_point(cfg: ModelConfig, rpm: float, settings: AnalysisSettings = Ana
     contact = max(settle.stats["contact_fraction_upper"], settle.stats["contact_fraction_lower"])
     final = settle.final
     flow = DrillstringTangentFlow(system, rpm)
-    lyap = lyapunov_spectrum(flow, flow.pack(final), t0=final.t, settle_time=0.0, n_intervals=settings.intervals,
-                             interval=settings.interval_revolutions * period_s, k=settings.exponents)
+    lyap = lyapunov_spectrum(flow, flow.pack(final), t0=final.t, n_intervals=settings.intervals,
+                             interval=settings.interval_revolutions * period_s, k=settings.exponents,
+                             stop=settings.stopping_rule(), ci_level=settings.ci_level)
     spec = None
     if settings.spectrum_revolutions > 0:
         after = flow.unpack(lyap.final_state, lyap.final_time)   # z + contact flags
@@ -132,7 +166,10 @@ def analyse_point(cfg: ModelConfig, rpm: float, settings: AnalysisSettings = Ana
         regime=cls.regime if cls else ("chaotic" if lyap.exponents[0] > 0 else "non-chaotic"),
         period=cls.period if cls else None, poincare_spread=cls.spread if cls else float("nan"),
         contact_fraction=contact, final_state=np.asarray(lyap.final_state),
-        wall_time_s=time.perf_counter() - wall0, spectrum=spec)
+        wall_time_s=time.perf_counter() - wall0, spectrum=spec,
+        max_lyapunov_ci=lyap.max_lyapunov_ci, stderr=float(lyap.stderr[0]), ci_level=lyap.ci_level,
+        intervals=lyap.intervals, stopped_by=lyap.stopped_by, lyapunov_verdict=lyap.verdict,
+        verdict_reason=lyap.verdict_reason)
 
 
 # --- command-line options of the settings (shared by the lyapunov and bifurcation executables) ----
@@ -149,6 +186,16 @@ def add_settings_arguments(parser: argparse.ArgumentParser,
     g.add_argument("--poincare-revolutions", type=int, default=defaults.poincare_revolutions,
                    help="section points kept (last revolutions of the settling run)")
     g.add_argument("--phase", type=float, default=defaults.poincare_phase_rad, help="section phase [rad]")
+    g.add_argument("--ci-level", type=float, default=defaults.ci_level,
+                   help="confidence level of the interval on lambda (default %(default)s)")
+    g.add_argument("--target-ci", type=float, default=defaults.target_ci, metavar="PER_S",
+                   help="continue past --intervals until lambda_max's half-width is at most this [1/s]")
+    g.add_argument("--rel-ci", type=float, default=defaults.rel_ci, metavar="FRACTION",
+                   help="... or at most this fraction of |lambda_max|")
+    g.add_argument("--max-intervals", type=int, default=defaults.max_intervals,
+                   help="limit with a target (default 20 x --intervals)")
+    g.add_argument("--max-wall-time", type=float, default=defaults.max_wall_s, metavar="SECONDS",
+                   help="wall-time limit of the tangent stage [s]")
 
 
 def settings_from_args(args: argparse.Namespace, **extra) -> AnalysisSettings:
@@ -157,4 +204,6 @@ def settings_from_args(args: argparse.Namespace, **extra) -> AnalysisSettings:
     return AnalysisSettings(settle_revolutions=args.settle_revolutions, intervals=args.intervals,
                             interval_revolutions=args.interval_revolutions, exponents=args.exponents,
                             poincare_revolutions=args.poincare_revolutions,
-                            poincare_phase_rad=args.phase, **extra)
+                            poincare_phase_rad=args.phase, ci_level=args.ci_level,
+                            target_ci=args.target_ci, rel_ci=args.rel_ci,
+                            max_intervals=args.max_intervals, max_wall_s=args.max_wall_time, **extra)

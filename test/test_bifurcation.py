@@ -366,6 +366,33 @@ def test_lyapunov_cli_json(capsys):
     assert summary["wall_time_s"] > 0
     assert "history" not in summary
     assert summary["spectrum"]["peaks"]                # the spectrum runs after the exponents
+    # the interval on lambda_max and how the run ended
+    low, high = summary["max_lyapunov_ci"]
+    assert low < summary["max_lyapunov"] < high
+    assert high - low == pytest.approx(2 * 1.959964 * summary["stderr"], rel=1e-6)
+    assert (summary["intervals"], summary["stopped_by"], summary["ci_level"]) == (40, "intervals", 0.95)
+    assert summary["lyapunov_verdict"] == ("chaotic" if low > 0 else "periodic" if high < 0 else "undetermined")
+    assert summary["verdict_reason"]
+
+
+def test_lyapunov_cli_stopping_rule(capsys):
+    # 45 rpm (period-1): a target of 0.05 1/s is reached within the 400-interval limit
+    argv = ["--rpm", "45", *LYAP_SMALL, "--spectrum-revolutions", "0", "--json", "--target-ci", "0.05",
+            "--max-intervals", "400", "--ci-level", "0.9"]
+    assert lyapunov.main(argv) == 0
+    summary = json.loads(capsys.readouterr().out)
+    low, high = summary["max_lyapunov_ci"]
+    assert summary["ci_level"] == 0.9
+    assert summary["stopped_by"] == "target_ci" and 40 <= summary["intervals"] <= 400
+    assert 0.5 * (high - low) <= 0.05
+    assert summary["lyapunov_verdict"] == "periodic" and high < 0
+    # an unreachable target stops at the limit and says so
+    assert lyapunov.main([*argv[:-4], "--target-ci", "1e-9", "--max-intervals", "60"]) == 0
+    summary = json.loads(capsys.readouterr().out)
+    assert (summary["stopped_by"], summary["intervals"]) == ("max_intervals", 60)
+    for bad, name in ((["--target-ci", "-1"], "target_ci"), (["--ci-level", "1.5"], "ci_level")):
+        assert lyapunov.main(["--rpm", "45", *LYAP_SMALL, *bad]) == 2
+        assert name in capsys.readouterr().err
 
 
 def test_lyapunov_cli_history(capsys):

@@ -7,8 +7,9 @@ import numpy as np
 import pytest
 
 from drillstring_analysis.lyapunov_estimator import (
-    LyapunovAccumulator, OdeTangentFlow, StreamingLyapunov, lyapunov_spectrum,
-    substep_count)
+    MIN_CI_INTERVALS, VERDICTS, LyapunovAccumulator, OdeTangentFlow, StoppingRule, StreamingLyapunov,
+    growth_variance, lyapunov_spectrum, lyapunov_verdict, substep_count)
+from drillstring_analysis.reference_systems import LORENZ_EXPONENTS, LorenzFlow
 
 # Lorenz system, classical parameters.
 SIGMA, RHO, BETA = 10.0, 28.0, 8.0 / 3.0
@@ -313,3 +314,127 @@ def test_history_capacity_bounds_the_history_not_the_estimate(lorenz_batch_and_t
     assert len(bounded.result().orthonormality_error) == 7
     # the exponents use the full sums, not the kept window
     np.testing.assert_array_equal(bounded.exponents, full.exponents)
+
+
+
+# --- uncertainty, verdict and stopping rule ---------------------------------------------------
+
+def test_growth_variance_matches_the_spread_of_a_synthetic_estimate():
+    # S_m = lambda t_m + sqrt(D) W(t_m) + b_m (b iid, variance v_b): the structure of a chaotic
+    # log stretch.  The variogram estimate must match the Monte-Carlo variance of S(T)/T,
+    # where naive statistics of the per-interval rates are dominated by the b terms.
+    rng = np.random.default_rng(7)
+    lam, diffusion, v_b, dt, n, runs = 0.9, 0.0125, 1.3, 0.5, 400, 400
+    t_total = n * dt
+    estimates, variances = [], []
+    for _ in range(runs):
+        walk = np.cumsum(rng.normal(0.0, math.sqrt(diffusion * dt), n))
+        s = np.concatenate([[0.0], lam * dt * np.arange(1, n + 1) + walk + rng.normal(0.0, math.sqrt(v_b), n)])
+        estimates.append(s[-1] / t_total)
+        variances.append(growth_variance(s[:, None], dt, t_total)[0])
+    empirical = np.var(estimates, ddof=1)
+    exact = (diffusion * t_total + v_b) / t_total ** 2          # b_0 = 0: one end random
+    assert empirical == pytest.approx(exact, rel=0.2)
+    assert np.mean(variances) == pytest.approx(exact, rel=0.35)  # c = 2 v_b: slightly high
+    naive = np.var(np.diff(s) / dt, ddof=1) / n                  # iid standard error squared
+    assert naive > 10 * exact                                    # what the fit avoids
+    covered = np.abs(np.array(estimates) - lam) <= 1.96 * np.sqrt(variances)
+    assert 0.90 <= covered.mean() <= 0.995
+
+
+def test_growth_variance_needs_enough_intervals():
+    assert np.isnan(growth_variance(np.zeros((MIN_CI_INTERVALS, 2)), 0.5, 10.0)).all()
+    # an exactly linear log stretch (a normal linear flow) has no error to speak of
+    assert growth_variance(np.outer(np.arange(MIN_CI_INTERVALS + 1), [0.3]), 0.5, 20.0)[0] < 1e-30
+
+
+def test_verdict_needs_the_interval_to_exclude_zero():
+    assert lyapunov_verdict(0.1, 0.5)[0] == "chaotic"
+    assert lyapunov_verdict(-0.5, -0.1)[0] == "periodic"
+    verdict, reason = lyapunov_verdict(-0.1, 0.2, 0.9)
+    assert verdict == "undetermined" and "contains 0" in reason and "90 %" in reason
+    verdict, reason = lyapunov_verdict(math.nan, math.nan)
+    assert verdict == "undetermined" and "too few" in reason
+    assert set(VERDICTS) == {"chaotic", "periodic", "undetermined"}
+
+
+@pytest.mark.parametrize("case, expected", [("lorenz", "chaotic"), ("damped", "periodic"), ("centre", "undetermined")])
+def test_result_verdict_and_interval(case, expected):
+    if case == "lorenz":
+        res = lyapunov_spectrum(LorenzFlow(), LORENZ_X0, settle_time=LORENZ_SETTLE, n_intervals=200,
+                                interval=LORENZ_INTERVAL)
+    else:
+        omega, zeta = 2.0, (0.1 if case == "damped" else 0.0)
+        A = np.array([[0.0, 1.0], [-omega ** 2, -2 * zeta * omega]])
+        res = lyapunov_spectrum(OdeTangentFlow(lambda t, x: A @ x, lambda t, x: A, dim=2, max_step=0.02),
+                                [1.0, 0.0], n_intervals=400, interval=1.0)
+    low, high = res.max_lyapunov_ci
+    assert low < res.max_lyapunov < high
+    assert res.verdict == expected, res.verdict_reason
+    assert res.intervals == len(res.history) and res.stopped_by == "intervals"
+    assert res.stderr[0] > 0 and high - low == pytest.approx(2 * 1.959964 * res.stderr[0], rel=1e-6)
+    if case == "damped":
+        assert low < -0.2 < high                  # -zeta omega
+    if case == "centre":
+        assert low < 0.0 < high                   # lambda = 0 for a centre
+
+
+def test_too_short_a_run_has_no_interval():
+    res = lyapunov_spectrum(LorenzFlow(), LORENZ_X0, n_intervals=MIN_CI_INTERVALS - 1, interval=LORENZ_INTERVAL)
+    assert np.isnan(res.max_lyapunov_ci).all() and np.isnan(res.stderr).all()
+    assert res.verdict == "undetermined" and "too few" in res.verdict_reason
+
+
+@pytest.fixture(scope="module")
+def lorenz_on_attractor():
+    return LorenzFlow().advance_state(0.0, LORENZ_X0, LORENZ_SETTLE)
+
+
+@pytest.mark.parametrize("rule, reason", [(StoppingRule(target_ci=0.05), "target_ci"),
+                                          (StoppingRule(rel_ci=0.05), "rel_ci")])
+def test_stopping_rule_runs_until_the_interval_is_narrow(lorenz_on_attractor, rule, reason):
+    flow = LorenzFlow()
+    res = lyapunov_spectrum(flow, lorenz_on_attractor, n_intervals=100, interval=LORENZ_INTERVAL, stop=rule)
+    half = 0.5 * (res.ci_high[0] - res.ci_low[0])
+    assert res.stopped_by == reason and res.intervals > 100 and (res.intervals - 100) % 20 == 0
+    assert half <= (0.05 if reason == "target_ci" else 0.05 * res.max_lyapunov)
+    # the check one chunk earlier was not yet narrow enough
+    earlier = lyapunov_spectrum(flow, lorenz_on_attractor, n_intervals=res.intervals - 20, interval=LORENZ_INTERVAL)
+    assert 0.5 * (earlier.ci_high[0] - earlier.ci_low[0]) > (0.05 if reason == "target_ci" else 0.05 * earlier.max_lyapunov)
+    # running in chunks is bit-identical to one fixed run of the same length
+    fixed = lyapunov_spectrum(flow, lorenz_on_attractor, n_intervals=res.intervals, interval=LORENZ_INTERVAL)
+    np.testing.assert_array_equal(res.exponents, fixed.exponents)
+    np.testing.assert_array_equal(res.final_state, fixed.final_state)
+    assert res.max_lyapunov_ci == fixed.max_lyapunov_ci
+
+
+def test_stopping_rule_limits(lorenz_on_attractor):
+    flow = LorenzFlow()
+    run = lambda rule, n=100: lyapunov_spectrum(flow, lorenz_on_attractor, n_intervals=n,  # noqa: E731
+                                                interval=LORENZ_INTERVAL, stop=rule)
+    capped = run(StoppingRule(target_ci=1e-6, max_intervals=260))
+    assert (capped.stopped_by, capped.intervals) == ("max_intervals", 260)
+    timed = run(StoppingRule(target_ci=1e-6, max_wall_s=1e-9))
+    assert (timed.stopped_by, timed.intervals) == ("time_limit", 100)      # checked after the first chunk
+    assert run(StoppingRule()).intervals == 100 and run(StoppingRule()).stopped_by == "intervals"
+    assert run(StoppingRule(target_ci=10.0)).stopped_by == "target_ci"     # already narrow at 100
+    assert (run(StoppingRule(max_intervals=50)).intervals, run(StoppingRule(max_intervals=50)).stopped_by) == (
+        50, "max_intervals")
+    for bad in ({"target_ci": 0.0}, {"rel_ci": -1.0}, {"max_intervals": 0}, {"max_wall_s": math.nan}):
+        with pytest.raises(ValueError, match=next(iter(bad))):
+            StoppingRule(**bad)
+
+
+def test_stream_reports_the_same_interval_as_the_batch(lorenz_batch_and_trajectory):
+    batch, times, states = lorenz_batch_and_trajectory
+    stream = StreamingLyapunov(lorenz_flow(), interval=LORENZ_INTERVAL, k=3)
+    assert np.isnan(stream.max_lyapunov_ci).all() and stream.verdict == "undetermined"
+    for t, x in zip(times, states):
+        stream.feed(t, x)
+    np.testing.assert_allclose(stream.max_lyapunov_ci, batch.max_lyapunov_ci, rtol=1e-6)
+    np.testing.assert_allclose(stream.stderr, batch.stderr, rtol=1e-6)
+    assert stream.verdict == batch.verdict == "chaotic" and "lies above 0" in stream.verdict_reason
+    res = stream.result()
+    assert res.stopped_by == "stream" and res.max_lyapunov_ci == stream.max_lyapunov_ci
+    assert res.intervals == STREAM_INTERVALS
+
