@@ -9,7 +9,7 @@ Executables: ``lyapunov``, ``bifurcation_cli``.
 The names below are the public API; they are imported on first use, so importing one light
 module (e.g. ``lyapunov_estimator``) does not load the compiled model.
 """
-from importlib import import_module
+from drillstring_sim.lazy import lazy_exports
 
 _EXPORTS = {
     "lyapunov_estimator": ("TangentFlow", "OdeTangentFlow", "LyapunovAccumulator", "LyapunovResult",
@@ -23,17 +23,4 @@ _EXPORTS = {
     "bifurcation": ("SweepSpec", "SweepResult", "PointJob", "Onset", "run_sweep", "find_onset",
                     "parse_range"),
 }
-_MODULE_OF = {name: module for module, names in _EXPORTS.items() for name in names}
-__all__ = sorted(_MODULE_OF)
-
-
-def __getattr__(name: str):
-    if name not in _MODULE_OF:
-        raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
-    value = getattr(import_module(f".{_MODULE_OF[name]}", __name__), name)
-    globals()[name] = value
-    return value
-
-
-def __dir__():
-    return sorted(set(globals()) | set(__all__))
+__all__, __getattr__, __dir__ = lazy_exports(__name__, _EXPORTS)

@@ -9,7 +9,7 @@ Executables: ``modes``, ``simulate``; ``cli`` is their shared command-line plumb
 The names below are the public API; they are imported on first use, so importing the
 configuration does not load the compiled kernels.
 """
-from importlib import import_module
+from .lazy import lazy_exports
 
 _EXPORTS = {
     "config": ("ModelConfig", "apply_overrides"),
@@ -19,17 +19,4 @@ _EXPORTS = {
     "dynamics": ("ModalSystem", "PhysicalSystem"),
     "integrator": ("Stepper", "IntegrationError"),   # integrator.simulate: the name is the executable module
 }
-_MODULE_OF = {name: module for module, names in _EXPORTS.items() for name in names}
-__all__ = sorted(_MODULE_OF)
-
-
-def __getattr__(name: str):
-    if name not in _MODULE_OF:
-        raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
-    value = getattr(import_module(f".{_MODULE_OF[name]}", __name__), name)
-    globals()[name] = value
-    return value
-
-
-def __dir__():
-    return sorted(set(globals()) | set(__all__))
+__all__, __getattr__, __dir__ = lazy_exports(__name__, _EXPORTS)

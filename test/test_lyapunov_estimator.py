@@ -438,3 +438,23 @@ def test_stream_reports_the_same_interval_as_the_batch(lorenz_batch_and_trajecto
     assert res.stopped_by == "stream" and res.max_lyapunov_ci == stream.max_lyapunov_ci
     assert res.intervals == STREAM_INTERVALS
 
+
+def test_lorenz_interval_coverage():
+    """A small version of bench/lyapunov_coverage.py: 80 runs of 100 intervals (50 s) from
+    points 20 s apart on the attractor with random initial tangent vectors; the reference is
+    one run 20 times longer.  The bench measured 98 % (100 runs) at this length."""
+    flow, rng = LorenzFlow(), np.random.default_rng(3)
+    x = flow.advance_state(0.0, LORENZ_X0, LORENZ_SETTLE)
+    reference = lyapunov_spectrum(flow, x, n_intervals=2000, interval=LORENZ_INTERVAL).max_lyapunov
+    assert reference == pytest.approx(LORENZ_EXPONENTS[0], abs=0.02)
+    estimates, errors, covered = [], [], []
+    for _ in range(80):
+        x = flow.advance_state(0.0, x, 20.0)
+        res = lyapunov_spectrum(flow, x, n_intervals=100, interval=LORENZ_INTERVAL, Q0=rng.standard_normal((3, 1)))
+        low, high = res.max_lyapunov_ci
+        estimates.append(res.max_lyapunov)
+        errors.append(res.stderr[0])
+        covered.append(low <= reference <= high)
+    assert 0.88 <= np.mean(covered) <= 1.0
+    # calibrated: the stated error matches the run-to-run spread (measured ratio 0.91)
+    assert 0.7 <= np.std(estimates, ddof=1) / np.mean(errors) <= 1.3
