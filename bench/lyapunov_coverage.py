@@ -25,7 +25,9 @@ mean half-width of the interval [1/s]; N = mean intervals per run.
 
 Systems: Lorenz (compiled RK4, Delta t = 0.5 s; N = 100 and 500 intervals, and runs that stop
 on ``target_ci``), and the drill string at 55 rpm (thesis settings: 2000 settling revolutions,
-intervals of 0.1 revolution, N = 500).
+intervals of 0.1 revolution, N = 500), as the thesis runs it and with ``--align-intervals``
+(50) intervals of tangent alignment before the sums start, which removes the start-up bias
+of a random initial tangent vector in the 20-dimensional tangent space.
 """
 from __future__ import annotations
 
@@ -60,11 +62,13 @@ class Case:
     intervals: int
     runs: int
     stop: StoppingRule = StoppingRule()
+    align: int = 0
 
     @property
     def label(self) -> str:
         rule = f", target_ci {self.stop.target_ci:g}" if self.stop.target_ci else ""
-        return f"{self.system} N={self.intervals}{rule}"
+        align = f", align {self.align}" if self.align else ""
+        return f"{self.system} N={self.intervals}{rule}{align}"
 
 
 # --- systems: a flow, start points on the attractor and the interval -------------------------------
@@ -105,9 +109,9 @@ SETUPS = {"lorenz": lorenz_setup, "drillstring": drillstring_setup}
 
 def one_run(job: tuple) -> tuple[float, float, float, float, int]:
     """(lambda, low, high, stderr, intervals) of one short run; runs in a worker."""
-    t0, x0, q0, interval, n, stop, level = job
+    t0, x0, q0, interval, n, stop, level, align = job
     res = lyapunov_spectrum(_FLOW, x0, t0=t0, n_intervals=n, interval=interval, Q0=q0, stop=stop,
-                            ci_level=level)
+                            ci_level=level, align_intervals=align)
     low, high = res.max_lyapunov_ci
     return res.max_lyapunov, low, high, float(res.stderr[0]), res.intervals
 
@@ -129,7 +133,7 @@ def run_system(system: str, cases: list[Case], long_factor: int, level: float, w
     with ProcessPoolExecutor(max_workers=workers, mp_context=ctx) as pool:
         for case in cases:
             t_case = time.perf_counter()
-            jobs = [(t, x, rng.standard_normal((_FLOW.dim, 1)), interval, case.intervals, case.stop, level)
+            jobs = [(t, x, rng.standard_normal((_FLOW.dim, 1)), interval, case.intervals, case.stop, level, case.align)
                     for t, x in starts[1:case.runs + 1]]
             out = np.array(list(pool.map(one_run, jobs, chunksize=max(1, len(jobs) // (8 * workers)))))
             rows.append(summarise(case, out, ref.max_lyapunov, time.perf_counter() - t_case))
@@ -172,6 +176,8 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--level", type=float, default=0.95)
     parser.add_argument("--workers", type=int, default=2)
     parser.add_argument("--seed", type=int, default=1)
+    parser.add_argument("--align-intervals", type=int, default=50,
+                        help="tangent alignment intervals of the aligned rows (lyapunov_spectrum align_intervals)")
     parser.add_argument("--json", help="also write the rows to this JSON file")
     return parser
 
@@ -186,8 +192,9 @@ def main(argv=None) -> int:
         rows += run_system("lorenz", cases, args.long_factor, args.level, args.workers, args.seed)
     if args.system in ("drillstring", "both"):
         print(HEADER)
-        rows += run_system("drillstring", [Case("drillstring 55 rpm", args.intervals, args.drill_runs)],
-                           args.long_factor, args.level, args.workers, args.seed)
+        cases = [Case("drillstring", args.intervals, args.drill_runs),
+                 Case("drillstring", args.intervals, args.drill_runs, align=args.align_intervals)]
+        rows += run_system("drillstring", cases, args.long_factor, args.level, args.workers, args.seed)
     print("\n" + HEADER)
     for r in rows:
         print(format_row(r))

@@ -18,7 +18,8 @@ the error are far off at the run lengths used here (batch means overstate it 2.5
 and the drill string).  :func:`growth_variance` instead fits the variogram of ``S`` -- the
 mean square of ``S(t + tau) - S(t) - lambda_hat tau`` over all windows -- with
 ``D tau + c`` (corrected for the centering) over lags from 1/50 to 1/3 of the run, and reports ``sqrt(D T + c) / T`` as
-the standard error, with a normal-quantile interval at the stated level.
+the standard error, with a Student t interval at the stated level (degrees of freedom: the
+independent windows at the fit's central lag, :func:`variogram_dof`, about 12).
 ``bench/lyapunov_coverage.py`` measures its coverage; a regime verdict is "chaotic" or
 "periodic" only when the interval excludes zero.
 
@@ -312,6 +313,21 @@ def lyapunov_verdict(ci_low: float, ci_high: float, level: float = DEFAULT_CI_LE
                             "or the run is too short")
 
 
+def variogram_lags(n: int) -> np.ndarray:
+    """Lags [intervals] of the variogram fit of an ``n``-interval record: about
+    :data:`VARIOGRAM_LAGS`, log-spaced between the fractions :data:`VARIOGRAM_LAG_FRACTIONS`."""
+    lo = max(2, int(n * VARIOGRAM_LAG_FRACTIONS[0]))
+    hi = max(lo + 2, int(n * VARIOGRAM_LAG_FRACTIONS[1]))
+    return np.unique(np.geomspace(lo, hi, VARIOGRAM_LAGS).astype(int))
+
+
+def variogram_dof(n: int) -> float:
+    """Degrees of freedom of the Student t interval from an ``n``-interval fit: the number of
+    independent windows at the fit's central (geometric-mean) lag, about 12 for any ``n``."""
+    lags = variogram_lags(max(n, MIN_CI_INTERVALS))
+    return max(1.0, n / math.sqrt(lags[0] * lags[-1]))
+
+
 def growth_variance(log_sums: np.ndarray, interval: float, total_time: float) -> np.ndarray:
     """Variance of ``lambda_hat = S(T) / T`` from the variogram of the cumulative log stretch.
 
@@ -340,9 +356,7 @@ def growth_variance(log_sums: np.ndarray, interval: float, total_time: float) ->
     if n < MIN_CI_INTERVALS:
         return np.full(s.shape[1], np.nan)
     rate = (s[-1] - s[0]) / (n * interval)
-    lo = max(2, int(n * VARIOGRAM_LAG_FRACTIONS[0]))
-    hi = max(lo + 2, int(n * VARIOGRAM_LAG_FRACTIONS[1]))
-    lags = np.unique(np.geomspace(lo, hi, VARIOGRAM_LAGS).astype(int))
+    lags = variogram_lags(n)
     stride = max(1, n // VARIOGRAM_MAX_WINDOWS)
     variogram = np.array([np.mean((s[lag::stride] - s[:len(s) - lag:stride] - rate * lag * interval) ** 2, axis=0)
                           for lag in lags])
@@ -440,7 +454,8 @@ class LyapunovAccumulator:
         return self.exponents - half, self.exponents + half
 
     def _half_widths(self) -> np.ndarray:
-        return stats.norm.ppf(0.5 + 0.5 * self.ci_level) * self.stderr
+        dof = variogram_dof(min(len(self._log_sum_history), self.intervals_done))
+        return stats.t.ppf(0.5 + 0.5 * self.ci_level, dof) * self.stderr
 
     @property
     def history_t(self) -> np.ndarray:
@@ -593,7 +608,7 @@ def lyapunov_spectrum(flow: TangentFlow, x0: np.ndarray, t0: float = 0.0,
                       settle_time: float = 0.0, n_intervals: int = DEFAULT_N_INTERVALS,
                       interval: float = DEFAULT_INTERVAL_S, k: int = 1,
                       Q0: np.ndarray | None = None, stop: StoppingRule = StoppingRule(),
-                      ci_level: float = DEFAULT_CI_LEVEL,
+                      ci_level: float = DEFAULT_CI_LEVEL, align_intervals: int = 0,
                       convergence_tol: float = DEFAULT_CONVERGENCE_TOL) -> LyapunovResult:
     """Batch estimate of the ``k`` largest Lyapunov exponents [1/s] with confidence intervals.
 
@@ -626,6 +641,11 @@ def lyapunov_spectrum(flow: TangentFlow, x0: np.ndarray, t0: float = 0.0,
         When to stop (default: after exactly ``n_intervals``).
     ci_level : float
         Confidence level of the intervals.
+    align_intervals : int
+        Intervals over which the tangent vectors are integrated and re-orthonormalised
+        *before* the sums start, so they have turned into the growing directions: the
+        estimate then lacks the start-up transient of ``ln |R_ii|`` (0, the thesis's
+        procedure, keeps it; its bias is O(1/T) and the interval does not account for it).
     convergence_tol : float
         Tolerance of the relative-spread convergence measure (``converged``).
 
@@ -641,6 +661,14 @@ def lyapunov_spectrum(flow: TangentFlow, x0: np.ndarray, t0: float = 0.0,
     if settle_time > 0.0:
         x = flow.advance_state(t_start, x, settle_time)
         t_start += settle_time
+    if align_intervals < 0:
+        raise ValueError(f"align_intervals: must be >= 0, got {align_intervals}")
+    t = t_start
+    for m in range(1, align_intervals + 1):
+        t_end = t_start + m * interval
+        x, Y = flow.advance(t, x, Q, t_end - t)
+        Q, t = orthonormalise(Y)[0], t_end
+    t_start = t
     acc = LyapunovAccumulator(k, t_start, ci_level=ci_level)
     wall0 = time.perf_counter()
     t, m, stopped_by = t_start, 0, None

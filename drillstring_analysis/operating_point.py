@@ -48,6 +48,7 @@ class AnalysisSettings:
     rel_ci: float | None = None          # -: ... or this fraction of |lambda_max|
     max_intervals: int | None = None     # limit with a target (default 20 x intervals)
     max_wall_s: float | None = None      # s of wall time for the tangent stage
+    align_intervals: int = 0             # tangent alignment before the sums (0: the thesis)
 
     def __post_init__(self) -> None:
         checks = {"settle_revolutions": self.settle_revolutions >= 0,
@@ -56,7 +57,8 @@ class AnalysisSettings:
                   "exponents": self.exponents >= 1,
                   "poincare_revolutions": self.poincare_revolutions >= 0,
                   "spectrum_revolutions": self.spectrum_revolutions >= 0,
-                  "spectrum_rate_hz": self.spectrum_rate_hz > 0}
+                  "spectrum_rate_hz": self.spectrum_rate_hz > 0,
+                  "align_intervals": self.align_intervals >= 0}
         for name, ok in checks.items():
             if not ok or not np.isfinite(getattr(self, name)):
                 raise ValueError(f"{name}: invalid value {getattr(self, name)!r}")
@@ -135,7 +137,27 @@ def classify_regime(points: np.ndarray, max_lyapunov: float) -> poincare.Poincar
 def analyse_point(cfg: ModelConfig, rpm: float, settings: AnalysisSettings = AnalysisSettings(),
                   state: integrator.IntegratorState | None = None,
                   system: ModalSystem | None = None) -> PointResult:
-    """Settle, record the Poincare section, estimate the exponents (and optionally a spectrum)."""
+    """Settle, record the Poincare section, estimate the exponents (and optionally a spectrum).
+
+    Parameters
+    ----------
+    cfg : ModelConfig
+        The model.
+    rpm : float
+        Spindle speed [rev/min].
+    settings : AnalysisSettings
+        N_s, N_t, Delta t, k, section phase, interval level and stopping rule.
+    state : IntegratorState, optional
+        Start here instead of from rest (continuation).
+    system : ModalSystem, optional
+        The model's modal system, if already built for ``cfg``.
+
+    Returns
+    -------
+    PointResult
+        Exponents [1/s] with lambda_max's interval, regime, Poincare section [m, m/s], contact
+        fraction, final state, wall time [s].
+    """
     wall0 = time.perf_counter()
     system = ModalSystem.from_config(cfg) if system is None else system
     rpm = integrator.check_rpm(rpm)
@@ -151,7 +173,8 @@ def analyse_point(cfg: ModelConfig, rpm: float, settings: AnalysisSettings = Ana
     flow = DrillstringTangentFlow(system, rpm)
     lyap = lyapunov_spectrum(flow, flow.pack(final), t0=final.t, n_intervals=settings.intervals,
                              interval=settings.interval_revolutions * period_s, k=settings.exponents,
-                             stop=settings.stopping_rule(), ci_level=settings.ci_level)
+                             stop=settings.stopping_rule(), ci_level=settings.ci_level,
+                             align_intervals=settings.align_intervals)
     spec = None
     if settings.spectrum_revolutions > 0:
         after = flow.unpack(lyap.final_state, lyap.final_time)   # z + contact flags
@@ -194,6 +217,9 @@ def add_settings_arguments(parser: argparse.ArgumentParser,
                    help="... or at most this fraction of |lambda_max|")
     g.add_argument("--max-intervals", type=int, default=defaults.max_intervals,
                    help="limit with a target (default 20 x --intervals)")
+    g.add_argument("--align-intervals", type=int, default=defaults.align_intervals,
+                   help="intervals the tangent vector turns into the growing direction before lambda "
+                        "accumulates (removes the start-up bias; 0 = the thesis's procedure)")
     g.add_argument("--max-wall-time", type=float, default=defaults.max_wall_s, metavar="SECONDS",
                    help="wall-time limit of the tangent stage [s]")
 
@@ -206,4 +232,5 @@ def settings_from_args(args: argparse.Namespace, **extra) -> AnalysisSettings:
                             poincare_revolutions=args.poincare_revolutions,
                             poincare_phase_rad=args.phase, ci_level=args.ci_level,
                             target_ci=args.target_ci, rel_ci=args.rel_ci,
-                            max_intervals=args.max_intervals, max_wall_s=args.max_wall_time, **extra)
+                            max_intervals=args.max_intervals, max_wall_s=args.max_wall_time,
+                            align_intervals=args.align_intervals, **extra)

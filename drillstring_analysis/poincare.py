@@ -155,17 +155,24 @@ class PoincareBuffer:
 class PoincareClass:
     """Classification of a Poincare point set.
 
-    Attributes:
-        regime: ``"period-n"`` (n = 1..max_period), ``"quasi-periodic"``, ``"chaotic"`` or
-            ``"insufficient-data"``.
-        period: n for a period-n regime, else ``None``.
-        spread: RMS distance of the points from their class centroid, relative to the
-            amplitude scale (classes are ``i mod n`` for period-n, all points otherwise).
-        n_clusters: number of clusters of radius ``rel_tol`` (counted on at most
-            :data:`MAX_CLUSTER_POINTS` points, stops at :data:`MAX_CLUSTERS`).
-        dimension: correlation-dimension estimate (NaN if not computed).
-        divergence: median ln growth of nearest-neighbour separation over
-            :data:`DIVERGENCE_STEPS` returns (NaN if not computed).
+    Attributes
+    ----------
+    regime : str
+        ``"period-n"`` (n = 1..max_period), ``"quasi-periodic"``, ``"chaotic"`` or
+        ``"insufficient-data"``.
+    period : int or None
+        n for a period-n regime, else ``None``.
+    spread : float
+        RMS distance of the points from their class centroid, relative to the amplitude
+        scale (dimensionless; classes are ``i mod n`` for period-n, all points otherwise).
+    n_clusters : int
+        Number of clusters of radius ``rel_tol`` (counted on at most
+        :data:`MAX_CLUSTER_POINTS` points, stops at :data:`MAX_CLUSTERS`).
+    dimension : float
+        Correlation-dimension estimate (NaN if not computed).
+    divergence : float
+        Median ln growth of nearest-neighbour separation over :data:`DIVERGENCE_STEPS`
+        returns (NaN if not computed).
     """
 
     regime: str

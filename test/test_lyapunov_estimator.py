@@ -372,7 +372,7 @@ def test_result_verdict_and_interval(case, expected):
     assert low < res.max_lyapunov < high
     assert res.verdict == expected, res.verdict_reason
     assert res.intervals == len(res.history) and res.stopped_by == "intervals"
-    assert res.stderr[0] > 0 and high - low == pytest.approx(2 * 1.959964 * res.stderr[0], rel=1e-6)
+    assert res.stderr[0] > 0 and 2 * 2.0 * res.stderr[0] < high - low < 2 * 2.5 * res.stderr[0]
     if case == "damped":
         assert low < -0.2 < high                  # -zeta omega
     if case == "centre":
@@ -458,3 +458,18 @@ def test_lorenz_interval_coverage():
     assert 0.88 <= np.mean(covered) <= 1.0
     # calibrated: the stated error matches the run-to-run spread (measured ratio 0.91)
     assert 0.7 <= np.std(estimates, ddof=1) / np.mean(errors) <= 1.3
+
+
+def test_alignment_intervals_remove_the_start_up_transient():
+    # Non-normal linear flow: lambda_1 = -0.1 1/s, but a vector started along e2 first grows
+    # (transient amplification by the coupling 10), which biases a short finite-time estimate.
+    A = np.array([[-0.1, 10.0], [0.0, -1.0]])
+    flow = OdeTangentFlow(lambda t, x: A @ x, lambda t, x: A, dim=2, max_step=0.05)
+    run = lambda align: lyapunov_spectrum(flow, [0.0, 0.0], n_intervals=40, interval=1.0,  # noqa: E731
+                                          Q0=np.array([[0.0], [1.0]]), align_intervals=align)
+    plain, aligned = run(0), run(20)
+    assert plain.max_lyapunov - (-0.1) > 0.03                    # ln(10 / 0.9) / 40 s: +0.06
+    assert abs(aligned.max_lyapunov - (-0.1)) < 1e-3
+    assert aligned.history_t[0] == pytest.approx(21.0) and aligned.intervals == 40
+    with pytest.raises(ValueError, match="align_intervals"):
+        run(-1)
