@@ -17,9 +17,9 @@ autocovariance oscillates and nearly cancels), so naive, batch-means and kernel 
 the error are far off at the run lengths used here (batch means overstate it 2.5-4x on Lorenz
 and the drill string).  :func:`growth_variance` instead fits the variogram of ``S`` -- the
 mean square of ``S(t + tau) - S(t) - lambda_hat tau`` over all windows -- with
-``D tau + c`` (corrected for the centering) over lags from 1/50 to 1/3 of the run, and reports ``sqrt(D T + c) / T`` as
+``D tau + c`` (corrected for the centering) over lags from 1/20 to 1/5 of the run, and reports ``sqrt(D T + c) / T`` as
 the standard error, with a Student t interval at the stated level (degrees of freedom: the
-independent windows at the fit's central lag, :func:`variogram_dof`, about 12).
+independent windows at the fit's central lag, :func:`variogram_dof`, about 10).
 ``bench/lyapunov_coverage.py`` measures its coverage; a regime verdict is "chaotic" or
 "periodic" only when the interval excludes zero.
 
@@ -78,9 +78,12 @@ DEFAULT_STREAM_HISTORY_CAPACITY = 100_000
 DEFAULT_CI_LEVEL = 0.95
 #: Fewest intervals for an interval estimate (the variogram needs lags up to a third of the run).
 MIN_CI_INTERVALS = 30
-#: Lags of the variogram fit, as fractions of the run: from 1/50 (at least 2 intervals, past
-#: most of the short-range anti-correlation) to 1/3 (enough windows per lag).
-VARIOGRAM_LAG_FRACTIONS = (1.0 / 50.0, 1.0 / 3.0)
+#: Lags of the variogram fit, as fractions of the run: from 1/20 (past the short-range
+#: anti-correlation, where the variogram is still flat) to 1/5 (five windows at the longest
+#: lag).  Chosen with bench/lyapunov_coverage.py: this range gives calibrated errors on Lorenz
+#: and the drill string with the least noise (coefficient of variation of the standard error
+#: about 0.25-0.3, matching the Student t's ~10 degrees of freedom).
+VARIOGRAM_LAG_FRACTIONS = (1.0 / 20.0, 1.0 / 5.0)
 #: Number of lags (log-spaced) in the fit.
 VARIOGRAM_LAGS = 24
 #: At most this many windows per lag (evenly strided), so the cost is bounded on long records.
@@ -323,7 +326,7 @@ def variogram_lags(n: int) -> np.ndarray:
 
 def variogram_dof(n: int) -> float:
     """Degrees of freedom of the Student t interval from an ``n``-interval fit: the number of
-    independent windows at the fit's central (geometric-mean) lag, about 12 for any ``n``."""
+    independent windows at the fit's central (geometric-mean) lag, about 10 for any ``n``."""
     lags = variogram_lags(max(n, MIN_CI_INTERVALS))
     return max(1.0, n / math.sqrt(lags[0] * lags[-1]))
 

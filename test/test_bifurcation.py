@@ -369,7 +369,7 @@ def test_lyapunov_cli_json(capsys):
     # the interval on lambda_max and how the run ended
     low, high = summary["max_lyapunov_ci"]
     assert low < summary["max_lyapunov"] < high
-    # Student t with about 12 degrees of freedom: wider than the normal 1.96, far from t_3
+    # Student t with about 10 degrees of freedom: wider than the normal 1.96, far from t_3
     assert 2 * 2.0 * summary["stderr"] < high - low < 2 * 2.5 * summary["stderr"]
     assert (summary["intervals"], summary["stopped_by"], summary["ci_level"]) == (40, "intervals", 0.95)
     assert summary["lyapunov_verdict"] == ("chaotic" if low > 0 else "periodic" if high < 0 else "undetermined")

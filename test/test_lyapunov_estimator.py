@@ -442,7 +442,8 @@ def test_stream_reports_the_same_interval_as_the_batch(lorenz_batch_and_trajecto
 def test_lorenz_interval_coverage():
     """A small version of bench/lyapunov_coverage.py: 80 runs of 100 intervals (50 s) from
     points 20 s apart on the attractor with random initial tangent vectors; the reference is
-    one run 20 times longer.  The bench measured 98 % (100 runs) at this length."""
+    one run 20 times longer.  The bench measured 99.7 % (300 runs) at this length: short
+    Lorenz runs are conservative (sd/se 0.84); 96.0 % at 500 intervals."""
     flow, rng = LorenzFlow(), np.random.default_rng(3)
     x = flow.advance_state(0.0, LORENZ_X0, LORENZ_SETTLE)
     reference = lyapunov_spectrum(flow, x, n_intervals=2000, interval=LORENZ_INTERVAL).max_lyapunov
@@ -456,7 +457,7 @@ def test_lorenz_interval_coverage():
         errors.append(res.stderr[0])
         covered.append(low <= reference <= high)
     assert 0.88 <= np.mean(covered) <= 1.0
-    # calibrated: the stated error matches the run-to-run spread (measured ratio 0.91)
+    # calibrated: the stated error matches the run-to-run spread (bench: ratio 0.84)
     assert 0.7 <= np.std(estimates, ddof=1) / np.mean(errors) <= 1.3
 
 
