@@ -714,7 +714,8 @@ class StreamingLyapunov:
     :attr:`max_lyapunov_ci` ``(low, high)`` [1/s], :attr:`stderr` [1/s], :attr:`verdict`
     and :attr:`verdict_reason`; :meth:`result` carries them all (see :class:`LyapunovResult`).
     They are NaN / ``"undetermined"`` until :data:`MIN_CI_INTERVALS` intervals are done and reset
-    with the estimator.
+    with the estimator.  Computing them costs O(kept history) once per new interval (cached
+    in between): query them at a diagnostics rate, not per sample.
 
     Parameters
     ----------
