@@ -1,0 +1,218 @@
+"""What every node of the package needs from rclpy, in one place.
+
+* :class:`ParameterSpec` and :func:`declare_parameters`: parameters declared from a table
+  (name, default, unit, range, read-only, description), with a descriptor each, so
+  ``describe_parameters`` (``ros2 param describe``) reports the unit, range and read-only flag.
+  An integer given for a floating-point parameter (``ros2 param set /drillstring_sim rpm 55``
+  parses ``55`` as an INTEGER) is taken as 55.0, at start (``-p rpm:=55``) and at run time.
+* :func:`check_values`: the checks a descriptor cannot express (choices, finiteness), for a
+  node's on-set callback; it returns a reason naming the field and the limit.
+* :func:`diagnostic_status` / :func:`diagnostic_array`: ``/diagnostics`` messages with
+  ``"<node>: <task>"`` status names.
+* :func:`spin_nodes`: the body of every executable's ``main()``: build the nodes, spin them,
+  end cleanly (status 0) on SIGINT/SIGTERM, exit 2 with one line naming the field on bad
+  parameters.
+
+How rclpy 7.x (Jazzy) applies a set (``rclpy/node.py``), which shapes this module: pre-set
+callbacks may rewrite the list, then the *descriptors* are applied (read-only, static type,
+``FloatingPointRange``/``IntegerRange``; NaN and inf fail the range check) with rclpy's own
+reason strings, then the on-set callbacks may refuse, and only then are all values stored. A
+static DOUBLE descriptor refuses an INTEGER value ("Wrong parameter type"), so the integer is
+promoted to a double in a pre-set callback, before the type check. At declaration the
+pre-set callbacks do not run and a wrong-typed override raises, so overrides are promoted
+before declaring.
+"""
+from __future__ import annotations
+
+import math
+import sys
+from dataclasses import dataclass
+from typing import Any, Callable, Iterable, Mapping, Sequence
+
+import rclpy
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from rcl_interfaces.msg import (FloatingPointRange, IntegerRange, ParameterDescriptor,
+                                ParameterType)
+from rclpy.exceptions import (InvalidParameterTypeException, InvalidParameterValueException,
+                              ParameterException)
+from rclpy.executors import ExternalShutdownException, MultiThreadedExecutor, SingleThreadedExecutor
+from rclpy.node import Node
+from rclpy.parameter import Parameter
+from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+
+EXIT_OK = 0
+EXIT_USAGE = 2
+
+#: Latched topics (the model JSON, the chaos flags): a late subscriber gets the last value.
+LATCHED_QOS = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
+                         durability=DurabilityPolicy.TRANSIENT_LOCAL)
+#: Streams that must not lose samples (the estimator needs every modal state).
+RELIABLE_STREAM_QOS = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE,
+                                 durability=DurabilityPolicy.VOLATILE)
+
+OK, WARN, ERROR = DiagnosticStatus.OK, DiagnosticStatus.WARN, DiagnosticStatus.ERROR
+
+_TYPES = {bool: ParameterType.PARAMETER_BOOL, int: ParameterType.PARAMETER_INTEGER,
+          float: ParameterType.PARAMETER_DOUBLE, str: ParameterType.PARAMETER_STRING}
+
+
+# --------------------------------------------------------------------------- parameters
+@dataclass(frozen=True)
+class ParameterSpec:
+    """One node parameter: its default (whose Python type is the parameter's type), the unit,
+    the closed range ``[low, high]`` (numbers), the allowed strings, and whether it can change
+    while the node runs."""
+
+    name: str
+    default: bool | int | float | str
+    description: str
+    unit: str = ""
+    low: float | int | None = None
+    high: float | int | None = None
+    choices: tuple[str, ...] = ()
+    read_only: bool = False
+    read_only_reason: str = ""
+
+    @property
+    def kind(self) -> type:
+        return type(self.default)
+
+    def descriptor(self) -> ParameterDescriptor:
+        unit = f" [{self.unit}]" if self.unit else ""
+        constraints = []
+        if self.choices:
+            constraints.append("one of: " + ", ".join(self.choices))
+        if self.read_only:
+            constraints.append("read-only at run time" + (f": {self.read_only_reason}"
+                                                         if self.read_only_reason else ""))
+        d = ParameterDescriptor(name=self.name, type=_TYPES[self.kind],
+                                description=self.description + unit,
+                                additional_constraints="; ".join(constraints),
+                                read_only=self.read_only)
+        if self.kind is float and self.low is not None:
+            d.floating_point_range = [FloatingPointRange(from_value=float(self.low),
+                                                         to_value=float(self.high), step=0.0)]
+        elif self.kind is int and self.low is not None:
+            d.integer_range = [IntegerRange(from_value=int(self.low), to_value=int(self.high), step=0)]
+        return d
+
+    def check(self, value: Any) -> str | None:
+        """None when ``value`` is acceptable, else a reason naming the field and the limit."""
+        if self.kind is float and isinstance(value, (int, float)) and not isinstance(value, bool):
+            if not math.isfinite(value):
+                return f"{self.name}: must be finite, got {value!r}"
+        if self.low is not None and isinstance(value, (int, float)) and not self.low <= value <= self.high:
+            return (f"{self.name}: {value!r} is out of range [{self.low}, {self.high}]"
+                    + (f" {self.unit}" if self.unit else ""))
+        if self.choices and value not in self.choices:
+            return f"{self.name}: must be one of {', '.join(self.choices)}, got {value!r}"
+        return None
+
+
+def promote_integers(specs: Mapping[str, ParameterSpec],
+                     parameters: Sequence[Parameter]) -> list[Parameter]:
+    """The list with INTEGER values of floating-point parameters made DOUBLE (others as given,
+    including parameters this node does not own, e.g. ``use_sim_time``)."""
+    out = []
+    for p in parameters:
+        spec = specs.get(p.name)
+        if spec is not None and spec.kind is float and p.type_ == Parameter.Type.INTEGER:
+            p = Parameter(p.name, Parameter.Type.DOUBLE, float(p.value))
+        out.append(p)
+    return out
+
+
+def declare_parameters(node: Node, specs: Iterable[ParameterSpec]) -> dict[str, Any]:
+    """Declare ``specs`` on ``node`` (overrides from ``-p``/``--params-file`` applied) and
+    install the integer-promoting pre-set callback. Returns {name: value}.
+
+    Raises ValueError naming the parameter when an override is refused by the descriptor
+    (type, range) or by :meth:`ParameterSpec.check`.
+    """
+    table = {s.name: s for s in specs}
+    # rclpy has no public API for the overrides; the dict is where declare_parameter reads them.
+    overrides = node._parameter_overrides  # noqa: SLF001
+    for name, p in list(overrides.items()):
+        if name in table:
+            overrides[name] = promote_integers(table, [p])[0]
+    values = {}
+    for spec in table.values():
+        try:
+            value = node.declare_parameter(spec.name, spec.default, spec.descriptor()).value
+        except (InvalidParameterTypeException, InvalidParameterValueException, ParameterException) as err:
+            raise ValueError(f"parameter {spec.name}: {err}") from None
+        reason = spec.check(value)
+        if reason:
+            raise ValueError(f"parameter {reason}")
+        values[spec.name] = value
+    node.add_pre_set_parameters_callback(lambda params: promote_integers(table, params))
+    return values
+
+
+def check_values(specs: Mapping[str, ParameterSpec], parameters: Sequence[Parameter]) -> str | None:
+    """The first reason one of ``parameters`` (owned by ``specs``) is refused, or None."""
+    for p in parameters:
+        spec = specs.get(p.name)
+        if spec is not None:
+            reason = spec.check(p.value)
+            if reason:
+                return reason
+    return None
+
+
+# --------------------------------------------------------------------------- diagnostics
+def _text(value: Any) -> str:
+    if isinstance(value, bool):
+        return "true" if value else "false"
+    if isinstance(value, float):
+        return f"{value:.6g}"
+    return str(value)
+
+
+def diagnostic_status(node_name: str, task: str, level: int, message: str,
+                      values: Mapping[str, Any] = ()) -> DiagnosticStatus:
+    """A status named ``"<node>: <task>"`` with key/values (numbers formatted to 6 digits)."""
+    items = values.items() if isinstance(values, Mapping) else values
+    return DiagnosticStatus(level=bytes([level]) if isinstance(level, int) else level,
+                            name=f"{node_name}: {task}", message=message, hardware_id=node_name,
+                            values=[KeyValue(key=k, value=_text(v)) for k, v in items])
+
+
+def diagnostic_array(stamp, *statuses: DiagnosticStatus) -> DiagnosticArray:
+    msg = DiagnosticArray(status=list(statuses))
+    msg.header.stamp = stamp
+    return msg
+
+
+# --------------------------------------------------------------------------- main()
+def spin_nodes(make_nodes: Callable[[], Sequence[Node]], args: Sequence[str] | None = None) -> int:
+    """Init rclpy (it parses ``--ros-args`` and installs SIGINT/SIGTERM handlers), build the
+    nodes, spin them until a signal, then destroy them (calling each node's ``close()`` first,
+    if it has one) and shut down. Returns the exit status: 0 after a signal, 2 when a node
+    refused its parameters (one line on stderr naming the field)."""
+    rclpy.init(args=sys.argv if args is None else list(args))
+    nodes: list[Node] = []
+    executor = None
+    try:
+        nodes = list(make_nodes())
+        executor = (MultiThreadedExecutor(num_threads=max(2, len(nodes) + 1)) if len(nodes) > 1
+                    else SingleThreadedExecutor())
+        for node in nodes:
+            executor.add_node(node)
+        executor.spin()
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    except ValueError as err:
+        print(f"error: {err}", file=sys.stderr)
+        return EXIT_USAGE
+    finally:
+        for node in nodes:
+            close = getattr(node, "close", None)
+            if callable(close):
+                close()
+        if executor is not None:
+            executor.shutdown(timeout_sec=1.0)
+        for node in nodes:
+            node.destroy_node()
+        rclpy.try_shutdown()
+    return EXIT_OK

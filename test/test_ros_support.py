@@ -1,0 +1,121 @@
+"""drillstring_sim.ros_support against rclpy 7.x itself: a node declared from a table, driven
+through its parameter services by an AsyncParameterClient (what `ros2 param set` calls)."""
+import math
+
+import pytest
+import rclpy
+from rclpy.context import Context
+from rclpy.executors import SingleThreadedExecutor
+from rclpy.parameter import Parameter
+import threading
+
+from drillstring_sim import ros_support
+from drillstring_sim.ros_support import ParameterSpec
+from ros_helpers import Probe
+
+SPECS = (
+    ParameterSpec("rpm", 45.0, "spindle speed", "rpm", 1.0, 300.0),
+    ParameterSpec("modes", 10, "retained modes", "", 1, 40, read_only=True,
+                  read_only_reason="changes the modal basis"),
+    ParameterSpec("drag_law", "velocity_squared", "mud drag law", choices=("velocity_squared", "printed")),
+)
+
+
+class _Node:
+    """A node in its own context, spun on a thread; on-set checks choices via check_values."""
+
+    def __init__(self, overrides=()):
+        self.context = Context()
+        rclpy.init(context=self.context, args=[])
+        self.node = rclpy.create_node("support_under_test", context=self.context,
+                                      parameter_overrides=list(overrides))
+        self.values = ros_support.declare_parameters(self.node, SPECS)
+        table = {s.name: s for s in SPECS}
+
+        def on_set(params):
+            reason = ros_support.check_values(table, params)
+            return rclpy.node.SetParametersResult(successful=reason is None, reason=reason or "")
+        self.node.add_on_set_parameters_callback(on_set)
+        self.executor = SingleThreadedExecutor(context=self.context)
+        self.executor.add_node(self.node)
+        self.thread = threading.Thread(target=self.executor.spin, daemon=True)
+        self.thread.start()
+
+    def close(self):
+        self.executor.shutdown(timeout_sec=1.0)
+        self.node.destroy_node()
+        rclpy.try_shutdown(context=self.context)
+
+
+@pytest.fixture(scope="module")
+def served():
+    node = _Node()
+    probe = Probe()
+    yield node, probe
+    probe.close()
+    node.close()
+
+
+def test_integer_override_is_promoted_at_declaration():
+    node = _Node([Parameter("rpm", value=55)])
+    try:
+        assert node.values["rpm"] == 55.0 and isinstance(node.values["rpm"], float)
+    finally:
+        node.close()
+
+
+def test_bad_override_raises_value_error_naming_the_field():
+    with pytest.raises(ValueError, match="rpm"):
+        _Node([Parameter("rpm", value=400.0)])
+
+
+def test_integer_set_taken_as_float(served):
+    node, probe = served
+    (result,) = probe.set_parameters("support_under_test", [Parameter("rpm", value=55)])
+    assert result.successful, result.reason
+    assert probe.get("support_under_test", ["rpm"]) == [55.0]
+    assert node.node.get_parameter("rpm").type_ == Parameter.Type.DOUBLE
+
+
+@pytest.mark.parametrize("value, words", [(math.nan, "out of range"), (math.inf, "out of range"),
+                                          (-5.0, "Min: 1.0"), (301.0, "Max: 300.0"),
+                                          ("fast", "Wrong parameter type"), (True, "Wrong parameter type")])
+def test_bad_values_rejected_with_reason_and_old_value_kept(served, value, words):
+    node, probe = served
+    before = probe.get("support_under_test", ["rpm"])[0]
+    (result,) = probe.set_parameters("support_under_test", [Parameter("rpm", value=value)])
+    assert not result.successful
+    assert words in result.reason
+    if "type" not in words:  # rclpy's own type-check reason does not name the parameter
+        assert "rpm" in result.reason
+    assert probe.get("support_under_test", ["rpm"])[0] == before
+
+
+def test_choice_refused_by_check_values(served):
+    _, probe = served
+    (result,) = probe.set_parameters("support_under_test", [Parameter("drag_law", value="linear")])
+    assert not result.successful and "drag_law" in result.reason and "printed" in result.reason
+
+
+def test_read_only_and_descriptor(served):
+    _, probe = served
+    (result,) = probe.set_parameters("support_under_test", [Parameter("modes", value=8)])
+    assert not result.successful and "read-only" in result.reason
+    d = probe.describe("support_under_test", ["rpm", "modes"])
+    assert d["rpm"].floating_point_range[0].from_value == 1.0
+    assert d["rpm"].floating_point_range[0].to_value == 300.0
+    assert "[rpm]" in d["rpm"].description
+    assert d["modes"].read_only and "modal basis" in d["modes"].additional_constraints
+
+
+def test_foreign_parameter_not_rejected(served):
+    _, probe = served
+    (result,) = probe.set_parameters("support_under_test", [Parameter("use_sim_time", value=False)])
+    assert result.successful, result.reason
+
+
+def test_diagnostic_status_name_and_values():
+    s = ros_support.diagnostic_status("drillstring_sim", "simulation", ros_support.WARN, "behind",
+                                      {"achieved_factor": 0.123456789, "finite": True})
+    assert s.name == "drillstring_sim: simulation" and s.level == ros_support.WARN
+    assert [(kv.key, kv.value) for kv in s.values] == [("achieved_factor", "0.123457"), ("finite", "true")]
