@@ -205,6 +205,11 @@ def spin_nodes(make_nodes: Callable[[], Sequence[Node]], args: Sequence[str] | N
     except ValueError as err:
         print(f"error: {err}", file=sys.stderr)
         return EXIT_USAGE
+    except Exception:  # noqa: BLE001
+        # A callback still publishing when the signal handler shut the context down raises
+        # (RCLError: context is invalid); that is the shutdown, not a failure.
+        if rclpy.ok():
+            raise
     finally:
         for node in nodes:
             close = getattr(node, "close", None)

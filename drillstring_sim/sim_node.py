@@ -1,0 +1,192 @@
+"""``sim_node``: the modal model in real-time steps on ROS 2 (node ``drillstring_sim``).
+
+A thin adapter around :class:`drillstring_sim.sim_core.SimulationCore`: a wall-clock timer
+(``tick_rate_hz``) ticks the core and publishes every sample that fell due, stamped with
+simulated time:
+
+* ``/clock`` (rosgraph_msgs/Clock), each tick;
+* ``/drillstring/lateral_state`` (sensor_msgs/JointState): midspan and stabilizer x/y position
+  [m], velocity [m/s], effort = wellbore contact force [N] (0 at midspan);
+* ``/drillstring/modal_state`` (sensor_msgs/JointState): ``mode_1..mode_N`` (coordinate
+  [sqrt(kg) m], rate), ``spindle`` (angle [rad], speed [rad/s]), ``contact_top`` and
+  ``contact_bottom`` (position 0/1): the flow state the tangent-space estimator needs;
+* ``/drillstring/model`` (std_msgs/String, ModelConfig JSON, transient-local, reliable),
+  republished on every model change;
+* ``/diagnostics``: ``drillstring_sim: simulation``, OK / WARN (falling behind, with the
+  achieved factor) / ERROR (non-finite state held).
+
+Parameters: see :mod:`drillstring_sim.sim_parameters` (``ros2 param describe`` shows unit,
+range and read-only flag). Run: ``ros2 run drillstring_vibration sim_node --ros-args -p rpm:=50.0``
+or ``python -m drillstring_sim.sim_node``.
+"""
+from __future__ import annotations
+
+import array
+import math
+import sys
+import time
+
+import numpy as np
+from builtin_interfaces.msg import Time
+from rcl_interfaces.msg import SetParametersResult
+from rclpy.node import Node
+from rosgraph_msgs.msg import Clock
+from sensor_msgs.msg import JointState
+from std_msgs.msg import String
+from diagnostic_msgs.msg import DiagnosticArray
+
+from . import ros_support
+from .config import ModelConfig, field_names
+from .integrator import check_rpm
+from .sim_core import Samples, SimulationCore
+from .sim_parameters import sim_specs
+
+NODE_NAME = "drillstring_sim"
+LATERAL_NAMES = ["midspan_x", "midspan_y", "stabilizer_top_x", "stabilizer_top_y",
+                 "stabilizer_bottom_x", "stabilizer_bottom_y"]
+#: Fraction of a tick period the core may compute for: the rest is left to publishing and
+#: the other callbacks of the executor.
+TICK_BUDGET_FRACTION = 0.7
+
+
+def stamp(t: float) -> Time:
+    """Simulated time [s] as a builtin_interfaces/Time."""
+    sec = math.floor(t)
+    return Time(sec=int(sec), nanosec=min(999_999_999, int(round((t - sec) * 1e9))))
+
+
+def _doubles(values) -> array.array:
+    """float64[] field value: array('d') skips rclpy's per-element checks."""
+    out = array.array("d")
+    out.frombytes(np.ascontiguousarray(values, dtype=float).tobytes())
+    return out
+
+
+class SimNode(Node):
+    def __init__(self, **kwargs):
+        super().__init__(NODE_NAME, **kwargs)
+        self.specs = sim_specs()
+        p = ros_support.declare_parameters(self, self.specs.values())
+        cfg = ModelConfig.from_dict({name: p[name] for name in field_names()})
+        self.core = SimulationCore(cfg, p["rpm"], p["sample_rate_hz"], p["rpm_ramp_rate"],
+                                   p["real_time_factor"])
+        n = self.core.system.n_modes
+        self.modal_names = [f"mode_{i + 1}" for i in range(n)] + ["spindle", "contact_top", "contact_bottom"]
+        self.clock_pub = self.create_publisher(Clock, "/clock", 10)
+        self.lateral_pub = self.create_publisher(JointState, "/drillstring/lateral_state",
+                                                 ros_support.RELIABLE_STREAM_QOS)
+        self.modal_pub = self.create_publisher(JointState, "/drillstring/modal_state",
+                                               ros_support.RELIABLE_STREAM_QOS)
+        self.model_pub = self.create_publisher(String, "/drillstring/model", ros_support.LATCHED_QOS)
+        self.diag_pub = self.create_publisher(DiagnosticArray, "/diagnostics", 10)
+        self.add_on_set_parameters_callback(self._validate)
+        self.add_post_set_parameters_callback(self._apply)
+        self._reported_fault = None
+        self._publish_model()
+        self._timer = self.create_timer(1.0 / p["tick_rate_hz"], self._tick)
+        self.create_timer(1.0, self._publish_diagnostics)
+        self.get_logger().info(f"simulating at {self.core.rpm:g} rpm, {self.core.real_time_factor:g}x "
+                               f"real time, {self.core.sample_rate_hz:g} samples/s")
+
+    # ------------------------------------------------------------------ parameters
+    def _model_changes(self, params) -> dict:
+        names = set(field_names())
+        return {q.name: q.value for q in params if q.name in names}
+
+    def _validate(self, params) -> SetParametersResult:
+        """Refuse the whole set (nothing is applied) when any owned value is refused."""
+        reason = ros_support.check_values(self.specs, params)
+        if reason is None:
+            try:
+                for q in params:
+                    if q.name == "rpm":
+                        check_rpm(q.value)
+                changes = self._model_changes(params)
+                if changes:
+                    self.core.check_model(self.core.cfg.replace(**changes))
+            except ValueError as err:
+                reason = str(err)
+        return SetParametersResult(successful=reason is None, reason=reason or "")
+
+    def _apply(self, params) -> None:
+        """Called after a set succeeded: hand the new values to the core."""
+        values = {q.name: q.value for q in params}
+        changes = self._model_changes(params)
+        if changes:
+            self.core.set_model(self.core.cfg.replace(**changes))
+            self._publish_model()
+            self.get_logger().info(f"model changed: {changes}")
+        if "rpm_ramp_rate" in values:
+            self.core.set_rpm_ramp_rate(values["rpm_ramp_rate"])
+        if "rpm" in values:
+            self.core.set_rpm(values["rpm"])
+            self.get_logger().info(f"rpm -> {values['rpm']:g} at t = {self.core.t:.3f} s")
+        if "real_time_factor" in values:
+            self.core.set_real_time_factor(values["real_time_factor"])
+        if "sample_rate_hz" in values:
+            self.core.set_sample_rate(values["sample_rate_hz"])
+        if "tick_rate_hz" in values:
+            self._timer.cancel()
+            self.destroy_timer(self._timer)
+            self._timer = self.create_timer(1.0 / values["tick_rate_hz"], self._tick)
+
+    # ------------------------------------------------------------------ publishing
+    def _tick(self) -> None:
+        budget = TICK_BUDGET_FRACTION * self._timer.timer_period_ns * 1e-9
+        samples = self.core.tick(time.monotonic(), budget)
+        self._publish_samples(samples)
+        self.clock_pub.publish(Clock(clock=stamp(self.core.t)))
+        if self.core.fault and self.core.fault != self._reported_fault:
+            self.get_logger().error(f"holding the last good state: {self.core.fault}")
+            self._publish_diagnostics()
+        self._reported_fault = self.core.fault
+
+    def _publish_samples(self, samples: Samples) -> None:
+        if not len(samples):
+            return
+        k, n = len(samples), self.core.system.n_modes
+        z, pts, contact = samples.z, self.core.point_states(samples), self.core.contact_forces(samples)
+        zeros = np.zeros((k, 2))
+        modal_pos = np.hstack([z[:, :n], z[:, 2 * n:], samples.flags])
+        modal_vel = np.hstack([z[:, n:2 * n], samples.omega[:, None], zeros])
+        places = ("midspan", "upper_stabilizer", "lower_stabilizer")
+        lateral_pos = np.hstack([pts[f"{p}_displacement"] for p in places])
+        lateral_vel = np.hstack([pts[f"{p}_velocity"] for p in places])
+        lateral_eff = np.hstack([zeros, contact.reshape(k, 4)])
+        for i in range(k):
+            header_stamp = stamp(float(samples.t[i]))
+            modal = JointState(name=self.modal_names, position=_doubles(modal_pos[i]),
+                               velocity=_doubles(modal_vel[i]))
+            modal.header.stamp = header_stamp
+            self.modal_pub.publish(modal)
+            lateral = JointState(name=LATERAL_NAMES, position=_doubles(lateral_pos[i]),
+                                 velocity=_doubles(lateral_vel[i]), effort=_doubles(lateral_eff[i]))
+            lateral.header.stamp = header_stamp
+            self.lateral_pub.publish(lateral)
+
+    def _publish_model(self) -> None:
+        self.model_pub.publish(String(data=self.core.cfg.to_json()))
+
+    def _publish_diagnostics(self) -> None:
+        s = self.core.status()
+        if s.fault:
+            level, message = ros_support.ERROR, f"non-finite state, holding t = {s.t:.3f} s: {s.fault}"
+        elif s.behind:
+            level, message = ros_support.WARN, (f"falling behind: {s.achieved_factor:.3g}x of "
+                                                f"{s.requested_factor:g}x real time")
+        else:
+            level, message = ros_support.OK, f"running at {s.achieved_factor:.3g}x real time"
+        values = {"sim_time": s.t, "rpm": s.rpm, "target_rpm": s.target_rpm,
+                  "requested_factor": s.requested_factor, "achieved_factor": s.achieved_factor,
+                  "lag_s": s.lag_s, "samples_published": s.samples, "model_version": s.model_version,
+                  "sample_rate_hz": self.core.sample_rate_hz}
+        status = ros_support.diagnostic_status(NODE_NAME, "simulation", level, message, values)
+        self.diag_pub.publish(ros_support.diagnostic_array(self.get_clock().now().to_msg(), status))
+
+
+def main(args=None) -> int:
+    return ros_support.spin_nodes(lambda: [SimNode()], args)
+
+
+if __name__ == "__main__":
+    sys.exit(main())
