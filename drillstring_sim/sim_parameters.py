@@ -4,7 +4,9 @@ Each entry gives the unit, the accepted range and whether the value can change w
 runs: force and tolerance fields (:data:`drillstring_sim.sim_core.LIVE_FIELDS`) change live,
 the fields that define the modal basis (geometry, sections, materials, gravity, modes,
 damping) are read-only after start. Ranges are the physically sensible span, wider than any
-study in the thesis; ``ModelConfig`` validates combinations (e.g. inner < outer diameter).
+study in the thesis. A descriptor range is closed, so where a field must be strictly positive
+(``clearance``, ``wellbore_stiffness``) the range starts at 0 and ``ModelConfig`` refuses the
+0 itself, as it validates combinations (e.g. inner < outer diameter).
 """
 from __future__ import annotations
 
@@ -42,8 +44,8 @@ MODEL_FIELDS = {
     "drag_law": ("mud drag law", DRAG_LAW_CHOICES),
     "stabilizer_damping": ("damping c_d at each stabilizer", "N s/m", 0.0, 1.0e7),
     "contact": ("wellbore contact at the stabilizers on", "", None, None),
-    "clearance": ("radial clearance s_0 between stabilizer and wellbore", "m", 1.0e-4, 1.0),
-    "wellbore_stiffness": ("wellbore contact stiffness k_b", "N/m", 1.0e3, 1.0e12),
+    "clearance": ("radial clearance s_0 between stabilizer and wellbore (> 0)", "m", 0.0, 1.0),
+    "wellbore_stiffness": ("wellbore contact stiffness k_b (> 0)", "N/m", 0.0, 1.0e12),
     "friction": ("Coulomb friction at contact on", "", None, None),
     "friction_coefficient": ("wellbore friction coefficient mu_b", "", 0.0, 2.0),
     "friction_velocity": ("velocity that signs the friction", FRICTION_VELOCITY_CHOICES),
