@@ -24,7 +24,7 @@ DEMO_CMD ?= python -m drillstring_sim.modes
 
 # Everything that ends up in install/ (new .py files are picked up by the wildcard/find).
 BUILD_INPUTS := package.xml setup.py setup.cfg resource/drillstring_vibration \
-	$(wildcard config/*.xml config/*.yaml) \
+	$(wildcard config/*.xml config/*.yaml launch/*.launch.py) \
 	$(shell find drillstring_sim drillstring_analysis -name '*.py' -not -path '*/__pycache__/*' 2>/dev/null)
 
 # A bash prologue giving the runtime environment: venv, env.sh, the colcon overlay.

@@ -14,6 +14,7 @@ setup(
         ('share/' + package_name, ['package.xml']),
         ('share/' + package_name + '/config',
          sorted(glob('config/*.xml') + glob('config/*.yaml'))),
+        ('share/' + package_name + '/launch', sorted(glob('launch/*.launch.py'))),
     ],
     install_requires=['setuptools'],
     zip_safe=True,
@@ -28,6 +29,9 @@ setup(
             'simulate = drillstring_sim.simulate:main',
             'lyapunov = drillstring_analysis.lyapunov:main',
             'bifurcation = drillstring_analysis.bifurcation:main',
+            'sim_node = drillstring_sim.sim_node:main',
+            'analysis_node = drillstring_analysis.analysis_node:main',
+            'bringup = drillstring_sim.bringup:main',
         ],
     },
 )

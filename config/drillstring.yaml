@@ -1,0 +1,50 @@
+# Every parameter of the live system at its default (node-name keyed, as --params-file expects).
+#   ros2 run drillstring_vibration bringup --ros-args --params-file config/drillstring.yaml
+#   python -m drillstring_sim.bringup --ros-args --params-file config/drillstring.yaml
+# Units, ranges and which parameters are read-only at run time: `ros2 param describe`, or
+# drillstring_sim/sim_parameters.py.  Read-only ones (the modal basis) take effect at start only.
+drillstring_sim:
+  ros__parameters:
+    rpm: 45.0  # spindle speed the string is driven at [rpm]
+    rpm_ramp_rate: 0.0  # rate the spindle follows a new rpm at (0 = a step) [rpm/s]
+    real_time_factor: 1.0  # simulated seconds per wall-clock second
+    sample_rate_hz: 200.0  # samples published per simulated second [Hz]
+    tick_rate_hz: 50.0  # wall-clock timer rate advancing the simulation [Hz]
+    collar_length: 23.0  # drill collar length between the stabilizers [m], read-only
+    collar_outer_diameter: 0.2286  # drill collar outer diameter [m], read-only
+    collar_inner_diameter: 0.0762  # drill collar inner diameter [m], read-only
+    elements: 10  # finite elements along the collar, read-only
+    drillpipe_length: 0.0  # drillpipe length above the collar (0 = none) [m], read-only
+    drillpipe_outer_diameter: 0.1016  # drillpipe outer diameter [m], read-only
+    drillpipe_inner_diameter: 0.0848  # drillpipe inner diameter [m], read-only
+    drillpipe_elements: 10  # finite elements along the drillpipe, read-only
+    youngs_modulus: 210000000000.0  # Young's modulus of the steel [Pa], read-only
+    density: 7850.0  # density of the steel [kg/m^3], read-only
+    poisson_ratio: 0.3  # Poisson's ratio, read-only
+    shear_coefficient: cowper  # Timoshenko shear coefficient, read-only
+    gravity: 9.81  # gravitational acceleration (stress stiffening) [m/s^2], read-only
+    gravity_tension: element_top  # gravity tension per element, read-only
+    modes: 10  # retained lateral modes N_r, read-only
+    rayleigh_alpha: 0.0  # Rayleigh damping, mass part alpha [1/s], read-only
+    rayleigh_beta: 0.02  # Rayleigh damping, stiffness part beta [s], read-only
+    imbalance: true  # mass imbalance force on
+    imbalance_mass: 6587.0  # imbalance mass m_e [kg]
+    eccentricity: 0.0127  # imbalance eccentricity e_0 [m]
+    drag: true  # mud drag at midspan on
+    mud_density: 1500.0  # drilling mud density rho_f [kg/m^3]
+    drag_coefficient: 1.0  # mud drag coefficient C_d
+    drag_law: velocity_squared  # mud drag law
+    stabilizer_damping: 300.0  # damping c_d at each stabilizer [N s/m]
+    contact: true  # wellbore contact at the stabilizers on
+    clearance: 0.0254  # radial clearance s_0 between stabilizer and wellbore (> 0) [m]
+    wellbore_stiffness: 100000000.0  # wellbore contact stiffness k_b (> 0) [N/m]
+    friction: true  # Coulomb friction at contact on
+    friction_coefficient: 0.2  # wellbore friction coefficient mu_b
+    friction_velocity: whirl  # velocity that signs the friction
+    friction_whirl_scale: 0.05  # tanh scale of sign(whirl speed) [rad/s]
+    friction_slip_scale: 0.005  # tanh scale of sign(slip velocity) [m/s]
+    stabilizer_radius: 0.1143  # stabilizer blade radius (slip velocity only) [m]
+    rtol: 2.0e-05  # integrator relative tolerance
+    atol: 1.0e-08  # integrator absolute tolerance (modal units) [sqrt(kg) m]
+    max_step_fraction: 0.1  # max step as a fraction of the stiffest period
+    steps_per_revolution: 16  # max step is at most one revolution / this

@@ -1,0 +1,75 @@
+"""The installed executables (where `ros2 run` finds them) start, serve their parameters, and
+end within 2 s with status 0 on SIGINT and SIGTERM; the launch file and parameters file."""
+import importlib.util
+import os
+import signal
+import stat
+from pathlib import Path
+
+import pytest
+import yaml
+
+from ros_helpers import REPO_ROOT, Probe, start, stop
+
+PACKAGE = "drillstring_vibration"
+PREFIX = REPO_ROOT / "install" / PACKAGE
+LIB = PREFIX / "lib" / PACKAGE
+#: executable -> the nodes it runs
+EXECUTABLES = {
+    "sim_node": ("drillstring_sim",),
+    "analysis_node": ("drillstring_analysis",),
+    "bringup": ("drillstring_sim", "drillstring_analysis"),
+}
+needs_install = pytest.mark.skipif(
+    not (REPO_ROOT / "install" / "setup.bash").is_file() or "install" not in os.environ.get("PYTHONPATH", ""),
+    reason="needs `make build` and `source install/setup.bash` (make test does both)")
+
+
+@needs_install
+@pytest.mark.parametrize("exe", EXECUTABLES)
+def test_installed(exe):
+    path = LIB / exe
+    assert path.is_file(), f"{path} missing: is the console_script in setup.py?"
+    assert path.stat().st_mode & stat.S_IXUSR
+
+
+@needs_install
+@pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM], ids=["SIGINT", "SIGTERM"])
+@pytest.mark.parametrize("exe", EXECUTABLES)
+def test_runs_and_exits_cleanly_on_signal(exe, sig):
+    with start([str(LIB / exe), "--ros-args", "-p", "real_time_factor:=2.0"]) as proc, Probe() as probe:
+        for node in EXECUTABLES[exe]:
+            probe.parameters(node, timeout=60)
+        assert proc.running(), proc.output()
+        rc, seconds = stop(proc, sig)
+        assert rc == 0, proc.output()
+        assert seconds < 2.0, f"{exe} took {seconds:.2f} s to exit on {sig.name}"
+        assert "Traceback" not in proc.output()
+
+
+@needs_install
+def test_launch_file_and_config_installed():
+    share = PREFIX / "share" / PACKAGE
+    assert (share / "launch" / "drillstring.launch.py").is_file()
+    assert (share / "config" / "drillstring.yaml").read_text() == (REPO_ROOT / "config" / "drillstring.yaml").read_text()
+
+
+@pytest.mark.skipif(importlib.util.find_spec("launch_ros") is None,
+                    reason="launch_ros is not importable (no system ROS 2; not on PyPI)")
+def test_launch_description():
+    from launch_ros.actions import Node
+    spec = importlib.util.spec_from_file_location("drillstring_launch", REPO_ROOT / "launch" / "drillstring.launch.py")
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    nodes = [e for e in module.generate_launch_description().entities if isinstance(e, Node)]
+    assert sorted(n.node_executable for n in nodes) == ["analysis_node", "sim_node"]
+
+
+def test_sim_parameters_in_yaml_at_their_defaults():
+    from drillstring_sim.sim_parameters import sim_specs
+    declared = yaml.safe_load((REPO_ROOT / "config" / "drillstring.yaml").read_text())
+    values = declared["drillstring_sim"]["ros__parameters"]
+    specs = sim_specs()
+    assert set(values) == set(specs)
+    for name, spec in specs.items():
+        assert values[name] == spec.default and type(values[name]) is type(spec.default), name
