@@ -142,9 +142,15 @@ class SimNode(Node):
         self._reported_fault = self.core.fault
 
     def _publish_samples(self, samples: Samples) -> None:
-        if not len(samples):
-            return
+        for modal, lateral in self.messages(samples):
+            self.modal_pub.publish(modal)
+            self.lateral_pub.publish(lateral)
+
+    def messages(self, samples: Samples) -> list[tuple[JointState, JointState]]:
+        """(modal_state, lateral_state) messages of each sample."""
         k, n = len(samples), self.core.system.n_modes
+        if not k:
+            return []
         z, pts, contact = samples.z, self.core.point_states(samples), self.core.contact_forces(samples)
         zeros = np.zeros((k, 2))
         modal_pos = np.hstack([z[:, :n], z[:, 2 * n:], samples.flags])
@@ -153,16 +159,17 @@ class SimNode(Node):
         lateral_pos = np.hstack([pts[f"{p}_displacement"] for p in places])
         lateral_vel = np.hstack([pts[f"{p}_velocity"] for p in places])
         lateral_eff = np.hstack([zeros, contact.reshape(k, 4)])
+        out = []
         for i in range(k):
             header_stamp = stamp(float(samples.t[i]))
             modal = JointState(name=self.modal_names, position=_doubles(modal_pos[i]),
                                velocity=_doubles(modal_vel[i]))
             modal.header.stamp = header_stamp
-            self.modal_pub.publish(modal)
             lateral = JointState(name=LATERAL_NAMES, position=_doubles(lateral_pos[i]),
                                  velocity=_doubles(lateral_vel[i]), effort=_doubles(lateral_eff[i]))
             lateral.header.stamp = header_stamp
-            self.lateral_pub.publish(lateral)
+            out.append((modal, lateral))
+        return out
 
     def _publish_model(self) -> None:
         self.model_pub.publish(String(data=self.core.cfg.to_json()))

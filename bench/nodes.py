@@ -1,0 +1,405 @@
+"""Benchmark of the live nodes (not a test): where the time goes per message, how fast the sim
+node alone keeps pace, and the two nodes under load over DDS.
+
+    python bench/nodes.py                    # everything (about 4 minutes)
+    python bench/nodes.py --only breakdown   # or: pace, load, rates
+
+1. ``breakdown`` (in one process, no DDS): per-sample cost of each stage of the sim node
+   (integration, message building, serialisation, publish) and of the analysis node
+   (deserialisation, AnalysisCore.feed_modal_state), as ratios against the integration of the
+   same samples, the baseline run first in the same process.
+2. ``pace``: the sim node alone at 200 Hz sampling, doubling real_time_factor until the
+   achieved factor (its /diagnostics) falls below 97 % of the requested one.
+3. ``load``: sim_node and analysis_node as separate processes at sample_rate_hz 1000 and
+   real_time_factor 5 (5,000 modal-state messages/s) for 60 s: the analysis lag over time,
+   messages lost on the reliable modal-state topic (gaps in the stamps a probe receives, and
+   the analysis node's drop counters), CPU per node, latency from the probe's reception of
+   the state that closes a lambda interval to its reception of that lambda (p50/p99).
+4. ``rates``: the same at other sample rates, 20 s each, for the highest rate with bounded lag.
+
+The machine is shared (2 cores, other jobs running): figures vary run to run; the ratios in
+(1) are the robust part.
+"""
+from __future__ import annotations
+
+import argparse
+import math
+import os
+import signal
+import struct
+import subprocess
+import sys
+import tempfile
+import threading
+import time
+from pathlib import Path
+
+import numpy as np
+
+REPO = Path(__file__).resolve().parent.parent
+sys.path.insert(0, str(REPO))
+sys.path.insert(0, str(REPO / "test"))
+
+import rclpy  # noqa: E402
+from diagnostic_msgs.msg import DiagnosticArray  # noqa: E402
+from geometry_msgs.msg import PointStamped  # noqa: E402
+from rclpy.parameter import Parameter  # noqa: E402
+from rclpy.serialization import deserialize_message, serialize_message  # noqa: E402
+from sensor_msgs.msg import JointState  # noqa: E402
+
+from drillstring_sim.ros_support import RELIABLE_STREAM_QOS  # noqa: E402
+
+BENCH_LAMBDA_TOPIC = "/bench/lyapunov_stamped"
+TICKS = os.sysconf("SC_CLK_TCK")
+
+
+# --------------------------------------------------------------------------- helpers
+def cpu_seconds(pid: int) -> float:
+    """utime + stime of a process [s] (its threads included)."""
+    fields = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()
+    return (int(fields[11]) + int(fields[12])) / TICKS
+
+
+def stamp_of(cdr: bytes) -> float:
+    """header.stamp of a serialised JointState [s]: after the 4-byte CDR encapsulation."""
+    sec, nanosec = struct.unpack_from("<iI", cdr, 4)
+    return sec + nanosec * 1e-9
+
+
+def status_values(msg: DiagnosticArray, name: str) -> dict | None:
+    for status in msg.status:
+        if status.name == name:
+            values = {kv.key: kv.value for kv in status.values}
+            values["_level"] = status.level[0] if isinstance(status.level, bytes) else status.level
+            values["_message"] = status.message
+            return values
+    return None
+
+
+def number(values: dict | None, key: str) -> float:
+    try:
+        return float(values[key])
+    except (TypeError, KeyError, ValueError):
+        return math.nan
+
+
+def start(argv: list[str]) -> tuple[subprocess.Popen, str]:
+    log = tempfile.NamedTemporaryFile(prefix="bench-node-", suffix=".log", delete=False)
+    return subprocess.Popen(argv, stdout=log, stderr=subprocess.STDOUT, cwd=REPO), log.name
+
+
+def stop(proc: subprocess.Popen) -> int:
+    if proc.poll() is None:
+        proc.send_signal(signal.SIGINT)
+        try:
+            proc.wait(10)
+        except subprocess.TimeoutExpired:
+            proc.kill()
+            proc.wait()
+    return proc.returncode
+
+
+class Probe:
+    """A node on its own thread recording stamps and receive times, and diagnostics."""
+
+    def __init__(self, modal: bool = True, lyapunov: bool = True):
+        from rclpy.executors import SingleThreadedExecutor
+        self.context = rclpy.context.Context()
+        rclpy.init(context=self.context, args=[])
+        self.node = rclpy.create_node("bench_probe", context=self.context)
+        self.modal: list[tuple[float, float]] = []         # (stamp, receive wall time)
+        self.lyapunov: list[tuple[float, float, float]] = []   # (interval t, lambda, receive)
+        self.sim_status: list[tuple[float, dict]] = []
+        self.analysis_status: list[tuple[float, dict]] = []
+        if modal:
+            self.node.create_subscription(JointState, "/drillstring/modal_state",
+                                          lambda m: self.modal.append((stamp_of(m), time.monotonic())),
+                                          RELIABLE_STREAM_QOS, raw=True)
+        if lyapunov:
+            self.node.create_subscription(PointStamped, BENCH_LAMBDA_TOPIC, self._on_lambda, 1000)
+        self.node.create_subscription(DiagnosticArray, "/diagnostics", self._on_diagnostics, 50)
+        self.executor = SingleThreadedExecutor(context=self.context)
+        self.executor.add_node(self.node)
+        self.thread = threading.Thread(target=self._spin, daemon=True)
+        self.thread.start()
+
+    def _spin(self):
+        try:
+            self.executor.spin()
+        except Exception:  # noqa: BLE001  shutdown while spinning
+            pass
+
+    def _on_lambda(self, msg):
+        t = msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9
+        self.lyapunov.append((t, msg.point.x, time.monotonic()))
+
+    def _on_diagnostics(self, msg):
+        now = time.monotonic()
+        sim = status_values(msg, "drillstring_sim: simulation")
+        if sim:
+            self.sim_status.append((now, sim))
+        analysis = status_values(msg, "drillstring_analysis: lateral vibration")
+        if analysis:
+            self.analysis_status.append((now, analysis))
+
+    def close(self):
+        self.executor.shutdown(timeout_sec=1.0)
+        self.node.destroy_node()
+        rclpy.try_shutdown(context=self.context)
+
+
+# --------------------------------------------------------------------------- 1. breakdown
+def breakdown(rate_hz: float = 1000.0, seconds: float = 4.0) -> None:
+    from drillstring_sim.sim_node import SimNode
+
+    rclpy.init(args=[])
+    node = SimNode(parameter_overrides=[Parameter("sample_rate_hz", value=rate_hz)])
+    core = node.core
+    core.run_until(0.5)                                  # compile / warm up
+    node.messages(core.run_until(0.6))
+    t0 = time.perf_counter()
+    samples = core.run_until(0.6 + seconds)
+    t_integrate = time.perf_counter() - t0
+    k = len(samples)
+    t0 = time.perf_counter()
+    messages = node.messages(samples)
+    t_build = time.perf_counter() - t0
+    t0 = time.perf_counter()
+    blobs = [(serialize_message(m), serialize_message(lat)) for m, lat in messages]
+    t_serialize = time.perf_counter() - t0
+    t0 = time.perf_counter()
+    for m, lat in messages:
+        node.modal_pub.publish(m)
+        node.lateral_pub.publish(lat)
+    t_publish = time.perf_counter() - t0
+    rows = [("sim: integrate (SimulationCore)", t_integrate), ("sim: build 2 JointState", t_build),
+            ("sim: serialise 2 messages", t_serialize), ("sim: publish 2 (incl. serialise)", t_publish)]
+    rows += analysis_breakdown(core.cfg.to_json(), [b[0] for b in blobs])
+    node.destroy_node()
+    rclpy.try_shutdown()
+    print(f"\n[breakdown] per sample, {k} samples at {rate_hz:g} Hz, {seconds:g} s simulated, one process")
+    print(f"  {'stage':40s} {'us/sample':>10s} {'x integrate':>12s}")
+    for name, total in rows:
+        print(f"  {name:40s} {total / k * 1e6:10.1f} {total / t_integrate:12.2f}")
+    budget = 1e6 / (rate_hz * 5)
+    sim_cost = (t_integrate + t_build + t_publish) / k * 1e6
+    print(f"  sim node total {sim_cost:.1f} us/sample against {budget:.0f} us available at "
+          f"{rate_hz:g} Hz x 5 real time")
+
+
+def analysis_breakdown(model_json: str, blobs: list[bytes]) -> list[tuple[str, float]]:
+    try:
+        from drillstring_analysis.live import AnalysisCore, LiveSettings, stamp_seconds
+    except ImportError as err:
+        print(f"  (analysis stages skipped: {err})")
+        return []
+    core = AnalysisCore(LiveSettings(settling_revolutions=0.0, forecast=False), forecaster="off")
+    core.set_model(model_json)
+    t0 = time.perf_counter()
+    decoded = [deserialize_message(b, JointState) for b in blobs]
+    t_decode = time.perf_counter() - t0
+    t0 = time.perf_counter()
+    for m in decoded:
+        core.feed_modal_state(stamp_seconds(m.header.stamp.sec, m.header.stamp.nanosec),
+                              m.name, m.position, m.velocity)
+    t_feed = time.perf_counter() - t0
+    core.close()
+    return [("analysis: deserialise modal_state", t_decode),
+            ("analysis: feed_modal_state (lambda)", t_feed)]
+
+
+# --------------------------------------------------------------------------- 2. pace
+def sim_reaches(factor: float, rate_hz: float = 200.0, seconds: float = 8.0) -> tuple[float, float]:
+    """(achieved factor, CPU share of the sim node) at ``factor``."""
+    proc, log = start([sys.executable, "-m", "drillstring_sim.sim_node", "--ros-args",
+                       "-p", f"real_time_factor:={factor}", "-p", f"sample_rate_hz:={rate_hz}"])
+    probe = Probe(modal=False, lyapunov=False)
+    try:
+        deadline = time.monotonic() + 60
+        while not probe.sim_status and time.monotonic() < deadline and proc.poll() is None:
+            time.sleep(0.1)
+        cpu0, w0 = cpu_seconds(proc.pid), time.monotonic()
+        time.sleep(seconds)
+        cpu = (cpu_seconds(proc.pid) - cpu0) / (time.monotonic() - w0)
+        achieved = number(probe.sim_status[-1][1] if probe.sim_status else None, "achieved_factor")
+    finally:
+        probe.close()
+        stop(proc)
+        os.unlink(log)
+    return achieved, cpu
+
+
+def pace(rate_hz: float = 200.0) -> None:
+    print(f"\n[pace] sim node alone, {rate_hz:g} Hz sampling, no subscribers: requested -> achieved factor")
+    best, factor = None, 10.0
+    while factor <= 2000:
+        achieved, cpu = sim_reaches(factor, rate_hz)
+        keeps = achieved >= 0.97 * factor
+        print(f"  real_time_factor {factor:7g}: achieved {achieved:8.2f}  CPU {cpu * 100:5.0f} %  "
+              f"{'keeps pace' if keeps else 'falls behind'}")
+        if not keeps:
+            break
+        best, factor = factor, factor * 2
+    print(f"  highest factor keeping real-time pace at {rate_hz:g} Hz: {best}")
+
+
+# --------------------------------------------------------------------------- 3./4. load
+ANALYSIS_CHILD = """
+import sys, rclpy
+from geometry_msgs.msg import PointStamped
+from drillstring_analysis import live
+from drillstring_analysis.analysis_node import AnalysisNode
+from drillstring_sim import ros_support
+from drillstring_sim.sim_node import stamp
+
+class Instrumented(AnalysisNode):
+    '''Publishes every lambda interval also stamped with its simulated time (bench only).'''
+    def __init__(self, **kwargs):
+        super().__init__(**kwargs)
+        self._bench = self.create_publisher(PointStamped, "%s", 1000)
+    def _publish(self, events):
+        super()._publish(events)
+        for e in events:
+            if isinstance(e, live.LyapunovInterval):
+                msg = PointStamped()
+                msg.header.stamp = stamp(e.t)
+                msg.point.x = e.max_lyapunov
+                self._bench.publish(msg)
+
+sys.exit(ros_support.spin_nodes(lambda: [Instrumented()]))
+""" % BENCH_LAMBDA_TOPIC
+
+
+def load(rate_hz: float, factor: float, seconds: float, report_every: float = 5.0) -> dict:
+    sim, sim_log = start([sys.executable, "-m", "drillstring_sim.sim_node", "--ros-args",
+                          "-p", f"real_time_factor:={factor}", "-p", f"sample_rate_hz:={rate_hz}"])
+    analysis, analysis_log = start([sys.executable, "-c", ANALYSIS_CHILD, "--ros-args",
+                                    "-p", "settling_revolutions:=20.0"])
+    probe = Probe()
+    rows = []
+    try:
+        deadline = time.monotonic() + 90
+        while (not probe.analysis_status or not probe.modal) and time.monotonic() < deadline:
+            if sim.poll() is not None or analysis.poll() is not None:
+                raise RuntimeError(f"a node exited: see {sim_log} / {analysis_log}")
+            time.sleep(0.1)
+        cpu0 = (cpu_seconds(sim.pid), cpu_seconds(analysis.pid))
+        w0 = time.monotonic()
+        first_index = len(probe.modal)
+        while time.monotonic() - w0 < seconds:
+            time.sleep(report_every)
+            a = probe.analysis_status[-1][1] if probe.analysis_status else None
+            s = probe.sim_status[-1][1] if probe.sim_status else None
+            rows.append((time.monotonic() - w0, number(s, "sim_time"), number(s, "achieved_factor"),
+                         lag_of(a), a.get("regime", "?") if a else "?", number(a, "samples_dropped")))
+        wall = time.monotonic() - w0
+        cpu = ((cpu_seconds(sim.pid) - cpu0[0]) / wall, (cpu_seconds(analysis.pid) - cpu0[1]) / wall)
+        modal = list(probe.modal[first_index:])
+        lyapunov = list(probe.lyapunov)
+        final_analysis = probe.analysis_status[-1][1] if probe.analysis_status else {}
+    finally:
+        probe.close()
+        stop(analysis)
+        stop(sim)
+    return {"rows": rows, "cpu": cpu, "modal": modal, "lyapunov": lyapunov, "rate": rate_hz,
+            "factor": factor, "analysis": final_analysis, "logs": (sim_log, analysis_log)}
+
+
+def lag_of(values: dict | None) -> float:
+    for key in ("lag_s", "lag", "analysis_lag_s"):
+        if values and key in values:
+            return number(values, key)
+    return math.nan
+
+
+def lost_in(modal: list[tuple[float, float]], rate_hz: float) -> tuple[int, int]:
+    """(received, missing) samples between the first and last stamp the probe received."""
+    if not modal:
+        return 0, 0
+    index = np.rint(np.array([m[0] for m in modal]) * rate_hz).astype(np.int64)
+    span = int(index.max() - index.min()) + 1
+    return len(np.unique(index)), span - len(np.unique(index))
+
+
+def latency(modal: list, lyapunov: list) -> np.ndarray:
+    """Wall seconds from the probe's reception of the state stamped with a lambda interval's
+    end time to its reception of that lambda."""
+    if not modal or not lyapunov:
+        return np.zeros(0)
+    stamps = np.array([m[0] for m in modal])
+    received = np.array([m[1] for m in modal])
+    order = np.argsort(stamps)
+    stamps, received = stamps[order], received[order]
+    out = []
+    for t, _, got in lyapunov:
+        i = np.searchsorted(stamps, t - 1e-9)
+        if i < len(stamps) and abs(stamps[i] - t) < 1e-6:
+            out.append(got - received[i])
+    return np.array(out)
+
+
+def report_load(result: dict) -> None:
+    rate, factor = result["rate"], result["factor"]
+    print(f"\n[load] sim_node + analysis_node (separate processes), {rate:g} Hz x {factor:g} real time "
+          f"= {rate * factor:g} modal-state messages/s")
+    print(f"  {'wall s':>7s} {'sim t':>8s} {'factor':>7s} {'analysis lag s':>15s} {'dropped':>8s}  regime")
+    for wall, t, achieved, lag, regime, dropped in result["rows"]:
+        print(f"  {wall:7.1f} {t:8.1f} {achieved:7.2f} {lag:15.3f} {dropped:8.0f}  {regime}")
+    received, missing = lost_in(result["modal"], rate)
+    print(f"  modal_state at the probe: {received} received, {missing} missing in the stamp sequence")
+    print(f"  analysis node counters: " + ", ".join(f"{k}={v}" for k, v in result["analysis"].items()
+                                                      if "drop" in k or "lag" in k))
+    print(f"  CPU: sim_node {result['cpu'][0] * 100:.0f} %, analysis_node {result['cpu'][1] * 100:.0f} % of one core")
+    lat = latency(result["modal"], result["lyapunov"])
+    if len(lat):
+        print(f"  latency state -> lambda (probe receptions, {len(lat)} intervals): "
+              f"p50 {np.percentile(lat, 50) * 1e3:.1f} ms, p99 {np.percentile(lat, 99) * 1e3:.1f} ms, "
+              f"max {lat.max() * 1e3:.1f} ms")
+    else:
+        print("  latency: no lambda intervals matched to received states")
+
+
+def bounded(result: dict) -> bool:
+    lags = [r[3] for r in result["rows"] if math.isfinite(r[3])]
+    if len(lags) < 3:
+        return False
+    half = len(lags) // 2
+    return max(lags[half:]) < 1.0 and lags[-1] <= max(lags[:half]) + 0.2
+
+
+def rates(factor: float = 5.0) -> None:
+    print(f"\n[rates] highest sample rate with bounded analysis lag at real_time_factor {factor:g} (20 s each)")
+    best = None
+    for rate in (200.0, 400.0, 1000.0, 2000.0, 4000.0):
+        result = load(rate, factor, 20.0, report_every=2.0)
+        ok = bounded(result)
+        lags = [r[3] for r in result["rows"]]
+        print(f"  {rate:6g} Hz ({rate * factor:6g} msg/s): lag {', '.join(f'{x:.2f}' for x in lags)} s "
+              f"-> {'bounded' if ok else 'growing'}; CPU sim {result['cpu'][0] * 100:.0f} %, "
+              f"analysis {result['cpu'][1] * 100:.0f} %")
+        if not ok:
+            break
+        best = rate * factor
+    print(f"  highest modal-state rate with bounded lag: {best} messages/s")
+
+
+def main() -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--only", choices=("breakdown", "pace", "load", "rates"))
+    parser.add_argument("--seconds", type=float, default=60.0)
+    args = parser.parse_args()
+    print(f"bench/nodes.py: ROS_DOMAIN_ID={os.environ.get('ROS_DOMAIN_ID')}, "
+          f"{os.cpu_count()} CPUs, load average {os.getloadavg()[0]:.1f} (shared machine)")
+    if args.only in (None, "breakdown"):
+        breakdown()
+    if args.only in (None, "pace"):
+        pace()
+    if args.only in (None, "load"):
+        report_load(load(1000.0, 5.0, args.seconds))
+    if args.only in (None, "rates"):
+        rates()
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,172 @@
+"""The demo (``make demo``): the live system, 45 rpm then 55 rpm, as an operator sees it.
+
+Starts ``bringup`` (simulator and analysis in one process) at an accelerated real-time factor
+and 45 rpm, watches the analysis topics as a rig-monitoring client would, and once the live
+verdict at 45 rpm is in, changes the rpm to 55 through the parameter service exactly as
+``ros2 param set /drillstring_sim rpm 55.0`` does (an ``AsyncParameterClient``). One line per
+event, stamped with simulated time: rpm changes, forecasts, live flag transitions with the
+running lambda_max, regime changes. Ends by itself once the live flag says chaotic at 55 rpm
+(the thesis: not chaotic at 45 rpm, chaotic at 55), with status 0; status 1 if an expectation
+failed or the time limit passed.
+
+Nothing is fast-forwarded: the simulation runs at ``--factor`` x real time all along, and the
+analysis settles for its full ``settling_revolutions`` after each change.
+
+    python -m drillstring_sim.demo [--factor 8] [--timeout 170]
+"""
+from __future__ import annotations
+
+import argparse
+import os
+import signal
+import subprocess
+import sys
+import tempfile
+import time
+
+import rclpy
+from diagnostic_msgs.msg import DiagnosticArray
+from rclpy.executors import SingleThreadedExecutor
+from rclpy.parameter import Parameter
+from rclpy.parameter_client import AsyncParameterClient
+from rosgraph_msgs.msg import Clock
+from std_msgs.msg import Bool, Float64
+
+from .ros_support import LATCHED_QOS
+
+ANALYSIS_STATUS = "drillstring_analysis: lateral vibration"
+START_RPM, NEW_RPM = 45.0, 55.0
+
+
+class Operator:
+    """Subscribes to what an operator watches and prints one line per event."""
+
+    def __init__(self, node):
+        self.node = node
+        self.t = 0.0
+        self.rpm = START_RPM
+        self.lyapunov = None
+        self.regime = None
+        self.live = {}          # rpm -> last live flag at that rpm
+        self.forecast = {}      # rpm -> forecast flag
+        self._forecast_lyapunov = None
+        node.create_subscription(Clock, "/clock", self._clock, 10)
+        node.create_subscription(Float64, "/drillstring/max_lyapunov", self._lyapunov, 100)
+        node.create_subscription(Bool, "/drillstring/chaotic", self._live_flag, LATCHED_QOS)
+        node.create_subscription(Float64, "/drillstring/forecast_lyapunov", self._forecast_value, 10)
+        node.create_subscription(Bool, "/drillstring/forecast_chaotic", self._forecast_flag, LATCHED_QOS)
+        node.create_subscription(DiagnosticArray, "/diagnostics", self._diagnostics, 10)
+
+    def say(self, text: str) -> None:
+        print(f"t = {self.t:7.1f} s  rpm {self.rpm:5.1f}  {text}", flush=True)
+
+    def _clock(self, msg):
+        self.t = msg.clock.sec + msg.clock.nanosec * 1e-9
+
+    def _lyapunov(self, msg):
+        self.lyapunov = msg.data
+
+    def _lambda(self) -> str:
+        return "n/a" if self.lyapunov is None else f"{self.lyapunov:+.3f} 1/s"
+
+    def _live_flag(self, msg):
+        self.live[self.rpm] = msg.data
+        self.say(f"live flag   -> {'CHAOTIC' if msg.data else 'not chaotic'} "
+                 f"(running lambda_max {self._lambda()})")
+
+    def _forecast_value(self, msg):
+        self._forecast_lyapunov = msg.data
+
+    def _forecast_flag(self, msg):
+        self.forecast[self.rpm] = msg.data
+        value = "n/a" if self._forecast_lyapunov is None else f"{self._forecast_lyapunov:+.3f} 1/s"
+        self.say(f"forecast    -> {'CHAOTIC' if msg.data else 'not chaotic'} (lambda_max {value})")
+
+    def _diagnostics(self, msg):
+        for status in msg.status:
+            if status.name == ANALYSIS_STATUS:
+                regime = {kv.key: kv.value for kv in status.values}.get("regime")
+                if regime and regime != self.regime:
+                    self.regime = regime
+                    self.say(f"regime      -> {regime} (running lambda_max {self._lambda()})")
+
+
+def start_bringup(factor: float, log_path: str) -> subprocess.Popen:
+    argv = [sys.executable, "-m", "drillstring_sim.bringup", "--ros-args",
+            "-p", f"real_time_factor:={factor}", "-p", f"rpm:={START_RPM}"]
+    log = open(log_path, "w", encoding="utf-8")  # noqa: SIM115  closed with the process
+    return subprocess.Popen(argv, stdout=log, stderr=subprocess.STDOUT)
+
+
+def run(args) -> int:
+    log_path = os.path.join(tempfile.gettempdir(), f"drillstring-demo-{os.getpid()}.log")
+    print(f"demo: bringup at {args.factor:g}x real time, {START_RPM:g} rpm (node log: {log_path})", flush=True)
+    bringup = start_bringup(args.factor, log_path)
+    rclpy.init(args=[])
+    node = rclpy.create_node("drillstring_operator")
+    executor = SingleThreadedExecutor()
+    executor.add_node(node)
+    op = Operator(node)
+    deadline = time.monotonic() + args.timeout
+
+    def spin_until(condition) -> bool:
+        while time.monotonic() < deadline and bringup.poll() is None:
+            executor.spin_once(timeout_sec=0.05)
+            if condition():
+                return True
+        return False
+
+    try:
+        params = AsyncParameterClient(node, "drillstring_sim")
+        ok = spin_until(params.services_are_ready) and spin_until(lambda: START_RPM in op.live)
+        if ok:
+            print(f"$ ros2 param set /drillstring_sim rpm {NEW_RPM}", flush=True)
+            future = params.set_parameters([Parameter("rpm", value=NEW_RPM)])
+            ok = spin_until(future.done)
+            result = future.result().results[0] if ok else None
+            if result is not None and result.successful:
+                op.rpm = NEW_RPM
+                op.say("Set parameter successful")
+            else:
+                op.say(f"Setting parameter failed: {result.reason if result else 'no answer'}")
+                ok = False
+        ok = ok and spin_until(lambda: op.live.get(NEW_RPM) is True and NEW_RPM in op.forecast)
+    except KeyboardInterrupt:
+        ok = False
+    finally:
+        bringup.send_signal(signal.SIGINT)
+        try:
+            bringup.wait(10)
+        except subprocess.TimeoutExpired:
+            bringup.kill()
+        executor.shutdown(timeout_sec=1.0)
+        node.destroy_node()
+        rclpy.try_shutdown()
+    return summarize(op, ok, log_path)
+
+
+def summarize(op: Operator, ok: bool, log_path: str) -> int:
+    expected = {"forecast at 45 rpm": (op.forecast.get(START_RPM), False),
+                "forecast at 55 rpm": (op.forecast.get(NEW_RPM), True),
+                "live flag at 45 rpm": (op.live.get(START_RPM), False),
+                "live flag at 55 rpm": (op.live.get(NEW_RPM), True)}
+    good = ok
+    for what, (got, want) in expected.items():
+        text = "no verdict" if got is None else ("chaotic" if got else "not chaotic")
+        mark = "ok" if got is want else "UNEXPECTED"
+        good = good and got is want
+        print(f"demo: {what:20s} {text:12s} [{mark}]")
+    print("demo: done: not chaotic at 45 rpm, chaotic at 55 rpm (thesis Fig. 4.9)" if good
+          else f"demo: FAILED (see {log_path})", flush=True)
+    return 0 if good else 1
+
+
+def main(argv=None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--factor", type=float, default=8.0, help="real_time_factor of the simulation")
+    parser.add_argument("--timeout", type=float, default=170.0, help="wall-clock limit [s]")
+    return run(parser.parse_args(argv))
+
+
+if __name__ == "__main__":
+    sys.exit(main())
