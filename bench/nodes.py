@@ -156,22 +156,23 @@ def breakdown(rate_hz: float = 1000.0, seconds: float = 4.0) -> None:
     node = SimNode(parameter_overrides=[Parameter("sample_rate_hz", value=rate_hz)])
     core = node.core
     core.run_until(0.5)                                  # compile / warm up
-    node.messages(core.run_until(0.6))
+    list(node.messages(core.run_until(0.6)))
     t0 = time.perf_counter()
     samples = core.run_until(0.6 + seconds)
     t_integrate = time.perf_counter() - t0
     k = len(samples)
     t0 = time.perf_counter()
-    messages = node.messages(samples)
+    for _ in node.messages(samples):
+        pass
     t_build = time.perf_counter() - t0
     t0 = time.perf_counter()
-    blobs = [(serialize_message(m), serialize_message(lat)) for m, lat in messages]
-    t_serialize = time.perf_counter() - t0
+    blobs = [(serialize_message(m), serialize_message(lat)) for m, lat in node.messages(samples)]
+    t_serialize = time.perf_counter() - t0 - t_build
     t0 = time.perf_counter()
-    for m, lat in messages:
+    for m, lat in node.messages(samples):
         node.modal_pub.publish(m)
         node.lateral_pub.publish(lat)
-    t_publish = time.perf_counter() - t0
+    t_publish = time.perf_counter() - t0 - t_build
     rows = [("sim: integrate (SimulationCore)", t_integrate), ("sim: build 2 JointState", t_build),
             ("sim: serialise 2 messages", t_serialize), ("sim: publish 2 (incl. serialise)", t_publish)]
     rows += analysis_breakdown(core.cfg.to_json(), [b[0] for b in blobs])
@@ -193,7 +194,7 @@ def analysis_breakdown(model_json: str, blobs: list[bytes]) -> list[tuple[str, f
     except ImportError as err:
         print(f"  (analysis stages skipped: {err})")
         return []
-    core = AnalysisCore(LiveSettings(settling_revolutions=0.0, forecast=False), forecaster="off")
+    core = AnalysisCore(LiveSettings(settling_revolutions=0.0, forecast=False), forecaster="none")
     core.set_model(model_json)
     t0 = time.perf_counter()
     decoded = [deserialize_message(b, JointState) for b in blobs]

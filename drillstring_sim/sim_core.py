@@ -117,6 +117,13 @@ class SimulationCore:
         self._stepper.set_rpm(rpm)
         self._stepper.advance(t - self._stepper.t)
 
+    def _keep_good(self) -> None:
+        """Remember the stepper's state as the last good one (in place: once per sample)."""
+        state, good = self._stepper.state, self._good
+        good.t, good.h = state.t, state.h
+        np.copyto(good.z, state.z)
+        np.copyto(good.flags, state.flags)
+
     def _restore(self) -> None:
         """Put the last good state back into the stepper."""
         self._stepper = self._new_stepper(self.system, self._good.copy())
@@ -232,17 +239,12 @@ class SimulationCore:
             return True
         rpm = self._ramp(span)
         try:
-            self._advance_to(t, rpm)
-            finite = bool(np.all(np.isfinite(self._stepper.state.z)))
+            self._advance_to(t, rpm)        # raises on a non-finite state
         except IntegrationError as err:
-            finite, message = False, str(err)
-        else:
-            message = f"integration diverged at t = {t:.6g} s: the state is no longer finite"
-        if not finite:
-            self.fault = message
+            self.fault = str(err)
             self._restore()
             return False
-        self._good = self._stepper.state.copy()
+        self._keep_good()
         return True
 
     def _ramp(self, span: float) -> float:

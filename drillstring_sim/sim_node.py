@@ -21,10 +21,10 @@ or ``python -m drillstring_sim.sim_node``.
 """
 from __future__ import annotations
 
-import array
 import math
 import sys
 import time
+from typing import Iterator
 
 import numpy as np
 from builtin_interfaces.msg import Time
@@ -49,17 +49,16 @@ LATERAL_NAMES = ["midspan_x", "midspan_y", "stabilizer_top_x", "stabilizer_top_y
 TICK_BUDGET_FRACTION = 0.7
 
 
+def split_stamp(t: float) -> tuple[int, int]:
+    """Simulated time [s] as (sec, nanosec)."""
+    sec = math.floor(t)
+    return int(sec), min(999_999_999, int(round((t - sec) * 1e9)))
+
+
 def stamp(t: float) -> Time:
     """Simulated time [s] as a builtin_interfaces/Time."""
-    sec = math.floor(t)
-    return Time(sec=int(sec), nanosec=min(999_999_999, int(round((t - sec) * 1e9))))
-
-
-def _doubles(values) -> array.array:
-    """float64[] field value: array('d') skips rclpy's per-element checks."""
-    out = array.array("d")
-    out.frombytes(np.ascontiguousarray(values, dtype=float).tobytes())
-    return out
+    sec, nanosec = split_stamp(t)
+    return Time(sec=sec, nanosec=nanosec)
 
 
 class SimNode(Node):
@@ -72,6 +71,8 @@ class SimNode(Node):
                                    p["real_time_factor"])
         n = self.core.system.n_modes
         self.modal_names = [f"mode_{i + 1}" for i in range(n)] + ["spindle", "contact_top", "contact_bottom"]
+        self._modal_msg = JointState(name=self.modal_names)
+        self._lateral_msg = JointState(name=LATERAL_NAMES)
         self.clock_pub = self.create_publisher(Clock, "/clock", 10)
         self.lateral_pub = self.create_publisher(JointState, "/drillstring/lateral_state",
                                                  ros_support.RELIABLE_STREAM_QOS)
@@ -146,30 +147,29 @@ class SimNode(Node):
             self.modal_pub.publish(modal)
             self.lateral_pub.publish(lateral)
 
-    def messages(self, samples: Samples) -> list[tuple[JointState, JointState]]:
-        """(modal_state, lateral_state) messages of each sample."""
+    def messages(self, samples: Samples) -> Iterator[tuple[JointState, JointState]]:
+        """(modal_state, lateral_state) of each sample. The same two message objects are
+        updated and yielded for every sample (publish serialises at once), which saves most of
+        the per-message construction cost."""
         k, n = len(samples), self.core.system.n_modes
         if not k:
-            return []
+            return
         z, pts, contact = samples.z, self.core.point_states(samples), self.core.contact_forces(samples)
         zeros = np.zeros((k, 2))
-        modal_pos = np.hstack([z[:, :n], z[:, 2 * n:], samples.flags])
-        modal_vel = np.hstack([z[:, n:2 * n], samples.omega[:, None], zeros])
+        modal_pos = np.hstack([z[:, :n], z[:, 2 * n:], samples.flags]).tolist()
+        modal_vel = np.hstack([z[:, n:2 * n], samples.omega[:, None], zeros]).tolist()
         places = ("midspan", "upper_stabilizer", "lower_stabilizer")
-        lateral_pos = np.hstack([pts[f"{p}_displacement"] for p in places])
-        lateral_vel = np.hstack([pts[f"{p}_velocity"] for p in places])
-        lateral_eff = np.hstack([zeros, contact.reshape(k, 4)])
-        out = []
+        lateral_pos = np.hstack([pts[f"{p}_displacement"] for p in places]).tolist()
+        lateral_vel = np.hstack([pts[f"{p}_velocity"] for p in places]).tolist()
+        lateral_eff = np.hstack([zeros, contact.reshape(k, 4)]).tolist()
+        modal, lateral = self._modal_msg, self._lateral_msg
         for i in range(k):
-            header_stamp = stamp(float(samples.t[i]))
-            modal = JointState(name=self.modal_names, position=_doubles(modal_pos[i]),
-                               velocity=_doubles(modal_vel[i]))
-            modal.header.stamp = header_stamp
-            lateral = JointState(name=LATERAL_NAMES, position=_doubles(lateral_pos[i]),
-                                 velocity=_doubles(lateral_vel[i]), effort=_doubles(lateral_eff[i]))
-            lateral.header.stamp = header_stamp
-            out.append((modal, lateral))
-        return out
+            sec, nanosec = split_stamp(float(samples.t[i]))
+            modal.header.stamp.sec = lateral.header.stamp.sec = sec
+            modal.header.stamp.nanosec = lateral.header.stamp.nanosec = nanosec
+            modal.position, modal.velocity = modal_pos[i], modal_vel[i]
+            lateral.position, lateral.velocity, lateral.effort = lateral_pos[i], lateral_vel[i], lateral_eff[i]
+            yield modal, lateral
 
     def _publish_model(self) -> None:
         self.model_pub.publish(String(data=self.core.cfg.to_json()))
