@@ -12,7 +12,7 @@ failed or the time limit passed.
 Nothing is fast-forwarded: the simulation runs at ``--factor`` x real time all along, and the
 analysis settles for its full ``settling_revolutions`` after each change.
 
-    python -m drillstring_sim.demo [--factor 8] [--timeout 170]
+    python -m drillstring_sim.demo [--factor 8] [--rate 100] [--timeout 170]
 """
 from __future__ import annotations
 
@@ -91,17 +91,19 @@ class Operator:
                     self.say(f"regime      -> {regime} (running lambda_max {self._lambda()})")
 
 
-def start_bringup(factor: float, log_path: str) -> subprocess.Popen:
+def start_bringup(factor: float, rate_hz: float, log_path: str) -> subprocess.Popen:
     argv = [sys.executable, "-m", "drillstring_sim.bringup", "--ros-args",
-            "-p", f"real_time_factor:={factor}", "-p", f"rpm:={START_RPM}"]
+            "-p", f"real_time_factor:={factor}", "-p", f"sample_rate_hz:={rate_hz}",
+            "-p", f"rpm:={START_RPM}"]
     log = open(log_path, "w", encoding="utf-8")  # noqa: SIM115  closed with the process
     return subprocess.Popen(argv, stdout=log, stderr=subprocess.STDOUT)
 
 
 def run(args) -> int:
     log_path = os.path.join(tempfile.gettempdir(), f"drillstring-demo-{os.getpid()}.log")
-    print(f"demo: bringup at {args.factor:g}x real time, {START_RPM:g} rpm (node log: {log_path})", flush=True)
-    bringup = start_bringup(args.factor, log_path)
+    print(f"demo: bringup at {args.factor:g}x real time, {args.rate:g} samples/s, {START_RPM:g} rpm "
+          f"(node log: {log_path})", flush=True)
+    bringup = start_bringup(args.factor, args.rate, log_path)
     rclpy.init(args=[])
     node = rclpy.create_node("drillstring_operator")
     executor = SingleThreadedExecutor()
@@ -164,6 +166,7 @@ def summarize(op: Operator, ok: bool, log_path: str) -> int:
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--factor", type=float, default=8.0, help="real_time_factor of the simulation")
+    parser.add_argument("--rate", type=float, default=100.0, help="sample_rate_hz of the simulation")
     parser.add_argument("--timeout", type=float, default=170.0, help="wall-clock limit [s]")
     return run(parser.parse_args(argv))
 

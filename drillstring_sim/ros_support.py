@@ -46,8 +46,11 @@ EXIT_USAGE = 2
 #: Latched topics (the model JSON, the chaos flags): a late subscriber gets the last value.
 LATCHED_QOS = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
                          durability=DurabilityPolicy.TRANSIENT_LOCAL)
-#: Streams that must not lose samples (the estimator needs every modal state).
-RELIABLE_STREAM_QOS = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE,
+#: Streams that must not lose samples (the estimator needs every modal state): reliable, with
+#: a history deep enough to ride out a reader stalled for seconds on a loaded machine (10,000
+#: samples = 10 s of wall time at 1000 samples/s; a JointState is ~300 bytes). KEEP_ALL would
+#: block the publisher instead, stalling the simulator behind its slowest reader.
+RELIABLE_STREAM_QOS = QoSProfile(depth=10000, reliability=ReliabilityPolicy.RELIABLE,
                                  durability=DurabilityPolicy.VOLATILE)
 
 OK, WARN, ERROR = DiagnosticStatus.OK, DiagnosticStatus.WARN, DiagnosticStatus.ERROR
@@ -182,6 +185,20 @@ def diagnostic_array(stamp, *statuses: DiagnosticStatus) -> DiagnosticArray:
     msg = DiagnosticArray(status=list(statuses))
     msg.header.stamp = stamp
     return msg
+
+
+def unless_shutting_down(node: Node, callback: Callable) -> Callable:
+    """``callback`` for a timer/subscription that stays quiet when the context was shut down
+    under it (a signal arrived mid-callback: publishing then raises "context is invalid"; a
+    multi-threaded executor would print it as a never-retrieved exception)."""
+    def guarded(*args):
+        try:
+            return callback(*args)
+        except Exception:  # noqa: BLE001
+            if node.context.ok():
+                raise
+            return None
+    return guarded
 
 
 # --------------------------------------------------------------------------- main()

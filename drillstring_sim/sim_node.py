@@ -84,8 +84,9 @@ class SimNode(Node):
         self.add_post_set_parameters_callback(self._apply)
         self._reported_fault = None
         self._publish_model()
-        self._timer = self.create_timer(1.0 / p["tick_rate_hz"], self._tick)
-        self.create_timer(1.0, self._publish_diagnostics)
+        self._tick_guarded = ros_support.unless_shutting_down(self, self._tick)
+        self._timer = self.create_timer(1.0 / p["tick_rate_hz"], self._tick_guarded)
+        self.create_timer(1.0, ros_support.unless_shutting_down(self, self._publish_diagnostics))
         self.get_logger().info(f"simulating at {self.core.rpm:g} rpm, {self.core.real_time_factor:g}x "
                                f"real time, {self.core.sample_rate_hz:g} samples/s")
 
@@ -129,7 +130,7 @@ class SimNode(Node):
         if "tick_rate_hz" in values:
             self._timer.cancel()
             self.destroy_timer(self._timer)
-            self._timer = self.create_timer(1.0 / values["tick_rate_hz"], self._tick)
+            self._timer = self.create_timer(1.0 / values["tick_rate_hz"], self._tick_guarded)
 
     # ------------------------------------------------------------------ publishing
     def _tick(self) -> None:

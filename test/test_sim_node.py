@@ -159,3 +159,24 @@ def test_bad_start_parameter_exits_2_naming_it():
         rc = proc.popen.wait(60)
         assert rc == 2
         assert "clearance" in proc.output() and "Traceback" not in proc.output()
+
+
+def test_live_sample_rate_and_ramp(sim):
+    proc, probe, streams = sim
+    (result,) = probe.set_parameters(NODE, [Parameter("sample_rate_hz", value=100.0)])
+    assert result.successful, result.reason
+    count = len(streams["modal"])
+    assert probe.wait_for(lambda: len(streams["modal"]) > count + 30, 20, proc)
+    stamps = [m.header.stamp.sec + m.header.stamp.nanosec * 1e-9 for m in streams["modal"][-20:]]
+    assert all(b - a == pytest.approx(0.01, abs=1e-8) for a, b in zip(stamps, stamps[1:]))
+    # a ramp at 10 rpm/s: the spindle passes through intermediate speeds to 50 rpm
+    results = probe.set_parameters(NODE, [Parameter("rpm_ramp_rate", value=10.0), Parameter("rpm", value=50.0)])
+    assert all(r.successful for r in results)
+    start = len(streams["modal"])
+    assert probe.wait_for(lambda: _spindle_speed(streams["modal"][-1]) == pytest.approx(50 * RAD_S_PER_RPM), 20)
+    speeds = [_spindle_speed(m) / RAD_S_PER_RPM for m in streams["modal"][start:]]
+    assert any(46.0 < s < 49.0 for s in speeds)
+    assert all(b >= a - 1e-9 for a, b in zip(speeds, speeds[1:]))      # monotonic ramp
+    results = probe.set_parameters(NODE, [Parameter("rpm_ramp_rate", value=0.0), Parameter("rpm", value=45.0),
+                                          Parameter("sample_rate_hz", value=200.0)])
+    assert all(r.successful for r in results)
