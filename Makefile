@@ -19,8 +19,9 @@ BUILD_STAMP := install/.drillstring_build.stamp
 PYTEST_ARGS ?=
 COLCON_ARGS ?=
 
-# The demo's main job.  Later: e.g. `ros2 launch ...` / starting the nodes.
-DEMO_CMD ?= python -m drillstring_sim.modes
+# The demo's main job: the live system (bringup) at 8x real time, 45 -> 55 rpm through the
+# parameter service, one line per event; ends by itself in about two minutes.
+DEMO_CMD ?= python -m drillstring_sim.demo
 
 # Everything that ends up in install/ (new .py files are picked up by the wildcard/find).
 BUILD_INPUTS := package.xml setup.py setup.cfg resource/drillstring_vibration \
