@@ -1,0 +1,337 @@
+"""AnalysisCore (drillstring_analysis.live) driven directly with simulated samples, no DDS.
+
+The live estimator must agree with the library's batch estimate, judge with hysteresis after
+settling, skip and count bad input without changing its numbers, and forecast the regime at
+a new rpm (thesis: lambda ~ -0.47 1/s at 45 rpm, +0.29 .. +0.38 at 55 rpm).
+"""
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import astuple
+
+import numpy as np
+import pytest
+
+from drillstring_analysis import live
+from drillstring_analysis.drillstring_flow import DrillstringTangentFlow
+from drillstring_analysis.lyapunov_estimator import lyapunov_spectrum
+from drillstring_sim import integrator
+from drillstring_sim.config import ModelConfig
+from drillstring_sim.dynamics import ModalSystem
+
+RPM_CHAOTIC = 55.0
+RPM_PERIODIC = 45.0
+#: Revolutions from rest to the attractor for these tests (the start only has to be on it).
+SHORT_SETTLE_REVOLUTIONS = 300.0
+
+
+@pytest.fixture(scope="module")
+def cfg() -> ModelConfig:
+    return ModelConfig()
+
+
+@pytest.fixture(scope="module")
+def system(cfg) -> ModalSystem:
+    return ModalSystem.from_config(cfg)
+
+
+def settled(system, rpm: float) -> integrator.IntegratorState:
+    return integrator.simulate(system, rpm, revolutions=SHORT_SETTLE_REVOLUTIONS, sampling="none").final
+
+
+def joint_state(system: ModalSystem, x: np.ndarray, omega: float) -> tuple[np.ndarray, np.ndarray]:
+    """(position, velocity) of a modal_state message from a flow state [y, y', theta, flags]."""
+    n = system.n_modes
+    position = np.concatenate([x[:n], [x[2 * n]], x[2 * n + 1:]])
+    velocity = np.concatenate([x[n:2 * n], [omega], np.zeros(2)])
+    return position, velocity
+
+
+def lateral_state(system: ModalSystem, z: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    p = system.points(z)
+    names = ("midspan", "upper_stabilizer", "lower_stabilizer")
+    return (np.concatenate([p[f"{k}_displacement"] for k in names]),
+            np.concatenate([p[f"{k}_velocity"] for k in names]))
+
+
+def feed_run(core: live.AnalysisCore, system: ModalSystem, run: integrator.SimulationResult,
+             lateral: bool = True) -> list:
+    """Feed a simulate() record (states + contact flags) as modal (and lateral) messages."""
+    names = live.modal_names(system.n_modes)
+    omega = integrator.rpm_to_rad_s(run.rpm)
+    events = []
+    for t, z, f in zip(run.t, run.states, run.contact_flags):
+        position, velocity = joint_state(system, np.concatenate([z, f]), omega)
+        events += core.feed_modal_state(t, names, position, velocity)
+        if lateral:
+            events += core.feed_lateral_state(t, live.LATERAL_NAMES, *lateral_state(system, z))
+    return events
+
+
+def of_type(events, kind) -> list:
+    return [e for e in events if isinstance(e, kind)]
+
+
+def assert_all_finite(events) -> None:
+    for e in events:
+        for v in astuple(e):
+            if isinstance(v, float):
+                assert math.isfinite(v), e
+
+
+# --- the live estimate against the library's batch estimate ------------------------------------
+
+def test_core_fed_every_step_reproduces_the_batch_lyapunov_exponent(cfg, system):
+    start = settled(system, RPM_CHAOTIC)
+    flow = DrillstringTangentFlow(system, RPM_CHAOTIC)
+    flow.record_steps = True
+    x0 = flow.pack(start)
+    interval = 0.1 * 60.0 / RPM_CHAOTIC
+    batch = lyapunov_spectrum(flow, x0, t0=start.t, n_intervals=100, interval=interval, k=1)
+    times, states = np.concatenate(flow.recorded_t), np.vstack(flow.recorded_z)
+
+    core = live.AnalysisCore(live.LiveSettings(settling_revolutions=0.0, forecast=False))
+    core.set_model(cfg.to_json())
+    names = live.modal_names(system.n_modes)
+    omega = integrator.rpm_to_rad_s(RPM_CHAOTIC)
+    events = []
+    for t, x in zip(np.concatenate([[start.t], times]), np.vstack([x0, states])):
+        events += core.feed_modal_state(t, names, *joint_state(system, x, omega))
+    intervals = of_type(events, live.LyapunovInterval)
+    assert sum(core.dropped.values()) == 0
+    assert len(intervals) == 100
+    lam = np.array([e.max_lyapunov for e in intervals])
+    # Measured 4.6e-11 relative after 100 intervals (StreamingLyapunov alone: the same).
+    assert abs(lam[-1] - batch.exponents[0]) < 1e-9 * abs(batch.exponents[0])
+    assert np.max(np.abs(lam - batch.history[:, 0])) < 1e-7 * abs(batch.exponents[0])
+    np.testing.assert_allclose([e.t for e in intervals], batch.history_t, rtol=0, atol=1e-9)
+    assert [e.intervals for e in intervals] == list(range(1, 101))
+
+
+# --- settling, hysteresis, rpm change ------------------------------------------------------------
+
+def test_chaos_flag_needs_the_threshold_crossed_for_the_hold_time():
+    flag = live.ChaosFlag(threshold=0.05, hold=3, judge_after=2)
+    assert not flag.update(0.5, 1) and flag.value is None          # before judge_after
+    # Flicker across the band: never three in a row beyond +-0.05.
+    for i, lam in enumerate([0.2, 0.3, -0.2, 0.2, 0.04, 0.3, 0.3, -0.3, -0.3, 0.0]):
+        assert not flag.update(lam, 2 + i)
+    assert flag.value is None and not flag.decided
+    assert [flag.update(lam, 20 + i) for i, lam in enumerate([0.1, 0.1, 0.1])] == [False, False, True]
+    assert flag.value is True and flag.decided
+    assert not flag.update(0.1, 30)                               # no repeat transition
+    # Inside the band does not clear it; only a held negative excursion does.
+    assert [flag.update(lam, 40 + i) for i, lam in enumerate([0.0, -0.06, -0.06, 0.01, -0.1, -0.1, -0.1])] \
+        == [False] * 6 + [True]
+    assert flag.value is False
+    flag.restart()
+    assert flag.value is False and not flag.decided               # keeps the value over a restart
+
+
+@pytest.fixture(scope="module")
+def rpm_change_run(cfg, system):
+    """45 rpm on its attractor, then a step to 55 rpm; 200-Hz samples into a sync core."""
+    settings = live.LiveSettings(settling_revolutions=20.0, forecast=False)
+    core = live.AnalysisCore(settings)
+    core.set_model(cfg.to_json())
+    first = integrator.simulate(system, RPM_PERIODIC, duration_s=60.0, state=settled(system, RPM_PERIODIC),
+                                sampling="rate", sample_rate_hz=200.0)
+    second = integrator.simulate(system, RPM_CHAOTIC, duration_s=100.0, state=first.final.copy(),
+                                 sampling="rate", sample_rate_hz=200.0)
+    second_t0 = second.t[0]
+    events = feed_run(core, system, first) + feed_run(core, system, second)
+    return core, settings, events, second_t0
+
+
+def test_settling_then_flag_false_at_45_and_true_at_55_rpm(rpm_change_run):
+    core, settings, events, t_change = rpm_change_run
+    assert_all_finite(events)
+    restarts = of_type(events, live.Restart)
+    assert [r.reason for r in restarts] == ["start", "rpm"]
+    assert restarts[1].t == t_change and restarts[1].rpm == pytest.approx(RPM_CHAOTIC, rel=1e-12)
+    assert restarts[1].settle_until == pytest.approx(t_change + settings.settling_revolutions * 60 / RPM_CHAOTIC)
+    intervals = of_type(events, live.LyapunovInterval)
+    for r in restarts:       # nothing judged while settling
+        assert not [e for e in intervals if r.t <= e.t < r.settle_until - 1e-9]
+    flips = of_type(events, live.FlagTransition)
+    assert [f.chaotic for f in flips] == [False, True]
+    # Judged no earlier than judge_after + hold - 1 intervals after settling (the interval
+    # count starts at 1 at the first boundary after settling).
+    earliest = (settings.judge_after_intervals + settings.flag_hold_intervals - 1) * settings.interval_revolutions
+    for r, f in zip(restarts, flips):
+        assert f.t >= r.settle_until + earliest * 60.0 / r.rpm - 1e-9
+    assert flips[0].t < t_change < flips[1].t
+    assert flips[0].max_lyapunov < -settings.lyapunov_threshold
+    assert flips[1].max_lyapunov > settings.lyapunov_threshold
+    # Measured: 45 rpm settles at lambda ~ -0.45 1/s, 55 rpm at ~ +0.3 .. +0.5 1/s here.
+    at_45 = [e for e in intervals if e.t < t_change]
+    assert at_45[-1].max_lyapunov < -0.2 and at_45[-1].regime == "periodic"
+    assert intervals[-1].max_lyapunov > 0.1 and intervals[-1].regime == "chaotic"
+    # The section: period-1 at 45 rpm (one point), spread out at 55 rpm.
+    points = of_type(events, live.PoincarePoint)
+    settled_45 = np.array([[p.x, p.vx] for p in points if restarts[0].settle_until < p.t < t_change])
+    assert len(settled_45) > 20 and np.ptp(settled_45[:, 0]) < 1e-4 * np.max(np.abs(settled_45[:, 0]))
+    settled_55 = np.array([[p.x, p.vx] for p in points if p.t > restarts[1].settle_until])
+    assert np.ptp(settled_55[:, 0]) > 0.1 * np.max(np.abs(settled_55[:, 0]))
+    snap = core.diagnostics()
+    assert snap.level == live.ERROR and snap.values["regime"] == "chaotic"
+    assert float(snap.values["rpm"]) == pytest.approx(RPM_CHAOTIC)
+    assert snap.values["samples_dropped"] == "0"
+
+
+def test_live_events_are_deterministic(cfg, system, rpm_change_run):
+    _, settings, events, _ = rpm_change_run
+    core = live.AnalysisCore(settings)
+    core.set_model(cfg.to_json())
+    start = settled(system, RPM_PERIODIC)
+    run = integrator.simulate(system, RPM_PERIODIC, duration_s=60.0, state=start, sampling="rate",
+                              sample_rate_hz=200.0)
+    again = feed_run(core, system, run)
+    assert again == events[:len(again)]
+
+
+# --- bad input -----------------------------------------------------------------------------------
+
+def test_bad_samples_are_counted_and_skipped_without_changing_the_estimate(cfg, system):
+    start = settled(system, RPM_CHAOTIC)
+    run = integrator.simulate(system, RPM_CHAOTIC, duration_s=15.0, state=start, sampling="rate",
+                              sample_rate_hz=200.0)
+    settings = live.LiveSettings(settling_revolutions=1.0, forecast=False)
+    clean, dirty = live.AnalysisCore(settings), live.AnalysisCore(settings)
+    assert dirty.feed_modal_state(0.0, ["mode_1"], [0.0], [0.0])[0].reason == "no_model"
+    for core in (clean, dirty):
+        core.set_model(cfg.to_json())
+    names = live.modal_names(system.n_modes)
+    omega = integrator.rpm_to_rad_s(RPM_CHAOTIC)
+    clean_events, dirty_events = [], []
+    expected = {}
+    for i, (t, z, f) in enumerate(zip(run.t, run.states, run.contact_flags)):
+        pos, vel = joint_state(system, np.concatenate([z, f]), omega)
+        clean_events += clean.feed_modal_state(t, names, pos, vel)
+        dirty_events += dirty.feed_modal_state(t, names, pos, vel)
+        if i % 211 != 7:
+            continue
+        nan_pos = pos.copy()
+        nan_pos[2] = np.nan
+        bad_flag = pos.copy()
+        bad_flag[-1] = 0.5
+        swapped = list(names)
+        swapped[0] = "mode_99"
+        bad = {"non_finite": [(t + 1e-4, names, nan_pos, vel), (math.inf, names, pos, vel)],
+               "duplicate": [(t, names, pos, vel)],
+               "out_of_order": [(t - 1e-3, names, pos, vel)],
+               "wrong_length": [(t + 1e-4, names, pos[:-1], vel), (t + 1e-4, names[:-1], pos[:-1], vel[:-1]),
+                                (t + 1e-4, names, pos, [])],
+               "wrong_names": [(t + 1e-4, swapped, pos, vel)],
+               "invalid_value": [(t + 1e-4, names, bad_flag, vel), (t + 1e-4, names, pos, -vel),
+                                 (t + 1e-4, names, ["a"] * len(pos), vel)]}
+        for reason, messages in bad.items():
+            for message in messages:
+                out = dirty.feed_modal_state(*message)
+                assert [(type(e), e.reason) for e in out] == [(live.SampleDropped, reason)]
+                expected[reason] = expected.get(reason, 0) + 1
+        for text in ("not json", "[1, 2]", '{"clearance": -1.0}', '{"no_such_field": 1}', ""):
+            assert [e.reason for e in dirty.set_model(text)] == ["invalid_model"]
+            expected["invalid_model"] = expected.get("invalid_model", 0) + 1
+        for lateral in [(t, live.LATERAL_NAMES[::-1][:5], np.zeros(5), np.zeros(5), []),
+                        (t, live.LATERAL_NAMES, [np.nan] * 6, np.zeros(6), [])]:
+            assert len(dirty.feed_lateral_state(*lateral)) == 1
+    assert {k.split(".")[1]: v for k, v in dirty.dropped.items() if k.startswith(("modal", "model"))} \
+        == {**expected, "no_model": 1}
+    assert dirty.dropped["lateral_state.wrong_length"] > 0 and dirty.dropped["lateral_state.non_finite"] > 0
+    assert clean.dropped == {}
+    strip = [e for e in dirty_events if not isinstance(e, live.SampleDropped)]
+    assert len(of_type(clean_events, live.LyapunovInterval)) > 100
+    assert strip == clean_events                   # the same numbers, bit for bit
+    assert_all_finite(dirty_events)
+    assert dirty.model == cfg
+    assert int(dirty.diagnostics().values["samples_dropped"]) == sum(dirty.dropped.values())
+
+
+def test_names_in_another_order_are_mapped(cfg, system):
+    core = live.AnalysisCore(live.LiveSettings(forecast=False))
+    core.set_model(cfg.to_json())
+    names = np.array(live.modal_names(system.n_modes))
+    pos = np.arange(len(names), dtype=float)
+    pos[-2:] = [1.0, 0.0]
+    vel = np.ones(len(names))
+    perm = np.random.default_rng(3).permutation(len(names))
+    sample = live.parse_modal_state(1.0, list(names[perm]), pos[perm], vel[perm], live.NameMap(names))
+    np.testing.assert_array_equal(sample.coordinates, pos[:system.n_modes])
+    assert sample.spindle_angle == pos[system.n_modes] and sample.contact.tolist() == [1.0, 0.0]
+
+
+def test_time_jumps_restart_and_a_single_stale_sample_does_not(cfg, system):
+    run = integrator.simulate(system, RPM_PERIODIC, duration_s=3.0, state=settled(system, RPM_PERIODIC),
+                              sampling="rate", sample_rate_hz=100.0)
+    core = live.AnalysisCore(live.LiveSettings(forecast=False, time_jump_s=1.0))
+    core.set_model(cfg.to_json())
+    names = live.modal_names(system.n_modes)
+    omega = integrator.rpm_to_rad_s(RPM_PERIODIC)
+    msgs = [(t, *joint_state(system, np.concatenate([z, f]), omega))
+            for t, z, f in zip(run.t, run.states, run.contact_flags)]
+    reasons = []
+
+    def feed(t, pos, vel):
+        reasons.extend(e.reason for e in core.feed_modal_state(t, names, pos, vel)
+                       if isinstance(e, (live.Restart, live.SampleDropped)))
+
+    for m in msgs[:100]:
+        feed(*m)
+    feed(msgs[0][0] - 50.0, *msgs[0][1:])       # one stale sample far in the past: skipped
+    for m in msgs[100:150]:
+        feed(*m)
+    for m in msgs[150:200]:                      # a forward jump of 100 s: restart
+        feed(m[0] + 100.0, *m[1:])
+    for m in msgs[200:205]:                      # back to the old time line (e.g. a sim restart)
+        feed(*m)
+    assert reasons == ["start", "out_of_order", "time_jump", "out_of_order", "time_jump"]
+
+
+# --- forecast ----------------------------------------------------------------------------------
+
+@pytest.mark.parametrize("rpm, chaotic", [(RPM_PERIODIC, False), (RPM_CHAOTIC, True)])
+def test_sync_forecast_gives_the_thesis_regime(cfg, system, rpm, chaotic):
+    core = live.AnalysisCore(live.LiveSettings(rpm_steady_s=0.0))
+    core.set_model(cfg.to_json())
+    names = live.modal_names(system.n_modes)
+    x = np.concatenate([system.initial_state(), [0.0, 0.0]])
+    events = core.feed_modal_state(0.0, names, *joint_state(system, x, integrator.rpm_to_rad_s(rpm)))
+    requested = of_type(events, live.ForecastRequested)
+    [result] = of_type(events, live.ForecastResult)
+    assert requested[0].request_id == result.request_id and result.rpm == pytest.approx(rpm)
+    # Thesis: -0.47 at 45 rpm, +0.29 .. +0.38 at 55 rpm (measured here -0.466 and +0.344).
+    assert result.chaotic is chaotic
+    assert (result.max_lyapunov < -0.3) if not chaotic else (0.2 < result.max_lyapunov < 0.5)
+    assert result.regime == ("period-1" if not chaotic else "chaotic")
+    assert core.diagnostics().values["forecast_regime"] == result.regime
+
+
+def test_process_forecast_does_not_block_and_newest_request_wins(cfg, system):
+    forecaster = live.Forecaster("process")
+    try:
+        core = live.AnalysisCore(live.LiveSettings(rpm_steady_s=0.0), forecaster=forecaster)
+        core.set_model(cfg.to_json())
+        names = live.modal_names(system.n_modes)
+        x = np.concatenate([system.initial_state(), [0.0, 0.0]])
+        slowest = 0.0
+        requested = []
+        for i, rpm in enumerate([50.0, RPM_PERIODIC, RPM_CHAOTIC]):     # three changes in a row
+            wall = time.perf_counter()
+            events = core.feed_modal_state(0.01 * i, names, *joint_state(system, x, integrator.rpm_to_rad_s(rpm)))
+            slowest = max(slowest, time.perf_counter() - wall)
+            requested += of_type(events, live.ForecastRequested)
+        assert [r.rpm for r in requested] == pytest.approx([50.0, RPM_PERIODIC, RPM_CHAOTIC])
+        assert slowest < 0.5                 # a forecast takes ~2 s; the caller is not held
+        results, deadline = [], time.monotonic() + 60.0
+        while not results and time.monotonic() < deadline:
+            results = of_type(core.poll(), (live.ForecastResult, live.ForecastFailed))
+            time.sleep(0.05)
+        assert [type(r) for r in results] == [live.ForecastResult]
+        assert results[0].request_id == requested[-1].request_id and results[0].chaotic is True
+        assert core.diagnostics().values["forecast_regime"] == "chaotic"
+    finally:
+        wall = time.perf_counter()
+        forecaster.close()
+        assert time.perf_counter() - wall < 2.0
