@@ -8,7 +8,7 @@ API
 ---
 ::
 
-    core = AnalysisCore(LiveSettings(...), forecaster="process")   # or "thread", "sync", "off"
+    core = AnalysisCore(LiveSettings(...), forecaster="process")   # or "thread", "sync", "none"
     events = core.set_model(json_text)                 # std_msgs/String on /drillstring/model
     events = core.feed_modal_state(t, names, position, velocity)          # /drillstring/modal_state
     events = core.feed_lateral_state(t, names, position, velocity, effort)  # /drillstring/lateral_state
@@ -64,7 +64,8 @@ Behaviour
   supersedes an older one: a queued one is skipped, a running one's result is discarded.
   ``"process"`` runs it in a spawned worker process (the kernels hold the GIL; a thread would
   stall the caller for ~2 s), ``"thread"`` in a thread (for GIL-free kernels), ``"sync"``
-  in the caller (deterministic, for replay and tests), ``"off"`` not at all.
+  in the caller (deterministic, for replay and tests), ``"none"`` not at all (not "off":
+  YAML, and so ``-p name:=off``, reads that as false).
 * Determinism: the same sequence of calls gives the same events with the same numbers,
   whatever the forecaster (a ``"sync"`` forecast gives the same lambda as a worker's, but
   its events come at the request instead of at a later :meth:`poll`).  Poincare points use
@@ -76,6 +77,7 @@ from __future__ import annotations
 import math
 import multiprocessing
 import queue
+import signal
 import threading
 from collections import Counter, deque
 from dataclasses import asdict, dataclass, fields
@@ -246,6 +248,12 @@ class NameMap:
         return self._cache[key]
 
 
+def _finite(arr: np.ndarray) -> bool:
+    """All entries finite (one reduction: a NaN or inf makes the sum non-finite; so would
+    finite values near 1e308, which no physical sample has)."""
+    return math.isfinite(float(np.add.reduce(arr)))
+
+
 def _ordered(values, n: int, order: np.ndarray | None, what: str) -> np.ndarray:
     try:
         arr = np.asarray(values, dtype=float).reshape(-1)
@@ -253,9 +261,19 @@ def _ordered(values, n: int, order: np.ndarray | None, what: str) -> np.ndarray:
         raise SampleError("invalid_value", f"{what}: not numbers") from None
     if arr.size != n:
         raise SampleError("wrong_length", f"{what}: {arr.size} values, expected {n}")
-    if not np.all(np.isfinite(arr)):
+    if not _finite(arr):
         raise SampleError("non_finite", f"{what}: non-finite value")
     return arr if order is None else arr[order]
+
+
+def _check_values(t: float, angle: float, speed: float, contact: np.ndarray) -> None:
+    """Raise SampleError for a non-finite time or angle, a speed <= 0, a flag not 0/1."""
+    if not (math.isfinite(t) and math.isfinite(angle) and math.isfinite(speed)):
+        raise SampleError("non_finite", "non-finite time, spindle angle or speed")
+    if not speed > 0.0:
+        raise SampleError("invalid_value", f"spindle speed must be > 0 rad/s, got {speed!r}")
+    if any(c != 0.0 and c != 1.0 for c in contact.tolist()):
+        raise SampleError("invalid_value", f"contact flags must be 0 or 1, got {contact.tolist()}")
 
 
 def parse_modal_state(t: float, names: Sequence[str], position, velocity, name_map: NameMap) -> ModalSample:
@@ -265,13 +283,10 @@ def parse_modal_state(t: float, names: Sequence[str], position, velocity, name_m
     pos = _ordered(position, n, order, "position")
     vel = _ordered(velocity, n, order, "velocity")
     n_modes = n - 1 - N_STABILIZERS
-    contact = pos[n_modes + 1:]
-    if not np.all((contact == 0.0) | (contact == 1.0)):
-        raise SampleError("invalid_value", f"contact flags must be 0 or 1, got {contact.tolist()}")
-    speed = float(vel[n_modes])
-    if not speed > 0.0:
-        raise SampleError("invalid_value", f"spindle speed must be > 0 rad/s, got {speed!r}")
-    return ModalSample(float(t), pos[:n_modes], vel[:n_modes], float(pos[n_modes]), speed, contact)
+    sample = ModalSample(float(t), pos[:n_modes], vel[:n_modes], float(pos[n_modes]), float(vel[n_modes]),
+                         pos[n_modes + 1:])
+    _check_values(sample.t, sample.spindle_angle, sample.spindle_speed, sample.contact)
+    return sample
 
 
 def parse_lateral_state(t: float, names: Sequence[str], position, velocity, effort,
@@ -464,10 +479,20 @@ def serve_forecasts(requests, results, warm_up: bool = True) -> None:
         results.put(run_forecast(request, systems))
 
 
-class Forecaster:
-    """Runs forecast requests: ``mode`` = "process", "thread", "sync" or "off"."""
+def _serve_in_process(requests, results) -> None:
+    """Worker process body: Ctrl-C in a terminal reaches the whole process group, but only
+    the parent decides when the worker ends; a parent that died closes the pipe (EOFError)."""
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    try:
+        serve_forecasts(requests, results)
+    except (EOFError, OSError, BrokenPipeError):
+        pass
 
-    MODES = ("process", "thread", "sync", "off")
+
+class Forecaster:
+    """Runs forecast requests: ``mode`` = "process", "thread", "sync" or "none"."""
+
+    MODES = ("process", "thread", "sync", "none")
 
     def __init__(self, mode: str = "process"):
         if mode not in self.MODES:
@@ -478,7 +503,7 @@ class Forecaster:
         if mode == "process":
             ctx = multiprocessing.get_context("spawn")     # never fork a process with DDS threads
             self._requests, self._results = ctx.Queue(), ctx.Queue()
-            self._worker = ctx.Process(target=serve_forecasts, args=(self._requests, self._results),
+            self._worker = ctx.Process(target=_serve_in_process, args=(self._requests, self._results),
                                        name="drillstring-forecast", daemon=True)
         elif mode == "thread":
             self._requests, self._results = queue.Queue(), queue.Queue()
@@ -598,13 +623,31 @@ class AnalysisCore:
             sample = parse_modal_state(t, names, position, velocity, self._modal_names)
         except SampleError as err:
             return [self._drop("modal_state", err.reason, err.detail, t)]
-        return self.feed_modal(sample)
+        return self._accept_modal(sample)
 
     def feed_modal(self, sample: ModalSample) -> list[Event]:
         """A modal state sample as arrays (validated like :meth:`feed_modal_state`)."""
         if self._system is None:
             return [self._drop("modal_state", "no_model", "no valid model received yet", sample.t)]
-        problem = self._check_modal(sample)
+        n = self._system.n_modes
+        try:
+            coordinates = np.asarray(sample.coordinates, dtype=float)
+            rates = np.asarray(sample.rates, dtype=float)
+            contact = np.asarray(sample.contact, dtype=float)
+            if coordinates.shape != (n,) or rates.shape != (n,) or contact.shape != (N_STABILIZERS,):
+                raise SampleError("wrong_length", f"expected {n} modal coordinates and rates, 2 contact flags")
+            if not (_finite(coordinates) and _finite(rates) and _finite(contact)):
+                raise SampleError("non_finite", "non-finite value")
+            _check_values(float(sample.t), float(sample.spindle_angle), float(sample.spindle_speed), contact)
+        except (SampleError, TypeError, ValueError) as err:
+            reason = err.reason if isinstance(err, SampleError) else "invalid_value"
+            return [self._drop("modal_state", reason, str(err), sample.t)]
+        return self._accept_modal(ModalSample(float(sample.t), coordinates, rates, float(sample.spindle_angle),
+                                              float(sample.spindle_speed), contact))
+
+    def _accept_modal(self, sample: ModalSample) -> list[Event]:
+        """A sample whose values are valid: check its time, then analyse it."""
+        problem = self._check_time(sample.t)
         if problem is not None:
             return [problem]
         events: list[Event] = []
@@ -771,31 +814,23 @@ class AnalysisCore:
         t = float(t) if isinstance(t, (int, float)) and math.isfinite(t) else None
         return SampleDropped(source, reason, detail, t)
 
-    def _check_modal(self, s: ModalSample) -> SampleDropped | None:
-        """Shape, value and time checks; a confirmed step back in time restarts."""
-        n = self._system.n_modes
-        if s.coordinates.shape != (n,) or s.rates.shape != (n,) or np.shape(s.contact) != (N_STABILIZERS,):
-            return self._drop("modal_state", "wrong_length", f"expected {n} modes and 2 contact flags", s.t)
-        scalars = np.array([s.t, s.spindle_angle, s.spindle_speed])
-        if not (np.all(np.isfinite(scalars)) and np.all(np.isfinite(s.coordinates))
-                and np.all(np.isfinite(s.rates)) and np.all(np.isfinite(s.contact))):
-            return self._drop("modal_state", "non_finite", "non-finite value", s.t)
-        if not s.spindle_speed > 0.0 or not np.all((s.contact == 0) | (s.contact == 1)):
-            return self._drop("modal_state", "invalid_value", "spindle speed <= 0 or contact flag not 0/1", s.t)
+    def _check_time(self, t: float) -> SampleDropped | None:
+        """Duplicates and out-of-order samples are dropped; a long gap, or a step back that the
+        next sample confirms, is a jump in time (the estimate restarts)."""
         last, jump = self._last_t, self.settings.time_jump_s
         candidate, self._jump_candidate = self._jump_candidate, None
         if last is None:
             return None
-        if s.t == last:
-            return self._drop("modal_state", "duplicate", f"t = {s.t!r} s again", s.t)
-        if s.t < last:
-            if last - s.t > jump and candidate is not None and candidate < s.t <= candidate + jump:
+        if t == last:
+            return self._drop("modal_state", "duplicate", f"t = {t!r} s again", t)
+        if t < last:
+            if last - t > jump and candidate is not None and candidate < t <= candidate + jump:
                 self._time_jump()
                 return None
-            if last - s.t > jump:
-                self._jump_candidate = s.t      # a new time line if the next sample continues it
-            return self._drop("modal_state", "out_of_order", f"t = {s.t!r} s after {last!r} s", s.t)
-        if s.t - last > jump:
+            if last - t > jump:
+                self._jump_candidate = t      # a new time line if the next sample continues it
+            return self._drop("modal_state", "out_of_order", f"t = {t!r} s after {last!r} s", t)
+        if t - last > jump:
             self._time_jump()
         return None
 
@@ -816,12 +851,15 @@ class AnalysisCore:
                                       convergence_tol=settings.convergence_tol)
         settle_until = s.t + settings.settling_revolutions * period
         self._segment = _Segment(rpm, s.spindle_speed, s.t, settle_until, estimator,
-                                 forecast_due=s.t + settings.rpm_steady_s if settings.forecast else None)
+                                 forecast_due=s.t + settings.rpm_steady_s if self._forecasting() else None)
         reason, self._pending_reason = self._pending_reason, "rpm"
         self.restarts[reason] += 1
         self.flag.restart()
         self._new_poincare_buffers()
         return Restart(s.t, reason, rpm, settle_until)
+
+    def _forecasting(self) -> bool:
+        return self.settings.forecast and self.forecaster.mode != "none"
 
     def _new_poincare_buffers(self) -> None:
         self._poincare = poincare.PoincareBuffer(self.settings.poincare_capacity, self.settings.poincare_phase_rad)

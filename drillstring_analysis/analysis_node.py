@@ -1,0 +1,162 @@
+"""``analysis_node``: the live chaos verdict on ROS 2 (node ``drillstring_analysis``).
+
+A thin adapter around :class:`drillstring_analysis.live.AnalysisCore`: messages become
+arrays for the core, the core's events become messages.
+
+Subscribes ``/drillstring/model`` (std_msgs/String, transient-local), ``/drillstring/modal_state``
+and ``/drillstring/lateral_state`` (sensor_msgs/JointState, reliable) and ``/clock`` (for the lag).
+Publishes ``/drillstring/chaotic`` and ``/drillstring/forecast_chaotic`` (std_msgs/Bool,
+transient-local), ``/drillstring/max_lyapunov`` (std_msgs/Float64 [1/s], every interval),
+``/drillstring/forecast_lyapunov`` (std_msgs/Float64 [1/s], transient-local),
+``/drillstring/poincare`` (geometry_msgs/PointStamped: x = midspan x [m], y = its velocity
+[m/s], z = 0, at each section crossing) and ``/diagnostics`` (``drillstring_analysis: lateral
+vibration``). Parameters: :mod:`drillstring_analysis.analysis_parameters`.
+
+Run: ``ros2 run drillstring_vibration analysis_node`` or ``python -m drillstring_analysis.analysis_node``.
+"""
+from __future__ import annotations
+
+import math
+import sys
+
+from diagnostic_msgs.msg import DiagnosticArray
+from geometry_msgs.msg import PointStamped
+from rcl_interfaces.msg import SetParametersResult
+from rclpy.node import Node
+from rclpy.qos import QoSProfile, ReliabilityPolicy
+from rosgraph_msgs.msg import Clock
+from sensor_msgs.msg import JointState
+from std_msgs.msg import Bool, Float64, String
+
+from drillstring_sim import ros_support
+from drillstring_sim.sim_node import stamp
+
+from . import live
+from .analysis_parameters import analysis_specs, settings_from
+
+NODE_NAME = "drillstring_analysis"
+TASK = "lateral vibration"
+#: Shortest interval between two log lines about skipped messages [s].
+DROP_LOG_PERIOD_S = 5.0
+#: Period of collecting finished forecasts [s].
+FORECAST_POLL_PERIOD_S = 0.1
+STREAM_QOS = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE)
+
+
+def _seconds(header) -> float:
+    return live.stamp_seconds(header.stamp.sec, header.stamp.nanosec)
+
+
+class AnalysisNode(Node):
+    def __init__(self, **kwargs):
+        super().__init__(NODE_NAME, **kwargs)
+        self.specs = analysis_specs()
+        p = ros_support.declare_parameters(self, self.specs.values())
+        self.core = live.AnalysisCore(settings_from(p), forecaster=p["forecast_worker"])
+        self.max_lag_s = p["max_lag_s"]
+        self.clock_t: float | None = None
+        latched, stream = ros_support.LATCHED_QOS, ros_support.RELIABLE_STREAM_QOS
+        self.pub_chaotic = self.create_publisher(Bool, "/drillstring/chaotic", latched)
+        self.pub_lyapunov = self.create_publisher(Float64, "/drillstring/max_lyapunov", STREAM_QOS)
+        self.pub_forecast_chaotic = self.create_publisher(Bool, "/drillstring/forecast_chaotic", latched)
+        self.pub_forecast_lyapunov = self.create_publisher(Float64, "/drillstring/forecast_lyapunov", latched)
+        self.pub_poincare = self.create_publisher(PointStamped, "/drillstring/poincare", STREAM_QOS)
+        self.pub_diagnostics = self.create_publisher(DiagnosticArray, "/diagnostics", 10)
+        self.create_subscription(String, "/drillstring/model", self._on_model, latched)
+        self.create_subscription(JointState, "/drillstring/modal_state", self._on_modal, stream)
+        self.create_subscription(JointState, "/drillstring/lateral_state", self._on_lateral, stream)
+        self.create_subscription(Clock, "/clock", self._on_clock, 10)
+        self.add_on_set_parameters_callback(self._validate)
+        self.add_post_set_parameters_callback(self._apply)
+        self.create_timer(p["diagnostics_period_s"], self._publish_diagnostics)
+        self.create_timer(FORECAST_POLL_PERIOD_S, lambda: self._publish(self.core.poll()))
+        self.get_logger().info(f"waiting for /drillstring/model; forecast worker: {p['forecast_worker']}")
+
+    def close(self) -> None:
+        """Stop the forecast worker (called by the runner before the node is destroyed)."""
+        self.core.close()
+
+    # ------------------------------------------------------------------ parameters
+    def _settings_with(self, params):
+        values = {name: self.get_parameter(name).value for name in self.specs}
+        values.update({q.name: q.value for q in params if q.name in self.specs})
+        return settings_from(values)
+
+    def _validate(self, params) -> SetParametersResult:
+        reason = ros_support.check_values(self.specs, params)
+        if reason is None:
+            try:
+                self._settings_with(params)
+            except ValueError as err:
+                reason = str(err)
+        return SetParametersResult(successful=reason is None, reason=reason or "")
+
+    def _apply(self, params) -> None:
+        names = {q.name for q in params}
+        if "max_lag_s" in names:
+            self.max_lag_s = self.get_parameter("max_lag_s").value
+        self._publish(self.core.configure(self._settings_with([])))
+
+    # ------------------------------------------------------------------ inputs
+    def _on_model(self, msg: String) -> None:
+        previous = self.core.model
+        self._publish(self.core.set_model(msg.data))
+        if self.core.model is not previous:
+            self.get_logger().info(f"model received ({self.core.model.modes} modes)")
+
+    def _on_modal(self, msg: JointState) -> None:
+        self._publish(self.core.feed_modal_state(_seconds(msg.header), msg.name, msg.position, msg.velocity))
+
+    def _on_lateral(self, msg: JointState) -> None:
+        self._publish(self.core.feed_lateral_state(_seconds(msg.header), msg.name, msg.position,
+                                                   msg.velocity, msg.effort))
+
+    def _on_clock(self, msg: Clock) -> None:
+        self.clock_t = live.stamp_seconds(msg.clock.sec, msg.clock.nanosec)
+
+    # ------------------------------------------------------------------ outputs
+    def _publish(self, events) -> None:
+        log = self.get_logger()
+        for e in events:
+            if isinstance(e, live.LyapunovInterval):
+                self.pub_lyapunov.publish(Float64(data=e.max_lyapunov))
+            elif isinstance(e, live.PoincarePoint):
+                point = PointStamped()
+                point.header.stamp, point.header.frame_id = stamp(e.t), "midspan"
+                point.point.x, point.point.y = e.x, e.vx
+                self.pub_poincare.publish(point)
+            elif isinstance(e, live.FlagTransition):
+                self.pub_chaotic.publish(Bool(data=e.chaotic))
+                log.info(f"t = {e.t:.2f} s, {e.rpm:.2f} rpm: live flag {'CHAOTIC' if e.chaotic else 'not chaotic'}"
+                         f" (max Lyapunov exponent {e.max_lyapunov:+.3f} 1/s)")
+            elif isinstance(e, live.ForecastResult):
+                self.pub_forecast_chaotic.publish(Bool(data=e.chaotic))
+                self.pub_forecast_lyapunov.publish(Float64(data=e.max_lyapunov))
+                log.info(f"forecast for {e.rpm:.2f} rpm: {e.regime}, max Lyapunov exponent "
+                         f"{e.max_lyapunov:+.3f} 1/s ({e.wall_time_s:.1f} s)")
+            elif isinstance(e, live.ForecastRequested):
+                log.info(f"t = {e.t:.2f} s: forecasting {e.rpm:.2f} rpm")
+            elif isinstance(e, live.ForecastFailed):
+                log.warning(f"forecast for {e.rpm:.2f} rpm failed: {e.reason}")
+            elif isinstance(e, live.Restart):
+                log.info(f"t = {e.t:.2f} s, {e.rpm:.2f} rpm: estimate restarted ({e.reason}), "
+                         f"settling until t = {e.settle_until:.1f} s")
+            elif isinstance(e, live.SampleDropped):
+                log.warning(f"skipped {e.source} message ({e.reason}: {e.detail}); "
+                            f"{sum(self.core.dropped.values())} skipped so far",
+                            throttle_duration_sec=DROP_LOG_PERIOD_S)
+
+    def _publish_diagnostics(self) -> None:
+        analysed = self.core.analysed_time
+        lag = None if self.clock_t is None or analysed is None else max(0.0, self.clock_t - analysed)
+        snap = self.core.diagnostics(lag_s=lag, max_lag_s=self.max_lag_s)
+        status = ros_support.diagnostic_status(NODE_NAME, TASK, snap.level, snap.message, snap.values)
+        self.pub_diagnostics.publish(ros_support.diagnostic_array(self.get_clock().now().to_msg(), status))
+
+
+def main(args=None) -> int:
+    return ros_support.spin_nodes(lambda: [AnalysisNode()], args)
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,74 @@
+"""The parameters of the ``drillstring_analysis`` node.
+
+The estimator, verdict and forecast settings are the fields of
+:class:`drillstring_analysis.live.LiveSettings` under the same names; they change live (a
+change of the estimator's interval, settling, section phase or buffer sizes restarts the
+estimate). The worker kind and the diagnostics period are fixed at start.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import fields
+
+from drillstring_sim.ros_support import ParameterSpec
+
+from .live import LiveSettings
+
+FORECAST_WORKERS = ("process", "thread", "none")
+_DEFAULTS = LiveSettings()
+
+#: name: (description, unit, low, high) for every LiveSettings field.
+SETTINGS_FIELDS = {
+    "interval_revolutions": ("re-orthonormalisation interval Delta t of the streaming Lyapunov "
+                             "estimator, in spindle revolutions", "rev", 1.0e-3, 10.0),
+    "settling_revolutions": ("revolutions after an rpm or model change or a time jump before the "
+                             "live verdict", "rev", 0.0, 1.0e5),
+    "lyapunov_threshold": ("the chaos flag needs lambda_max beyond +-this", "1/s", 1.0e-6, 100.0),
+    "flag_hold_intervals": ("intervals lambda_max must stay beyond the threshold to set the flag",
+                            "", 1, 1_000_000),
+    "judge_after_intervals": ("intervals accumulated before the flag is judged (tangent vector "
+                              "alignment)", "", 0, 1_000_000),
+    "convergence_tol": ("relative spread of lambda_max over the last 20 % of the history for "
+                        "'converged'", "", 1.0e-6, 10.0),
+    "time_jump_s": ("a gap in simulated time longer than this restarts the estimate", "s",
+                    1.0e-3, 1.0e6),
+    "rpm_steady_s": ("simulated time the rpm and model must stay unchanged before a forecast",
+                     "s", 0.0, 1.0e4),
+    "poincare_phase_rad": ("spindle phase of the Poincare section", "rad", -2.0 * math.pi,
+                           2.0 * math.pi),
+    "poincare_capacity": ("Poincare points kept", "", 32, 1_000_000),
+    "spectrum_samples": ("lateral samples in the rolling spectrum", "", 64, 1_000_000),
+    "forecast": ("run the batch analysis at each new operating point", "", None, None),
+    "forecast_settling_revolutions": ("forecast: settling revolutions N_s (thesis 2000)", "rev",
+                                      0.0, 1.0e6),
+    "forecast_intervals": ("forecast: Lyapunov intervals N_t (thesis 500)", "", 1, 1_000_000),
+    "forecast_interval_revolutions": ("forecast: interval Delta t (thesis 0.1)", "rev", 1.0e-3, 10.0),
+}
+
+NODE_SPECS = (
+    ParameterSpec("forecast_worker", "process", "where the forecast runs: a worker process (the "
+                  "kernels hold the GIL), a thread, or none", choices=FORECAST_WORKERS,
+                  read_only=True, read_only_reason="the worker is started with the node"),
+    ParameterSpec("diagnostics_period_s", 1.0, "period of /diagnostics", "s", 0.05, 60.0,
+                  read_only=True, read_only_reason="the timer is created at start"),
+    ParameterSpec("max_lag_s", 1.0, "lag behind the simulation (last /clock minus last analysed "
+                  "sample) reported as falling behind", "s", 0.0, 1.0e6),
+)
+
+
+def settings_specs() -> tuple[ParameterSpec, ...]:
+    specs = []
+    for f in fields(LiveSettings):
+        description, unit, low, high = SETTINGS_FIELDS[f.name]
+        specs.append(ParameterSpec(f.name, getattr(_DEFAULTS, f.name), description, unit, low, high))
+    return tuple(specs)
+
+
+def analysis_specs() -> dict[str, ParameterSpec]:
+    """Every parameter of the analysis node, by name."""
+    return {s.name: s for s in settings_specs() + NODE_SPECS}
+
+
+def settings_from(values: dict) -> LiveSettings:
+    """LiveSettings from parameter values (raises ValueError naming the field)."""
+    return LiveSettings(**{f.name: values[f.name] for f in fields(LiveSettings)})

@@ -1,0 +1,207 @@
+"""The analysis node over DDS (a subprocess, loopback only), fed by a probe that publishes the
+sim node's message layouts: malformed input counted and skipped, no NaN published, the
+forecast at 45 and 55 rpm, parameters with descriptors, clean exit on SIGINT/SIGTERM."""
+from __future__ import annotations
+
+import math
+import os
+import signal
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+from diagnostic_msgs.msg import DiagnosticArray
+from geometry_msgs.msg import PointStamped
+from rclpy.parameter import Parameter
+from sensor_msgs.msg import JointState
+from std_msgs.msg import Bool, Float64, String
+
+from drillstring_analysis import live
+from drillstring_sim import integrator
+from drillstring_sim.config import ModelConfig
+from drillstring_sim.dynamics import ModalSystem
+from drillstring_sim.ros_support import LATCHED_QOS, RELIABLE_STREAM_QOS
+from drillstring_sim.sim_node import stamp
+from ros_helpers import Probe, start, stop
+
+NODE = "drillstring_analysis"
+STATUS = "drillstring_analysis: lateral vibration"
+NODE_ARGS = ["-m", "drillstring_analysis.analysis_node", "--ros-args"]
+
+
+def children(pid: int) -> set[int]:
+    """Direct child processes of ``pid`` (the forecast worker)."""
+    out = set()
+    for task in Path(f"/proc/{pid}/task").glob("*"):
+        try:
+            out |= {int(c) for c in (task / "children").read_text().split()}
+        except OSError:
+            pass
+    return out
+
+
+def alive(pid: int) -> bool:
+    try:
+        return Path(f"/proc/{pid}/stat").read_text().split()[2] != "Z"
+    except OSError:
+        return False
+
+
+def modal_msg(t: float, names, position, velocity) -> JointState:
+    msg = JointState(name=list(names), position=[float(v) for v in position],
+                     velocity=[float(v) for v in velocity])
+    msg.header.stamp = stamp(t)
+    return msg
+
+
+def modal_record(rpm: float, duration_s: float, state=None):
+    """(t, position, velocity) of a 200-Hz modal_state stream of the default model."""
+    system = ModalSystem.from_config(ModelConfig())
+    n = system.n_modes
+    run = integrator.simulate(system, rpm, duration_s=duration_s, state=state, sampling="rate",
+                              sample_rate_hz=200.0)
+    omega = integrator.rpm_to_rad_s(rpm)
+    position = np.hstack([run.states[:, :n], run.states[:, 2 * n:], run.contact_flags])
+    velocity = np.hstack([run.states[:, n:2 * n], np.full((len(run.t), 1), omega), np.zeros((len(run.t), 2))])
+    return run, list(zip(run.t, position, velocity))
+
+
+def latest_status(diagnostics):
+    statuses = [s for d in diagnostics for s in d.status if s.name == STATUS]
+    return ({kv.key: kv.value for kv in statuses[-1].values}, statuses[-1]) if statuses else (None, None)
+
+
+class Publishers:
+    def __init__(self, probe: Probe):
+        self.model = probe.node.create_publisher(String, "/drillstring/model", LATCHED_QOS)
+        self.modal = probe.node.create_publisher(JointState, "/drillstring/modal_state", RELIABLE_STREAM_QOS)
+        self.lateral = probe.node.create_publisher(JointState, "/drillstring/lateral_state", RELIABLE_STREAM_QOS)
+
+    def connected(self) -> bool:
+        return all(p.get_subscription_count() > 0 for p in (self.model, self.modal, self.lateral))
+
+
+def test_malformed_and_out_of_order_messages_are_counted_and_skipped():
+    names = list(live.modal_names(ModelConfig().modes))
+    _, record = modal_record(45.0, 5.0)
+    args = NODE_ARGS + ["-p", "forecast_worker:=none", "-p", "settling_revolutions:=1.0",
+                        "-p", "diagnostics_period_s:=0.2"]
+    with start(args) as proc, Probe() as probe:
+        lyapunov = probe.collect("/drillstring/max_lyapunov", Float64, 1000)
+        diagnostics = probe.collect("/diagnostics", DiagnosticArray, 100)
+        pubs = Publishers(probe)
+        assert probe.wait_for(pubs.connected, 30, proc), proc.output()
+        pubs.model.publish(String(data=ModelConfig().to_json()))
+        time.sleep(0.5)
+        for text in ("{not json", '{"clearance": -0.01}', '{"modes": "ten"}'):
+            pubs.model.publish(String(data=text))
+            time.sleep(0.3)         # a depth-1 latched writer keeps only its newest sample
+        injected = {"wrong_names": 0, "wrong_length": 0, "non_finite": 0, "duplicate": 0,
+                    "out_of_order": 0, "invalid_value": 0}
+        for i, (t, pos, vel) in enumerate(record):
+            pubs.modal.publish(modal_msg(t, names, pos, vel))
+            if i % 5 == 0:
+                time.sleep(0.005)   # ~1000 messages/s: a KEEP_LAST writer outrun would drop some
+            if i % 100 != 50:
+                continue
+            bad_pos = pos.copy()
+            bad_pos[1] = math.nan
+            flag = pos.copy()
+            flag[-1] = 2.0
+            for reason, msg in [("wrong_names", modal_msg(t + 1e-4, ["x"] + names[1:], pos, vel)),
+                                ("wrong_length", modal_msg(t + 1e-4, names, pos[:-1], vel)),
+                                ("wrong_length", modal_msg(t + 1e-4, names, pos, [])),
+                                ("non_finite", modal_msg(t + 1e-4, names, bad_pos, vel)),
+                                ("duplicate", modal_msg(t, names, pos, vel)),
+                                ("out_of_order", modal_msg(t - 2e-3, names, pos, vel)),
+                                ("invalid_value", modal_msg(t + 1e-4, names, flag, vel))]:
+                pubs.modal.publish(msg)
+                injected[reason] += 1
+        expected = {f"dropped_modal_state.{k}": str(v) for k, v in injected.items()}
+        expected["dropped_model.invalid_model"] = "3"
+        expected["analysed_time_s"] = f"{record[-1][0]:.3f}"
+
+        def counted():
+            values, _ = latest_status(diagnostics)
+            return values is not None and all(values.get(k) == v for k, v in expected.items())
+
+        assert probe.wait_for(counted, 30, proc), f"{latest_status(diagnostics)[0]} {expected}"
+        values, status = latest_status(diagnostics)
+        assert values["samples_dropped"] == str(sum(injected.values()) + 3)
+        assert values["rpm"] == "45.000"
+        # 1 settling revolution (1.33 s) then 0.133-s intervals: ~27 intervals in 5 s.
+        assert probe.wait_for(lambda: len(lyapunov) >= 25, 10, proc)
+        assert all(math.isfinite(m.data) for m in lyapunov)
+        # Logged, throttled to one line per 5 s (the first was the bad model JSON).
+        assert "skipped model message (invalid_model" in proc.output()
+        assert 1 <= proc.output().count("skipped ") <= 2
+        assert proc.running()
+
+
+def test_forecast_false_at_45_and_true_at_55_rpm_and_parameters():
+    names = list(live.modal_names(ModelConfig().modes))
+    run_45, record_45 = modal_record(45.0, 1.0)
+    _, record_55 = modal_record(55.0, 1.0, state=run_45.final.copy())
+    with start(NODE_ARGS + ["-p", "rpm_steady_s:=0.2"]) as proc, Probe() as probe:
+        forecast = probe.collect("/drillstring/forecast_chaotic", Bool, LATCHED_QOS, stamped=True)
+        forecast_lambda = probe.collect("/drillstring/forecast_lyapunov", Float64, LATCHED_QOS)
+        diagnostics = probe.collect("/diagnostics", DiagnosticArray, 100)
+        pubs = Publishers(probe)
+        assert probe.wait_for(pubs.connected, 30, proc), proc.output()
+        # Descriptors: units in the description, ranges, read-only flags.
+        described = probe.describe(NODE, ["lyapunov_threshold", "forecast_worker", "flag_hold_intervals"])
+        assert "[1/s]" in described["lyapunov_threshold"].description
+        assert described["lyapunov_threshold"].floating_point_range[0].to_value == 100.0
+        assert described["flag_hold_intervals"].integer_range[0].from_value == 1
+        assert described["forecast_worker"].read_only
+        result = probe.set_parameters(NODE, [Parameter("lyapunov_threshold", value=-1.0)])[0]
+        assert not result.successful
+        assert probe.get(NODE, ["lyapunov_threshold"]) == [0.05]
+        result = probe.set_parameters(NODE, [Parameter("lyapunov_threshold", value=0.1)])[0]
+        assert result.successful, result.reason
+        assert probe.get(NODE, ["lyapunov_threshold"]) == [0.1]
+        pubs.model.publish(String(data=ModelConfig().to_json()))
+        time.sleep(0.5)
+        for t, pos, vel in record_45:
+            pubs.modal.publish(modal_msg(t, names, pos, vel))
+        # The first forecast includes the worker's start (kernels loaded from the cache).
+        assert probe.wait_for(lambda: len(forecast) >= 1, 60, proc), proc.output()
+        assert forecast[0][1].data is False and forecast_lambda[0].data < -0.3
+        changed = time.monotonic()
+        for t, pos, vel in record_55:
+            pubs.modal.publish(modal_msg(t, names, pos, vel))
+        assert probe.wait_for(lambda: len(forecast) >= 2, 10, proc), proc.output()
+        took = forecast[1][0] - changed
+        assert forecast[1][1].data is True and 0.2 < forecast_lambda[1].data < 0.5
+        # Thesis: -0.47 at 45 rpm, +0.29 .. +0.38 at 55 rpm.
+        print(f"forecast at 55 rpm: lambda = {forecast_lambda[1].data:+.3f} 1/s, {took:.1f} s after the change")
+        assert probe.wait_for(lambda: (latest_status(diagnostics)[0] or {}).get("forecast_regime") == "chaotic",
+                              5, proc)
+        assert latest_status(diagnostics)[1].level == bytes([1])      # WARN: settling
+
+
+@pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM], ids=["SIGINT", "SIGTERM"])
+def test_exits_within_2_s_with_status_0_while_a_forecast_runs(sig):
+    names = list(live.modal_names(ModelConfig().modes))
+    _, record = modal_record(55.0, 0.2)
+    with start(NODE_ARGS + ["-p", "rpm_steady_s:=0.0"]) as proc, Probe() as probe:
+        diagnostics = probe.collect("/diagnostics", DiagnosticArray, 100)
+        pubs = Publishers(probe)
+        assert probe.wait_for(pubs.connected, 30, proc), proc.output()
+        pubs.model.publish(String(data=ModelConfig().to_json()))
+        time.sleep(0.5)
+        for t, pos, vel in record:
+            pubs.modal.publish(modal_msg(t, names, pos, vel))
+        assert probe.wait_for(lambda: (latest_status(diagnostics)[0] or {}).get("forecast_regime") == "running",
+                              20, proc), proc.output()
+        workers = children(proc.pid)
+        assert workers
+        rc, took = stop(proc, sig)
+        assert rc == 0, proc.output()
+        assert took < 2.0
+        deadline = time.monotonic() + 1.0
+        while any(alive(p) for p in workers) and time.monotonic() < deadline:
+            time.sleep(0.05)
+        assert not any(alive(p) for p in workers)
+        assert "Traceback" not in proc.output()
