@@ -2,7 +2,8 @@
 #   ros2 run drillstring_vibration bringup --ros-args --params-file config/drillstring.yaml
 #   python -m drillstring_sim.bringup --ros-args --params-file config/drillstring.yaml
 # Units, ranges and which parameters are read-only at run time: `ros2 param describe`, or
-# drillstring_sim/sim_parameters.py.  Read-only ones (the modal basis) take effect at start only.
+# drillstring_sim/sim_parameters.py and drillstring_analysis/analysis_parameters.py.
+# Read-only ones (the modal basis, the forecast worker) take effect at start only.
 drillstring_sim:
   ros__parameters:
     rpm: 45.0  # spindle speed the string is driven at [rpm]
@@ -48,3 +49,24 @@ drillstring_sim:
     atol: 1.0e-08  # integrator absolute tolerance (modal units) [sqrt(kg) m]
     max_step_fraction: 0.1  # max step as a fraction of the stiffest period
     steps_per_revolution: 16  # max step is at most one revolution / this
+
+drillstring_analysis:
+  ros__parameters:
+    interval_revolutions: 0.1  # re-orthonormalisation interval Delta t of the streaming Lyapunov estimator, in spindle revolutions [rev]
+    settling_revolutions: 300.0  # revolutions after an rpm or model change or a time jump before the live verdict [rev]
+    lyapunov_threshold: 0.05  # the chaos flag needs lambda_max beyond +-this [1/s]
+    flag_hold_intervals: 30  # intervals lambda_max must stay beyond the threshold to set the flag
+    judge_after_intervals: 50  # intervals accumulated before the flag is judged (tangent vector alignment)
+    convergence_tol: 0.05  # relative spread of lambda_max over the last 20 % of the history for 'converged'
+    time_jump_s: 1.0  # a gap in simulated time longer than this restarts the estimate [s]
+    rpm_steady_s: 0.5  # simulated time the rpm and model must stay unchanged before a forecast [s]
+    poincare_phase_rad: 0.0  # spindle phase of the Poincare section [rad]
+    poincare_capacity: 2000  # Poincare points kept
+    spectrum_samples: 4096  # lateral samples in the rolling spectrum
+    forecast: true  # run the batch analysis at each new operating point
+    forecast_settling_revolutions: 2000.0  # forecast: settling revolutions N_s (thesis 2000) [rev]
+    forecast_intervals: 500  # forecast: Lyapunov intervals N_t (thesis 500)
+    forecast_interval_revolutions: 0.1  # forecast: interval Delta t (thesis 0.1) [rev]
+    forecast_worker: process  # where the forecast runs: a worker process (the kernels hold the GIL), a thread, or none, read-only
+    diagnostics_period_s: 1.0  # period of /diagnostics [s], read-only
+    max_lag_s: 1.0  # lag behind the simulation (last /clock minus last analysed sample) reported as falling behind [s]

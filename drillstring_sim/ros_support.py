@@ -24,7 +24,9 @@ before declaring.
 """
 from __future__ import annotations
 
+import atexit
 import math
+import os
 import sys
 from dataclasses import dataclass
 from typing import Any, Callable, Iterable, Mapping, Sequence
@@ -202,14 +204,23 @@ def unless_shutting_down(node: Node, callback: Callable) -> Callable:
 
 
 # --------------------------------------------------------------------------- main()
-def spin_nodes(make_nodes: Callable[[], Sequence[Node]], args: Sequence[str] | None = None) -> int:
+def spin_nodes(make_nodes: Callable[[], Sequence[Node]], args: Sequence[str] | None = None,
+               exit_process: bool = True) -> int:
     """Init rclpy (it parses ``--ros-args`` and installs SIGINT/SIGTERM handlers), build the
     nodes, spin them until a signal, then destroy them (calling each node's ``close()`` first,
-    if it has one) and shut down. Returns the exit status: 0 after a signal, 2 when a node
-    refused its parameters (one line on stderr naming the field)."""
+    if it has one) and shut down. The exit status is 0 after a signal, 2 when a node refused
+    its parameters (one line on stderr naming the field).
+
+    With ``exit_process`` (the executables' case) the process then ends at once with that
+    status: the atexit handlers run (logging, multiprocessing's children and semaphores), the
+    streams are flushed, and ``os._exit`` skips the interpreter's module teardown, which takes
+    0.5-2.5 s once numba's compiled code is loaded, more than the 2 s a node has to exit.
+    Everything a node owns is closed by then. Otherwise the status is returned.
+    """
     rclpy.init(args=sys.argv if args is None else list(args))
     nodes: list[Node] = []
     executor = None
+    status = EXIT_OK
     try:
         nodes = list(make_nodes())
         executor = (MultiThreadedExecutor(num_threads=max(2, len(nodes) + 1)) if len(nodes) > 1
@@ -221,7 +232,7 @@ def spin_nodes(make_nodes: Callable[[], Sequence[Node]], args: Sequence[str] | N
         pass
     except ValueError as err:
         print(f"error: {err}", file=sys.stderr)
-        return EXIT_USAGE
+        status = EXIT_USAGE
     except Exception:  # noqa: BLE001
         # A callback still publishing when the signal handler shut the context down raises
         # (RCLError: context is invalid); that is the shutdown, not a failure.
@@ -237,4 +248,9 @@ def spin_nodes(make_nodes: Callable[[], Sequence[Node]], args: Sequence[str] | N
         for node in nodes:
             node.destroy_node()
         rclpy.try_shutdown()
-    return EXIT_OK
+    if exit_process:
+        atexit._run_exitfuncs()     # what a normal exit runs first: logging, multiprocessing, ...
+        sys.stdout.flush()
+        sys.stderr.flush()
+        os._exit(status)
+    return status

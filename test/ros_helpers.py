@@ -39,7 +39,8 @@ REPO_ROOT = Path(__file__).resolve().parent.parent
 
 
 class Proc:
-    """A started executable; a context manager that kills it (SIGKILL) if still running."""
+    """A started executable; a context manager that ends it if still running: SIGINT, then
+    SIGKILL after 5 s (a graceful stop lets a node end its worker processes)."""
 
     def __init__(self, argv: Sequence[str], env: dict | None = None):
         self.log = tempfile.NamedTemporaryFile(prefix="node-", suffix=".log", delete=False)
@@ -63,8 +64,12 @@ class Proc:
 
     def __exit__(self, *exc) -> None:
         if self.running():
-            self.popen.kill()
-            self.popen.wait(10)
+            self.popen.send_signal(signal.SIGINT)
+            try:
+                self.popen.wait(5)
+            except subprocess.TimeoutExpired:
+                self.popen.kill()
+                self.popen.wait(10)
         self.log.close()
         os.unlink(self.log.name)
 

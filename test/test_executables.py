@@ -4,6 +4,7 @@ import importlib.util
 import os
 import signal
 import stat
+import tempfile
 from pathlib import Path
 
 import pytest
@@ -65,11 +66,41 @@ def test_launch_description():
     assert sorted(n.node_executable for n in nodes) == ["analysis_node", "sim_node"]
 
 
-def test_sim_parameters_in_yaml_at_their_defaults():
-    from drillstring_sim.sim_parameters import sim_specs
+def _yaml_parameters():
     declared = yaml.safe_load((REPO_ROOT / "config" / "drillstring.yaml").read_text())
-    values = declared["drillstring_sim"]["ros__parameters"]
-    specs = sim_specs()
-    assert set(values) == set(specs)
-    for name, spec in specs.items():
-        assert values[name] == spec.default and type(values[name]) is type(spec.default), name
+    return {node: entry["ros__parameters"] for node, entry in declared.items()}
+
+
+def test_every_parameter_in_yaml_at_its_default():
+    from drillstring_analysis.analysis_parameters import analysis_specs
+    from drillstring_sim.sim_parameters import sim_specs
+    values = _yaml_parameters()
+    for node, specs in (("drillstring_sim", sim_specs()), ("drillstring_analysis", analysis_specs())):
+        assert set(values[node]) == set(specs), node
+        for name, spec in specs.items():
+            got = values[node][name]
+            assert got == spec.default and type(got) is type(spec.default), f"{node}.{name}"
+
+
+#: Parameters rclpy itself declares on every node.
+RCLPY_OWN = {"use_sim_time", "start_type_description_service"}
+
+
+def test_bringup_takes_the_params_file_and_declares_exactly_its_parameters():
+    """The running nodes' parameter lists (as `ros2 param list` gets them) equal the file's,
+    and a value from the file reaches the node."""
+    path = REPO_ROOT / "config" / "drillstring.yaml"
+    text = path.read_text().replace("    rpm: 45.0", "    rpm: 50")    # an integer, as YAML parses 50
+    with tempfile.NamedTemporaryFile("w", suffix=".yaml", delete=False) as handle:
+        handle.write(text)
+    try:
+        with start(["-m", "drillstring_sim.bringup", "--ros-args", "--params-file", handle.name]) as proc, \
+                Probe() as probe:
+            for node, values in _yaml_parameters().items():
+                client = probe.parameters(node, timeout=60)
+                future = client.list_parameters()
+                assert probe.wait_for(future.done, 10, proc)
+                assert set(future.result().result.names) - RCLPY_OWN == set(values), node
+            assert probe.get("drillstring_sim", ["rpm"]) == [50.0]
+    finally:
+        os.unlink(handle.name)
