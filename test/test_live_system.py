@@ -1,0 +1,50 @@
+"""End to end over DDS: bringup (sim + analysis in one process), rpm set through the parameter
+service as `ros2 param set` does. The thesis (Fig. 4.9): periodic at 45 rpm, chaotic at 55.
+
+* forecast: not chaotic for 45 rpm, chaotic for 55 rpm within 10 s of the change;
+* live flag: false at 45 rpm and true at 55 rpm once settled.
+
+Accelerated (real_time_factor 10, 50 samples per simulated second) with the estimator's
+settling shortened to 150 revolutions (stated here, not hidden: the defaults take ~750
+simulated seconds, the demo runs them). Needs a few free CPU seconds per second: on a
+saturated machine the analysis falls behind and the test waits up to its time limit.
+"""
+import time
+
+import pytest
+from rclpy.parameter import Parameter
+from std_msgs.msg import Bool, Float64
+
+from drillstring_sim.ros_support import LATCHED_QOS
+from ros_helpers import Probe, start
+
+FACTOR = 10.0
+WAIT_S = 240.0
+
+
+@pytest.mark.slow
+def test_45_then_55_rpm_forecast_and_live_flag():
+    with start(["-m", "drillstring_sim.bringup", "--ros-args", "-p", f"real_time_factor:={FACTOR}",
+                "-p", "sample_rate_hz:=50.0", "-p", "rpm:=45", "-p", "settling_revolutions:=150.0"]) as proc, \
+            Probe() as probe:
+        live = probe.collect("/drillstring/chaotic", Bool, LATCHED_QOS, stamped=True)
+        forecast = probe.collect("/drillstring/forecast_chaotic", Bool, LATCHED_QOS, stamped=True)
+        probe.collect("/drillstring/max_lyapunov", Float64, 100)
+        probe.parameters("drillstring_sim", timeout=60)
+
+        assert probe.wait_for(lambda: forecast, 60, proc), "no forecast for 45 rpm"
+        assert forecast[-1][1].data is False
+        assert probe.wait_for(lambda: live, WAIT_S, proc), "no live verdict at 45 rpm"
+        assert live[-1][1].data is False
+
+        changed = time.monotonic()
+        n_forecasts, n_live = len(forecast), len(live)
+        (result,) = probe.set_parameters("drillstring_sim", [Parameter("rpm", value=55)])
+        assert result.successful, result.reason
+        assert probe.wait_for(lambda: len(forecast) > n_forecasts, 60.0, proc), "no forecast for 55 rpm"
+        forecast_delay = forecast[-1][0] - changed
+        assert forecast[-1][1].data is True
+        assert probe.wait_for(lambda: len(live) > n_live, WAIT_S, proc), "live flag did not change at 55 rpm"
+        assert live[-1][1].data is True
+        print(f"forecast {forecast_delay:.1f} s after the change, live flag {live[-1][0] - changed:.1f} s after")
+        assert forecast_delay < 10.0
