@@ -59,8 +59,8 @@ Behaviour
   +``lyapunov_threshold`` (chaotic) or below -``lyapunov_threshold`` (not chaotic) for
   ``flag_hold_intervals`` consecutive intervals to set the flag.  The flag keeps its value
   through a restart until the new segment decides; the regime says ``settling`` meanwhile.
-* Forecast: ``rpm_steady_s`` [s simulated] after the last rpm/model change (so a ramp asks
-  once, at its end) the state of that sample is sent to the forecaster.  A newer request
+* Forecast: ``rpm_steady_s`` [s simulated] after the start or the last rpm/model change (so
+  a ramp asks once, at its end; a time jump is no new operating point) the state of that sample is sent to the forecaster.  A newer request
   supersedes an older one: a queued one is skipped, a running one's result is discarded.
   ``"process"`` runs it in a spawned worker process (the kernels hold the GIL; a thread would
   stall the caller for ~2 s), ``"thread"`` in a thread (for GIL-free kernels), ``"sync"``
@@ -117,6 +117,8 @@ MIN_SPECTRUM_SAMPLES = 64
 #: Intervals of lambda history the streaming estimator keeps (its convergence window is the
 #: last 20 % of it).
 HISTORY_CAPACITY = 1000
+#: Restart reasons that mean a new operating point (and so a forecast).
+FORECAST_REASONS = ("start", "rpm", "model")
 #: Text of a value that is not available yet (never "nan").
 NOT_AVAILABLE = "n/a"
 
@@ -850,9 +852,11 @@ class AnalysisCore:
                                       history_capacity=HISTORY_CAPACITY,
                                       convergence_tol=settings.convergence_tol)
         settle_until = s.t + settings.settling_revolutions * period
-        self._segment = _Segment(rpm, s.spindle_speed, s.t, settle_until, estimator,
-                                 forecast_due=s.t + settings.rpm_steady_s if self._forecasting() else None)
         reason, self._pending_reason = self._pending_reason, "rpm"
+        # A new operating point is forecast; a time jump or new settings are the same point.
+        forecast = self._forecasting() and reason in FORECAST_REASONS
+        self._segment = _Segment(rpm, s.spindle_speed, s.t, settle_until, estimator,
+                                 forecast_due=s.t + settings.rpm_steady_s if forecast else None)
         self.restarts[reason] += 1
         self.flag.restart()
         self._new_poincare_buffers()
