@@ -335,3 +335,46 @@ def test_process_forecast_does_not_block_and_newest_request_wins(cfg, system):
         wall = time.perf_counter()
         forecaster.close()
         assert time.perf_counter() - wall < 2.0
+
+
+def test_a_ramp_restarts_at_every_speed_and_forecasts_once_it_is_steady(cfg, system):
+    settings = live.LiveSettings(rpm_steady_s=0.5, forecast_settling_revolutions=1.0, forecast_intervals=2)
+    core = live.AnalysisCore(settings)
+    core.set_model(cfg.to_json())
+    names = live.modal_names(system.n_modes)
+    x = np.concatenate([system.initial_state(), [0.0, 0.0]])
+    events = []
+    times = np.arange(0.0, 4.0, 0.01)
+    rpm = np.clip(45.0 + 10.0 * (times - 1.0), 45.0, 55.0)      # 10 rpm/s from t = 1 s to 2 s
+    for t, r in zip(times, rpm):
+        events += core.feed_modal_state(t, names, *joint_state(system, x, integrator.rpm_to_rad_s(r)))
+    restarts = of_type(events, live.Restart)
+    assert restarts[0].reason == "start" and {r.reason for r in restarts[1:]} == {"rpm"}
+    assert len(restarts) == 1 + np.count_nonzero(np.diff(rpm))
+    requested = of_type(events, live.ForecastRequested)
+    last_change = times[1:][np.diff(rpm) != 0][-1]
+    assert [r.rpm for r in requested] == pytest.approx([45.0, 55.0])
+    assert requested[0].t == pytest.approx(0.5) and requested[1].t == pytest.approx(last_change + 0.5)
+    assert len(of_type(events, live.ForecastResult)) == 2
+
+
+def test_settings_change_restarts_only_for_estimator_settings(cfg, system):
+    core = live.AnalysisCore(live.LiveSettings(forecast=False))
+    core.set_model(cfg.to_json())
+    names = live.modal_names(system.n_modes)
+    x = np.concatenate([system.initial_state(), [0.0, 0.0]])
+    omega = integrator.rpm_to_rad_s(RPM_PERIODIC)
+
+    def feed(t):
+        return [e.reason for e in core.feed_modal_state(t, names, *joint_state(system, x, omega))
+                if isinstance(e, live.Restart)]
+
+    assert feed(0.0) == ["start"]
+    core.configure(live.LiveSettings(forecast=False, lyapunov_threshold=0.2, flag_hold_intervals=5))
+    assert feed(0.01) == [] and core.flag.threshold == 0.2 and core.flag.hold == 5
+    core.configure(live.LiveSettings(forecast=False, interval_revolutions=0.2))
+    assert feed(0.02) == ["settings"]
+    with pytest.raises(ValueError, match="interval_revolutions"):
+        live.LiveSettings(interval_revolutions=0.0)
+    with pytest.raises(ValueError, match="flag_hold_intervals"):
+        live.LiveSettings(flag_hold_intervals=2.5)
