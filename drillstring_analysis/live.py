@@ -846,7 +846,6 @@ class AnalysisCore:
         rpm = s.rpm
         period = 60.0 / rpm
         flow = DrillstringTangentFlow(self._system, rpm)
-        flow.omega = s.spindle_speed        # exactly the received speed, not via rpm and back
         estimator = StreamingLyapunov(flow, interval=settings.interval_revolutions * period, k=1,
                                       settle_time=settings.settling_revolutions * period,
                                       history_capacity=HISTORY_CAPACITY,
