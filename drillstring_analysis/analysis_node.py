@@ -16,7 +16,6 @@ Run: ``ros2 run drillstring_vibration analysis_node`` or ``python -m drillstring
 """
 from __future__ import annotations
 
-import gc
 import sys
 
 from diagnostic_msgs.msg import DiagnosticArray
@@ -155,12 +154,7 @@ class AnalysisNode(Node):
 
 
 def main(args=None) -> int:
-    try:
-        return ros_support.spin_nodes(lambda: [AnalysisNode()], args)
-    finally:
-        # The interpreter's final garbage collection over numba's and scipy's objects takes
-        # ~1 s on a loaded machine, half the 2-s exit budget; frozen objects are skipped.
-        gc.freeze()
+    return ros_support.spin_nodes(lambda: [AnalysisNode()], args)
 
 
 if __name__ == "__main__":
