@@ -61,6 +61,7 @@ drillstring_analysis:
     time_jump_s: 1.0  # a gap in simulated time longer than this restarts the estimate [s]
     rpm_steady_s: 0.5  # simulated time the rpm and model must stay unchanged before a forecast [s]
     poincare_phase_rad: 0.0  # spindle phase of the Poincare section [rad]
+    section_source: lateral  # midspan motion for the Poincare section and the spectrum: the lateral_state topic, or the modal state itself (half the messages)
     poincare_capacity: 2000  # Poincare points kept
     spectrum_samples: 4096  # lateral samples in the rolling spectrum
     forecast: true  # run the batch analysis at each new operating point

@@ -63,7 +63,8 @@ class AnalysisNode(Node):
         self.pub_diagnostics = self.create_publisher(DiagnosticArray, "/diagnostics", 10)
         self.create_subscription(String, "/drillstring/model", self._on_model, latched)
         self.create_subscription(JointState, "/drillstring/modal_state", self._on_modal, stream)
-        self.create_subscription(JointState, "/drillstring/lateral_state", self._on_lateral, stream)
+        self.lateral_sub = None
+        self._follow_section_source()
         self.create_subscription(Clock, "/clock", self._on_clock, 10)
         self.add_on_set_parameters_callback(self._validate)
         self.add_post_set_parameters_callback(self._apply)
@@ -95,6 +96,17 @@ class AnalysisNode(Node):
         if "max_lag_s" in names:
             self.max_lag_s = self.get_parameter("max_lag_s").value
         self._publish(self.core.configure(self._settings_with([])))
+        self._follow_section_source()
+
+    def _follow_section_source(self) -> None:
+        """Subscribe /drillstring/lateral_state only while the section is taken from it."""
+        wanted = self.core.settings.section_source == "lateral"
+        if wanted and self.lateral_sub is None:
+            self.lateral_sub = self.create_subscription(JointState, "/drillstring/lateral_state",
+                                                        self._on_lateral, ros_support.RELIABLE_STREAM_QOS)
+        elif not wanted and self.lateral_sub is not None:
+            self.destroy_subscription(self.lateral_sub)
+            self.lateral_sub = None
 
     # ------------------------------------------------------------------ inputs
     def _on_model(self, msg: String) -> None:

@@ -12,6 +12,7 @@ from dataclasses import fields
 
 from drillstring_sim.ros_support import ParameterSpec
 
+from . import live
 from .live import LiveSettings
 
 FORECAST_WORKERS = ("process", "thread", "none")
@@ -36,6 +37,9 @@ SETTINGS_FIELDS = {
                      "s", 0.0, 1.0e4),
     "poincare_phase_rad": ("spindle phase of the Poincare section", "rad", -2.0 * math.pi,
                            2.0 * math.pi),
+    "section_source": ("midspan motion for the Poincare section and the spectrum: the "
+                       "lateral_state topic, or the modal state itself (half the messages)",
+                       live.SECTION_SOURCES),
     "poincare_capacity": ("Poincare points kept", "", 32, 1_000_000),
     "spectrum_samples": ("lateral samples in the rolling spectrum", "", 64, 1_000_000),
     "forecast": ("run the batch analysis at each new operating point", "", None, None),
@@ -59,8 +63,12 @@ NODE_SPECS = (
 def settings_specs() -> tuple[ParameterSpec, ...]:
     specs = []
     for f in fields(LiveSettings):
-        description, unit, low, high = SETTINGS_FIELDS[f.name]
-        specs.append(ParameterSpec(f.name, getattr(_DEFAULTS, f.name), description, unit, low, high))
+        entry = SETTINGS_FIELDS[f.name]
+        if isinstance(entry[1], tuple):
+            specs.append(ParameterSpec(f.name, getattr(_DEFAULTS, f.name), entry[0], choices=entry[1]))
+        else:
+            description, unit, low, high = entry
+            specs.append(ParameterSpec(f.name, getattr(_DEFAULTS, f.name), description, unit, low, high))
     return tuple(specs)
 
 

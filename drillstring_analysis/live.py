@@ -66,6 +66,12 @@ Behaviour
   stall the caller for ~2 s), ``"thread"`` in a thread (for GIL-free kernels), ``"sync"``
   in the caller (deterministic, for replay and tests), ``"none"`` not at all (not "off":
   YAML, and so ``-p name:=off``, reads that as false).
+* Section source: the midspan motion of the Poincare section and the spectrum comes from
+  the lateral state (``section_source="lateral"``, the topic the issue names; the spindle phase
+  is then the nearest modal sample's, extrapolated at its speed) or from the modal state
+  itself (``"modal"``: midspan = the model's midspan map times the modal coordinates, the
+  same numbers the sim node publishes; half the messages to handle, and the section no
+  longer depends on how the two topics interleave).
 * Determinism: the same sequence of calls gives the same events with the same numbers,
   whatever the forecaster (a ``"sync"`` forecast gives the same lambda as a worker's, but
   its events come at the request instead of at a later :meth:`poll`).  Poincare points use
@@ -106,6 +112,8 @@ CONTACT_NAMES = ("contact_top", "contact_bottom")      # upper, lower stabilizer
 DIAGNOSTIC_NAME = "drillstring_analysis: lateral vibration"
 #: diagnostic_msgs/DiagnosticStatus levels.
 OK, WARN, ERROR = 0, 1, 2
+#: Where the midspan motion of the Poincare section and the spectrum comes from.
+SECTION_SOURCES = ("lateral", "modal")
 #: Relative change of the spindle speed that counts as an rpm change.
 RPM_CHANGE_REL_TOL = 1e-9
 #: Modal samples kept to look up the spindle phase of a lateral sample.
@@ -138,6 +146,8 @@ class LiveSettings:
     time_jump_s: float = 1.0                # s, a larger gap (or confirmed step back) restarts
     rpm_steady_s: float = 0.5               # s, rpm/model unchanged this long before a forecast
     poincare_phase_rad: float = 0.0         # rad, spindle phase of the Poincare section
+    section_source: str = "lateral"         # midspan motion for the section and spectrum: the
+                                            # lateral_state topic, or the modal state's own
     poincare_capacity: int = 2000           # points kept
     spectrum_samples: int = 4096            # lateral samples in the rolling spectrum
     forecast: bool = True                   # run the forecast at each new operating point
@@ -156,6 +166,10 @@ class LiveSettings:
             if f.type == "bool":
                 if not isinstance(value, bool):
                     raise ValueError(f"{f.name}: expected true or false, got {value!r}")
+                continue
+            if f.type == "str":
+                if value not in SECTION_SOURCES:
+                    raise ValueError(f"{f.name}: must be one of {', '.join(SECTION_SOURCES)}, got {value!r}")
                 continue
             if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
                 raise ValueError(f"{f.name}: expected a finite number, got {value!r}")
@@ -177,7 +191,7 @@ class LiveSettings:
     def estimator_fields(self) -> tuple:
         """The fields whose change restarts the estimator."""
         return (self.interval_revolutions, self.settling_revolutions, self.poincare_phase_rad,
-                self.poincare_capacity, self.spectrum_samples)
+                self.poincare_capacity, self.spectrum_samples, self.section_source)
 
 
 # --- samples ----------------------------------------------------------------------------------
@@ -670,6 +684,9 @@ class AnalysisCore:
             events.append(self._drop("modal_state", "rejected", "rejected by the estimator", sample.t))
         self._last_t, self._last_sample = sample.t, sample
         if self._segment is not None:
+            if self.settings.section_source == "modal":
+                events += self._feed_section(sample.t, self._angle, self._system.midspan_map @ sample.coordinates,
+                                             self._system.midspan_map @ sample.rates)
             events += self._interval_events(seg)
             events += self._maybe_request_forecast(seg, sample)
         return events + self.poll()
@@ -690,19 +707,9 @@ class AnalysisCore:
             return [self._drop("lateral_state", reason, f"t = {sample.t!r} s after {last!r} s", sample.t)]
         self._last_lateral_t = sample.t
         seg = self._segment
-        if seg is None or sample.t < seg.t_start:
+        if self.settings.section_source != "lateral" or seg is None or sample.t < seg.t_start:
             return []
-        self._spectrum.append((sample.t, sample.position[0]))
-        angle = self._phase_at(sample.t)
-        if angle is None:
-            return []
-        values = np.array([sample.position[0], sample.position[1], sample.velocity[0], sample.velocity[1]])
-        stored = self._poincare.feed(sample.t, angle, values)
-        if not stored:
-            return []
-        self._poincare_total += stored
-        times, points = self._poincare.points()
-        return [PoincarePoint(float(tp), *map(float, p)) for tp, p in zip(times[-stored:], points[-stored:])]
+        return self._feed_section(sample.t, self._phase_at(sample.t), sample.position[:2], sample.velocity[:2])
 
     def poll(self) -> list[Event]:
         """Forecast results that arrived; superseded ones are dropped."""
@@ -892,6 +899,18 @@ class AnalysisCore:
         if abs(t - t_m) > self.settings.time_jump_s:
             return None
         return angle + speed * (t - t_m)
+
+    def _feed_section(self, t: float, angle: float | None, xy: np.ndarray, vxy: np.ndarray) -> list[Event]:
+        """Midspan displacement xy [m] and velocity vxy [m/s] into the spectrum and the section."""
+        self._spectrum.append((t, float(xy[0])))
+        if angle is None:
+            return []
+        stored = self._poincare.feed(t, angle, np.concatenate([xy, vxy]))
+        if not stored:
+            return []
+        self._poincare_total += stored
+        times, points = self._poincare.points()
+        return [PoincarePoint(float(tp), *map(float, p)) for tp, p in zip(times[-stored:], points[-stored:])]
 
     def _flow_state(self, s: ModalSample) -> np.ndarray:
         """The estimator's state: [y, y', theta, contact flags]."""

@@ -378,3 +378,20 @@ def test_settings_change_restarts_only_for_estimator_settings(cfg, system):
         live.LiveSettings(interval_revolutions=0.0)
     with pytest.raises(ValueError, match="flag_hold_intervals"):
         live.LiveSettings(flag_hold_intervals=2.5)
+
+
+def test_section_from_the_modal_state_equals_the_section_from_the_lateral_state(cfg, system):
+    run = integrator.simulate(system, RPM_CHAOTIC, duration_s=30.0, state=settled(system, RPM_CHAOTIC),
+                              sampling="rate", sample_rate_hz=200.0)
+    sections = {}
+    for source in live.SECTION_SOURCES:
+        core = live.AnalysisCore(live.LiveSettings(settling_revolutions=1.0, forecast=False,
+                                                   section_source=source))
+        core.set_model(cfg.to_json())
+        events = feed_run(core, system, run, lateral=True)
+        sections[source] = np.array([astuple(p) for p in of_type(events, live.PoincarePoint)])
+        assert core.dominant_frequency_hz() is not None
+    lateral, modal = sections["lateral"], sections["modal"]
+    assert len(lateral) == len(modal) >= 25          # one point per revolution (0.92 rev/s)
+    np.testing.assert_allclose(np.diff(modal[:, 0]), 60.0 / RPM_CHAOTIC, rtol=1e-9)
+    np.testing.assert_allclose(modal, lateral, rtol=0, atol=1e-12)
