@@ -56,12 +56,14 @@ def lateral_state(system: ModalSystem, z: np.ndarray) -> tuple[np.ndarray, np.nd
 
 
 def feed_run(core: live.AnalysisCore, system: ModalSystem, run: integrator.SimulationResult,
-             lateral: bool = True) -> list:
-    """Feed a simulate() record (states + contact flags) as modal (and lateral) messages."""
+             lateral: bool = True, after: float = -math.inf) -> list:
+    """Feed a simulate() record (states + contact flags) as modal (and lateral) messages,
+    those after time ``after`` [s] (a continued run may repeat the previous run's last sample)."""
     names = live.modal_names(system.n_modes)
     omega = integrator.rpm_to_rad_s(run.rpm)
     events = []
-    for t, z, f in zip(run.t, run.states, run.contact_flags):
+    keep = run.t > after
+    for t, z, f in zip(run.t[keep], run.states[keep], run.contact_flags[keep]):
         position, velocity = joint_state(system, np.concatenate([z, f]), omega)
         events += core.feed_modal_state(t, names, position, velocity)
         if lateral:
@@ -139,8 +141,8 @@ def rpm_change_run(cfg, system):
                                 sampling="rate", sample_rate_hz=200.0)
     second = integrator.simulate(system, RPM_CHAOTIC, duration_s=100.0, state=first.final.copy(),
                                  sampling="rate", sample_rate_hz=200.0)
-    second_t0 = second.t[0]
-    events = feed_run(core, system, first) + feed_run(core, system, second)
+    second_t0 = second.t[second.t > first.t[-1]][0]
+    events = feed_run(core, system, first) + feed_run(core, system, second, after=first.t[-1])
     return core, settings, events, second_t0
 
 
