@@ -56,12 +56,14 @@ def lateral_state(system: ModalSystem, z: np.ndarray) -> tuple[np.ndarray, np.nd
 
 
 def feed_run(core: live.AnalysisCore, system: ModalSystem, run: integrator.SimulationResult,
-             lateral: bool = True) -> list:
-    """Feed a simulate() record (states + contact flags) as modal (and lateral) messages."""
+             lateral: bool = True, after: float = -math.inf) -> list:
+    """Feed a simulate() record (states + contact flags) as modal (and lateral) messages,
+    those after time ``after`` [s] (a continued run may repeat the previous run's last sample)."""
     names = live.modal_names(system.n_modes)
     omega = integrator.rpm_to_rad_s(run.rpm)
     events = []
-    for t, z, f in zip(run.t, run.states, run.contact_flags):
+    keep = run.t > after
+    for t, z, f in zip(run.t[keep], run.states[keep], run.contact_flags[keep]):
         position, velocity = joint_state(system, np.concatenate([z, f]), omega)
         events += core.feed_modal_state(t, names, position, velocity)
         if lateral:
@@ -139,8 +141,8 @@ def rpm_change_run(cfg, system):
                                 sampling="rate", sample_rate_hz=200.0)
     second = integrator.simulate(system, RPM_CHAOTIC, duration_s=100.0, state=first.final.copy(),
                                  sampling="rate", sample_rate_hz=200.0)
-    second_t0 = second.t[0]
-    events = feed_run(core, system, first) + feed_run(core, system, second)
+    second_t0 = second.t[second.t > first.t[-1]][0]
+    events = feed_run(core, system, first) + feed_run(core, system, second, after=first.t[-1])
     return core, settings, events, second_t0
 
 
@@ -335,3 +337,63 @@ def test_process_forecast_does_not_block_and_newest_request_wins(cfg, system):
         wall = time.perf_counter()
         forecaster.close()
         assert time.perf_counter() - wall < 2.0
+
+
+def test_a_ramp_restarts_at_every_speed_and_forecasts_once_it_is_steady(cfg, system):
+    settings = live.LiveSettings(rpm_steady_s=0.5, forecast_settling_revolutions=1.0, forecast_intervals=2)
+    core = live.AnalysisCore(settings)
+    core.set_model(cfg.to_json())
+    names = live.modal_names(system.n_modes)
+    x = np.concatenate([system.initial_state(), [0.0, 0.0]])
+    events = []
+    times = np.arange(0.0, 4.0, 0.01)
+    rpm = np.clip(45.0 + 10.0 * (times - 1.0), 45.0, 55.0)      # 10 rpm/s from t = 1 s to 2 s
+    for t, r in zip(times, rpm):
+        events += core.feed_modal_state(t, names, *joint_state(system, x, integrator.rpm_to_rad_s(r)))
+    restarts = of_type(events, live.Restart)
+    assert restarts[0].reason == "start" and {r.reason for r in restarts[1:]} == {"rpm"}
+    assert len(restarts) == 1 + np.count_nonzero(np.diff(rpm))
+    requested = of_type(events, live.ForecastRequested)
+    last_change = times[1:][np.diff(rpm) != 0][-1]
+    assert [r.rpm for r in requested] == pytest.approx([45.0, 55.0])
+    assert requested[0].t == pytest.approx(0.5) and requested[1].t == pytest.approx(last_change + 0.5)
+    assert len(of_type(events, live.ForecastResult)) == 2
+
+
+def test_settings_change_restarts_only_for_estimator_settings(cfg, system):
+    core = live.AnalysisCore(live.LiveSettings(forecast=False))
+    core.set_model(cfg.to_json())
+    names = live.modal_names(system.n_modes)
+    x = np.concatenate([system.initial_state(), [0.0, 0.0]])
+    omega = integrator.rpm_to_rad_s(RPM_PERIODIC)
+
+    def feed(t):
+        return [e.reason for e in core.feed_modal_state(t, names, *joint_state(system, x, omega))
+                if isinstance(e, live.Restart)]
+
+    assert feed(0.0) == ["start"]
+    core.configure(live.LiveSettings(forecast=False, lyapunov_threshold=0.2, flag_hold_intervals=5))
+    assert feed(0.01) == [] and core.flag.threshold == 0.2 and core.flag.hold == 5
+    core.configure(live.LiveSettings(forecast=False, interval_revolutions=0.2))
+    assert feed(0.02) == ["settings"]
+    with pytest.raises(ValueError, match="interval_revolutions"):
+        live.LiveSettings(interval_revolutions=0.0)
+    with pytest.raises(ValueError, match="flag_hold_intervals"):
+        live.LiveSettings(flag_hold_intervals=2.5)
+
+
+def test_section_from_the_modal_state_equals_the_section_from_the_lateral_state(cfg, system):
+    run = integrator.simulate(system, RPM_CHAOTIC, duration_s=30.0, state=settled(system, RPM_CHAOTIC),
+                              sampling="rate", sample_rate_hz=200.0)
+    sections = {}
+    for source in live.SECTION_SOURCES:
+        core = live.AnalysisCore(live.LiveSettings(settling_revolutions=1.0, forecast=False,
+                                                   section_source=source))
+        core.set_model(cfg.to_json())
+        events = feed_run(core, system, run, lateral=True)
+        sections[source] = np.array([astuple(p) for p in of_type(events, live.PoincarePoint)])
+        assert core.dominant_frequency_hz() is not None
+    lateral, modal = sections["lateral"], sections["modal"]
+    assert len(lateral) == len(modal) >= 25          # one point per revolution (0.92 rev/s)
+    np.testing.assert_allclose(np.diff(modal[:, 0]), 60.0 / RPM_CHAOTIC, rtol=1e-9)
+    np.testing.assert_allclose(modal, lateral, rtol=0, atol=1e-12)
