@@ -12,7 +12,7 @@ failed or the time limit passed.
 Nothing is fast-forwarded: the simulation runs at ``--factor`` x real time all along, and the
 analysis settles for its full ``settling_revolutions`` after each change.
 
-    python -m drillstring_sim.demo [--factor 8] [--rate 100] [--timeout 170]
+    python -m drillstring_sim.demo [--factor 8] [--rate 50] [--timeout 170]
 """
 from __future__ import annotations
 
@@ -166,7 +166,7 @@ def summarize(op: Operator, ok: bool, log_path: str) -> int:
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--factor", type=float, default=8.0, help="real_time_factor of the simulation")
-    parser.add_argument("--rate", type=float, default=100.0, help="sample_rate_hz of the simulation")
+    parser.add_argument("--rate", type=float, default=50.0, help="sample_rate_hz of the simulation")
     parser.add_argument("--timeout", type=float, default=170.0, help="wall-clock limit [s]")
     return run(parser.parse_args(argv))
 

@@ -27,6 +27,7 @@ from __future__ import annotations
 import atexit
 import math
 import os
+import signal
 import sys
 from dataclasses import dataclass
 from typing import Any, Callable, Iterable, Mapping, Sequence
@@ -41,6 +42,7 @@ from rclpy.executors import ExternalShutdownException, MultiThreadedExecutor, Si
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+from rclpy.signals import SignalHandlerOptions
 
 EXIT_OK = 0
 EXIT_USAGE = 2
@@ -204,6 +206,10 @@ def unless_shutting_down(node: Node, callback: Callable) -> Callable:
 
 
 # --------------------------------------------------------------------------- main()
+def _raise_keyboard_interrupt(signum, frame):
+    raise KeyboardInterrupt
+
+
 def spin_nodes(make_nodes: Callable[[], Sequence[Node]], args: Sequence[str] | None = None,
                exit_process: bool = True) -> int:
     """Init rclpy (it parses ``--ros-args`` and installs SIGINT/SIGTERM handlers), build the
@@ -217,7 +223,13 @@ def spin_nodes(make_nodes: Callable[[], Sequence[Node]], args: Sequence[str] | N
     0.5-2.5 s once numba's compiled code is loaded, more than the 2 s a node has to exit.
     Everything a node owns is closed by then. Otherwise the status is returned.
     """
-    rclpy.init(args=sys.argv if args is None else list(args))
+    # SIGINT: rclpy's handler (it shuts the context down, then Python raises KeyboardInterrupt).
+    # SIGTERM: the same KeyboardInterrupt, raised by a Python handler in the main thread. With
+    # rclpy handling SIGTERM itself, only its context shutdown ends the spin, and that
+    # intermittently left an executable hanging for over 10 s.
+    rclpy.init(args=sys.argv if args is None else list(args),
+               signal_handler_options=SignalHandlerOptions.SIGINT)
+    signal.signal(signal.SIGTERM, _raise_keyboard_interrupt)
     nodes: list[Node] = []
     executor = None
     status = EXIT_OK
