@@ -49,11 +49,11 @@ class Operator:
         self.regime = None
         self.live = {}          # rpm -> last live flag at that rpm
         self.forecast = {}      # rpm -> forecast flag
-        self._forecast_lyapunov = None
+        self._forecast_pair = [None, None]      # (flag, lambda) of the forecast arriving
         node.create_subscription(Clock, "/clock", self._clock, 10)
         node.create_subscription(Float64, "/drillstring/max_lyapunov", self._lyapunov, 100)
         node.create_subscription(Bool, "/drillstring/chaotic", self._live_flag, LATCHED_QOS)
-        node.create_subscription(Float64, "/drillstring/forecast_lyapunov", self._forecast_value, 10)
+        node.create_subscription(Float64, "/drillstring/forecast_lyapunov", self._forecast_value, LATCHED_QOS)
         node.create_subscription(Bool, "/drillstring/forecast_chaotic", self._forecast_flag, LATCHED_QOS)
         node.create_subscription(DiagnosticArray, "/diagnostics", self._diagnostics, 10)
 
@@ -75,12 +75,21 @@ class Operator:
                  f"(running lambda_max {self._lambda()})")
 
     def _forecast_value(self, msg):
-        self._forecast_lyapunov = msg.data
+        self._forecast_pair[1] = msg.data
+        self._forecast_done()
 
     def _forecast_flag(self, msg):
-        self.forecast[self.rpm] = msg.data
-        value = "n/a" if self._forecast_lyapunov is None else f"{self._forecast_lyapunov:+.3f} 1/s"
-        self.say(f"forecast    -> {'CHAOTIC' if msg.data else 'not chaotic'} (lambda_max {value})")
+        self._forecast_pair[0] = msg.data
+        self._forecast_done()
+
+    def _forecast_done(self):
+        """Print a forecast once both its flag and its lambda (two topics) have arrived."""
+        chaotic, value = self._forecast_pair
+        if chaotic is None or value is None:
+            return
+        self._forecast_pair = [None, None]
+        self.forecast[self.rpm] = chaotic
+        self.say(f"forecast    -> {'CHAOTIC' if chaotic else 'not chaotic'} (lambda_max {value:+.3f} 1/s)")
 
     def _diagnostics(self, msg):
         for status in msg.status:
