@@ -371,7 +371,7 @@ def bounded(result: dict) -> bool:
 def rates(factor: float = 5.0) -> None:
     print(f"\n[rates] highest sample rate with bounded analysis lag at real_time_factor {factor:g} (20 s each)")
     best = None
-    for rate in (200.0, 400.0, 1000.0, 2000.0, 4000.0):
+    for rate in (80.0, 120.0, 200.0, 400.0, 1000.0, 2000.0):
         result = load(rate, factor, 20.0, report_every=2.0)
         ok = bounded(result)
         lags = [r[3] for r in result["rows"]]
