@@ -8,7 +8,7 @@ API
 ---
 ::
 
-    core = AnalysisCore(LiveSettings(...), forecaster="process")   # or "thread", "sync", "none"
+    core = AnalysisCore(LiveSettings(...), forecaster="sync")  # node: "process"; or "thread", "none"
     events = core.set_model(json_text)                 # std_msgs/String on /drillstring/model
     events = core.feed_modal_state(t, names, position, velocity)          # /drillstring/modal_state
     events = core.feed_lateral_state(t, names, position, velocity, effort)  # /drillstring/lateral_state
@@ -16,6 +16,7 @@ API
     snapshot = core.diagnostics(lag_s=None)            # DiagnosticsSnapshot, for /diagnostics
     core.configure(settings)                           # new LiveSettings (restarts if the estimator changes)
     core.close()                                       # stop the forecast worker
+    core.regime(), core.max_lyapunov, core.rpm, core.flag.value, core.dropped   # current state
 
 ``t`` is simulated time [s], from the message's header stamp by :func:`stamp_seconds` (use
 that function in every reader, so the node and the replay see the same floats).  The sample
@@ -44,7 +45,11 @@ Every call returns a list of events, in the order they happened:
 * :class:`SampleDropped` -- a message was skipped (``source``, ``reason``, ``detail``); the
   counts per ``source.reason`` are in :attr:`AnalysisCore.dropped`.
 
-No event carries a non-finite number.
+No event carries a non-finite number.  Regimes: waiting (no model or sample yet), settling,
+undetermined (settled, lambda not held beyond the threshold yet), periodic, quasi-periodic
+(not chaotic and the section is a closed curve), chaotic.  A live parameter change reaches
+the core through :meth:`configure`, not through the samples: a replay of a recording made
+with changed settings needs the same settings to reproduce it.
 
 Behaviour
 ---------
