@@ -47,6 +47,7 @@ SCHEMA_ENCODING = 'ros2msg'
 MESSAGE_ENCODING = 'cdr'
 METADATA_NAME = 'rosbag2'
 BAG_METADATA_VERSION = 9  # rosbag2_storage/bag_metadata.hpp, Jazzy
+FLUSH_MARGIN = 0.9   # chunks are closed at this fraction of flush_period_s (see flush_if_due)
 COMPRESSION = {'zstd': CompressionType.ZSTD, 'lz4': CompressionType.LZ4, 'none': CompressionType.NONE}
 
 # --- message definitions (rosbag2_cpp LocalMessageDefinitionSource) -----------------------
@@ -246,7 +247,7 @@ class BagWriter:
     """One MCAP file in rosbag2's layout. Not thread-safe: call it from one thread.
 
     ``path`` is created (parents too). ``flush_period_s`` bounds how long a message stays in an
-    open chunk: :meth:`write` and :meth:`flush_if_due` close the chunk when it is that old, and
+    open chunk: :meth:`write` and :meth:`flush_if_due` close the chunk before it is that old, and
     the closed chunk is handed to the OS at once, so a killed process loses at most that much.
     Times are nanoseconds since the epoch. ``monotonic`` and ``opener`` (how the file is opened)
     are there for tests.
@@ -326,9 +327,14 @@ class BagWriter:
         self.flush_if_due()
 
     def flush_if_due(self):
-        """Close the open chunk if its first message is ``flush_period_s`` old."""
+        """Close the open chunk once its first message is 90 % of ``flush_period_s`` old.
+
+        The 10 % margin covers the interval of whoever calls this (a timer at 5 % of the period
+        in the recorder) and the callback latency, so no message waits longer than
+        ``flush_period_s`` before it is on disk.
+        """
         if self._chunk_opened is not None and \
-                self._monotonic() - self._chunk_opened >= self.flush_period_s:
+                self._monotonic() - self._chunk_opened >= FLUSH_MARGIN * self.flush_period_s:
             self.flush()
 
     def flush(self):

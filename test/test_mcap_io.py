@@ -137,17 +137,16 @@ def test_killed_writer_leaves_everything_up_to_the_last_flush(tmp_path):
     report = ReadReport()
     stamps = [m.log_time_ns for m in read_messages(killed, report)]
     assert not report.complete and report.skipped_chunks == 0
-    # a gap-free prefix, ending at most one flush period before the "kill" at t = 2.49 s:
-    # chunks closed by the writes at t = 1.00 s and 2.01 s (101 messages each)
+    # a gap-free prefix, ending less than one flush period before the "kill" at t = 2.49 s
     assert stamps == [T0 + i * 10_000_000 for i in range(len(stamps))]
-    assert len(stamps) == 202
-    assert 2.49 - (len(stamps) - 1) * 0.01 <= 1.0
+    assert len(stamps) > 100
+    assert 2.49 - (len(stamps) - 1) * 0.01 < 1.0
     # the independent mcap stream reader recovers the same messages, then hits the cut
     recovered = 0
     with open(killed, 'rb') as f, pytest.raises(EndOfFile):
         for record in StreamReader(f).records:
             recovered += isinstance(record, Message)
-    assert recovered == 202
+    assert recovered == len(stamps)
 
 
 def test_idle_writer_flushes_on_its_timer(tmp_path):
@@ -157,7 +156,10 @@ def test_idle_writer_flushes_on_its_timer(tmp_path):
     w.add_topic('/t', 'std_msgs/msg/String', [])
     w.write('/t', rclpy_serialization.serialize_message(String(data='x')), T0)
     assert len(list(read_messages(path))) == 0
-    clock.t = 0.6
+    clock.t = 0.44   # not yet due: chunks close at 90 % of the period
+    w.flush_if_due()
+    assert len(list(read_messages(path))) == 0
+    clock.t = 0.46
     w.flush_if_due()
     assert [m.topic for m in read_messages(path)] == ['/t']
     w.close()
@@ -175,14 +177,16 @@ def test_corrupt_chunk_is_skipped_and_the_rest_read(tmp_path):
         offsets.append(os.path.getsize(path))
     w.close()
     data = bytearray(path.read_bytes())
-    # chunks [0, 100], [101, 201], [202, 299]: damage the middle of the second one
-    middle = (offsets[100] + offsets[201]) // 2
+    # a chunk is written during the write that closes it: damage the middle of the second one
+    closes = [i for i in range(1, 300) if offsets[i] != offsets[i - 1]]
+    assert len(closes) >= 2
+    middle = (offsets[closes[0]] + offsets[closes[1]]) // 2
     data[middle:middle + 16] = b'\xff' * 16
     path.write_bytes(bytes(data))
     report = ReadReport()
     n = len(list(read_messages(path, report)))
     assert report.skipped_chunks == 1 and report.complete
-    assert n == 300 - 101
+    assert n == 300 - (closes[1] - closes[0])
     assert any('corrupt chunk' in p for p in report.problems)
 
 
