@@ -33,6 +33,7 @@ setup(
             'analysis_node = drillstring_analysis.analysis_node:main',
             'bringup = drillstring_sim.bringup:main',
             'mcap_recorder = drillstring_analysis.mcap_recorder:main',
+            'replay = drillstring_analysis.replay:main',
         ],
     },
 )

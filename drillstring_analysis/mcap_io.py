@@ -24,6 +24,7 @@ tests use this module without ROS.
 from __future__ import annotations
 
 import errno
+import importlib
 import io
 import os
 import re
@@ -213,6 +214,12 @@ def bag_metadata(topics: list[TopicInfo], start_ns: int, end_ns: int, relative_p
         'custom_data': {},
         'ros_distro': os.environ.get('ROS_DISTRO', 'jazzy'),
     }
+
+
+def message_class(type_name: str):
+    """The generated Python class of ``pkg/msg/Type`` (ImportError/AttributeError if absent)."""
+    package, kind, name = type_name.split('/')
+    return getattr(importlib.import_module(f'{package}.{kind}'), name)
 
 
 # --- publish time from a header stamp -------------------------------------------------------

@@ -16,7 +16,6 @@ leaving what was written readable. SIGINT/SIGTERM write the summary and index an
 """
 from __future__ import annotations
 
-import importlib
 import re
 import sys
 import time
@@ -32,7 +31,7 @@ from rclpy.qos import DurabilityPolicy, HistoryPolicy, LivelinessPolicy, QoSProf
 from drillstring_sim.ros_support import (ERROR, OK, WARN, ParameterSpec, declare_parameters,
                                          diagnostic_array, diagnostic_status, spin_nodes)
 
-from .mcap_io import COMPRESSION, BagWriter, RecordingError, qos_dict
+from .mcap_io import COMPRESSION, BagWriter, RecordingError, message_class, qos_dict
 
 NODE_NAME = 'drillstring_recorder'
 TASK = 'recording'
@@ -48,7 +47,8 @@ PARAMETERS = (
                   read_only=True),
     ParameterSpec('discovery_period_s', 0.5, 'how often the graph is polled for new topics',
                   unit='s', low=0.05, high=60.0, read_only=True),
-    ParameterSpec('queue_depth', 1000, 'subscription history depth per topic', unit='messages',
+    ParameterSpec('queue_depth', 1000, 'subscription history depth of best-effort topics (reliable: keep all)',
+                  unit='messages',
                   low=1, high=100000, read_only=True),
 )
 
@@ -79,19 +79,19 @@ def offered_qos(profile: QoSProfile) -> dict:
 
 
 def subscription_qos(publishers, depth: int) -> QoSProfile:
-    """rosbag2's ``adapt_request_to_offers``: the strictest QoS every publisher can serve."""
+    """rosbag2's ``adapt_request_to_offers``: the strictest QoS every publisher can serve.
+
+    Reliable topics are subscribed with KEEP_ALL history (rosbag2: keep-last 10), so a recorder
+    that falls behind for a moment loses nothing: the samples wait in its reader queue.
+    """
     profiles = [p.qos_profile for p in publishers]
     reliable = all(p.reliability == ReliabilityPolicy.RELIABLE for p in profiles)
     latched = all(p.durability == DurabilityPolicy.TRANSIENT_LOCAL for p in profiles)
-    return QoSProfile(depth=depth,
-                      reliability=ReliabilityPolicy.RELIABLE if reliable else ReliabilityPolicy.BEST_EFFORT,
-                      durability=DurabilityPolicy.TRANSIENT_LOCAL if latched else DurabilityPolicy.VOLATILE)
-
-
-def message_class(type_name: str):
-    """The Python class of ``pkg/msg/Type`` (needed by rclpy even for raw subscriptions)."""
-    package, kind, name = type_name.split('/')
-    return getattr(importlib.import_module(f'{package}.{kind}'), name)
+    durability = DurabilityPolicy.TRANSIENT_LOCAL if latched else DurabilityPolicy.VOLATILE
+    if reliable:
+        return QoSProfile(history=HistoryPolicy.KEEP_ALL, depth=depth, reliability=ReliabilityPolicy.RELIABLE,
+                          durability=durability)
+    return QoSProfile(depth=depth, reliability=ReliabilityPolicy.BEST_EFFORT, durability=durability)
 
 
 def default_output(start: float) -> Path:
