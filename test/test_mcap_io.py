@@ -1,4 +1,5 @@
 """mcap_io: rosbag2 layout checked with the independent mcap / mcap_ros2 readers, crash tolerance."""
+import contextlib
 import errno
 import io
 import os
@@ -265,13 +266,22 @@ def test_disk_full_raises_and_leaves_what_was_written_readable(tmp_path):
     assert 100 < n < 10_000 and not report.complete
 
 
-@pytest.mark.skipif(os.geteuid() != 0 or not shutil.which('mount'), reason='needs root to mount a tmpfs')
-def test_disk_full_on_a_real_small_filesystem(tmp_path):
-    mnt = tmp_path / 'mnt'
-    mnt.mkdir()
-    if subprocess.run(['mount', '-t', 'tmpfs', '-o', 'size=256k', 'tmpfs', str(mnt)]).returncode:
+@contextlib.contextmanager
+def small_filesystem(path, size):
+    """A tmpfs of ``size`` (e.g. '256k') mounted at ``path`` (root only; skips otherwise)."""
+    if os.geteuid() != 0 or not shutil.which('mount'):
+        pytest.skip('needs root to mount a tmpfs')
+    path.mkdir()
+    if subprocess.run(['mount', '-t', 'tmpfs', '-o', f'size={size}', 'tmpfs', str(path)]).returncode:
         pytest.skip('tmpfs mount not permitted here')
     try:
+        yield path
+    finally:
+        subprocess.run(['umount', '-l', str(path)])
+
+
+def test_disk_full_on_a_real_small_filesystem(tmp_path):
+    with small_filesystem(tmp_path / 'mnt', '256k') as mnt:
         clock = FakeClock()
         w = BagWriter(mnt / 'r.mcap', flush_period_s=0.05, compression='none', monotonic=clock)
         w.add_topic('/drillstring/modal_state', 'sensor_msgs/msg/JointState', [])
@@ -283,5 +293,3 @@ def test_disk_full_on_a_real_small_filesystem(tmp_path):
         report = ReadReport()
         n = len(list(read_messages(mnt / 'r.mcap', report)))
         assert n > 500 and not report.complete
-    finally:
-        subprocess.run(['umount', str(mnt)])

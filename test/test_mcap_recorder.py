@@ -1,9 +1,6 @@
 """mcap_recorder over DDS: publishers of our own, the recorder in a subprocess, the file read back
 with the independent mcap_ros2 decoder."""
-import os
-import shutil
 import signal
-import subprocess
 import time
 
 import pytest
@@ -21,6 +18,7 @@ from sensor_msgs.msg import JointState  # noqa: E402
 from std_msgs.msg import Float64, String  # noqa: E402
 
 from ros_helpers import Probe, start, stop  # noqa: E402
+from test_mcap_io import small_filesystem  # noqa: E402
 
 LATCHED = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL)
 RELIABLE = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE)
@@ -170,13 +168,8 @@ def test_unwritable_path_is_reported_and_exits_nonzero(tmp_path):
         assert 'cannot open' in errors()[0].message
 
 
-@pytest.mark.skipif(os.geteuid() != 0 or not shutil.which('mount'), reason='needs root to mount a tmpfs')
 def test_disk_full_is_reported_exits_nonzero_and_the_file_stays_readable(tmp_path):
-    mnt = tmp_path / 'small'
-    mnt.mkdir()
-    if subprocess.run(['mount', '-t', 'tmpfs', '-o', 'size=400k', 'tmpfs', str(mnt)]).returncode:
-        pytest.skip('tmpfs mount not permitted here')
-    try:
+    with small_filesystem(tmp_path / 'small', '400k') as mnt:
         with Probe('monitor') as probe:
             errors = _diagnostics_error(probe)
             states = probe.node.create_publisher(JointState, '/drillstring/modal_state', RELIABLE)
@@ -197,5 +190,3 @@ def test_disk_full_is_reported_exits_nonzero_and_the_file_stays_readable(tmp_pat
         report = ReadReport()
         n = sum(1 for m in read_messages(mnt / 'run.mcap', report) if m.topic == '/drillstring/modal_state')
         assert n > 50 and not report.complete
-    finally:
-        subprocess.run(['umount', '-l', str(mnt)])
