@@ -10,6 +10,12 @@ The subscription QoS is matched to the publishers as rosbag2 does (reliable / tr
 only when every publisher offers it), so latched topics such as ``/drillstring/model`` are
 recorded. File layout, flushing and failure handling: :mod:`drillstring_analysis.mcap_io`.
 
+The subscriptions belong to a second node (``drillstring_recorder_capture``, no parameter
+services, no rosout) that no executor spins; a 10 ms timer of the main node takes every
+message that arrived (``take_message``, in C), orders the batch by receive time and writes it.
+An executor round per message costs about 80 µs in rclpy, which is what limits a Python
+recorder at 5,000 messages/s (bench/recorder.py).
+
 Health on ``/diagnostics`` as ``drillstring_recorder: recording``. A write failure (disk full,
 unwritable path) is reported there (ERROR) and in the log; the node then exits with status 1,
 leaving what was written readable. SIGINT/SIGTERM write the summary and index and exit 0.
@@ -21,6 +27,7 @@ import sys
 import time
 from pathlib import Path
 
+import rclpy
 import rclpy.logging
 
 from rcl_interfaces.msg import ParameterDescriptor, ParameterType
@@ -34,6 +41,10 @@ from drillstring_sim.ros_support import (ERROR, OK, WARN, ParameterSpec, declare
 from .mcap_io import COMPRESSION, BagWriter, RecordingError, message_class, qos_dict
 
 NODE_NAME = 'drillstring_recorder'
+#: Period of taking the received messages [s] (at most 5 % of flush_period_s).
+DRAIN_PERIOD_S = 0.01
+#: Messages taken from one subscription per drain, so one busy topic cannot starve the rest.
+MAX_TAKE_PER_DRAIN = 5000
 TASK = 'recording'
 
 PARAMETERS = (
@@ -94,6 +105,14 @@ def subscription_qos(publishers, depth: int) -> QoSProfile:
     return QoSProfile(depth=depth, reliability=ReliabilityPolicy.BEST_EFFORT, durability=durability)
 
 
+def _unused(_msg):
+    raise AssertionError('the capture node is never spun')   # messages are taken by _drain
+
+
+def _arrival(item) -> int:
+    return item[0]
+
+
 def default_output(start: float) -> Path:
     return Path('runs') / (time.strftime('%Y%m%dT%H%M%SZ', time.gmtime(start)) + '.mcap')
 
@@ -128,7 +147,12 @@ class McapRecorder(Node):
         self.get_logger().info(f'recording to {self.writer.path} ({self.params["compression"]}, '
                                f'chunks closed every {self.params["flush_period_s"]} s)')
         self.create_timer(self.params['discovery_period_s'], self._discover)
-        self.create_timer(0.05 * self.params['flush_period_s'], self._flush)
+        # The subscriptions live on a node no executor spins: one timer takes what arrived on
+        # all of them (a C call per message instead of an executor round per message, ~4x less
+        # CPU at 5,000 messages/s) and closes chunks that are due.
+        self._capture = rclpy.create_node(NODE_NAME + '_capture', context=self.context,
+                                          start_parameter_services=False, enable_rosout=False)
+        self.create_timer(min(DRAIN_PERIOD_S, 0.05 * self.params['flush_period_s']), self._drain)
         self.create_timer(1.0, self._publish_diagnostics)
 
     # -- discovery --
@@ -165,23 +189,30 @@ class McapRecorder(Node):
         except RecordingError as err:
             self._fail(err)
         qos = subscription_qos(publishers, self.params['queue_depth'])
-        self._recorded[topic] = self.create_subscription(
-            msg_class, topic, lambda data, info, name=topic: self._on_message(name, data, info),
-            qos, raw=True)
+        self._recorded[topic] = self._capture.create_subscription(msg_class, topic, _unused, qos, raw=True)
         self.get_logger().info(f'recording {topic} [{type_name}] '
                                f'({qos.reliability.name.lower()}, {qos.durability.name.lower()})')
 
     # -- data --
-    def _on_message(self, topic: str, data: bytes, info: dict):
-        received = info.get('received_timestamp') or time.time_ns()
-        try:
-            self.writer.write(topic, data, received)
-        except RecordingError as err:
-            self._fail(err)
-        self._bytes += len(data)
+    def _take(self) -> list:
+        """Everything the subscriptions hold, in order of arrival: (receive time [ns], topic, CDR)."""
+        batch = []
+        for topic, sub in self._recorded.items():
+            with sub.handle:
+                for _ in range(MAX_TAKE_PER_DRAIN):
+                    taken = sub.handle.take_message(sub.msg_type, True)
+                    if taken is None:
+                        break
+                    data, info = taken
+                    batch.append((info.get('received_timestamp') or time.time_ns(), topic, data))
+        batch.sort(key=_arrival)
+        return batch
 
-    def _flush(self):
+    def _drain(self):
         try:
+            for received, topic, data in self._take():
+                self.writer.write(topic, data, received)
+                self._bytes += len(data)
             self.writer.flush_if_due()
         except RecordingError as err:
             self._fail(err)
@@ -204,18 +235,26 @@ class McapRecorder(Node):
     def _fail(self, err: RecordingError):
         """Report a write failure (log, /diagnostics) and end the node with it."""
         self.get_logger().error(f'recording stopped: {err.strerror}')
-        deadline = time.monotonic() + 2.0   # give a monitoring subscriber the chance to match
+        deadline = time.monotonic() + 3.0   # give a monitoring subscriber the chance to match
         while self._diagnostics.get_subscription_count() == 0 and time.monotonic() < deadline:
             time.sleep(0.05)
-        self._diagnostics.publish(diagnostic_array(self.get_clock().now().to_msg(),
-                                                   self._status(ERROR, f'recording stopped: {err.strerror}')))
-        time.sleep(0.3)
+        status = self._status(ERROR, f'recording stopped: {err.strerror}')
+        for _ in range(4):   # /diagnostics is volatile: repeat it while late subscribers match
+            self._diagnostics.publish(diagnostic_array(self.get_clock().now().to_msg(), status))
+            time.sleep(0.2)
         raise err
 
     def close(self):
         """Summary and index (the file is complete); called on SIGINT/SIGTERM and on failure."""
         if self.writer is not None and not self.writer.closed:
+            if self.writer.error is None:
+                try:
+                    for received, topic, data in self._take():   # what arrived since the last drain
+                        self.writer.write(topic, data, received)
+                except Exception:  # noqa: BLE001 - handles gone at shutdown, or the disk: close anyway
+                    pass
             self.writer.close()
+            self._capture.destroy_node()
             # after a signal the node's context is shut down: log without the /rosout publisher
             rclpy.logging.get_logger('mcap_recorder').info(f'wrote {self.writer.message_count} messages on '
                                    f'{len(self.writer.topics)} topics to {self.writer.path}')

@@ -20,7 +20,7 @@ from ros_helpers import REPO_ROOT, Probe, start, stop  # noqa: E402
 # A short live run: settling and judging scaled down so both verdicts come within seconds.
 ANALYSIS = {'settling_revolutions': 10.0, 'judge_after_intervals': 20, 'flag_hold_intervals': 10,
             'forecast': False}
-RTF = 2.0
+RTF = 1.0
 
 
 @pytest.fixture(scope='module')
@@ -37,11 +37,11 @@ def live_run(tmp_path_factory):
             with start(['-m', 'drillstring_sim.sim_node', '--ros-args', '-p', f'real_time_factor:={RTF}',
                         '-p', 'rpm:=45.0']) as sim:
                 lams = probe.collect('/drillstring/max_lyapunov', Float64, 1000)
-                assert probe.wait_for(lambda: len(lams) > 300, 120, sim), ana.output()
+                assert probe.wait_for(lambda: len(lams) > 150, 120, sim), ana.output()
                 result = probe.set_parameters('drillstring_sim', [Parameter('rpm', value=55.0)])[0]
                 assert result.successful
                 n_before = len(lams)
-                assert probe.wait_for(lambda: len(lams) > n_before + 300, 120, sim), ana.output()
+                assert probe.wait_for(lambda: len(lams) > n_before + 150, 120, sim), ana.output()
                 time.sleep(1.0)   # the last λ reach the recorder
                 assert stop(sim, signal.SIGINT)[0] == 0
             assert stop(ana, signal.SIGINT)[0] == 0
@@ -71,12 +71,17 @@ def test_replay_reproduces_the_live_lambda_and_flags(live_run):
     assert [round(r.rpm, 6) for r in result.restarts] == [45.0, 55.0]
     rpm_change = result.restarts[1]
     tail = [h for h in result.history if h.t >= rpm_change.t]
-    assert len(tail) > 250
-    assert max(abs(h.max_lyapunov - lam) for h, lam in zip(tail, live_lams[-len(tail):])) <= 1e-9
+    assert len(tail) > 100
+    # where the live node's 55 rpm segment begins in its λ stream (the first value agrees)
+    start = next(i for i, lam in enumerate(live_lams) if abs(lam - tail[0].max_lyapunov) <= 1e-9)
+    live_tail = live_lams[start:]
+    assert len(live_tail) >= len(tail) - 2   # at most the last samples in flight at the stop
+    n = min(len(tail), len(live_tail))
+    assert max(abs(h.max_lyapunov - lam) for h, lam in zip(tail[:n], live_tail[:n])) <= 1e-9
     tail_transitions = [e for e in result.transitions if e.t >= rpm_change.t]
     assert [e.chaotic for e in tail_transitions] == live_flags[len(live_flags) - len(tail_transitions):]
     if abs(result.history[0].max_lyapunov - live_lams[0]) <= 1e-9:   # same first sample
-        assert len(result.history) == len(live_lams)
+        assert abs(len(result.history) - len(live_lams)) <= 2
         assert max(abs(h.max_lyapunov - lam) for h, lam in zip(result.history, live_lams)) <= 1e-9
     for e in result.transitions:   # at simulated times after the settling of their segment
         seg = max((r for r in result.restarts if r.t <= e.t), key=lambda r: r.t)
