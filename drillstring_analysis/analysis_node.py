@@ -16,7 +16,6 @@ Run: ``ros2 run drillstring_vibration analysis_node`` or ``python -m drillstring
 """
 from __future__ import annotations
 
-import math
 import sys
 
 from diagnostic_msgs.msg import DiagnosticArray
