@@ -32,6 +32,8 @@ setup(
             'sim_node = drillstring_sim.sim_node:main',
             'analysis_node = drillstring_analysis.analysis_node:main',
             'bringup = drillstring_sim.bringup:main',
+            'mcap_recorder = drillstring_analysis.mcap_recorder:main',
+            'replay = drillstring_analysis.replay:main',
         ],
     },
 )
