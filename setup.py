@@ -28,6 +28,7 @@ setup(
             'simulate = drillstring_sim.simulate:main',
             'lyapunov = drillstring_analysis.lyapunov:main',
             'bifurcation = drillstring_analysis.bifurcation:main',
+            'sweep = drillstring_analysis.sweep:main',
         ],
     },
 )

@@ -1,0 +1,216 @@
+"""The one parallel engine: operating points on a dask.distributed cluster.
+
+    with Engine() as engine:                              # LocalCluster on all cores
+        for task_id, result in engine.stream(analyse_task, {0: task0, 1: task1}):
+            ...                                           # in completion order
+    Engine(scheduler="tcp://10.0.0.5:8786")               # an existing cluster, same code
+    Engine(workers=0)                                     # in this process, no dask (serial)
+
+A point (:class:`PointTask`, a few seconds of work) is the unit of work.  Results stream back
+as they finish (``distributed.as_completed``); a worker lost mid-run loses only the points it
+was running, which the scheduler reschedules on the remaining workers (up to
+``distributed.scheduler.allowed-failures`` times; a point that still fails is resubmitted once
+more here).  A point's result depends only on its task, so any cluster gives the same bits as
+a serial run: the kernels are deterministic and there is no shared random state.
+
+The embedded cluster uses processes with one thread each (the kernels hold the GIL only
+between calls, and one thread per process keeps every core busy without oversubscription),
+binds to 127.0.0.1 and has no dashboard.  A remote cluster's workers need this package
+importable (installed, or on PYTHONPATH).
+"""
+from __future__ import annotations
+
+import hashlib
+import json
+import logging
+import os
+from dataclasses import asdict, dataclass
+from typing import Any, Callable, Hashable, Iterable, Iterator, Mapping
+
+import numpy as np
+
+from drillstring_sim import integrator
+from drillstring_sim.config import ModelConfig
+from drillstring_sim.dynamics import ModalSystem
+
+from .operating_point import AnalysisSettings, PointResult, analyse_point
+
+#: Next tasks to submit once a task finished (continuation): ``follow(task_id, result)``.
+FollowFn = Callable[[Hashable, Any], Iterable[tuple[Hashable, Any]]]
+
+
+def default_workers() -> int:
+    """Cores this process may use."""
+    if hasattr(os, "sched_getaffinity"):
+        return max(1, len(os.sched_getaffinity(0)))
+    return max(1, os.cpu_count() or 1)
+
+
+# --- the unit of work ---------------------------------------------------------------------------
+@dataclass(frozen=True)
+class PointTask:
+    """One operating point: model, rpm [rev/min], analysis settings and the start state.
+
+    ``start_z`` is the modal state to start from (continuation), or None for rest.
+    """
+
+    cfg: ModelConfig
+    rpm: float
+    settings: AnalysisSettings
+    start_z: np.ndarray | None = None
+
+    def key(self, code_version: str) -> str:
+        """Hash of everything the result depends on (configuration, rpm, settings, start
+        state, code version): the cache key and the dask task key."""
+        h = hashlib.sha256()
+        h.update(canonical_json({"config": self.cfg.to_dict(), "rpm": float(self.rpm),
+                                 "settings": asdict(self.settings), "code": code_version}).encode())
+        h.update(b"rest" if self.start_z is None else np.ascontiguousarray(self.start_z, dtype=float).tobytes())
+        return h.hexdigest()[:32]
+
+
+def analyse_task(task: PointTask) -> PointResult:
+    """Run one point (on a worker)."""
+    system = ModalSystem.from_config(task.cfg)
+    state = None if task.start_z is None else integrator.new_state(system, task.start_z, 0.0)
+    return analyse_point(task.cfg, task.rpm, task.settings, state=state, system=system)
+
+
+def continuation_start(task: PointTask, result: PointResult) -> np.ndarray:
+    """The modal state the next point of a continuation starts from (the last one's end)."""
+    return np.array(result.final_state[:ModalSystem.from_config(task.cfg).state_size])
+
+
+def canonical_json(data: Any) -> str:
+    return json.dumps(data, sort_keys=True, separators=(",", ":"))
+
+
+def config_hash(cfg: ModelConfig) -> str:
+    """Short stable hash of a configuration (identifies the model in tables and caches)."""
+    return hashlib.sha256(canonical_json(cfg.to_dict()).encode()).hexdigest()[:16]
+
+
+# --- the engine -----------------------------------------------------------------------------------
+class Engine:
+    """Submit tasks to a dask.distributed cluster and stream results back as they finish.
+
+    scheduler: address of an existing scheduler (``tcp://HOST:8786``), or None for an embedded
+    LocalCluster of ``workers`` processes (default: all cores).  ``workers=0`` runs tasks in
+    this process, one after another, without dask.
+    """
+
+    def __init__(self, scheduler: str | None = None, workers: int | None = None,
+                 resubmissions: int = 1):
+        if workers is not None and workers < 0:
+            raise ValueError(f"--workers: must be >= 0, got {workers}")
+        self.scheduler = scheduler
+        self.workers = default_workers() if workers is None and scheduler is None else workers
+        self.resubmissions = resubmissions
+        self.cluster = None
+        self.client = None
+
+    # lifecycle
+    def __enter__(self) -> "Engine":
+        return self   # the cluster starts with the first submitted task
+
+    def __exit__(self, *exc) -> None:
+        self.close()
+
+    @property
+    def serial(self) -> bool:
+        return self.scheduler is None and self.workers == 0
+
+    def start(self) -> None:
+        if self.serial or self.client is not None:
+            return
+        from distributed import Client, LocalCluster
+        if self.scheduler is None:
+            self.cluster = LocalCluster(n_workers=self.workers, threads_per_worker=1, processes=True,
+                                        host="127.0.0.1", dashboard_address=None,
+                                        silence_logs=logging.ERROR)
+            self.client = Client(self.cluster)
+        else:
+            self.client = Client(self.scheduler, timeout="20s")
+
+    def close(self) -> None:
+        if self.client is not None:
+            self.client.close()
+            self.client = None
+        if self.cluster is not None:
+            self.cluster.close()
+            self.cluster = None
+
+    def worker_count(self) -> int:
+        if self.serial:
+            return 1
+        self.start()
+        return len(self.client.scheduler_info()["workers"])
+
+    # work
+    def stream(self, fn: Callable[[Any], Any], tasks: Mapping[Hashable, Any],
+               follow: FollowFn | None = None, keys: Mapping[Hashable, str] | None = None
+               ) -> Iterator[tuple[Hashable, Any]]:
+        """Yield ``(task_id, result)`` as tasks finish; ``result`` is the exception for a task
+        that raised.  ``follow(task_id, result)`` may return new ``(task_id, task)`` pairs to
+        submit (continuation).  ``keys`` names the dask tasks (stable keys let a cluster share
+        work between clients); by default dask picks unique ones.  Closing the generator early
+        (Ctrl-C) cancels what is still pending."""
+        if self.serial:
+            yield from self._stream_serial(fn, tasks, follow)
+            return
+        if not tasks:
+            return
+        from distributed import as_completed
+        from distributed.scheduler import KilledWorker
+        self.start()
+        pending: dict[Any, tuple[Hashable, Any, int]] = {}
+
+        def submit(task_id, task, attempt=0):
+            key = None if keys is None or task_id not in keys else f"{keys[task_id]}-{attempt}"
+            fut = self.client.submit(fn, task, key=key, pure=False)
+            pending[fut] = (task_id, task, attempt)
+            return fut
+
+        stream = as_completed([submit(i, t) for i, t in tasks.items()], with_results=False)
+        try:
+            for fut in stream:
+                task_id, task, attempt = pending.pop(fut)
+                try:
+                    result = fut.result()
+                except KilledWorker as err:
+                    if attempt < self.resubmissions:
+                        stream.add(submit(task_id, task, attempt + 1))
+                        continue
+                    result = err
+                except Exception as err:   # noqa: BLE001 - a failed point is reported, not fatal
+                    result = err
+                fut.release()
+                yield task_id, result
+                if follow is not None and not isinstance(result, Exception):
+                    for new_id, new_task in follow(task_id, result):
+                        stream.add(submit(new_id, new_task))
+        finally:
+            for fut in list(pending):
+                fut.cancel()
+
+    @staticmethod
+    def _stream_serial(fn, tasks, follow):
+        queue = list(tasks.items())
+        while queue:
+            task_id, task = queue.pop(0)
+            try:
+                result = fn(task)
+            except Exception as err:   # noqa: BLE001
+                result = err
+            yield task_id, result
+            if follow is not None and not isinstance(result, Exception):
+                queue.extend(follow(task_id, result))
+
+    def map(self, fn: Callable[[Any], Any], tasks: list) -> list:
+        """Results of ``fn`` over ``tasks`` in task order (raises the first failure)."""
+        out: list = [None] * len(tasks)
+        for i, result in self.stream(fn, dict(enumerate(tasks))):
+            if isinstance(result, Exception):
+                raise result
+            out[i] = result
+        return out
