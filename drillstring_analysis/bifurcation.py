@@ -11,8 +11,9 @@ pickles its arguments can run it.  :meth:`SweepSpec.jobs` gives the ``(cfg, rpm,
 of every point.
 
 Starts: ``independent`` (default, every point from rest, which is what reproduces the thesis's
-onsets) runs the points as independent jobs on an executor (a process pool by default, or any
-``concurrent.futures.Executor``, e.g. ``dask.distributed.Client.get_executor()``);
+onsets) runs the points as independent jobs on the parallel engine
+(:class:`drillstring_analysis.engine.Engine`: a Dask LocalCluster by default, or an existing
+cluster), or on any ``concurrent.futures.Executor`` given;
 ``up``/``down`` is continuation: each point starts from the previous point's final state,
 sweeping in that direction -- several attractors can coexist, and the two directions can
 differ (hysteresis).
@@ -24,10 +25,8 @@ cross-checked with the Poincare spread at that value (``confirmed``).
 from __future__ import annotations
 
 import json
-import multiprocessing
-import os
 import time
-from concurrent.futures import Executor, ProcessPoolExecutor, as_completed
+from concurrent.futures import Executor, as_completed
 from dataclasses import dataclass
 from typing import Callable, NamedTuple, Sequence
 
@@ -37,10 +36,11 @@ from drillstring_sim import integrator
 from drillstring_sim.config import ModelConfig, coerce_field, field_names
 from drillstring_sim.dynamics import ModalSystem
 
+from .engine import Engine, PointTask, analyse_task, default_workers
 from .operating_point import AnalysisSettings, PointResult, analyse_point
 
 __all__ = ["SPREAD_CONFIRM", "START_CHOICES", "PointJob", "Onset", "SweepSpec", "SweepResult",
-           "parse_range", "find_onset", "run_sweep", "run_independent", "run_continuation",
+           "parse_range", "find_onset", "run_sweep", "run_on_engine", "run_independent", "run_continuation",
            "default_workers", "diagram_points", "write_output"]
 
 #: A Poincare cloud counts as spread (confirming chaos) above this relative scatter.
@@ -211,13 +211,8 @@ def _point_brief(p: PointResult) -> dict:
                               "contact_fraction", "converged")}
 
 
-def default_workers() -> int:
-    """Cores this process may use."""
-    return max(1, len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count() or 1)
-
-
 def run_sweep(spec: SweepSpec, workers: int | None = None, progress: Progress | None = None,
-              executor: Executor | None = None) -> SweepResult:
+              executor: Executor | None = None, engine: Engine | None = None) -> SweepResult:
     """Run every point of ``spec``.
 
     Parameters
@@ -225,12 +220,15 @@ def run_sweep(spec: SweepSpec, workers: int | None = None, progress: Progress | 
     spec : SweepSpec
         The sweep.
     workers : int, optional
-        Processes of the default pool for independent starts (default: :func:`default_workers`;
-        1 runs in this process).  Ignored when ``executor`` is given.
+        Worker processes of the engine's LocalCluster for independent starts (default:
+        :func:`default_workers`; 1 runs in this process).  Ignored when ``executor`` or
+        ``engine`` is given.
     progress : callable, optional
         ``progress(done, total, value, point)`` as points finish.
     executor : concurrent.futures.Executor, optional
-        Where independent points run (e.g. a Dask client's ``get_executor()``).
+        Where independent points run instead (e.g. a thread pool).
+    engine : Engine, optional
+        A running engine (e.g. on an existing Dask cluster) for independent points.
 
     Returns
     -------
@@ -244,14 +242,26 @@ def run_sweep(spec: SweepSpec, workers: int | None = None, progress: Progress | 
         points = run_continuation(spec, progress)
     elif executor is not None:
         points = run_independent(spec, executor, progress)
+    elif engine is not None:
+        points = run_on_engine(spec, engine, progress)
     elif workers == 1 or len(spec.values) == 1:
         points = _run_serial(spec, progress)
     else:
-        # fork: the workers inherit the compiled kernels; spawn would re-load them in each.
-        method = "fork" if "fork" in multiprocessing.get_all_start_methods() else "spawn"
-        with ProcessPoolExecutor(max_workers=workers, mp_context=multiprocessing.get_context(method)) as pool:
-            points = run_independent(spec, pool, progress)
+        with Engine(workers=workers) as local:
+            points = run_on_engine(spec, local, progress)
     return SweepResult(spec, points, time.perf_counter() - wall0)
+
+
+def run_on_engine(spec: SweepSpec, engine: Engine, progress: Progress | None = None) -> list[PointResult]:
+    """Every point from rest on the parallel engine; results in the order of the values."""
+    results: list[PointResult | None] = [None] * len(spec.values)
+    tasks = {i: PointTask(*job) for i, job in enumerate(spec.jobs())}
+    for i, point in engine.stream(analyse_task, tasks):
+        if isinstance(point, Exception):
+            raise point
+        results[i] = point
+        _report(progress, i, results, spec)
+    return results  # type: ignore[return-value]
 
 
 def _run_serial(spec: SweepSpec, progress: Progress | None) -> list[PointResult]:

@@ -22,7 +22,6 @@ from __future__ import annotations
 import argparse
 import functools
 import hashlib
-import inspect
 import itertools
 import json
 import math
@@ -40,10 +39,9 @@ import numpy as np
 from drillstring_sim import cli, integrator
 from drillstring_sim.config import ModelConfig, coerce_field, field_names, field_type
 
-from .bifurcation import (START_CHOICES, SweepResult, SweepSpec,
-                          add_settings_arguments, parse_range, settings_from_args)
+from .bifurcation import START_CHOICES, SweepResult, SweepSpec, parse_range
 from .engine import Engine, PointTask, analyse_task, config_hash, continuation_start
-from .operating_point import AnalysisSettings, PointResult
+from .operating_point import AnalysisSettings, PointResult, add_settings_arguments, settings_from_args
 
 PACKAGE = "drillstring_vibration"
 #: Source files whose content determines a point's result (their hash is in every cache key).
@@ -77,23 +75,6 @@ def code_version() -> str:
         for f in sorted(path.glob("*.py")) if path.is_dir() else [path]:
             h.update(f.name.encode() + f.read_bytes())
     return f"{package_version()}+{h.hexdigest()[:10]}"
-
-
-@functools.lru_cache(maxsize=None)
-def field_unit(name: str) -> str:
-    """Unit of a configuration field, read from its comment in ModelConfig ('' if none)."""
-    if name == "rpm":
-        return "rev/min"
-    for line in inspect.getsource(ModelConfig).splitlines():
-        if line.strip().startswith(f"{name}:") and "#" in line:
-            unit = line.split("#", 1)[1].split(",")[0].strip()
-            return "" if unit == "-" or " " in unit else unit
-    return ""
-
-
-def axis_label(name: str) -> str:
-    unit = field_unit(name)
-    return f"{name} [{unit}]" if unit else name
 
 
 # --- the grid -------------------------------------------------------------------------------------
@@ -351,7 +332,8 @@ def write_outputs(result: GridResult, directory: str | os.PathLike, plots: bool 
     np.savez_compressed(paths[2], **{result.keys[pid]: p.poincare for pid, p in result.results.items()})
     paths[3].write_text(json.dumps(result.summary(), indent=2, allow_nan=False, default=_to_list) + "\n")
     if plots and rows:
-        paths += plot_grid(result, out)
+        from .plots import grid_figures
+        paths += grid_figures(result, out)
     return paths
 
 
@@ -359,156 +341,6 @@ def _to_list(value):
     if hasattr(value, "tolist"):
         return value.tolist()
     raise TypeError(f"not JSON serialisable: {type(value).__name__}")
-
-
-# --- plots ----------------------------------------------------------------------------------------------
-MAX_PANELS = 12
-REGIME_COLOURS = {"period-1": "#1f77b4", "quasi-periodic": "#2ca02c", "chaotic": "#d62728"}
-
-
-def regime_colour(regime: str) -> str:
-    if regime in REGIME_COLOURS:
-        return REGIME_COLOURS[regime]
-    return "#9467bd" if regime.startswith("period-") else "#7f7f7f"
-
-
-def line_title(line: dict) -> str:
-    return ", ".join(f"{k} = {v:g}" if isinstance(v, float) else f"{k} = {v}" for k, v in line.items()) or "base"
-
-
-def plot_grid(result: GridResult, directory: Path) -> list[Path]:
-    """Bifurcation diagrams, lambda_max vs rpm and, with grid parameters, onset vs the first
-    parameter and the regime map rpm x first parameter."""
-    import matplotlib
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    paths = [plot_bifurcation(result, directory / "bifurcation.png", plt),
-             plot_lyapunov(result, directory / "lyapunov.png", plt)]
-    if result.grid.params:
-        paths += [plot_onset(result, directory / "onset.png", plt),
-                  plot_regime_map(result, directory / "regime_map.png", plt)]
-    return paths
-
-
-def _panels(plt, n: int, width: float = 4.2, height: float = 3.0):
-    cols = min(n, 3)
-    rows = math.ceil(n / cols)
-    fig, axes = plt.subplots(rows, cols, figsize=(width * cols, height * rows), squeeze=False)
-    for ax in axes.flat[n:]:
-        ax.set_visible(False)
-    return fig, list(axes.flat[:n])
-
-
-def plot_bifurcation(result: GridResult, path: Path, plt) -> Path:
-    """Midspan transverse velocity v_x2 on the Poincare section vs rpm (the thesis's diagram)."""
-    lines = result.grid.lines()[:MAX_PANELS]
-    fig, axes = _panels(plt, len(lines))
-    for j, (ax, line) in enumerate(zip(axes, lines)):
-        sweep = result.line_result(j)
-        for v, p in zip(sweep.spec.values, sweep.points):
-            ax.plot(np.full(len(p.poincare), v), p.poincare[:, 2], ".", color="k", ms=1.5, alpha=0.6)
-        onset, _ = sweep.onset()
-        if onset is not None:
-            ax.axvline(onset, color="r", lw=0.8, ls="--", label=f"onset {onset:g} rpm")
-            ax.legend(loc="upper left", fontsize=7)
-        ax.set_title(line_title(line), fontsize=9)
-        ax.set_xlabel("rpm [rev/min]")
-        ax.set_ylabel("midspan v_x2 on section [m/s]")
-    fig.suptitle("Bifurcation diagram (Poincare section, once per revolution)")
-    return _save(fig, path, plt)
-
-
-def plot_lyapunov(result: GridResult, path: Path, plt) -> Path:
-    fig, ax = plt.subplots(figsize=(8, 4.5))
-    for j, line in enumerate(result.grid.lines()[:MAX_PANELS]):
-        sweep = result.line_result(j)
-        ax.plot(sweep.values, sweep.max_lyapunov, "o-", ms=2.5, lw=1, label=line_title(line))
-    ax.axhline(0.0, color="grey", lw=0.8)
-    ax.set_xlabel("rpm [rev/min]")
-    ax.set_ylabel("lambda_max [1/s]")
-    if result.grid.params:
-        ax.legend(fontsize=7)
-    ax.set_title("Largest Lyapunov exponent")
-    return _save(fig, path, plt)
-
-
-def _split_lines(result: GridResult):
-    """{values of the other parameters: [(first parameter value, line index)]}."""
-    groups: dict = {}
-    for j, line in enumerate(result.grid.lines()):
-        values = list(line.values())
-        groups.setdefault(tuple(values[1:]), []).append((values[0], j))
-    return groups
-
-
-def plot_onset(result: GridResult, path: Path, plt) -> Path:
-    name = result.grid.names[0]
-    onsets = result.lines_summary()
-    fig, ax = plt.subplots(figsize=(7, 4.5))
-    for rest, members in list(_split_lines(result).items())[:MAX_PANELS]:
-        xs = [x for x, j in members if onsets[j]["onset_rpm"] is not None]
-        ys = [onsets[j]["onset_rpm"] for x, j in members if onsets[j]["onset_rpm"] is not None]
-        label = line_title(dict(zip(result.grid.names[1:], rest))) if rest else None
-        ax.plot(xs, ys, "o-", label=label)
-    ax.set_xlabel(axis_label(name))
-    ax.set_ylabel("chaos onset [rev/min]")
-    ax.set_title("Chaos onset (first upward zero crossing of lambda_max); lines without onset omitted",
-                 fontsize=9)
-    if len(result.grid.names) > 1:
-        ax.legend(fontsize=7)
-    return _save(fig, path, plt)
-
-
-def plot_regime_map(result: GridResult, path: Path, plt) -> Path:
-    from matplotlib.patches import Patch
-    name = result.grid.names[0]
-    rpms = np.array(result.grid.rpms)
-    groups = list(_split_lines(result).items())[:MAX_PANELS]
-    fig, axes = _panels(plt, len(groups), width=5.0, height=3.6)
-    seen = {}
-    for ax, (rest, members) in zip(axes, groups):
-        for row, (value, j) in enumerate(members):
-            for i, rpm in enumerate(rpms):
-                p = result.results.get((j, i))
-                if p is None:
-                    continue
-                colour = regime_colour(p.regime)
-                seen[p.regime] = colour
-                width = np.min(np.diff(np.sort(rpms))) if len(rpms) > 1 else 1.0
-                ax.add_patch(plt.Rectangle((rpm - width / 2, row - 0.5), width, 1.0, color=colour, lw=0))
-        ax.set_xlim(rpms.min() - 0.5, rpms.max() + 0.5)
-        ax.set_ylim(-0.5, len(members) - 0.5)
-        ax.set_yticks(range(len(members)), [f"{v:g}" if isinstance(v, float) else str(v) for v, _ in members])
-        ax.set_xlabel("rpm [rev/min]")
-        ax.set_ylabel(axis_label(name))
-        ax.set_title(line_title(dict(zip(result.grid.names[1:], rest))) if rest else "Regime map", fontsize=9)
-    fig.legend(handles=[Patch(color=c, label=r) for r, c in sorted(seen.items())], loc="upper right", fontsize=8)
-    return _save(fig, path, plt)
-
-
-def _save(fig, path: Path, plt) -> Path:
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return path
-
-
-class Progress:
-    """tqdm bar with rate and ETA on stderr; silent when disabled (``--json``, no TTY)."""
-
-    def __init__(self, grid: Grid, enabled: bool):
-        from tqdm import tqdm
-        self.bar = tqdm(total=grid.size, unit="pt", disable=not enabled, dynamic_ncols=True,
-                        smoothing=0.1, file=sys.stderr)
-
-    def __call__(self, result: GridResult, pid, point: PointResult) -> None:
-        self.bar.set_postfix_str(f"rpm {point.rpm:g}: {point.regime} lambda {point.max_lyapunov:+.3f}",
-                                 refresh=False)
-        self.bar.update(1)
-
-    def close(self) -> None:
-        self.bar.close()
 
 
 # --- command line ---------------------------------------------------------------------------------------
@@ -556,12 +388,10 @@ def grid_from_args(args: argparse.Namespace, cfg: ModelConfig) -> Grid:
 def run_command(args: argparse.Namespace, cfg: ModelConfig) -> int:
     grid = grid_from_args(args, cfg)
     cache = None if args.no_cache else PointCache(args.cache)
-    progress = Progress(grid, enabled=not (args.json or args.quiet) and sys.stderr.isatty())
-    try:
-        with Engine(args.scheduler, args.workers) as engine:
-            result = run_grid(grid, engine, cache, on_point=progress)
-    finally:
-        progress.close()
+    with cli.progress_bar(grid.size, quiet=args.quiet or args.json) as advance, \
+            Engine(args.scheduler, args.workers) as engine:
+        result = run_grid(grid, engine, cache, on_point=lambda res, pid, p: advance(
+            f"rpm {p.rpm:g}: {p.regime} lambda {p.max_lyapunov:+.3f}"))
     paths = write_outputs(result, args.output, plots=not args.no_plots)
     if args.json:
         cli.print_json(result.summary())
