@@ -1,0 +1,260 @@
+"""The Dask engine and the sweep executable: bit-for-bit results on every engine, a worker
+killed mid-sweep, resume / cache invalidation, Ctrl-C, and the --json schema.
+
+Everything runs on 127.0.0.1 with small settings (100 settling revolutions, 40 intervals): at
+those the 44 rpm points are period-1 with lambda_max < 0 and the 56 rpm points chaotic, so the
+grids below have one onset line and one line without onset.  The reference is always a serial
+run in this process (``Engine(workers=0)`` or bifurcation's own continuation loop).
+"""
+import json
+import os
+import signal
+import socket
+import subprocess
+import sys
+import time
+
+import numpy as np
+import pytest
+
+from drillstring_analysis import bifurcation, sweep
+from drillstring_analysis.engine import Engine, PointTask, analyse_task
+from drillstring_analysis.operating_point import AnalysisSettings
+from drillstring_sim.config import ModelConfig
+
+SMALL = AnalysisSettings(settle_revolutions=100, intervals=40, poincare_revolutions=40,
+                         spectrum_revolutions=10, spectrum_rate_hz=10.0)
+SMALL_ARGS = ["--settle-revolutions", "100", "--intervals", "40", "--poincare-revolutions", "40",
+              "--spectrum-revolutions", "10", "--spectrum-rate", "10"]
+GRID = sweep.Grid(ModelConfig(), (44.0, 52.0, 56.0), (("friction_coefficient", (0.1, 0.3)),), SMALL)
+
+
+def assert_same_points(a, b):
+    """Two {id: PointResult} maps are equal bit for bit (everything but the wall time)."""
+    assert a.keys() == b.keys()
+    for k in a:
+        for name in ("exponents", "history_t", "history", "orthonormality_error", "poincare", "final_state"):
+            assert np.array_equal(getattr(a[k], name), getattr(b[k], name)), (k, name)
+        assert (a[k].regime, a[k].period, a[k].spectrum) == (b[k].regime, b[k].period, b[k].spectrum)
+        assert a[k].contact_fraction == b[k].contact_fraction
+
+
+@pytest.fixture(scope="module")
+def serial_grid():
+    with Engine(workers=0) as engine:
+        return sweep.run_grid(GRID, engine)
+
+
+# --- engines -------------------------------------------------------------------------------------------
+def test_local_cluster_equals_serial_bit_for_bit(serial_grid):
+    with Engine(workers=2) as engine:
+        assert engine.worker_count() == 2
+        assert engine.cluster.scheduler_address.startswith("tcp://127.0.0.1:")
+        parallel = sweep.run_grid(GRID, engine)
+    assert parallel.complete and not parallel.errors
+    assert_same_points(parallel.results, serial_grid.results)
+
+
+def test_continuation_on_the_engine_equals_bifurcations_serial_loop():
+    grid = sweep.Grid(ModelConfig(), (44.0, 52.0, 56.0), (("clearance", (0.0254, 0.0508)),), SMALL, "up")
+    with Engine(workers=2) as engine:
+        result = sweep.run_grid(grid, engine)
+    for j, line in enumerate(grid.lines()):
+        spec = bifurcation.SweepSpec(grid.line_config(line), "rpm", grid.rpms, settings=SMALL, start="up")
+        reference = bifurcation.run_continuation(spec)
+        assert_same_points({i: result.results[(j, i)] for i in range(3)}, dict(enumerate(reference)))
+
+
+def test_bifurcation_independent_sweep_runs_on_the_engine(serial_grid):
+    spec = bifurcation.SweepSpec(ModelConfig(friction_coefficient=0.1), "rpm", GRID.rpms, settings=SMALL)
+    on_engine = bifurcation.run_sweep(spec, workers=2)
+    assert_same_points(dict(enumerate(on_engine.points)), {i: serial_grid.results[(0, i)] for i in range(3)})
+
+
+def _free_port():
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+@pytest.fixture
+def external_cluster(repo_root):
+    """`dask scheduler` and two `dask worker` processes (no nanny, so a kill is final), all on
+    127.0.0.1 without dashboards."""
+    port = _free_port()
+    address = f"tcp://127.0.0.1:{port}"
+    env = {**os.environ, "PYTHONPATH": os.pathsep.join([str(repo_root), os.environ.get("PYTHONPATH", "")])}
+    dask = os.path.join(os.path.dirname(sys.executable), "dask")   # the venv's dask command
+    procs = [subprocess.Popen([dask, "scheduler", "--host", "127.0.0.1", "--port", str(port), "--no-dashboard"],
+                              env=env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)]
+    try:
+        for _ in range(2):
+            procs.append(subprocess.Popen(
+                [dask, "worker", address, "--host", "127.0.0.1", "--nthreads", "1", "--no-nanny",
+                 "--no-dashboard", "--death-timeout", "60"],
+                env=env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL))
+        yield address, procs[1:]
+    finally:
+        for p in reversed(procs):   # workers first: without a scheduler they would wait for it
+            p.terminate()
+            try:
+                p.wait(timeout=10)
+            except subprocess.TimeoutExpired:
+                p.kill()
+                p.wait()
+
+
+def _engine_on(address) -> Engine:
+    engine = Engine(scheduler=address)
+    engine.start()
+    engine.client.wait_for_workers(2, timeout=60)
+    return engine
+
+
+def test_separate_scheduler_and_two_workers_equal_serial(external_cluster, serial_grid):
+    address, _ = external_cluster
+    with _engine_on(address) as engine:
+        assert engine.worker_count() == 2
+        assert all(w.startswith("tcp://127.0.0.1:") for w in engine.client.scheduler_info()["workers"])
+        result = sweep.run_grid(GRID, engine)
+    assert_same_points(result.results, serial_grid.results)
+
+
+def test_a_worker_killed_mid_sweep_loses_no_point(external_cluster, serial_grid):
+    address, workers = external_cluster
+    killed = []
+
+    def kill_first_worker(result, pid, point):
+        if not killed:
+            workers[0].send_signal(signal.SIGKILL)
+            workers[0].wait(timeout=10)
+            killed.append(len(result.results))
+
+    with _engine_on(address) as engine:
+        result = sweep.run_grid(GRID, engine, on_point=kill_first_worker)
+        deadline = time.monotonic() + 10
+        while engine.worker_count() != 1 and time.monotonic() < deadline:
+            time.sleep(0.2)
+        assert engine.worker_count() == 1
+    assert killed == [1]   # killed after the first point, with five still to run
+    assert result.complete and not result.errors
+    assert_same_points(result.results, serial_grid.results)
+
+
+# --- cache, resume, Ctrl-C --------------------------------------------------------------------------------
+def test_rerun_reads_every_point_from_the_cache_and_a_changed_setting_misses(tmp_path, serial_grid):
+    cache = sweep.PointCache(tmp_path)
+    with Engine(workers=0) as engine:
+        first = sweep.run_grid(GRID, engine, cache)
+        again = sweep.run_grid(GRID, engine, cache)
+        assert not first.cached and again.cached == set(again.results) and again.complete
+        assert_same_points(again.results, serial_grid.results)
+        assert [r["point_key"] for r in again.rows()] == [r["point_key"] for r in first.rows()]
+        # one more rpm: only the new points are computed
+        wider = sweep.Grid(GRID.cfg, GRID.rpms + (60.0,), GRID.params, SMALL)
+        assert len(sweep.run_grid(wider, engine, cache).cached) == 6
+        # any change of an analysis setting or of the model recomputes everything
+        for changed in (sweep.Grid(GRID.cfg, GRID.rpms, GRID.params,
+                                   AnalysisSettings(**{**SMALL.__dict__, "intervals": 41})),
+                        sweep.Grid(GRID.cfg.replace(drag=False), GRID.rpms, GRID.params, SMALL)):
+            assert not sweep.run_grid(changed, engine, cache).cached
+        # continuation: only the first point of each line starts from rest, as independent ones do
+        assert sweep.run_grid(sweep.Grid(GRID.cfg, GRID.rpms, GRID.params, SMALL, "up"), engine,
+                              cache).cached == {(0, 0), (1, 0)}
+
+
+def test_continuation_resumes_along_the_chain(tmp_path):
+    grid = sweep.Grid(ModelConfig(), (44.0, 52.0, 56.0), (), SMALL, "up")
+    cache = sweep.PointCache(tmp_path)
+    with Engine(workers=0) as engine:
+        head = sweep.run_grid(sweep.Grid(grid.cfg, (44.0, 52.0), (), SMALL, "up"), engine, cache)
+        full = sweep.run_grid(grid, engine, cache)
+    assert full.cached == {(0, 0), (0, 1)} and full.complete
+    reference = bifurcation.run_continuation(bifurcation.SweepSpec(grid.cfg, "rpm", grid.rpms, settings=SMALL,
+                                                                   start="up"))
+    assert_same_points(full.results, {(0, i): p for i, p in enumerate(reference)})
+    assert_same_points({k: full.results[k] for k in head.results}, head.results)
+
+
+def test_interrupt_keeps_finished_points_and_the_rerun_resumes(tmp_path):
+    def interrupt_after_two(result, pid, point):
+        if len(result.results) == 2:
+            raise KeyboardInterrupt
+
+    cache = sweep.PointCache(tmp_path / "cache")
+    with Engine(workers=0) as engine:
+        partial = sweep.run_grid(GRID, engine, cache, on_point=interrupt_after_two)
+        assert partial.interrupted and len(partial.results) == 2
+        sweep.write_outputs(partial, tmp_path / "out", plots=False)
+        assert len((tmp_path / "out" / "points.csv").read_text().splitlines()) == 3   # header + 2
+        resumed = sweep.run_grid(GRID, engine, cache)
+    assert resumed.cached == set(partial.results) and resumed.complete
+
+
+def test_sigint_to_the_executable_keeps_points_and_exits_130(tmp_path, repo_root):
+    args = [sys.executable, "-m", "drillstring_analysis.sweep", "--rpm", "44:56:1", "--workers", "0",
+            "--output", str(tmp_path / "out"), "--cache", str(tmp_path / "cache"), "--no-plots", *SMALL_ARGS]
+    proc = subprocess.Popen(args, cwd=repo_root, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    deadline = time.monotonic() + 120
+    while not list((tmp_path / "cache").glob("*/*.npz")) and time.monotonic() < deadline:
+        time.sleep(0.1)
+    proc.send_signal(signal.SIGINT)
+    out, err = proc.communicate(timeout=60)
+    assert proc.returncode == 130, err
+    kept = len((tmp_path / "out" / "points.csv").read_text().splitlines()) - 1
+    assert 1 <= kept < 13 and "rerun the same command to resume" in err
+    assert len(list((tmp_path / "cache").glob("*/*.npz"))) >= kept
+
+
+# --- the executable ---------------------------------------------------------------------------------------
+def test_json_schema_tables_and_plots(tmp_path, capsys):
+    out = tmp_path / "out"
+    code = sweep.main(["--rpm", "44,52,56", "--grid", "friction_coefficient=0.1,0.3", "--grid", "clearance=0.0254",
+                       "--set", "modes=10", "--workers", "0", "--output", str(out), "--cache", str(tmp_path / "c"),
+                       "--json", *SMALL_ARGS])
+    assert code == 0
+    data = json.loads(capsys.readouterr().out)
+    assert {"points", "lines", "wall_time_s"} <= set(data) and data["wall_time_s"] > 0
+    assert len(data["points"]) == 6
+    for p in data["points"]:
+        assert {"friction_coefficient", "clearance", "rpm", "max_lyapunov", "regime", "poincare_spread",
+                "dominant_frequency_hz", "contact_fraction", "wall_time_s", "package_version",
+                "config_hash", "point_key"} <= set(p)
+    assert [line["parameters"] for line in data["lines"]] == [
+        {"friction_coefficient": 0.1, "clearance": 0.0254}, {"friction_coefficient": 0.3, "clearance": 0.0254}]
+    by_line = {line["parameters"]["friction_coefficient"]: line["onset_rpm"] for line in data["lines"]}
+    lam = {(p["friction_coefficient"], p["rpm"]): p["max_lyapunov"] for p in data["points"]}
+    for mu, onset in by_line.items():   # the onset is the first rpm with lambda > 0 after one with lambda <= 0
+        signs = [lam[(mu, r)] > 0 for r in (44.0, 52.0, 56.0)]
+        expected = next((r for r, prev, now in zip((52.0, 56.0), signs, signs[1:]) if now and not prev), None)
+        assert onset == expected
+    assert lam[(0.1, 44.0)] < 0 < lam[(0.1, 56.0)]
+    import pyarrow.parquet
+    table = pyarrow.parquet.read_table(out / "points.parquet").to_pylist()
+    assert [r["point_key"] for r in table] == [p["point_key"] for p in data["points"]]
+    with np.load(out / "poincare.npz") as store:
+        assert sorted(store.files) == sorted(r["point_key"] for r in table)
+        assert all(store[k].shape == (40, 4) for k in store.files)
+    assert len({r["config_hash"] for r in table}) == 2
+    for name in ("bifurcation", "lyapunov", "onset", "regime_map"):
+        assert (out / f"{name}.png").stat().st_size > 10_000
+
+
+def test_no_onset_is_null_and_bad_grid_names_the_field(tmp_path, capsys):
+    assert sweep.main(["--rpm", "44,45", "--workers", "0", "--no-cache", "--no-plots", "--json",
+                       "--output", str(tmp_path), *SMALL_ARGS]) == 0
+    data = json.loads(capsys.readouterr().out)
+    assert data["lines"] == [{"parameters": {}, "onset_rpm": None, "onset_confirmed": False, "points": 2}]
+    assert sweep.main(["--grid", "colar_length=15:25:1", "--output", str(tmp_path)]) == 2
+    assert "colar_length" in capsys.readouterr().err
+    assert sweep.main(["--grid", "collar_length=25:15:1", "--output", str(tmp_path)]) == 2
+    assert "--grid collar_length" in capsys.readouterr().err
+
+
+def test_task_key_covers_everything_the_result_depends_on():
+    base = PointTask(ModelConfig(), 50.0, SMALL)
+    keys = {base.key("v1"), base.key("v2"), PointTask(ModelConfig(), 50.4, SMALL).key("v1"),
+            PointTask(ModelConfig(modes=8), 50.0, SMALL).key("v1"),
+            PointTask(ModelConfig(), 50.0, SMALL, start_z=np.zeros(20)).key("v1")}
+    assert len(keys) == 5 and base.key("v1") == PointTask(ModelConfig(), 50.0, SMALL).key("v1")
+    assert analyse_task(base).rpm == 50.0
