@@ -245,71 +245,82 @@ def run_grid(grid: Grid, engine: Engine, cache: PointCache | None = None,
              on_point: Callable[[GridResult, tuple, PointResult], None] | None = None) -> GridResult:
     """Every point of ``grid`` (cached ones are read, not recomputed).  ``on_point(result, id,
     point)`` is called as each point arrives.  Ctrl-C returns what finished (``interrupted``)."""
+    return run_grids([grid], engine, cache, on_point)[0]
+
+
+def run_grids(grids: Sequence[Grid], engine: Engine, cache: PointCache | None = None,
+              on_point: Callable[[GridResult, tuple, PointResult], None] | None = None) -> list[GridResult]:
+    """Several grids as one stream of points on one engine (see :func:`run_grid`)."""
     wall0 = time.perf_counter()
-    out = GridResult(grid)
+    outs = [GridResult(grid) for grid in grids]
     version = code_version()
-    configs = [grid.line_config(line) for line in grid.lines()]
-    order = grid.rpm_order()
+    configs = [[grid.line_config(line) for line in grid.lines()] for grid in grids]
+    keys: dict = {}        # (grid, line, rpm index) -> point key
+    submitted: dict = {}   # (grid, line, rpm index) -> PointTask
 
-    def accept(pid, task, point, from_cache):
-        out.results[pid] = point
-        (out.cached.add(pid) if from_cache else None)
-        if cache is not None and not from_cache:
-            cache.store(out.keys[pid], point)
+    def task_for(g, j, i, start_z=None) -> tuple[PointTask, PointResult | None]:
+        task = PointTask(configs[g][j], grids[g].rpms[i], grids[g].settings, start_z)
+        keys[(g, j, i)] = outs[g].keys[(j, i)] = task.key(version)
+        return task, (cache.load(keys[(g, j, i)]) if cache is not None else None)
+
+    def accept(pid, point, from_cache):
+        g, ij = pid[0], pid[1:]
+        outs[g].results[ij] = point
+        if from_cache:
+            outs[g].cached.add(ij)
+        elif cache is not None:
+            cache.store(keys[pid], point)
         if on_point is not None:
-            on_point(out, pid, point)
+            on_point(outs[g], ij, point)
 
-    def task_for(pid, start_z=None) -> PointTask:
-        task = PointTask(configs[pid[0]], grid.rpms[pid[1]], grid.settings, start_z)
-        out.keys[pid] = task.key(version)
-        return task
-
-    def first_uncached(j, pos, start_z):
-        """Walk line j's continuation from order position ``pos`` through cached points;
-        return the first task to compute, or []."""
+    def first_uncached(g, j, pos, start_z):
+        """Walk a continuation line from order position ``pos`` through cached points; the
+        first task to compute, or []."""
+        order = grids[g].rpm_order()
         while pos < len(order):
-            pid = (j, order[pos])
-            task = task_for(pid, start_z)
-            hit = cache.load(out.keys[pid]) if cache is not None else None
+            pid = (g, j, order[pos])
+            task, hit = task_for(*pid, start_z)
             if hit is None:
+                submitted[pid] = task
                 return [(pid, task)]
-            accept(pid, task, hit, True)
+            accept(pid, hit, True)
             start_z, pos = continuation_start(task, hit), pos + 1
         return []
 
-    tasks: dict = {}
-    if grid.start == "independent":
-        for j in range(len(configs)):
-            for i in range(len(grid.rpms)):
-                pid = (j, i)
-                task = task_for(pid)
-                hit = cache.load(out.keys[pid]) if cache is not None else None
-                (accept(pid, task, hit, True) if hit is not None else tasks.__setitem__(pid, task))
-    else:
-        for j in range(len(configs)):
-            tasks.update(first_uncached(j, 0, None))
-    submitted = dict(tasks)
-
     def follow(pid, point):
-        if grid.start == "independent":
+        g, j, i = pid
+        if grids[g].start == "independent":
             return []
-        nxt = first_uncached(pid[0], order.index(pid[1]) + 1, continuation_start(submitted[pid], point))
-        submitted.update(nxt)
-        return nxt
+        return first_uncached(g, j, grids[g].rpm_order().index(i) + 1, continuation_start(submitted[pid], point))
 
-    stream = engine.stream(analyse_task, tasks, follow=follow, keys=dict(out.keys))
+    tasks: dict = {}
+    for g, grid in enumerate(grids):
+        for j in range(len(configs[g])):
+            if grid.start != "independent":
+                tasks.update(first_uncached(g, j, 0, None))
+                continue
+            for i in range(len(grid.rpms)):
+                task, hit = task_for(g, j, i)
+                if hit is not None:
+                    accept((g, j, i), hit, True)
+                else:
+                    tasks[(g, j, i)] = submitted[(g, j, i)] = task
+
+    stream = engine.stream(analyse_task, tasks, follow=follow, keys=keys)
+    interrupted = False
     try:
         for pid, point in stream:
             if isinstance(point, Exception):
-                out.errors[pid] = f"{type(point).__name__}: {point}"
+                outs[pid[0]].errors[pid[1:]] = f"{type(point).__name__}: {point}"
                 continue
-            accept(pid, submitted[pid], point, False)
+            accept(pid, point, False)
     except KeyboardInterrupt:
-        out.interrupted = True
+        interrupted = True
     finally:
         stream.close()
-    out.wall_time_s = time.perf_counter() - wall0
-    return out
+    for out in outs:
+        out.interrupted, out.wall_time_s = interrupted, time.perf_counter() - wall0
+    return outs
 
 
 # --- output -----------------------------------------------------------------------------------------
