@@ -29,6 +29,7 @@ setup(
             'lyapunov = drillstring_analysis.lyapunov:main',
             'bifurcation = drillstring_analysis.bifurcation_cli:main',
             'sweep = drillstring_analysis.sweep:main',
+            'reproduce = drillstring_analysis.reproduce:main',
         ],
     },
 )
