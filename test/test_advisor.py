@@ -1,0 +1,67 @@
+"""The rpm advisor: bands from the sweep engine's points, operator text, cancellation.
+
+Small settings (100 settling revolutions, 40 intervals; see test_sweep.py): 44 rpm is period-1
+with lambda_max < 0 and 56 rpm chaotic there.
+"""
+import threading
+
+import pytest
+
+from drillstring_analysis import advisor
+from drillstring_analysis.engine import Engine
+from drillstring_analysis.operating_point import AnalysisSettings
+from drillstring_analysis.sweep import PointCache
+from drillstring_sim.config import ModelConfig
+
+SMALL = AnalysisSettings(settle_revolutions=100, intervals=40, poincare_revolutions=40)
+
+
+def test_bands_are_the_runs_of_periodic_points():
+    rpms = (40.0, 40.5, 41.0, 41.5, 42.0, 42.5)
+    assert advisor.periodic_bands(rpms, [True, True, False, True, False, True]) == [
+        (40.0, 40.5), (41.5, 41.5), (42.5, 42.5)]
+    assert advisor.periodic_bands(rpms, [False] * 6) == []
+    assert advisor.periodic_bands(rpms, [True] * 6) == [(40.0, 42.5)]
+    assert advisor.is_periodic(-0.1, "period-1") and not advisor.is_periodic(-0.1, "chaotic")
+    assert not advisor.is_periodic(0.2, "period-1") and not advisor.is_periodic(float("nan"), "period-1")
+
+
+def test_scan_grid_and_operator_text():
+    assert advisor.advice_rpms(55.0) == tuple(40.0 + 0.5 * i for i in range(61))
+    assert advisor.advice_rpms(10.2, 15.0, 0.5)[0] == 0.5            # never rpm <= 0
+    advice = advisor.RpmAdvice(55.0, [(40.0, 49.5), (61.0, 63.0), (68.0, 70.0)],
+                               [{"rpm": 40.0}, {"rpm": 70.0}])
+    assert advice.text() == "<= 49.5, 61.0-63.0, >= 68.0"
+    assert advisor.RpmAdvice(55.0, [], [{"rpm": 40.0}, {"rpm": 70.0}]).text() == "none"
+
+
+def test_advice_from_the_engine(tmp_path):
+    cfg = ModelConfig()
+    with Engine(workers=0) as engine:
+        advice = advisor.advise_rpm(cfg, 50.0, engine, SMALL, half_width=6.0, step=2.0,
+                                    cache=PointCache(tmp_path))
+    lam = {p["rpm"]: p["max_lyapunov"] for p in advice.points}
+    assert list(lam) == [44.0, 46.0, 48.0, 50.0, 52.0, 54.0, 56.0]
+    assert lam[44.0] < 0 < lam[56.0]
+    periodic = [advisor.is_periodic(p["max_lyapunov"], p["regime"]) for p in advice.points]
+    assert advice.bands == advisor.periodic_bands(list(lam), periodic) and advice.bands[0][0] == 44.0
+    data = advice.to_dict()
+    assert data["safe_rpm_bands"] == advice.text() and data["safe_rpm_bands"].startswith("<= ")
+    assert len(data["config_hash"]) == 16 and data["computed_at"] > 0
+    with Engine(workers=0) as engine:   # the same request again comes from the cache
+        again = advisor.advise_rpm(cfg, 50.0, engine, SMALL, half_width=6.0, step=2.0, cache=PointCache(tmp_path))
+    assert again.points == advice.points and again.wall_time_s < advice.wall_time_s
+
+
+def test_a_set_cancel_event_stops_the_advice(tmp_path):
+    cancel = threading.Event()
+    timer = threading.Timer(0.3, cancel.set)
+    timer.start()
+    cache = PointCache(tmp_path)
+    with Engine(workers=0) as engine, pytest.raises(advisor.AdviceCancelled):
+        advisor.advise_rpm(ModelConfig(), 50.0, engine, SMALL, half_width=15.0, step=0.5, cache=cache,
+                           cancel=cancel)
+    timer.join()
+    assert len(list(tmp_path.glob("*/*.npz"))) < 61       # stopped before the scan was done
+    with pytest.raises(advisor.AdviceCancelled):           # already set: nothing runs
+        advisor.advise_rpm(ModelConfig(), 50.0, Engine(workers=0), SMALL, cancel=cancel)
