@@ -13,25 +13,13 @@ import pytest
 import scipy.integrate
 import scipy.linalg
 
+from drillstring_analysis.reproduce import TABLE_4_1  # rows = mode 1..10, columns = ELEMENT_COUNTS [Hz]
 from drillstring_sim.assembly import THETA1, THETA2, THETA3, U1, U2, U3, FiniteElementModel
 from drillstring_sim.config import ModelConfig
 from drillstring_sim.modal import ModalAnalysis, ModalModel, deflated_eigh, rayleigh_damping_ratio
 
 ELEMENT_COUNTS = (4, 6, 8, 10, 12, 14)
 
-#: Thesis Table 4.1: rows = mode 1..10, columns = 4, 6, 8, 10, 12, 14 elements [Hz].
-TABLE_4_1 = np.array([
-    [0, 0, 0, 0, 0, 0],
-    [0.2822, 0.2723, 0.2674, 0.2643, 0.2622, 0.2608],
-    [2.1770, 2.1700, 2.1670, 2.1654, 2.1643, 2.1635],
-    [5.8763, 5.8453, 5.8365, 5.8332, 5.8315, 5.8306],
-    [11.4601, 11.4328, 11.3887, 11.3734, 11.367, 11.3638],
-    [20.9578, 18.9733, 18.8323, 18.7737, 18.749, 18.7373],
-    [32.7622, 28.2461, 28.2262, 28.0619, 27.9876, 27.9515],
-    [35.0903, 34.9655, 34.9219, 34.9017, 34.8908, 34.8841],
-    [50.7697, 43.3185, 39.6099, 39.2875, 39.1063, 39.0149],
-    [56.5814, 56.3502, 52.4243, 52.5086, 52.1465, 51.9479],
-])
 #: Table 4.6: modes 1..5 of the 10-element model and their damping ratios.
 TABLE_4_6_FREQUENCIES = (0.0, 0.2643, 2.1654, 5.8332, 11.3734)
 TABLE_4_6_DAMPING = (0.0166, 0.1361, 0.3665, 0.7146)
