@@ -21,7 +21,7 @@ REPO_ROOT = Path(__file__).resolve().parent.parent
 PACKAGE = 'drillstring_vibration'
 INSTALL = REPO_ROOT / 'install'
 PKG_PREFIX = INSTALL / PACKAGE
-EXECUTABLES = ('modes', 'simulate', 'lyapunov', 'bifurcation')
+EXECUTABLES = ('modes', 'simulate', 'lyapunov', 'bifurcation', 'sweep', 'reproduce')
 EXEC_DEPENDS = ('rclpy', 'std_msgs', 'sensor_msgs', 'geometry_msgs', 'diagnostic_msgs',
                 'rosgraph_msgs', 'python3-numpy', 'python3-scipy')
 PROFILE = REPO_ROOT / 'config' / 'fastdds_loopback.xml'
