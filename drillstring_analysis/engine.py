@@ -125,9 +125,10 @@ class Engine:
             return
         from distributed import Client, LocalCluster
         if self.scheduler is None:
+            # No dashboard; the scheduler's HTTP endpoint (health checks) on a free loopback port.
             self.cluster = LocalCluster(n_workers=self.workers, threads_per_worker=1, processes=True,
-                                        host="127.0.0.1", dashboard_address=None,
-                                        silence_logs=logging.ERROR)
+                                        host="127.0.0.1", dashboard_address="127.0.0.1:0",
+                                        scheduler_kwargs={"dashboard": False}, silence_logs=logging.ERROR)
             self.client = Client(self.cluster)
         else:
             self.client = Client(self.scheduler, timeout="20s")

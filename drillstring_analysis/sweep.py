@@ -53,7 +53,7 @@ RESULT_SOURCES = ("drillstring_sim", "drillstring_analysis/operating_point.py",
 SPECTRUM_REVOLUTIONS, SPECTRUM_RATE_HZ = 50.0, 20.0
 
 
-# --- versions and units ---------------------------------------------------------------------------
+# --- versions -------------------------------------------------------------------------------
 @functools.lru_cache(maxsize=None)
 def package_version() -> str:
     try:

@@ -46,10 +46,22 @@ def serial_grid():
 
 
 # --- engines -------------------------------------------------------------------------------------------
+def _listening_addresses():
+    """TCP listening addresses of this process and its children (scheduler, nannies, workers)."""
+    import psutil
+    procs = [psutil.Process()] + psutil.Process().children(recursive=True)
+    return {c.laddr.ip for p in procs for c in p.net_connections(kind="tcp") if c.status == psutil.CONN_LISTEN}
+
+
 def test_local_cluster_equals_serial_bit_for_bit(serial_grid):
+    import urllib.error
+    import urllib.request
     with Engine(workers=2) as engine:
         assert engine.worker_count() == 2
         assert engine.cluster.scheduler_address.startswith("tcp://127.0.0.1:")
+        assert _listening_addresses() == {"127.0.0.1"}
+        with pytest.raises(urllib.error.HTTPError, match="404"):   # no dashboard
+            urllib.request.urlopen(f"http://127.0.0.1:{engine.cluster.scheduler.http_server.port}/status")
         parallel = sweep.run_grid(GRID, engine)
     assert parallel.complete and not parallel.errors
     assert_same_points(parallel.results, serial_grid.results)
