@@ -191,8 +191,8 @@ class Engine:
                     for new_id, new_task in follow(task_id, result):
                         stream.add(submit(new_id, new_task))
         finally:
-            for fut in list(pending):
-                fut.cancel()
+            if pending:   # one message for all of them: a per-future cancel is a round trip each
+                self.client.cancel(list(pending))
 
     @staticmethod
     def _stream_serial(fn, tasks, follow):

@@ -35,7 +35,8 @@ from . import spectrum
 from .bifurcation import parse_range
 from .engine import Engine
 from .operating_point import AnalysisSettings
-from .sweep import SPECTRUM_RATE_HZ, SPECTRUM_REVOLUTIONS, Grid, PointCache, add_engine_arguments, run_grids
+from .sweep import (SPECTRUM_RATE_HZ, SPECTRUM_REVOLUTIONS, Grid, PointCache, add_engine_arguments, run_grids,
+                    sigterm_as_interrupt)
 
 # --- the thesis's published values (chapter IV) ---------------------------------------------------
 ELEMENT_COUNTS = (4, 6, 8, 10, 12, 14)
@@ -499,7 +500,7 @@ def run_command(args: argparse.Namespace, cfg: ModelConfig) -> int:
     level = QUICK if args.quick else FULL
     cache = None if args.no_cache else PointCache(args.cache)
     wall0 = time.perf_counter()
-    with Engine(args.scheduler, args.workers) as engine:
+    with sigterm_as_interrupt(), Engine(args.scheduler, args.workers) as engine:
         results, _, points = run_studies(level, cfg, engine, cache, args.quiet)
         workers = engine.worker_count() if engine.client is not None or engine.serial else 0
     path = write_report(level, cfg, results, Path(args.output), time.perf_counter() - wall0, points, workers)

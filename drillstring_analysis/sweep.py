@@ -27,8 +27,10 @@ import json
 import math
 import os
 import re
+import signal
 import sys
 import time
+from contextlib import contextmanager
 from dataclasses import dataclass, field
 from importlib import metadata
 from pathlib import Path
@@ -396,10 +398,26 @@ def grid_from_args(args: argparse.Namespace, cfg: ModelConfig) -> Grid:
                 settings, args.start)
 
 
+@contextmanager
+def sigterm_as_interrupt():
+    """SIGTERM ends a run like Ctrl-C: finished points are kept and the cluster shut down."""
+    def interrupt(signum, frame):
+        raise KeyboardInterrupt
+    try:
+        previous = signal.signal(signal.SIGTERM, interrupt)
+    except ValueError:   # not the main thread: leave signals alone
+        previous = None
+    try:
+        yield
+    finally:
+        if previous is not None:
+            signal.signal(signal.SIGTERM, previous)
+
+
 def run_command(args: argparse.Namespace, cfg: ModelConfig) -> int:
     grid = grid_from_args(args, cfg)
     cache = None if args.no_cache else PointCache(args.cache)
-    with cli.progress_bar(grid.size, quiet=args.quiet or args.json) as advance, \
+    with sigterm_as_interrupt(), cli.progress_bar(grid.size, quiet=args.quiet or args.json) as advance, \
             Engine(args.scheduler, args.workers) as engine:
         result = run_grid(grid, engine, cache, on_point=lambda res, pid, p: advance(
             f"rpm {p.rpm:g}: {p.regime} lambda {p.max_lyapunov:+.3f}"))

@@ -203,14 +203,15 @@ def test_interrupt_keeps_finished_points_and_the_rerun_resumes(tmp_path):
     assert resumed.cached == set(partial.results) and resumed.complete
 
 
-def test_sigint_to_the_executable_keeps_points_and_exits_130(tmp_path, repo_root):
+@pytest.mark.parametrize("signum", [signal.SIGINT, signal.SIGTERM])
+def test_sigint_or_sigterm_to_the_executable_keeps_points_and_exits_130(tmp_path, repo_root, signum):
     args = [sys.executable, "-m", "drillstring_analysis.sweep", "--rpm", "44:56:1", "--workers", "0",
             "--output", str(tmp_path / "out"), "--cache", str(tmp_path / "cache"), "--no-plots", *SMALL_ARGS]
     proc = subprocess.Popen(args, cwd=repo_root, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     deadline = time.monotonic() + 120
     while not list((tmp_path / "cache").glob("*/*.npz")) and time.monotonic() < deadline:
         time.sleep(0.1)
-    proc.send_signal(signal.SIGINT)
+    proc.send_signal(signum)
     out, err = proc.communicate(timeout=60)
     assert proc.returncode == 130, err
     kept = len((tmp_path / "out" / "points.csv").read_text().splitlines()) - 1
