@@ -166,25 +166,30 @@ class Engine:
         self.start()
         pending: dict[Any, tuple[Hashable, Any, int]] = {}
 
+        def task_key(task_id, attempt):
+            return f"{keys[task_id]}-{attempt}" if keys is not None and task_id in keys else None
+
         def submit(task_id, task, attempt=0):
-            key = None if keys is None or task_id not in keys else f"{keys[task_id]}-{attempt}"
-            fut = self.client.submit(fn, task, key=key, pure=False)
+            fut = self.client.submit(fn, task, key=task_key(task_id, attempt), pure=False)
             pending[fut] = (task_id, task, attempt)
             return fut
 
-        stream = as_completed([submit(i, t) for i, t in tasks.items()], with_results=False)
+        # The first batch as one graph update (10,000 submits would be 10,000 messages).
+        ids, batch = list(tasks), list(tasks.values())
+        named = [task_key(i, 0) for i in ids]
+        futures = (self.client.map(fn, batch, key=named, pure=False) if None not in named
+                   else [self.client.submit(fn, t, pure=False) for t in batch])
+        pending.update({fut: (i, t, 0) for fut, i, t in zip(futures, ids, batch)})
+        # Results are fetched by the client's event loop as they finish (no round trip each).
+        stream = as_completed(futures, with_results=True, raise_errors=False)
         try:
-            for fut in stream:
+            for fut, result in stream:
                 task_id, task, attempt = pending.pop(fut)
-                try:
-                    result = fut.result()
-                except KilledWorker as err:
-                    if attempt < self.resubmissions:
-                        stream.add(submit(task_id, task, attempt + 1))
-                        continue
-                    result = err
-                except Exception as err:   # noqa: BLE001 - a failed point is reported, not fatal
-                    result = err
+                if fut.status == "error":   # raise_errors=False gives (type, exception, traceback)
+                    result = result[1]
+                if isinstance(result, KilledWorker) and attempt < self.resubmissions:
+                    stream.add(submit(task_id, task, attempt + 1))
+                    continue
                 fut.release()
                 yield task_id, result
                 if follow is not None and not isinstance(result, Exception):
