@@ -164,40 +164,70 @@ class Engine:
         from distributed import as_completed
         from distributed.scheduler import KilledWorker
         self.start()
-        pending: dict[Any, tuple[Hashable, Any, int]] = {}
+        waiting: dict[str, list] = {}   # dask key -> [(task_id, task, attempt)] sharing its result
+        futures: dict[str, Any] = {}    # dask key -> Future, while pending
 
         def task_key(task_id, attempt):
             return f"{keys[task_id]}-{attempt}" if keys is not None and task_id in keys else None
 
-        def submit(task_id, task, attempt=0):
-            fut = self.client.submit(fn, task, key=task_key(task_id, attempt), pure=False)
-            pending[fut] = (task_id, task, attempt)
+        def shared(task_id, task, attempt) -> bool:
+            """Whether the same work is already pending under this key (then it shares the result)."""
+            key = task_key(task_id, attempt)
+            if key is not None and key in waiting:
+                waiting[key].append((task_id, task, attempt))
+                return True
+            return False
+
+        def track(fut, task_id, task, attempt):
+            waiting[fut.key], futures[fut.key] = [(task_id, task, attempt)], fut
             return fut
 
+        def submit(task_id, task, attempt=0) -> list:
+            if shared(task_id, task, attempt):
+                return []
+            return [track(self.client.submit(fn, task, key=task_key(task_id, attempt), pure=False),
+                          task_id, task, attempt)]
+
         # The first batch as one graph update (10,000 submits would be 10,000 messages).
-        ids, batch = list(tasks), list(tasks.values())
-        named = [task_key(i, 0) for i in ids]
-        futures = (self.client.map(fn, batch, key=named, pure=False) if None not in named
-                   else [self.client.submit(fn, t, pure=False) for t in batch])
-        pending.update({fut: (i, t, 0) for fut, i, t in zip(futures, ids, batch)})
+        first, first_keys = [], set()
+        for task_id, task in tasks.items():
+            key = task_key(task_id, 0)
+            if key is not None and key in first_keys:
+                continue
+            first_keys.add(key)
+            first.append((task_id, task))
+        names = [task_key(i, 0) for i, _ in first]
+        launched = (self.client.map(fn, [t for _, t in first], key=names, pure=False) if None not in names
+                    else [self.client.submit(fn, t, pure=False) for _, t in first])
+        for fut, (task_id, task) in zip(launched, first):
+            track(fut, task_id, task, 0)
+        first_ids = {task_id for task_id, _ in first}
+        for task_id, task in tasks.items():   # the duplicates of the first batch
+            if task_id not in first_ids:
+                shared(task_id, task, 0)
         # Results are fetched by the client's event loop as they finish (no round trip each).
-        stream = as_completed(futures, with_results=True, raise_errors=False)
+        stream = as_completed(launched, with_results=True, raise_errors=False)
         try:
             for fut, result in stream:
-                task_id, task, attempt = pending.pop(fut)
+                members = waiting.pop(fut.key)
+                futures.pop(fut.key)
                 if fut.status == "error":   # raise_errors=False gives (type, exception, traceback)
                     result = result[1]
-                if isinstance(result, KilledWorker) and attempt < self.resubmissions:
-                    stream.add(submit(task_id, task, attempt + 1))
+                if isinstance(result, KilledWorker) and members[0][2] < self.resubmissions:
+                    for task_id, task, attempt in members:
+                        for again in submit(task_id, task, attempt + 1):
+                            stream.add(again)
                     continue
                 fut.release()
-                yield task_id, result
-                if follow is not None and not isinstance(result, Exception):
-                    for new_id, new_task in follow(task_id, result):
-                        stream.add(submit(new_id, new_task))
+                for task_id, _, _ in members:
+                    yield task_id, result
+                    if follow is not None and not isinstance(result, Exception):
+                        for new_id, new_task in follow(task_id, result):
+                            for nxt in submit(new_id, new_task):
+                                stream.add(nxt)
         finally:
-            if pending:   # one message for all of them: a per-future cancel is a round trip each
-                self.client.cancel(list(pending))
+            if futures:   # one message for all of them: a per-future cancel is a round trip each
+                self.client.cancel(list(futures.values()))
 
     @staticmethod
     def _stream_serial(fn, tasks, follow):

@@ -278,6 +278,7 @@ class Report:
         self.parts.append(text.rstrip() + "\n")
 
     def figure(self, path: Path, caption: str) -> None:
+        caption = caption.replace("[", "(").replace("]", ")")   # units in brackets would end the alt text
         self.add(f"![{caption}]({path.relative_to(self.dir).as_posix()})\n\n*{caption}*")
 
     def grid_figures(self, result, name: str) -> dict[str, Path]:

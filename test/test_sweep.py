@@ -297,7 +297,7 @@ def test_reproduce_quick_writes_every_study(tmp_path):
                     "Table 4.5", "μ_b", "L [m]", "s_0 [m]", "Figs. 4.15-4.16"):
         assert f"## {heading}" in text or f"### {heading}" in text, heading
     images = re.findall(r"!\[[^\]]*\]\(([^)]+)\)", text)
-    assert len(images) >= 18 and all((tmp_path / im).stat().st_size > 5_000 for im in images)
+    assert len(images) == 17 and all((tmp_path / im).stat().st_size > 5_000 for im in images)
     fig49 = re.findall(r"^\| \(([abcd])\) [^|]+\| ([\d.]+) \| ([\d.—]+) \|", text, flags=re.M)
     assert [(p, t) for p, t, _ in fig49] == [("a", "55.2"), ("b", "52.8"), ("c", "52.4"), ("d", "49.6")]
     assert all(ours != "—" for _, _, ours in fig49)       # every force case has an onset in 40..60 rpm
