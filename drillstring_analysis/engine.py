@@ -24,6 +24,7 @@ import hashlib
 import json
 import logging
 import os
+import signal
 from dataclasses import asdict, dataclass
 from typing import Any, Callable, Hashable, Iterable, Iterator, Mapping
 
@@ -113,7 +114,9 @@ class Engine:
     def __enter__(self) -> "Engine":
         return self   # the cluster starts with the first submitted task
 
-    def __exit__(self, *exc) -> None:
+    def __exit__(self, exc_type, *exc) -> None:
+        if exc_type is not None:
+            self.abandon()   # Ctrl-C or a failure: do not wait for running points
         self.close()
 
     @property
@@ -126,20 +129,39 @@ class Engine:
         from distributed import Client, LocalCluster
         if self.scheduler is None:
             # No dashboard; the scheduler's HTTP endpoint (health checks) on a free loopback port.
-            self.cluster = LocalCluster(n_workers=self.workers, threads_per_worker=1, processes=True,
+            # Workers are added after the cluster object exists, so a Ctrl-C while they start
+            # still finds something to close.
+            self.cluster = LocalCluster(n_workers=0, threads_per_worker=1, processes=True,
                                         host="127.0.0.1", dashboard_address="127.0.0.1:0",
                                         scheduler_kwargs={"dashboard": False}, silence_logs=logging.ERROR)
+            self.cluster.scale(self.workers)
             self.client = Client(self.cluster)
+            self.client.wait_for_workers(self.workers)
         else:
             self.client = Client(self.scheduler, timeout="20s")
 
     def close(self) -> None:
-        if self.client is not None:
-            self.client.close()
-            self.client = None
+        client, cluster, self.client, self.cluster = self.client, self.cluster, None, None
+        for part in (client, cluster):
+            if part is not None:
+                try:
+                    part.close()
+                except Exception:   # noqa: BLE001 - interrupted while workers started: nothing to save
+                    pass
+
+    def abandon(self) -> None:
+        """Stop now: kill the embedded cluster's worker processes (busy in a compiled kernel
+        they would not answer a polite close for seconds), then close.  A remote cluster's
+        workers are left running; their pending points were cancelled with the stream."""
         if self.cluster is not None:
-            self.cluster.close()
-            self.cluster = None
+            for nanny in list(getattr(self.cluster, "workers", {}).values()):
+                pid = getattr(getattr(getattr(nanny, "process", None), "process", None), "pid", None)
+                if pid:
+                    try:
+                        os.kill(pid, signal.SIGKILL)
+                    except OSError:
+                        pass
+        self.close()
 
     def worker_count(self) -> int:
         if self.serial:

@@ -421,6 +421,8 @@ def run_command(args: argparse.Namespace, cfg: ModelConfig) -> int:
             Engine(args.scheduler, args.workers) as engine:
         result = run_grid(grid, engine, cache, on_point=lambda res, pid, p: advance(
             f"rpm {p.rpm:g}: {p.regime} lambda {p.max_lyapunov:+.3f}"))
+        if result.interrupted:
+            engine.abandon()
     paths = write_outputs(result, args.output, plots=not args.no_plots)
     if args.json:
         cli.print_json(result.summary())

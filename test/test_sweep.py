@@ -13,6 +13,7 @@ import socket
 import subprocess
 import sys
 import time
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -26,6 +27,7 @@ SMALL = AnalysisSettings(settle_revolutions=100, intervals=40, poincare_revoluti
                          spectrum_revolutions=10, spectrum_rate_hz=10.0)
 SMALL_ARGS = ["--settle-revolutions", "100", "--intervals", "40", "--poincare-revolutions", "40",
               "--spectrum-revolutions", "10", "--spectrum-rate", "10"]
+REPO_ROOT = Path(__file__).resolve().parents[1]
 GRID = sweep.Grid(ModelConfig(), (44.0, 52.0, 56.0), (("friction_coefficient", (0.1, 0.3)),), SMALL)
 
 
@@ -90,12 +92,12 @@ def _free_port():
 
 
 @pytest.fixture
-def external_cluster(repo_root):
+def external_cluster():
     """`dask scheduler` and two `dask worker` processes (no nanny, so a kill is final), all on
     127.0.0.1 without dashboards."""
     port = _free_port()
     address = f"tcp://127.0.0.1:{port}"
-    env = {**os.environ, "PYTHONPATH": os.pathsep.join([str(repo_root), os.environ.get("PYTHONPATH", "")])}
+    env = {**os.environ, "PYTHONPATH": os.pathsep.join([str(REPO_ROOT), os.environ.get("PYTHONPATH", "")])}
     dask = os.path.join(os.path.dirname(sys.executable), "dask")   # the venv's dask command
     procs = [subprocess.Popen([dask, "scheduler", "--host", "127.0.0.1", "--port", str(port), "--no-dashboard"],
                               env=env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)]
@@ -204,10 +206,10 @@ def test_interrupt_keeps_finished_points_and_the_rerun_resumes(tmp_path):
 
 
 @pytest.mark.parametrize("signum", [signal.SIGINT, signal.SIGTERM])
-def test_sigint_or_sigterm_to_the_executable_keeps_points_and_exits_130(tmp_path, repo_root, signum):
+def test_sigint_or_sigterm_to_the_executable_keeps_points_and_exits_130(tmp_path, signum):
     args = [sys.executable, "-m", "drillstring_analysis.sweep", "--rpm", "44:56:1", "--workers", "0",
             "--output", str(tmp_path / "out"), "--cache", str(tmp_path / "cache"), "--no-plots", *SMALL_ARGS]
-    proc = subprocess.Popen(args, cwd=repo_root, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    proc = subprocess.Popen(args, cwd=REPO_ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     deadline = time.monotonic() + 120
     while not list((tmp_path / "cache").glob("*/*.npz")) and time.monotonic() < deadline:
         time.sleep(0.1)
