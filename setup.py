@@ -34,6 +34,8 @@ setup(
             'bringup = drillstring_sim.bringup:main',
             'mcap_recorder = drillstring_analysis.mcap_recorder:main',
             'replay = drillstring_analysis.replay:main',
+            'sweep = drillstring_analysis.sweep:main',
+            'reproduce = drillstring_analysis.reproduce:main',
         ],
     },
 )

@@ -1,0 +1,274 @@
+"""The one parallel engine: operating points on a dask.distributed cluster.
+
+    with Engine() as engine:                              # LocalCluster on all cores
+        for task_id, result in engine.stream(analyse_task, {0: task0, 1: task1}):
+            ...                                           # in completion order
+    Engine(scheduler="tcp://10.0.0.5:8786")               # an existing cluster, same code
+    Engine(workers=0)                                     # in this process, no dask (serial)
+
+A point (:class:`PointTask`, a few seconds of work) is the unit of work.  Results stream back
+as they finish (``distributed.as_completed``); a worker lost mid-run loses only the points it
+was running, which the scheduler reschedules on the remaining workers (up to
+``distributed.scheduler.allowed-failures`` times; a point that still fails is resubmitted once
+more here).  A point's result depends only on its task, so any cluster gives the same bits as
+a serial run: the kernels are deterministic and there is no shared random state.
+
+The embedded cluster uses processes with one thread each (the kernels hold the GIL only
+between calls, and one thread per process keeps every core busy without oversubscription),
+binds to 127.0.0.1 and has no dashboard.  A remote cluster's workers need this package
+importable (installed, or on PYTHONPATH).
+"""
+from __future__ import annotations
+
+import hashlib
+import json
+import logging
+import os
+import signal
+from dataclasses import asdict, dataclass
+from typing import Any, Callable, Hashable, Iterable, Iterator, Mapping
+
+import numpy as np
+
+from drillstring_sim import integrator
+from drillstring_sim.config import ModelConfig
+from drillstring_sim.dynamics import ModalSystem
+
+from .operating_point import AnalysisSettings, PointResult, analyse_point
+
+#: Next tasks to submit once a task finished (continuation): ``follow(task_id, result)``.
+FollowFn = Callable[[Hashable, Any], Iterable[tuple[Hashable, Any]]]
+
+
+def default_workers() -> int:
+    """Cores this process may use."""
+    if hasattr(os, "sched_getaffinity"):
+        return max(1, len(os.sched_getaffinity(0)))
+    return max(1, os.cpu_count() or 1)
+
+
+# --- the unit of work ---------------------------------------------------------------------------
+@dataclass(frozen=True)
+class PointTask:
+    """One operating point: model, rpm [rev/min], analysis settings and the start state.
+
+    ``start_z`` is the modal state to start from (continuation), or None for rest.
+    """
+
+    cfg: ModelConfig
+    rpm: float
+    settings: AnalysisSettings
+    start_z: np.ndarray | None = None
+
+    def key(self, code_version: str) -> str:
+        """Hash of everything the result depends on (configuration, rpm, settings, start
+        state, code version): the cache key and the dask task key."""
+        h = hashlib.sha256()
+        h.update(canonical_json({"config": self.cfg.to_dict(), "rpm": float(self.rpm),
+                                 "settings": asdict(self.settings), "code": code_version}).encode())
+        h.update(b"rest" if self.start_z is None else np.ascontiguousarray(self.start_z, dtype=float).tobytes())
+        return h.hexdigest()[:32]
+
+
+def analyse_task(task: PointTask) -> PointResult:
+    """Run one point (on a worker)."""
+    system = ModalSystem.from_config(task.cfg)
+    state = None if task.start_z is None else integrator.new_state(system, task.start_z, 0.0)
+    return analyse_point(task.cfg, task.rpm, task.settings, state=state, system=system)
+
+
+def continuation_start(task: PointTask, result: PointResult) -> np.ndarray:
+    """The modal state the next point of a continuation starts from (the last one's end)."""
+    return np.array(result.final_state[:ModalSystem.from_config(task.cfg).state_size])
+
+
+def canonical_json(data: Any) -> str:
+    return json.dumps(data, sort_keys=True, separators=(",", ":"))
+
+
+def config_hash(cfg: ModelConfig) -> str:
+    """Short stable hash of a configuration (identifies the model in tables and caches)."""
+    return hashlib.sha256(canonical_json(cfg.to_dict()).encode()).hexdigest()[:16]
+
+
+# --- the engine -----------------------------------------------------------------------------------
+class Engine:
+    """Submit tasks to a dask.distributed cluster and stream results back as they finish.
+
+    scheduler: address of an existing scheduler (``tcp://HOST:8786``), or None for an embedded
+    LocalCluster of ``workers`` processes (default: all cores).  ``workers=0`` runs tasks in
+    this process, one after another, without dask.
+    """
+
+    def __init__(self, scheduler: str | None = None, workers: int | None = None,
+                 resubmissions: int = 1):
+        if workers is not None and workers < 0:
+            raise ValueError(f"--workers: must be >= 0, got {workers}")
+        self.scheduler = scheduler
+        self.workers = default_workers() if workers is None and scheduler is None else workers
+        self.resubmissions = resubmissions
+        self.cluster = None
+        self.client = None
+
+    # lifecycle
+    def __enter__(self) -> "Engine":
+        return self   # the cluster starts with the first submitted task
+
+    def __exit__(self, exc_type, *exc) -> None:
+        if exc_type is not None:
+            self.abandon()   # Ctrl-C or a failure: do not wait for running points
+        self.close()
+
+    @property
+    def serial(self) -> bool:
+        return self.scheduler is None and self.workers == 0
+
+    def start(self) -> None:
+        if self.serial or self.client is not None:
+            return
+        from distributed import Client, LocalCluster
+        if self.scheduler is None:
+            # No dashboard; the scheduler's HTTP endpoint (health checks) on a free loopback port.
+            # Workers are added after the cluster object exists, so a Ctrl-C while they start
+            # still finds something to close.
+            self.cluster = LocalCluster(n_workers=0, threads_per_worker=1, processes=True,
+                                        host="127.0.0.1", dashboard_address="127.0.0.1:0",
+                                        scheduler_kwargs={"dashboard": False}, silence_logs=logging.ERROR)
+            self.cluster.scale(self.workers)
+            self.client = Client(self.cluster)
+            self.client.wait_for_workers(self.workers)
+        else:
+            self.client = Client(self.scheduler, timeout="20s")
+
+    def close(self) -> None:
+        client, cluster, self.client, self.cluster = self.client, self.cluster, None, None
+        for part in (client, cluster):
+            if part is not None:
+                try:
+                    part.close()
+                except Exception:   # noqa: BLE001 - interrupted while workers started: nothing to save
+                    pass
+
+    def abandon(self) -> None:
+        """Stop now: kill the embedded cluster's worker processes (busy in a compiled kernel
+        they would not answer a polite close for seconds), then close.  A remote cluster's
+        workers are left running; their pending points were cancelled with the stream."""
+        if self.cluster is not None:
+            for nanny in list(getattr(self.cluster, "workers", {}).values()):
+                pid = getattr(getattr(getattr(nanny, "process", None), "process", None), "pid", None)
+                if pid:
+                    try:
+                        os.kill(pid, signal.SIGKILL)
+                    except OSError:
+                        pass
+        self.close()
+
+    def worker_count(self) -> int:
+        if self.serial:
+            return 1
+        self.start()
+        return len(self.client.scheduler_info()["workers"])
+
+    # work
+    def stream(self, fn: Callable[[Any], Any], tasks: Mapping[Hashable, Any],
+               follow: FollowFn | None = None, keys: Mapping[Hashable, str] | None = None
+               ) -> Iterator[tuple[Hashable, Any]]:
+        """Yield ``(task_id, result)`` as tasks finish; ``result`` is the exception for a task
+        that raised.  ``follow(task_id, result)`` may return new ``(task_id, task)`` pairs to
+        submit (continuation).  ``keys`` names the dask tasks (stable keys let a cluster share
+        work between clients); by default dask picks unique ones.  Closing the generator early
+        (Ctrl-C) cancels what is still pending."""
+        if self.serial:
+            yield from self._stream_serial(fn, tasks, follow)
+            return
+        if not tasks:
+            return
+        from distributed import as_completed
+        from distributed.scheduler import KilledWorker
+        self.start()
+        waiting: dict[str, list] = {}   # dask key -> [(task_id, task, attempt)] sharing its result
+        futures: dict[str, Any] = {}    # dask key -> Future, while pending
+
+        def task_key(task_id, attempt):
+            return f"{keys[task_id]}-{attempt}" if keys is not None and task_id in keys else None
+
+        def shared(task_id, task, attempt) -> bool:
+            """Whether the same work is already pending under this key (then it shares the result)."""
+            key = task_key(task_id, attempt)
+            if key is not None and key in waiting:
+                waiting[key].append((task_id, task, attempt))
+                return True
+            return False
+
+        def track(fut, task_id, task, attempt):
+            waiting[fut.key], futures[fut.key] = [(task_id, task, attempt)], fut
+            return fut
+
+        def submit(task_id, task, attempt=0) -> list:
+            if shared(task_id, task, attempt):
+                return []
+            return [track(self.client.submit(fn, task, key=task_key(task_id, attempt), pure=False),
+                          task_id, task, attempt)]
+
+        # The first batch as one graph update (10,000 submits would be 10,000 messages).
+        first, first_keys = [], set()
+        for task_id, task in tasks.items():
+            key = task_key(task_id, 0)
+            if key is not None and key in first_keys:
+                continue
+            first_keys.add(key)
+            first.append((task_id, task))
+        names = [task_key(i, 0) for i, _ in first]
+        launched = (self.client.map(fn, [t for _, t in first], key=names, pure=False) if None not in names
+                    else [self.client.submit(fn, t, pure=False) for _, t in first])
+        for fut, (task_id, task) in zip(launched, first):
+            track(fut, task_id, task, 0)
+        first_ids = {task_id for task_id, _ in first}
+        for task_id, task in tasks.items():   # the duplicates of the first batch
+            if task_id not in first_ids:
+                shared(task_id, task, 0)
+        # Results are fetched by the client's event loop as they finish (no round trip each).
+        stream = as_completed(launched, with_results=True, raise_errors=False)
+        try:
+            for fut, result in stream:
+                members = waiting.pop(fut.key)
+                futures.pop(fut.key)
+                if fut.status == "error":   # raise_errors=False gives (type, exception, traceback)
+                    result = result[1]
+                if isinstance(result, KilledWorker) and members[0][2] < self.resubmissions:
+                    for task_id, task, attempt in members:
+                        for again in submit(task_id, task, attempt + 1):
+                            stream.add(again)
+                    continue
+                fut.release()
+                for task_id, _, _ in members:
+                    yield task_id, result
+                    if follow is not None and not isinstance(result, Exception):
+                        for new_id, new_task in follow(task_id, result):
+                            for nxt in submit(new_id, new_task):
+                                stream.add(nxt)
+        finally:
+            if futures:   # one message for all of them: a per-future cancel is a round trip each
+                self.client.cancel(list(futures.values()))
+
+    @staticmethod
+    def _stream_serial(fn, tasks, follow):
+        queue = list(tasks.items())
+        while queue:
+            task_id, task = queue.pop(0)
+            try:
+                result = fn(task)
+            except Exception as err:   # noqa: BLE001
+                result = err
+            yield task_id, result
+            if follow is not None and not isinstance(result, Exception):
+                queue.extend(follow(task_id, result))
+
+    def map(self, fn: Callable[[Any], Any], tasks: list) -> list:
+        """Results of ``fn`` over ``tasks`` in task order (raises the first failure)."""
+        out: list = [None] * len(tasks)
+        for i, result in self.stream(fn, dict(enumerate(tasks))):
+            if isinstance(result, Exception):
+                raise result
+            out[i] = result
+        return out
