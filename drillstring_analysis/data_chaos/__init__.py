@@ -1,0 +1,47 @@
+"""Chaos from measured signals: lambda_max, the 0-1 test and a surrogate test on a time series.
+
+    from drillstring_analysis.data_chaos import analyse
+    result = analyse(series, dt=0.005)          # (n,) or (n, channels), dt in seconds
+    result.verdict, result.max_lyapunov, result.summary()
+
+    python -m drillstring_analysis.data_chaos --csv run.csv --column x --column y --dt 0.005 --json
+
+Steps (numpy/scipy only; modules in brackets):
+
+1. Channels are scaled to unit variance; the series is low-pass filtered at 0.8 of the
+   Nyquist frequency of ``samples_per_period`` (32) samples per median period (the frequency
+   halving the power) and decimated as far as ``min_points`` allows [analysis].
+2. Delay per channel: the first minimum of the average mutual information, no later than the
+   1/e decay of the autocorrelation [embedding].
+3. Dimension m per channel by Cao's method (first d with E1(d) >= 0.9); E2(d) within 0.1 of 1
+   for every d flags a stochastic series.  Several channels are embedded together, m delay
+   coordinates each [embedding].
+4. lambda_max: Rosenstein's curve at m - 1, m, m + 1 and Kantz's at m for 0.5, 1 and 2 times the
+   mean nearest-neighbour distance, neighbours on a KD-tree outside a Theiler window of one
+   median period; the linear scaling region of each curve is found automatically.  lambda is
+   the median Rosenstein slope, ``max_lyapunov_range`` the min..max over all curves with a
+   scaling region [divergence].
+5. The 0-1 test (modified K_c, median over 100 random c) on the signal band-limited and
+   decimated to 6 samples per median period [zero_one].
+6. Surrogate test: the nonlinear prediction error of the data against 19 IAAFT surrogates;
+   rank = how many surrogates predict at least as well (0: p = 0.05), gain = 1 - e / median(e_s)
+   [surrogates].
+
+The verdict (:func:`analysis.decide`).  No single statistic decides: coloured noise has a
+positive fixed-window lambda and K ~ 1, a phase-coherent attractor can give a small K, and a
+surrogate test alone misfires on some noise series.  With lambda measured per median period
+T (nats per cycle):
+
+* ``regular``: lambda T < 0.05 (no exponential divergence), K < 0.5 and Cao does not call the
+  series stochastic;
+* ``noise``: the surrogates explain the data (not rank 0 with gain >= 0.1) and Cao's E2 is flat
+  or the divergence curve has no scaling region;
+* ``chaotic``: nonlinear determinism (rank 0 and gain >= 0.1) and a positive exponent (a scaling
+  region at m, lambda T >= 0.1 and the whole range > 0), and at least three of the four
+  indicators (determinism, Cao deterministic, positive exponent, K > 0.5) agree;
+* ``undetermined`` otherwise, e.g. determinism without a clean scaling region (heavy noise on a
+  chaotic signal) -- ``reasons`` lists every indicator so an operator sees why.
+"""
+from .analysis import DataChaosResult, DataChaosSettings, analyse, decide
+
+__all__ = ["DataChaosResult", "DataChaosSettings", "analyse", "decide"]
