@@ -32,8 +32,9 @@ positive fixed-window lambda and K ~ 1, a phase-coherent attractor can give a sm
 surrogate test alone misfires on some noise series.  With lambda measured per median period
 T (nats per cycle):
 
-* ``regular``: lambda T < 0.05 (no exponential divergence), K < 0.5 and Cao does not call the
-  series stochastic;
+* ``regular``: lambda T < 0.05 (no exponential divergence) and K < 0.3 (bounded p, q) -- noise
+  has K ~ 1, and Cao's E2 is no guard here: a periodic orbit under sensor noise looks
+  stochastic at the scale of its nearest neighbours;
 * ``noise``: the surrogates explain the data (not rank 0 with gain >= 0.1) and Cao's E2 is flat
   or the divergence curve has no scaling region;
 * ``chaotic``: nonlinear determinism (rank 0 and gain >= 0.1) and a positive exponent (a scaling

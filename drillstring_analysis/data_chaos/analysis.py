@@ -185,10 +185,10 @@ def decide(lam_per_period: float, lam_low_per_period: float, region: bool, cao: 
                f"{len(sur.surrogate_errors)}, gain {sur.gain:.2f} -> "
                + ("nonlinear determinism" if deterministic else "consistent with linear noise"),
                f"Cao: max |E2 - 1| = {cao.e2_deviation:.2f} -> " + ("stochastic" if cao.stochastic else "deterministic"),
-               f"lambda_max x mean period = {lam_per_period:.3f}"
+               f"lambda_max x median period = {lam_per_period:.3f}"
                + (" over a scaling region" if region else " (no scaling region)"),
                f"0-1 test K = {k:.2f}"]
-    if lam_per_period < LAMBDA_REGULAR and k < K_CHAOTIC and not cao.stochastic:
+    if lam_per_period < LAMBDA_REGULAR and k < K_REGULAR:
         return "regular", reasons
     if not deterministic and (cao.stochastic or not region):
         return "noise", reasons

@@ -1,0 +1,86 @@
+"""``data_chaos``: is a measured signal chaotic, regular or noise?
+
+    data_chaos --csv run.csv --column x --column y --dt 0.005 --json
+    data_chaos --csv run.csv --column accel --time-column t --plot out/accel.png
+    data_chaos --npz run.npz --column x --dt 0.005
+    data_chaos --mcap runs/rig.mcap --topic /imu --field linear_acceleration.x --json
+
+Prints lambda_max [1/s] with its range, delay, embedding dimension, the 0-1 test's K, the
+surrogate rank, the verdict and the reasons (``--json``: ``max_lyapunov``,
+``max_lyapunov_range``, ``delay_s``, ``embedding_dimension``, ``zero_one_K``,
+``surrogate_rank``, ``verdict``, ``reasons`` and the intermediate figures).  The decision rule
+is in :mod:`drillstring_analysis.data_chaos`.
+"""
+from __future__ import annotations
+
+import argparse
+from typing import Sequence
+
+from drillstring_sim import cli
+
+from . import inputs
+from .analysis import DataChaosSettings, analyse
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(prog="data_chaos", description=__doc__.split("\n\n")[0])
+    src = parser.add_mutually_exclusive_group(required=True)
+    src.add_argument("--csv", metavar="FILE", help="CSV file with a header row")
+    src.add_argument("--npz", metavar="FILE", help="NumPy .npz file (arrays named by --column)")
+    src.add_argument("--mcap", metavar="FILE", help="MCAP file (ROS 2 CDR messages)")
+    parser.add_argument("--column", action="append", default=[], metavar="NAME",
+                        help="column / array to analyse (repeatable: multichannel embedding)")
+    parser.add_argument("--dt", type=float, metavar="SECONDS", help="sample interval [s]")
+    parser.add_argument("--time-column", metavar="NAME", help="column / array of sample times [s]")
+    parser.add_argument("--topic", help="MCAP topic")
+    parser.add_argument("--field", action="append", default=[], metavar="PATH",
+                        help="message field, e.g. data, position[0], linear_acceleration.x, a JointState name")
+    parser.add_argument("--surrogates", type=int, default=DataChaosSettings.n_surrogates,
+                        help="number of IAAFT surrogates (19: p = 0.05)")
+    parser.add_argument("--seed", type=int, default=0, help="seed of the surrogates and the 0-1 test")
+    parser.add_argument("--json", action="store_true", help="print JSON")
+    parser.add_argument("--plot", metavar="PNG", help="divergence curves, (p, q) plane and K_c vs c")
+    return parser
+
+
+def load(args: argparse.Namespace):
+    if args.dt is not None and args.time_column:
+        raise ValueError("--dt: give either --dt or --time-column, not both")
+    if args.mcap:
+        return inputs.read_mcap(args.mcap, args.topic, args.field)
+    if args.csv:
+        if not args.column:
+            raise ValueError("--column: name at least one CSV column to analyse")
+        return inputs.read_csv(args.csv, args.column, args.dt, args.time_column)
+    return inputs.read_npz(args.npz, args.column, args.dt, args.time_column)
+
+
+def format_text(s: dict) -> str:
+    low, high = s["max_lyapunov_range"]
+    return "\n".join([f"verdict: {s['verdict']}",
+                      f"lambda_max = {s['max_lyapunov']:+.4f} 1/s (range {low:+.4f} .. {high:+.4f})",
+                      f"delay {s['delay_s']:.4g} s, embedding dimension {s['embedding_dimension']}, "
+                      f"0-1 test K = {s['zero_one_K']:.3f}, surrogate rank {s['surrogate_rank']}"]
+                     + ["  - " + r for r in s["reasons"]])
+
+
+def run_command(args: argparse.Namespace) -> int:
+    values, dt = load(args)
+    result = analyse(values, dt, DataChaosSettings(n_surrogates=args.surrogates, seed=args.seed))
+    if args.plot:
+        from .plot import plot_result
+        plot_result(result, args.plot)
+    summary = result.summary()
+    if args.json:
+        cli.print_json(summary)
+    else:
+        print(format_text(summary))
+    return 0
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    return cli.run(lambda a: run_command(build_parser().parse_args(a)), argv)
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -1,0 +1,138 @@
+"""Reading a measured series: CSV with a header row, NPZ, or one field of an MCAP topic.
+
+Each reader returns ``(values (n, channels), dt [s])``.  Bad input raises ValueError naming
+the option or field (the executable turns it into one line and exit status 2).
+"""
+from __future__ import annotations
+
+import csv
+import re
+
+import numpy as np
+
+#: Sample times may jitter by this share of the mean interval and still count as uniform.
+UNIFORM_TOL = 0.01
+
+
+def interval_from_times(t: np.ndarray, name: str) -> float:
+    """The sample interval [s] of uniformly spaced, increasing times ``t``."""
+    t = np.asarray(t, dtype=float)
+    if len(t) < 2 or not np.all(np.isfinite(t)):
+        raise ValueError(f"{name}: need at least two finite sample times")
+    steps = np.diff(t)
+    dt = float(np.median(steps))
+    if not dt > 0 or np.max(np.abs(steps - dt)) > UNIFORM_TOL * dt:
+        raise ValueError(f"{name}: samples are not uniformly spaced in time (median step {dt:g} s, "
+                         f"steps from {steps.min():g} to {steps.max():g} s); resample first")
+    return dt
+
+
+def check_dt(dt: float | None) -> float:
+    if dt is None or not (np.isfinite(dt) and dt > 0):
+        raise ValueError(f"--dt: must be a positive sample interval in seconds, got {dt!r}")
+    return float(dt)
+
+
+def read_csv(path: str, columns: list[str], dt: float | None, time_column: str | None) -> tuple[np.ndarray, float]:
+    with open(path, newline="", encoding="utf-8") as handle:
+        rows = list(csv.reader(handle))
+    if not rows:
+        raise ValueError(f"--csv: {path} is empty")
+    header = [h.strip() for h in rows[0]]
+    wanted = columns + ([time_column] if time_column else [])
+    for name in wanted:
+        if name not in header:
+            option = "--time-column" if name == time_column else "--column"
+            raise ValueError(f"{option}: no column {name!r} in {path} (columns: {', '.join(header)})")
+    table = {}
+    for name in wanted:
+        col = header.index(name)
+        try:
+            table[name] = np.array([float(r[col]) for r in rows[1:] if r], dtype=float)
+        except (ValueError, IndexError):
+            raise ValueError(f"--column: column {name!r} of {path} has a missing or non-numeric value") from None
+    step = interval_from_times(table[time_column], f"--time-column {time_column}") if time_column else check_dt(dt)
+    return np.column_stack([table[c] for c in columns]), step
+
+
+def read_npz(path: str, columns: list[str], dt: float | None, time_column: str | None) -> tuple[np.ndarray, float]:
+    with np.load(path) as data:
+        names = list(data.keys())
+        if not columns:
+            columns = [k for k in names if k not in (time_column, "t", "time", "dt")]
+            if len(columns) != 1:
+                raise ValueError(f"--column: {path} holds {', '.join(names)}; name the array(s) to analyse")
+        for name in columns + ([time_column] if time_column else []):
+            if name not in names:
+                raise ValueError(f"--column: no array {name!r} in {path} (arrays: {', '.join(names)})")
+        arrays = [np.asarray(data[c], dtype=float) for c in columns]
+        if dt is None and time_column is None and "dt" in names:
+            dt = float(data["dt"])
+        step = interval_from_times(data[time_column], f"--time-column {time_column}") if time_column else check_dt(dt)
+    cols = [a[:, None] if a.ndim == 1 else a for a in arrays]
+    if len({len(c) for c in cols}) != 1 or any(c.ndim != 2 for c in cols):
+        raise ValueError("--column: the arrays must be 1-D or 2-D with the same length")
+    return np.hstack(cols), step
+
+
+_PART = re.compile(r"^([A-Za-z_][A-Za-z0-9_]*)(?:\[([^\]]+)\])?$")
+
+
+def field_value(msg, path: str) -> float:
+    """One number from a decoded ROS 2 message: ``data``, ``linear_acceleration.x``,
+    ``position[0]``, ``position[midspan_x]`` (a JointState name) or just ``midspan_x``."""
+    names = getattr(msg, "name", None)
+    if names is not None and path in names and hasattr(msg, "position"):
+        return float(msg.position[list(names).index(path)])
+    value = msg
+    for part in path.split("."):
+        m = _PART.match(part)
+        if not m or not hasattr(value, m.group(1)):
+            raise KeyError(path)
+        value = getattr(value, m.group(1))
+        if m.group(2) is not None:
+            key = m.group(2)
+            index = int(key) if key.lstrip("-").isdigit() else list(getattr(msg, "name", [])).index(key)
+            value = value[index]
+    return float(value)
+
+
+def read_mcap(path: str, topic: str, fields: list[str]) -> tuple[np.ndarray, float]:
+    """Values of ``fields`` on every message of ``topic`` (decoded with mcap_ros2); times from the
+    header stamp when there is one, else the log time."""
+    from mcap_ros2.reader import read_ros2_messages
+
+    if not topic:
+        raise ValueError("--topic: give the topic to read from the MCAP file")
+    if not fields:
+        raise ValueError("--field: give the message field to analyse (e.g. data, position[0])")
+    times, rows, seen = [], [], 0
+    for item in read_ros2_messages(path, topics=[topic]):
+        seen += 1
+        msg = item.ros_msg
+        try:
+            rows.append([field_value(msg, f) for f in fields])
+        except (KeyError, ValueError, IndexError, TypeError):
+            bad = next(f for f in fields if not _has(msg, f))
+            raise ValueError(f"--field: {bad!r} is not a numeric field of {topic} "
+                             f"({type(msg).__name__}: {', '.join(_slots(msg))})") from None
+        stamp = getattr(getattr(msg, "header", None), "stamp", None)
+        t_ns = stamp.sec * 1_000_000_000 + stamp.nanosec if stamp is not None and (stamp.sec or stamp.nanosec) \
+            else item.log_time_ns
+        times.append(t_ns * 1e-9)
+    if not seen:
+        raise ValueError(f"--topic: no messages on {topic!r} in {path}")
+    return np.array(rows, dtype=float), interval_from_times(np.array(times), f"--topic {topic} (sample times)")
+
+
+def _has(msg, path: str) -> bool:
+    try:
+        field_value(msg, path)
+        return True
+    except (KeyError, ValueError, IndexError, TypeError):
+        return False
+
+
+def _slots(msg) -> list[str]:
+    slots = getattr(msg, "__slots__", None) or [k for k in vars(msg) if not k.startswith("_")]
+    return [s.lstrip("_") for s in slots]
