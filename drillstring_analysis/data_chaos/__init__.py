@@ -35,8 +35,10 @@ T (nats per cycle):
 * ``regular``: lambda T < 0.05 (no exponential divergence) and K < 0.3 (bounded p, q) -- noise
   has K ~ 1, and Cao's E2 is no guard here: a periodic orbit under sensor noise looks
   stochastic at the scale of its nearest neighbours;
-* ``noise``: the surrogates explain the data (not rank 0 with gain >= 0.1) and Cao's E2 is flat
-  or the divergence curve has no scaling region;
+* ``noise``: at least one surrogate predicts as well as the data (rank > 0) and Cao's E2 is
+  flat or the divergence curve has no scaling region (data beating every surrogate, even by a
+  small gain, are never called noise: that is heavy noise on a deterministic signal, or the
+  5 % chance of a noise series -- both "undetermined");
 * ``chaotic``: nonlinear determinism (rank 0 and gain >= 0.1) and a positive exponent (a scaling
   region at m, lambda T >= 0.1 and the whole range > 0), and at least three of the four
   indicators (determinism, Cao deterministic, positive exponent, K > 0.5) agree;

@@ -29,8 +29,9 @@ class DataChaosSettings:
 
     samples_per_period: float = 32.0   # the analysis rate: samples per mean period after decimation
     min_points: int = 4000             # never decimate below this many samples
-    max_dimension: int = 10            # Cao: largest dimension tried (per channel)
-    n_ref: int = 2000                  # reference points of Cao / Rosenstein / Kantz
+    max_points: int = 20000            # embedding stages use the latest this many analysis samples
+    max_dimension: int = 10            # Cao: largest total dimension tried (all channels)
+    n_ref: int = 1000                  # reference points of Cao / Rosenstein / Kantz
     kantz_radii: tuple[float, ...] = (0.5, 1.0, 2.0)   # x the median nearest-neighbour distance
     n_surrogates: int = 19
     surrogate_length: int = 4096
@@ -39,7 +40,7 @@ class DataChaosSettings:
     seed: int = 0
 
     def __post_init__(self) -> None:
-        checks = {"samples_per_period": self.samples_per_period >= 4, "min_points": self.min_points >= 100,
+        checks = {"samples_per_period": self.samples_per_period >= 4, "min_points": self.min_points >= 100, "max_points": self.max_points >= self.min_points,
                   "max_dimension": self.max_dimension >= 2, "n_ref": self.n_ref >= 50,
                   "n_surrogates": self.n_surrogates >= 1, "surrogate_length": self.surrogate_length >= 256,
                   "zero_one_samples_per_period": 2 <= self.zero_one_samples_per_period <= 20,
@@ -122,16 +123,16 @@ def analyse(series, dt: float, settings: DataChaosSettings = DataChaosSettings()
     band_step = 1.0 / (f_mean * dt * settings.samples_per_period)
     step = int(max(1, min(band_step, len(raw) / settings.min_points)))
     x, dta = decimate(raw, dt, band_step, step)
-    x = embedding.as_channels(x)
+    x = embedding.as_channels(x[-settings.max_points:])
     period = 1.0 / (f_mean * dta)                              # mean period [analysis samples]
     delays = tuple(embedding.first_minimum_delay(x[:, c], int(4 * period) + 10)[0] for c in range(x.shape[1]))
     theiler = int(min(max(max(delays), round(period)), len(x) // 20))
-    cao = embedding.cao(x, delays, settings.max_dimension, theiler, settings.n_ref)
+    cao = embedding.cao(x, delays, max(3, settings.max_dimension // x.shape[1]), theiler, settings.n_ref)
     m = max(2, cao.dimension)
     horizon = int(min(len(x) // 5, max(20, 12 * period)))
     curves = _divergence_curves(x, dta, delays, m, theiler, horizon, settings)
     lam, lam_range, region = _combine_slopes(curves, m)
-    sur = surrogates.surrogate_test(x[:, 0], delays[0], min(m, 8), max(1, delays[0]), settings.n_surrogates,
+    sur = surrogates.surrogate_test(x[:, 0], delays[0], min(m, 6), max(1, delays[0]), settings.n_surrogates,
                                     settings.seed, settings.surrogate_length)
     phi, zstep = zero_one.band_limited(raw[:, 0], dt, f_mean, settings.zero_one_samples_per_period)
     zo = zero_one.zero_one_test(phi[:settings.zero_one_max_points], seed=settings.seed, step=zstep)
@@ -149,17 +150,18 @@ def analyse(series, dt: float, settings: DataChaosSettings = DataChaosSettings()
 
 
 def _divergence_curves(x, dt, delays, m, theiler, horizon, settings) -> list:
-    curves = []
+    curves, rng = [], np.random.default_rng(settings.seed)
     for dim in sorted({max(2, m - 1), m, m + 1}):
         y = embedding.embed(x, delays, dim)
+        size = divergence.log_typical_distance(y, rng)
         tree = cKDTree(y[:len(y) - horizon])
         t, s = divergence.rosenstein(y, dt, theiler, horizon, settings.n_ref, tree=tree)
-        curves.append(divergence.fitted("rosenstein", dim, None, t, s))
+        curves.append(divergence.fitted("rosenstein", dim, None, t, s, size))
         if dim == m:
             base = max(np.exp(s[0]), 1e-3)             # geometric mean nearest-neighbour distance
             radii = [f * base for f in settings.kantz_radii]
             t, ks = divergence.kantz(y, dt, theiler, horizon, np.array(radii), settings.n_ref, tree=tree)
-            curves += [divergence.fitted("kantz", dim, float(r), t, s) for r, s in zip(radii, ks)]
+            curves += [divergence.fitted("kantz", dim, float(r), t, s, size) for r, s in zip(radii, ks)]
     return curves
 
 
@@ -190,7 +192,7 @@ def decide(lam_per_period: float, lam_low_per_period: float, region: bool, cao: 
                f"0-1 test K = {k:.2f}"]
     if lam_per_period < LAMBDA_REGULAR and k < K_REGULAR:
         return "regular", reasons
-    if not deterministic and (cao.stochastic or not region):
+    if not sur.significant and (cao.stochastic or not region):
         return "noise", reasons
     positive = region and lam_low_per_period > 0 and lam_per_period >= LAMBDA_CHAOTIC
     votes = sum([deterministic, not cao.stochastic, positive, k > K_CHAOTIC])

@@ -27,6 +27,8 @@ LINEAR_TOL = 0.03
 MIN_RISE_NATS = 1.0
 #: Separations (of unit-variance channels) below this are round-off, read as this value.
 SEPARATION_FLOOR = 1e-9
+#: A curve staying this many nats below the attractor's size is bounded (regular) divergence.
+BOUNDED_NATS = 1.0
 #: Points of the curve on which candidate windows start and end.
 WINDOW_GRID = 48
 #: Windows end below the saturation plateau: this share of the curve's total rise under its maximum.
@@ -151,9 +153,24 @@ def _window_fits(t, s, a, b):
         icpt = (ss - slope * st) / n
         sse = sss - 2 * slope * sts - 2 * icpt * ss + slope ** 2 * stt + 2 * slope * icpt * st + n * icpt ** 2
         rms = np.sqrt(np.maximum(sse, 0.0) / n)
-    return np.nan_to_num(slope), np.nan_to_num(icpt), np.where(np.isfinite(rms), rms, np.inf)
+    bad = ~(np.isfinite(slope) & np.isfinite(rms))        # single-point windows
+    return np.where(bad, 0.0, slope), np.where(bad, 0.0, icpt), np.where(bad, np.inf, rms)
 
 
-def fitted(method: str, dimension: int, radius: float | None, t: np.ndarray, s: np.ndarray) -> DivergenceCurve:
+def log_typical_distance(y: np.ndarray, rng: np.random.Generator, pairs: int = 2000) -> float:
+    """ln of the mean distance between random pairs of delay vectors (the attractor's size)."""
+    i, j = rng.integers(0, len(y), (2, pairs))
+    return float(np.log(np.mean(np.linalg.norm(y[i] - y[j], axis=1))))
+
+
+def fitted(method: str, dimension: int, radius: float | None, t: np.ndarray, s: np.ndarray,
+           log_size: float) -> DivergenceCurve:
+    """The curve with its scaling region.  A curve that never comes within BOUNDED_NATS of the
+    attractor's size ``log_size`` over the horizon is bounded divergence (neighbours stay
+    neighbours: regular motion); its slope is the long-time one, over the second half."""
+    if np.nanmax(s) < log_size - BOUNDED_NATS:
+        half = len(t) // 2
+        slope = float(np.polyfit(t[half:], s[half:], 1)[0])
+        return DivergenceCurve(method, dimension, radius, t, s, slope, (float(t[half]), float(t[-1])), False)
     slope, region, found = scaling_region(t, s)
     return DivergenceCurve(method, dimension, radius, t, s, slope, region, found)
