@@ -100,16 +100,13 @@ def field_value(msg, path: str) -> float:
 def read_mcap(path: str, topic: str, fields: list[str]) -> tuple[np.ndarray, float]:
     """Values of ``fields`` on every message of ``topic`` (decoded with mcap_ros2); times from the
     header stamp when there is one, else the log time."""
-    from mcap_ros2.reader import read_ros2_messages
-
     if not topic:
         raise ValueError("--topic: give the topic to read from the MCAP file")
     if not fields:
         raise ValueError("--field: give the message field to analyse (e.g. data, position[0])")
     times, rows, seen = [], [], 0
-    for item in read_ros2_messages(path, topics=[topic]):
+    for msg, log_time_ns in _decoded(path, topic):
         seen += 1
-        msg = item.ros_msg
         try:
             rows.append([field_value(msg, f) for f in fields])
         except (KeyError, ValueError, IndexError, TypeError):
@@ -118,11 +115,27 @@ def read_mcap(path: str, topic: str, fields: list[str]) -> tuple[np.ndarray, flo
                              f"({type(msg).__name__}: {', '.join(_slots(msg))})") from None
         stamp = getattr(getattr(msg, "header", None), "stamp", None)
         t_ns = stamp.sec * 1_000_000_000 + stamp.nanosec if stamp is not None and (stamp.sec or stamp.nanosec) \
-            else item.log_time_ns
+            else log_time_ns
         times.append(t_ns * 1e-9)
     if not seen:
         raise ValueError(f"--topic: no messages on {topic!r} in {path}")
     return np.array(rows, dtype=float), interval_from_times(np.array(times), f"--topic {topic} (sample times)")
+
+
+def _decoded(path: str, topic: str):
+    """(decoded message, log time [ns]) of every message on ``topic``, in log-time order."""
+    from mcap.reader import make_reader
+    from mcap_ros2.decoder import DecoderFactory
+
+    from mcap.exceptions import McapError
+
+    with open(path, "rb") as handle:
+        try:
+            reader = make_reader(handle, decoder_factories=[DecoderFactory()])
+            for _, _, message, msg in reader.iter_decoded_messages(topics=[topic], log_time_order=True):
+                yield msg, message.log_time
+        except (McapError, EOFError) as err:
+            raise ValueError(f"--mcap: {path} is not a readable MCAP file ({type(err).__name__}: {err})") from None
 
 
 def _has(msg, path: str) -> bool:

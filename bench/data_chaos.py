@@ -1,0 +1,150 @@
+"""Benchmarks and the drill-string agreement check of the data path (drillstring_analysis.data_chaos).
+
+    python bench/data_chaos.py                 # speed: 50,000 samples, ratios against baselines
+    python bench/data_chaos.py --sweep         # Fig. 4.9d sweep: data verdict vs model lambda
+
+Speed: the full analysis (Cao, Rosenstein, Kantz, 0-1 test, 19 IAAFT surrogates) of a 50,000
+sample Lorenz x series (dt 0.01 s) and of white noise (the worst case for KD-trees), timed
+against a baseline in the same process: the O(N^2) brute-force nearest-neighbour search with
+a Theiler window (the nolds-style distance matrix) on a subset, scaled to N by N^2, and the
+KD-tree search on the same subset.  Peak memory of the analysis is measured with tracemalloc.
+
+Sweep: at every rpm of the Fig. 4.9d sweep (40-60 rpm step 0.4, drag and friction on) the
+model lambda_max comes from drillstring_analysis.bifurcation (tangent space, thesis defaults);
+the data verdict from the midspan displacement (x, y) of a run from rest settled 2000
+revolutions, then sampled at 200 Hz for ``--revolutions`` with white sensor noise at ``--snr-db``.
+Agreement: data "chaotic" where lambda > 0, "regular" where lambda <= 0 (undetermined counts as
+disagreement).
+"""
+from __future__ import annotations
+
+import argparse
+import os
+import sys
+import time
+import tracemalloc
+from concurrent.futures import ProcessPoolExecutor
+
+import numpy as np
+
+sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), ".."))
+
+from drillstring_analysis.data_chaos import analyse, embedding  # noqa: E402
+
+
+def lorenz_x(n: int, dt: float = 0.01) -> np.ndarray:
+    from scipy.integrate import solve_ivp
+    rhs = lambda t, u: [10 * (u[1] - u[0]), u[0] * (28 - u[2]) - u[1], u[0] * u[1] - 8 / 3 * u[2]]
+    t = 20.0 + np.arange(n) * dt
+    return solve_ivp(rhs, (0, t[-1]), [1.0, 1.0, 20.0], t_eval=t, method="DOP853", rtol=1e-9, atol=1e-9).y[0]
+
+
+def brute_force_neighbours(y: np.ndarray, theiler: int) -> np.ndarray:
+    """Nearest neighbour outside the Theiler window from the full N x N distance matrix."""
+    d = np.sqrt(((y[:, None, :] - y[None, :, :]) ** 2).sum(-1))
+    i = np.arange(len(y))
+    d[np.abs(i[:, None] - i[None, :]) <= theiler] = np.inf
+    return np.argmin(d, axis=1)
+
+
+def timed(fn, *args, repeat: int = 2):
+    best, out = np.inf, None
+    for _ in range(repeat):
+        t0 = time.perf_counter()
+        out = fn(*args)
+        best = min(best, time.perf_counter() - t0)
+    return best, out
+
+
+def speed(n: int) -> None:
+    x = lorenz_x(n)
+    noise = np.random.default_rng(0).normal(size=n)
+    analyse(x[:5000], 0.01)                                   # warm-up (imports, FFT plans)
+    t_lorenz, r = timed(analyse, x, 0.01)
+    t_noise, rn = timed(analyse, noise, 0.01)
+    tracemalloc.start()
+    analyse(x, 0.01)
+    peak = tracemalloc.get_traced_memory()[1]
+    tracemalloc.stop()
+    # baseline: neighbour search on a subset of the same embedding, brute force vs KD-tree
+    y = embedding.embed(embedding.as_channels(x[::6]), (3,), 3)
+    sub = y[:3000]
+    t_brute, j_brute = timed(brute_force_neighbours, sub, 36, repeat=1)
+    t_tree, (j_tree, _) = timed(lambda: embedding.neighbours_outside(sub, np.arange(len(sub)), 36), repeat=3)
+    assert np.array_equal(j_brute, j_tree[:, 0]), "KD-tree and brute force disagree"
+    n_dm = min(n, len(y) * 6)
+    scale = (n / 6 / len(sub)) ** 2
+    print(f"{n} samples, Lorenz x dt 0.01 s: {t_lorenz:.2f} s ({r.verdict}, lambda {r.max_lyapunov:.3f} 1/s,"
+          f" analysis dt {r.details['analysis_dt_s']:g} s, {r.details['n_samples']} samples)  target <= 1 s")
+    print(f"{n} samples, white noise:          {t_noise:.2f} s ({rn.verdict}, embedding dim {rn.embedding_dimension})")
+    print(f"peak traced memory of one analysis: {peak / 2**20:.0f} MiB "
+          f"(an N x N float64 matrix at N = {n}: {8 * n * n / 2**30:.1f} GiB)")
+    print(f"neighbour search, {len(sub)} points: brute force O(N^2) {t_brute * 1e3:.0f} ms, KD-tree "
+          f"{t_tree * 1e3:.1f} ms -> {t_brute / t_tree:.0f}x; brute force scaled to the "
+          f"{n // 6} decimated points: {t_brute * scale:.0f} s -> analysis is {t_brute * scale / t_lorenz:.0f}x faster")
+    del n_dm
+
+
+def _data_point(job):
+    rpm, revolutions, snr_db, seed = job
+    from drillstring_sim import integrator
+    from drillstring_sim.config import ModelConfig
+    from drillstring_sim.dynamics import ModalSystem
+    system = ModalSystem.from_config(ModelConfig())
+    settle = integrator.simulate(system, rpm, revolutions=2000, sampling="none")
+    run = integrator.simulate(system, rpm, revolutions=revolutions, state=settle.final,
+                              sampling="rate", sample_rate_hz=200)
+    xy = run.points["midspan_displacement"]
+    rng = np.random.default_rng(seed)
+    xy = xy + rng.normal(size=xy.shape) * xy.std(axis=0) * 10 ** (-snr_db / 20)
+    r = analyse(xy, 1 / 200)
+    return rpm, r.summary()
+
+
+def sweep(args) -> None:
+    from drillstring_sim.config import ModelConfig
+    from drillstring_analysis.bifurcation import SweepSpec, parse_range, run_sweep
+    rpms = parse_range(args.rpm)
+    t0 = time.perf_counter()
+    model = run_sweep(SweepSpec(ModelConfig(), "rpm", tuple(rpms)), workers=args.workers)
+    t_model = time.perf_counter() - t0
+    t0 = time.perf_counter()
+    jobs = [(rpm, args.revolutions, args.snr_db, i) for i, rpm in enumerate(rpms)]
+    with ProcessPoolExecutor(args.workers) as pool:
+        data = dict(pool.map(_data_point, jobs))
+    t_data = time.perf_counter() - t0
+    agree, rows = 0, []
+    for rpm, point in zip(rpms, model.points):
+        lam = point.max_lyapunov
+        want = "chaotic" if lam > 0 else "regular"
+        s = data[rpm]
+        ok = s["verdict"] == want
+        agree += ok
+        rows.append(f"{rpm:6.1f} {lam:+8.3f} {want:8s} {s['verdict']:12s} {s['max_lyapunov']:+7.3f} "
+                    f"[{s['max_lyapunov_range'][0]:+.3f},{s['max_lyapunov_range'][1]:+.3f}] "
+                    f"K {s['zero_one_K']:.2f} rank {s['surrogate_rank']:2d} gain {s['prediction_gain']:.2f} "
+                    f"{'' if ok else '  <-- ' + '; '.join(s['reasons'])}")
+    print(" rpm   model_l  model    data         data_l  range            ")
+    print("\n".join(rows))
+    print(f"agreement {agree}/{len(rpms)} = {100 * agree / len(rpms):.0f} % (target >= 90 %); "
+          f"{args.revolutions:g} rev at 200 Hz, {args.snr_db:g} dB sensor noise; "
+          f"model sweep {t_model:.0f} s, data {t_data:.0f} s wall")
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("--samples", type=int, default=50_000)
+    parser.add_argument("--sweep", action="store_true", help="run the Fig. 4.9d agreement sweep instead")
+    parser.add_argument("--rpm", default="40:60:0.4")
+    parser.add_argument("--revolutions", type=float, default=300.0)
+    parser.add_argument("--snr-db", type=float, default=30.0)
+    parser.add_argument("--workers", type=int, default=2)
+    args = parser.parse_args()
+    if args.sweep:
+        sweep(args)
+    else:
+        speed(args.samples)
+
+
+if __name__ == "__main__":
+    main()
