@@ -210,3 +210,34 @@ def test_summary_is_json_without_nan(lorenz_result):
     for key in ("max_lyapunov", "max_lyapunov_range", "delay_s", "embedding_dimension", "zero_one_K",
                 "surrogate_rank", "verdict", "reasons"):
         assert key in data
+
+
+# ----------------------------------------------------------------------------- the drill string
+
+def midspan_record(rpm, revolutions=300.0, snr_db=30.0, seed=7):
+    """Midspan displacement (x, y) [m] at 200 Hz after 2000 settling revolutions, with white
+    sensor noise at ``snr_db``."""
+    from drillstring_sim import integrator
+    from drillstring_sim.config import ModelConfig
+    from drillstring_sim.dynamics import ModalSystem
+    system = ModalSystem.from_config(ModelConfig())
+    settle = integrator.simulate(system, rpm, revolutions=2000, sampling="none")
+    run = integrator.simulate(system, rpm, revolutions=revolutions, state=settle.final,
+                              sampling="rate", sample_rate_hz=200)
+    return with_noise(run.points["midspan_displacement"], snr_db, seed)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("rpm, verdict", [(45.0, "regular"), (55.0, "chaotic")])
+def test_drill_string_midspan_agrees_with_tangent_space_lambda(rpm, verdict):
+    from drillstring_analysis.operating_point import analyse_point
+    from drillstring_sim.config import ModelConfig
+    model = analyse_point(ModelConfig(), rpm)          # tangent space: -0.47 1/s at 45, +0.29..0.38 at 55
+    assert (model.max_lyapunov > 0) == (verdict == "chaotic")
+    r = analyse(midspan_record(rpm), 1 / 200)
+    assert r.details["channels"] == 2
+    assert r.verdict == verdict, r.reasons
+    if verdict == "regular":
+        assert abs(r.max_lyapunov) < 0.05
+    else:
+        assert r.max_lyapunov_range[0] > 0
