@@ -142,3 +142,12 @@ def test_module_entry_point_runs(tmp_path, series):
                           cwd=ROOT, capture_output=True, text=True, timeout=120)
     assert proc.returncode == 0, proc.stderr
     assert proc.stdout.startswith("verdict: chaotic")
+
+
+@pytest.mark.skipif(not (ROOT / "install" / "setup.bash").is_file(), reason="install/ is absent: run via `make test`")
+def test_installed_for_ros2_run():
+    exe = ROOT / "install" / "drillstring_vibration" / "lib" / "drillstring_vibration" / "data_chaos"
+    assert exe.is_file()
+    proc = subprocess.run(["bash", "-c", f"source install/setup.bash && {exe} --help"], cwd=ROOT,
+                          capture_output=True, text=True, timeout=60)
+    assert proc.returncode == 0 and "--mcap" in proc.stdout
