@@ -136,7 +136,7 @@ def main() -> None:
     parser.add_argument("--samples", type=int, default=50_000)
     parser.add_argument("--sweep", action="store_true", help="run the Fig. 4.9d agreement sweep instead")
     parser.add_argument("--rpm", default="40:60:0.4")
-    parser.add_argument("--revolutions", type=float, default=300.0)
+    parser.add_argument("--revolutions", type=float, default=600.0)
     parser.add_argument("--snr-db", type=float, default=30.0)
     parser.add_argument("--workers", type=int, default=2)
     args = parser.parse_args()

@@ -32,6 +32,8 @@ class DataChaosSettings:
     max_points: int = 20000            # embedding stages use the latest this many analysis samples
     max_dimension: int = 10            # Cao: largest total dimension tried (all channels)
     n_ref: int = 1000                  # reference points of Cao / Rosenstein / Kantz
+    horizon_periods: float = 12.0      # divergence followed this many median periods (weak chaos,
+                                       # lambda T ~ 0.1, needs ~40 to grow from noise to attractor size)
     kantz_radii: tuple[float, ...] = (0.5, 1.0, 2.0)   # x the median nearest-neighbour distance
     n_surrogates: int = 19
     surrogate_length: int = 4096
@@ -129,7 +131,7 @@ def analyse(series, dt: float, settings: DataChaosSettings = DataChaosSettings()
     theiler = int(min(max(max(delays), round(period)), len(x) // 20))
     cao = embedding.cao(x, delays, max(3, settings.max_dimension // x.shape[1]), theiler, settings.n_ref)
     m = max(2, cao.dimension)
-    horizon = int(min(len(x) // 5, max(20, 12 * period)))
+    horizon = int(min(len(x) // 5, max(20, settings.horizon_periods * period)))
     curves = _divergence_curves(x, dta, delays, m, theiler, horizon, settings)
     lam, lam_range, region = _combine_slopes(curves, m)
     sur = surrogates.surrogate_test(x[:, 0], delays[0], min(m, 6), max(1, delays[0]), settings.n_surrogates,

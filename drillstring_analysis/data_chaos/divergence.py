@@ -30,7 +30,7 @@ SEPARATION_FLOOR = 1e-9
 #: A curve staying this many nats below the attractor's size is bounded (regular) divergence.
 BOUNDED_NATS = 1.0
 #: Points of the curve on which candidate windows start and end.
-WINDOW_GRID = 48
+WINDOW_GRID = 80
 #: Windows end below the saturation plateau: this share of the curve's total rise under its maximum.
 SATURATION_MARGIN = 0.25
 
@@ -68,7 +68,7 @@ def _separations(y: np.ndarray, refs: np.ndarray, nbr: np.ndarray, steps: np.nda
 
 
 def rosenstein(y: np.ndarray, dt: float, theiler: int, horizon: int, n_ref: int = 2000,
-               n_steps: int = 120, tree: cKDTree | None = None) -> tuple[np.ndarray, np.ndarray]:
+               n_steps: int = 240, tree: cKDTree | None = None) -> tuple[np.ndarray, np.ndarray]:
     """(t [s], S(t)) of Rosenstein's method on delay vectors ``y`` sampled every ``dt``."""
     steps = _steps(horizon, n_steps)
     n_valid = len(y) - horizon
@@ -81,7 +81,7 @@ def rosenstein(y: np.ndarray, dt: float, theiler: int, horizon: int, n_ref: int 
 
 
 def kantz(y: np.ndarray, dt: float, theiler: int, horizon: int, radii: np.ndarray, n_ref: int = 2000,
-          k: int = 8, n_steps: int = 120, tree: cKDTree | None = None) -> tuple[np.ndarray, list[np.ndarray]]:
+          k: int = 8, n_steps: int = 240, tree: cKDTree | None = None) -> tuple[np.ndarray, list[np.ndarray]]:
     """(t [s], [S(t) for each radius]) of Kantz's method, neighbours among the k nearest valid ones."""
     steps = _steps(horizon, n_steps)
     n_valid = len(y) - horizon
