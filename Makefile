@@ -19,12 +19,13 @@ BUILD_STAMP := install/.drillstring_build.stamp
 PYTEST_ARGS ?=
 COLCON_ARGS ?=
 
-# The demo's main job.  Later: e.g. `ros2 launch ...` / starting the nodes.
-DEMO_CMD ?= python -m drillstring_sim.modes
+# The demo's main job: the live system (bringup) at 8x real time, 45 -> 55 rpm through the
+# parameter service, one line per event; ends by itself in about two minutes.
+DEMO_CMD ?= python -m drillstring_sim.demo
 
 # Everything that ends up in install/ (new .py files are picked up by the wildcard/find).
 BUILD_INPUTS := package.xml setup.py setup.cfg resource/drillstring_vibration \
-	$(wildcard config/*.xml config/*.yaml) \
+	$(wildcard config/*.xml config/*.yaml launch/*.launch.py) \
 	$(shell find drillstring_sim drillstring_analysis -name '*.py' -not -path '*/__pycache__/*' 2>/dev/null)
 
 # A bash prologue giving the runtime environment: venv, env.sh, the colcon overlay.

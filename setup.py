@@ -14,6 +14,7 @@ setup(
         ('share/' + package_name, ['package.xml']),
         ('share/' + package_name + '/config',
          sorted(glob('config/*.xml') + glob('config/*.yaml'))),
+        ('share/' + package_name + '/launch', sorted(glob('launch/*.launch.py'))),
     ],
     install_requires=['setuptools'],
     zip_safe=True,
@@ -29,6 +30,9 @@ setup(
             'lyapunov = drillstring_analysis.lyapunov:main',
             'bifurcation = drillstring_analysis.bifurcation:main',
             'data_chaos = drillstring_analysis.data_chaos.cli:main',
+            'sim_node = drillstring_sim.sim_node:main',
+            'analysis_node = drillstring_analysis.analysis_node:main',
+            'bringup = drillstring_sim.bringup:main',
         ],
     },
 )
