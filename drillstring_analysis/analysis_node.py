@@ -12,10 +12,20 @@ transient-local), ``/drillstring/max_lyapunov`` (std_msgs/Float64 [1/s], every i
 [m/s], z = 0, at each section crossing) and ``/diagnostics`` (``drillstring_analysis: lateral
 vibration``). Parameters: :mod:`drillstring_analysis.analysis_parameters`.
 
+``source:=measured`` judges chaos from a measured signal instead (no model state needed):
+``measured_topic`` of ``measured_type`` (std_msgs/Float64, sensor_msgs/Imu, sensor_msgs/JointState),
+``measured_field`` (e.g. ``data``, ``linear_acceleration.x``, a JointState name; comma list =
+channels), a ``window_s`` sliding window and every ``update_period_s`` the data-path verdict
+(:class:`drillstring_analysis.data_chaos.measured.MeasuredChaosCore`) on ``/drillstring/chaotic``
+(chaotic -> true, regular or noise -> false, undetermined: unchanged), ``/drillstring/max_lyapunov``
+and ``/diagnostics`` (``source`` = measured).  ``source:=both`` keeps the model on the topics and
+adds the measured figures and their ``agreement`` to ``/diagnostics``.
+
 Run: ``ros2 run drillstring_vibration analysis_node`` or ``python -m drillstring_analysis.analysis_node``.
 """
 from __future__ import annotations
 
+import math
 import sys
 
 from diagnostic_msgs.msg import DiagnosticArray
@@ -24,14 +34,15 @@ from rcl_interfaces.msg import SetParametersResult
 from rclpy.node import Node
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 from rosgraph_msgs.msg import Clock
-from sensor_msgs.msg import JointState
+from sensor_msgs.msg import Imu, JointState
 from std_msgs.msg import Bool, Float64, String
 
 from drillstring_sim import ros_support
 from drillstring_sim.sim_node import stamp
 
 from . import live
-from .analysis_parameters import analysis_specs, settings_from
+from .analysis_parameters import analysis_specs, measured_fields, settings_from
+from .data_chaos.measured import MeasuredChaosCore, MeasuredSettings
 
 NODE_NAME = "drillstring_analysis"
 TASK = "lateral vibration"
@@ -40,6 +51,7 @@ DROP_LOG_PERIOD_S = 5.0
 #: Period of collecting finished forecasts [s].
 FORECAST_POLL_PERIOD_S = 0.1
 STREAM_QOS = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE)
+MEASURED_MSG_TYPES = {"std_msgs/Float64": Float64, "sensor_msgs/Imu": Imu, "sensor_msgs/JointState": JointState}
 
 
 def _seconds(header) -> float:
@@ -61,15 +73,29 @@ class AnalysisNode(Node):
         self.pub_forecast_lyapunov = self.create_publisher(Float64, "/drillstring/forecast_lyapunov", latched)
         self.pub_poincare = self.create_publisher(PointStamped, "/drillstring/poincare", STREAM_QOS)
         self.pub_diagnostics = self.create_publisher(DiagnosticArray, "/diagnostics", 10)
-        self.create_subscription(String, "/drillstring/model", self._on_model, latched)
-        self.create_subscription(JointState, "/drillstring/modal_state", self._on_modal, stream)
-        self.create_subscription(JointState, "/drillstring/lateral_state", self._on_lateral, stream)
+        self.source = p["source"]
+        self.measured = None if self.source == "model" else self._wire_measured(p)
+        if self.source != "measured":
+            self.create_subscription(String, "/drillstring/model", self._on_model, latched)
+            self.create_subscription(JointState, "/drillstring/modal_state", self._on_modal, stream)
+            self.create_subscription(JointState, "/drillstring/lateral_state", self._on_lateral, stream)
+            self.create_timer(FORECAST_POLL_PERIOD_S, lambda: self._publish(self.core.poll()))
+            self.get_logger().info(f"waiting for /drillstring/model; forecast worker: {p['forecast_worker']}")
         self.create_subscription(Clock, "/clock", self._on_clock, 10)
         self.add_on_set_parameters_callback(self._validate)
         self.add_post_set_parameters_callback(self._apply)
         self.create_timer(p["diagnostics_period_s"], self._publish_diagnostics)
-        self.create_timer(FORECAST_POLL_PERIOD_S, lambda: self._publish(self.core.poll()))
-        self.get_logger().info(f"waiting for /drillstring/model; forecast worker: {p['forecast_worker']}")
+
+    def _wire_measured(self, p) -> MeasuredChaosCore:
+        """source:=measured|both: subscribe the configured topic, analyse every update_period_s."""
+        core = MeasuredChaosCore(MeasuredSettings(p["window_s"], p["min_window_s"], measured_fields(p["measured_field"])))
+        self.create_subscription(MEASURED_MSG_TYPES[p["measured_type"]], p["measured_topic"], self._on_measured,
+                                 STREAM_QOS)
+        self.create_timer(p["update_period_s"], self._update_measured)
+        self.measured_flag: bool | None = None
+        self.get_logger().info(f"source {self.source}: {p['measured_type']} {p['measured_topic']} "
+                               f"fields {', '.join(core.settings.fields)}, window {p['window_s']:g} s")
+        return core
 
     def close(self) -> None:
         """Stop the forecast worker (called by the runner before the node is destroyed)."""
@@ -110,6 +136,24 @@ class AnalysisNode(Node):
         self._publish(self.core.feed_lateral_state(_seconds(msg.header), msg.name, msg.position,
                                                    msg.velocity, msg.effort))
 
+    def _on_measured(self, msg) -> None:
+        reason = self.measured.feed_message(msg, self.get_clock().now().nanoseconds * 1e-9)
+        if reason:
+            self.get_logger().warning(f"skipped measured message ({reason}); {sum(self.measured.dropped.values())} "
+                                      "skipped so far", throttle_duration_sec=DROP_LOG_PERIOD_S)
+
+    def _update_measured(self) -> None:
+        v = self.measured.update()
+        if v is None or self.source != "measured":
+            return                      # source:=both: the topics carry the model, /diagnostics both
+        if math.isfinite(v.max_lyapunov):
+            self.pub_lyapunov.publish(Float64(data=v.max_lyapunov))
+        if self.measured.flag is not None and self.measured.flag != self.measured_flag:
+            self.measured_flag = self.measured.flag
+            self.pub_chaotic.publish(Bool(data=self.measured_flag))
+            self.get_logger().info(f"t = {v.t:.2f} s: measured signal {v.verdict}, max Lyapunov exponent "
+                                   f"{v.max_lyapunov:+.3f} 1/s, K = {v.zero_one_K:.2f}")
+
     def _on_clock(self, msg: Clock) -> None:
         self.clock_t = live.stamp_seconds(msg.clock.sec, msg.clock.nanosec)
 
@@ -149,7 +193,12 @@ class AnalysisNode(Node):
         analysed = self.core.analysed_time
         lag = None if self.clock_t is None or analysed is None else max(0.0, self.clock_t - analysed)
         snap = self.core.diagnostics(lag_s=lag, max_lag_s=self.max_lag_s)
-        status = ros_support.diagnostic_status(NODE_NAME, TASK, snap.level, snap.message, snap.values)
+        level, message, values = snap.level, snap.message, dict(snap.values, source="model")
+        if self.source == "measured":
+            level, message, values = self.measured.diagnostics()
+        elif self.source == "both":
+            level, message, values = self.measured.diagnostics((level, message, values, self.core.regime()))
+        status = ros_support.diagnostic_status(NODE_NAME, TASK, level, message, values)
         self.pub_diagnostics.publish(ros_support.diagnostic_array(self.get_clock().now().to_msg(), status))
 
 

@@ -15,6 +15,9 @@ from drillstring_sim.ros_support import ParameterSpec
 from .live import LiveSettings
 
 FORECAST_WORKERS = ("process", "thread", "none")
+SOURCES = ("model", "measured", "both")
+#: Message types a measured signal can arrive in (their fields: see data_chaos.inputs.field_value).
+MEASURED_TYPES = ("std_msgs/Float64", "sensor_msgs/Imu", "sensor_msgs/JointState")
 _DEFAULTS = LiveSettings()
 
 #: name: (description, unit, low, high) for every LiveSettings field.
@@ -56,6 +59,32 @@ NODE_SPECS = (
 )
 
 
+#: ``source:=measured|both``: chaos from a measured signal (drillstring_analysis.data_chaos).
+_AT_START = "the subscription and timer are created at start"
+MEASURED_SPECS = (
+    ParameterSpec("source", "model", "what the verdict comes from: the model's tangent-space lambda, "
+                  "a measured signal (data path), or both with their agreement in /diagnostics",
+                  choices=SOURCES, read_only=True, read_only_reason=_AT_START),
+    ParameterSpec("measured_topic", "/drillstring/lateral_state", "topic of the measured signal",
+                  read_only=True, read_only_reason=_AT_START),
+    ParameterSpec("measured_type", "sensor_msgs/JointState", "message type of measured_topic",
+                  choices=MEASURED_TYPES, read_only=True, read_only_reason=_AT_START),
+    ParameterSpec("measured_field", "midspan_x,midspan_y", "field path(s), comma separated (one "
+                  "channel each): data, linear_acceleration.x, position[0] or a JointState name",
+                  read_only=True, read_only_reason=_AT_START),
+    ParameterSpec("window_s", 120.0, "sliding window of the measured signal", "s", 10.0, 3600.0,
+                  read_only=True, read_only_reason=_AT_START),
+    ParameterSpec("min_window_s", 30.0, "measured signal needed before the first verdict", "s", 5.0, 3600.0,
+                  read_only=True, read_only_reason=_AT_START),
+    ParameterSpec("update_period_s", 5.0, "period of the measured-signal verdict", "s", 0.5, 600.0,
+                  read_only=True, read_only_reason=_AT_START),
+)
+
+
+def measured_fields(text: str) -> tuple[str, ...]:
+    return tuple(f.strip() for f in text.split(",") if f.strip())
+
+
 def settings_specs() -> tuple[ParameterSpec, ...]:
     specs = []
     for f in fields(LiveSettings):
@@ -66,7 +95,7 @@ def settings_specs() -> tuple[ParameterSpec, ...]:
 
 def analysis_specs() -> dict[str, ParameterSpec]:
     """Every parameter of the analysis node, by name."""
-    return {s.name: s for s in settings_specs() + NODE_SPECS}
+    return {s.name: s for s in settings_specs() + NODE_SPECS + MEASURED_SPECS}
 
 
 def settings_from(values: dict) -> LiveSettings:

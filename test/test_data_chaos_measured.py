@@ -34,7 +34,7 @@ def test_window_slides_and_verdicts_follow_the_signal():
 
 
 def test_bad_samples_are_counted_and_skipped():
-    core = MeasuredChaosCore(MeasuredSettings(channels=2))
+    core = MeasuredChaosCore(MeasuredSettings(fields=("a", "b")))
     assert core.feed(1.0, [0.0, 1.0]) is None
     assert core.feed(0.5, [0.0, 1.0]) == "out of order"
     assert core.feed(2.0, [np.nan, 1.0]) == "non-finite value"
@@ -59,3 +59,30 @@ def test_settings_are_validated():
         MeasuredSettings(window_s=0.0)
     with pytest.raises(ValueError, match="min_window_s"):
         MeasuredSettings(window_s=10.0, min_window_s=20.0)
+
+
+def test_messages_fields_flag_and_agreement():
+    from types import SimpleNamespace as NS
+    core = MeasuredChaosCore(MeasuredSettings(window_s=200.0, min_window_s=50.0,
+                                              fields=("midspan_x", "linear_acceleration.x")))
+    level, message, values = core.diagnostics()
+    assert values["verdict"] == "waiting" and values["source"] == "measured"
+    x = henon_x(600)
+    for i, v in enumerate(x):
+        header = NS(stamp=NS(sec=i // 4, nanosec=(i % 4) * 250_000_000))   # 4 samples per second
+        msg = NS(header=header, name=["spindle", "midspan_x"], position=[0.0, v],
+                 linear_acceleration=NS(x=-v, y=0.0, z=0.0))
+        assert core.feed_message(msg, now_s=-1.0) is None
+    assert core.feed_message(NS(data=1.0), now_s=1e3) == "field not in message"
+    assert core.window()[1] == pytest.approx(0.25)
+    assert core.flag is None
+    v = core.update()
+    assert v.verdict == "chaotic" and core.flag is True
+    level, message, values = core.diagnostics()
+    assert level == 2 and values["verdict"] == "chaotic" and values["dropped_measured.field not in message"] == "1"
+    level, message, values = core.diagnostics((0, "periodic", {"rpm": "45.000"}, "periodic"))
+    assert level == 2 and message.startswith("periodic; measured: chaotic")
+    assert values["source"] == "both" and values["rpm"] == "45.000" and values["measured_verdict"] == "chaotic"
+    assert values["agreement"] == "disagree"
+    assert core.diagnostics((2, "chaotic", {}, "chaotic"))[2]["agreement"] == "agree"
+    assert core.diagnostics((1, "settling", {}, "settling"))[2]["agreement"] == "unknown"

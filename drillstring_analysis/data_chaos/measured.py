@@ -2,7 +2,9 @@
 
 :class:`MeasuredChaosCore` is what the analysis node runs for ``source:=measured`` (and what
 tests and the replay drive without DDS): ``feed(t, values)`` per received sample (malformed or
-out-of-order samples are counted and skipped), ``update()`` every ``update_period_s`` analyses
+out-of-order samples are counted and skipped), ``feed_message(msg, now_s)`` does the same for a decoded message and the configured field
+paths (``data``, ``linear_acceleration.x``, ``position[0]``, a JointState name); ``update()``
+every ``update_period_s`` analyses
 the last ``window_s`` seconds with :data:`LIVE_SETTINGS` (a smaller analysis than the batch
 default, about 0.15 s of CPU for a 120 s window at 200 Hz) and returns a
 :class:`MeasuredVerdict`, or None while the window is shorter than ``min_window_s``.
@@ -17,25 +19,38 @@ from dataclasses import dataclass
 import numpy as np
 
 from .analysis import DataChaosSettings, analyse
+from .inputs import field_value
 
 #: The analysis per update: fewer references, points and surrogate samples than the batch default.
 LIVE_SETTINGS = DataChaosSettings(n_ref=500, min_points=2000, max_points=4000, surrogate_length=1024,
                                   zero_one_max_points=2000, max_dimension=8)
 
 
+#: Diagnostics levels (those of diagnostic_msgs/DiagnosticStatus).
+OK, WARN, ERROR = 0, 1, 2
+#: The measured verdict as the chaos flag: undetermined leaves the flag as it was.
+FLAG = {"chaotic": True, "regular": False, "noise": False}
+#: Model regimes (drillstring_analysis.live) that a measured verdict confirms.
+AGREES = {"chaotic": ("chaotic",), "regular": ("periodic", "quasi-periodic")}
+
+
 @dataclass(frozen=True)
 class MeasuredSettings:
     window_s: float = 120.0        # analysed span [s]
     min_window_s: float = 30.0     # no verdict before this much signal [s]
-    channels: int = 1
+    fields: tuple[str, ...] = ("data",)   # message field per channel (see inputs.field_value)
+
+    @property
+    def channels(self) -> int:
+        return len(self.fields)
 
     def __post_init__(self) -> None:
         if not (math.isfinite(self.window_s) and self.window_s > 0):
             raise ValueError(f"window_s: must be > 0 s, got {self.window_s!r}")
         if not (math.isfinite(self.min_window_s) and 0 < self.min_window_s <= self.window_s):
             raise ValueError(f"min_window_s: must be in (0, window_s], got {self.min_window_s!r}")
-        if self.channels < 1:
-            raise ValueError(f"channels: must be >= 1, got {self.channels!r}")
+        if not self.fields or not all(isinstance(f, str) and f.strip() for f in self.fields):
+            raise ValueError(f"measured_field: give at least one field path, got {self.fields!r}")
 
 
 @dataclass(frozen=True)
@@ -76,6 +91,23 @@ class MeasuredChaosCore:
         self.samples: deque[tuple[float, np.ndarray]] = deque()
         self.dropped: dict[str, int] = {}
         self.last: MeasuredVerdict | None = None
+        self._flag: bool | None = None
+
+    def feed_message(self, msg, now_s: float) -> str | None:
+        """Add one decoded message (any object with the configured fields: an rclpy message,
+        an MCAP-decoded one); time from its header stamp (sample time, simulated or not), or
+        ``now_s`` [s] (the receive time) for a message without a header, e.g. std_msgs/Float64."""
+        stamp = getattr(getattr(msg, "header", None), "stamp", None)
+        t = stamp.sec + 1e-9 * stamp.nanosec if stamp is not None else now_s
+        try:
+            values = [field_value(msg, f) for f in self.settings.fields]
+        except (KeyError, ValueError, IndexError, TypeError):
+            return self._drop("field not in message")
+        return self.feed(t, values)
+
+    def _drop(self, reason: str) -> str:
+        self.dropped[reason] = self.dropped.get(reason, 0) + 1
+        return reason
 
     def feed(self, t: float, values) -> str | None:
         """Add one sample at time ``t`` [s]; returns the reason when it is skipped (and counts it)."""
@@ -90,8 +122,7 @@ class MeasuredChaosCore:
         elif self.samples and t <= self.samples[-1][0]:
             reason = "out of order"
         if reason:
-            self.dropped[reason] = self.dropped.get(reason, 0) + 1
-            return reason
+            return self._drop(reason)
         self.samples.append((float(t), v))
         while self.samples and self.samples[0][0] < t - self.settings.window_s:
             self.samples.popleft()
@@ -111,7 +142,7 @@ class MeasuredChaosCore:
         return np.column_stack([np.interp(grid, t, v[:, c]) for c in range(v.shape[1])]), dt
 
     def update(self) -> MeasuredVerdict | None:
-        """The verdict over the current window (None while it is shorter than ``min_window_s``
+        """The verdict (also kept as :attr:`last`, and the flag updated) over the current window (None while it is shorter than ``min_window_s``
         or the signal cannot be analysed -- the reason is counted under ``dropped``)."""
         if self.span_s < self.settings.min_window_s:
             return None
@@ -120,10 +151,45 @@ class MeasuredChaosCore:
         try:
             r = analyse(values, dt, self.analysis)
         except ValueError as err:
-            key = f"window not analysable ({err})"
-            self.dropped[key] = self.dropped.get(key, 0) + 1
+            self._drop(f"window not analysable ({err})")
             return None
-        self.last = MeasuredVerdict(self.samples[-1][0], r.verdict, r.max_lyapunov, r.max_lyapunov_range,
-                                    r.zero_one_K, r.surrogate_rank, tuple(r.reasons), len(values),
-                                    self.span_s, time.process_time() - cpu0)
-        return self.last
+        verdict = MeasuredVerdict(self.samples[-1][0], r.verdict, r.max_lyapunov, r.max_lyapunov_range,
+                                  r.zero_one_K, r.surrogate_rank, tuple(r.reasons), len(values),
+                                  self.span_s, time.process_time() - cpu0)
+        self.last = verdict
+        self._flag = FLAG.get(verdict.verdict, self._flag)
+        return verdict
+
+    @property
+    def flag(self) -> bool | None:
+        """The chaos flag from the latest decisive verdict (None before one)."""
+        return self._flag
+
+    def diagnostics(self, model=None) -> tuple[int, str, dict[str, str]]:
+        """(level, message, key values) for /diagnostics.  ``model`` (source:=both) is the model
+        path's (level, message, key values, regime): its status leads, the measured figures
+        follow under ``measured_*`` keys with ``agreement`` (agree / disagree / unknown)."""
+        v = self.last
+        if v is None:
+            level, message = WARN, f"measured: collecting ({self.span_s:.1f} of {self.settings.min_window_s:.1f} s)"
+            values = {"source": "measured", "verdict": "waiting", "window_s": f"{self.span_s:.1f}"}
+        else:
+            level = {"chaotic": ERROR, "regular": OK}.get(v.verdict, WARN)
+            message = f"measured: {v.verdict}, max Lyapunov exponent {v.max_lyapunov:+.3f} 1/s, K = {v.zero_one_K:.2f}"
+            values = v.key_values()
+        values["samples_dropped"] = str(sum(self.dropped.values()))
+        values.update({f"dropped_measured.{k}": str(n) for k, n in sorted(self.dropped.items())})
+        if model is None:
+            return level, message, values
+        m_level, m_message, m_values, regime = model
+        both = dict(m_values, source="both", model_regime=regime,
+                    agreement=agreement(regime, None if v is None else v.verdict))
+        both.update({f"measured_{k}": val for k, val in values.items() if k != "source"})
+        return max(m_level, level), f"{m_message}; {message}", both
+
+
+def agreement(model_regime: str, verdict: str | None) -> str:
+    """agree / disagree / unknown (either side has no decisive answer yet)."""
+    if verdict not in AGREES or model_regime not in ("chaotic", "periodic", "quasi-periodic"):
+        return "unknown"
+    return "agree" if model_regime in AGREES[verdict] else "disagree"
