@@ -48,11 +48,14 @@ def brute_force_neighbours(y: np.ndarray, theiler: int) -> np.ndarray:
 
 
 def timed(fn, *args, repeat: int = 2):
+    """(best wall time [s], the result); the CPU time of that run is kept in timed.cpu [s]."""
     best, out = np.inf, None
     for _ in range(repeat):
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), time.process_time()
         out = fn(*args)
-        best = min(best, time.perf_counter() - t0)
+        wall = time.perf_counter() - t0
+        if wall < best:
+            best, timed.cpu = wall, time.process_time() - c0
     return best, out
 
 
@@ -61,7 +64,9 @@ def speed(n: int) -> None:
     noise = np.random.default_rng(0).normal(size=n)
     analyse(x[:5000], 0.01)                                   # warm-up (imports, FFT plans)
     t_lorenz, r = timed(analyse, x, 0.01)
+    cpu_lorenz = timed.cpu
     t_noise, rn = timed(analyse, noise, 0.01)
+    cpu_noise = timed.cpu
     tracemalloc.start()
     analyse(x, 0.01)
     peak = tracemalloc.get_traced_memory()[1]
@@ -74,15 +79,40 @@ def speed(n: int) -> None:
     assert np.array_equal(j_brute, j_tree[:, 0]), "KD-tree and brute force disagree"
     n_dm = min(n, len(y) * 6)
     scale = (n / 6 / len(sub)) ** 2
-    print(f"{n} samples, Lorenz x dt 0.01 s: {t_lorenz:.2f} s ({r.verdict}, lambda {r.max_lyapunov:.3f} 1/s,"
+    print(f"{n} samples, Lorenz x dt 0.01 s: {t_lorenz:.2f} s wall, {cpu_lorenz:.2f} s CPU ({r.verdict}, lambda {r.max_lyapunov:.3f} 1/s,"
           f" analysis dt {r.details['analysis_dt_s']:g} s, {r.details['n_samples']} samples)  target <= 1 s")
-    print(f"{n} samples, white noise:          {t_noise:.2f} s ({rn.verdict}, embedding dim {rn.embedding_dimension})")
+    print(f"{n} samples, white noise:          {t_noise:.2f} s wall, {cpu_noise:.2f} s CPU ({rn.verdict}, embedding dim {rn.embedding_dimension})")
     print(f"peak traced memory of one analysis: {peak / 2**20:.0f} MiB "
           f"(an N x N float64 matrix at N = {n}: {8 * n * n / 2**30:.1f} GiB)")
     print(f"neighbour search, {len(sub)} points: brute force O(N^2) {t_brute * 1e3:.0f} ms, KD-tree "
           f"{t_tree * 1e3:.1f} ms -> {t_brute / t_tree:.0f}x; brute force scaled to the "
           f"{n // 6} decimated points: {t_brute * scale:.0f} s -> analysis is {t_brute * scale / t_lorenz:.0f}x faster")
     del n_dm
+    live_update()
+
+
+def live_update(window_s: float = 120.0, rate_hz: float = 200.0) -> None:
+    """CPU time of one MeasuredChaosCore.update (source:=measured): the midspan (x, y) of the drill
+    string at 55 rpm, 30 dB sensor noise, a full window."""
+    from drillstring_analysis.data_chaos.measured import MeasuredChaosCore, MeasuredSettings
+    from drillstring_sim import integrator
+    from drillstring_sim.config import ModelConfig
+    from drillstring_sim.dynamics import ModalSystem
+    system = ModalSystem.from_config(ModelConfig())
+    settle = integrator.simulate(system, 55.0, revolutions=2000, sampling="none")
+    run = integrator.simulate(system, 55.0, duration_s=window_s, state=settle.final, sampling="rate",
+                              sample_rate_hz=rate_hz)
+    xy = run.points["midspan_displacement"]
+    xy = xy + np.random.default_rng(0).normal(size=xy.shape) * xy.std(axis=0) * 10 ** (-1.5)
+    core = MeasuredChaosCore(MeasuredSettings(window_s=window_s, fields=("x", "y")))
+    for t, v in zip(run.t, xy):
+        core.feed(t, v)
+    cpu = []
+    for _ in range(3):
+        v = core.update()
+        cpu.append(v.cpu_time_s)
+    print(f"live update (source:=measured), {window_s:g} s window at {rate_hz:g} Hz, 2 channels, 55 rpm: "
+          f"{v.verdict}, CPU {min(cpu):.3f}-{max(cpu):.3f} s per update (target <= 0.3 s on one core)")
 
 
 def _data_point(job):

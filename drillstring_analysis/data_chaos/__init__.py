@@ -40,7 +40,8 @@ T (nats per cycle):
   small gain, are never called noise: that is heavy noise on a deterministic signal, or the
   5 % chance of a noise series -- both "undetermined");
 * ``chaotic``: nonlinear determinism (rank 0 and gain >= 0.1) and a positive exponent (a scaling
-  region at m, lambda T >= 0.1 and the whole range > 0), and at least three of the four
+  region in at least half of the divergence curves, lambda T >= 0.1 and the whole range > 0),
+  and at least three of the four
   indicators (determinism, Cao deterministic, positive exponent, K > 0.5) agree;
 * ``undetermined`` otherwise, e.g. determinism without a clean scaling region (heavy noise on a
   chaotic signal) -- ``reasons`` lists every indicator so an operator sees why.

@@ -170,14 +170,15 @@ def _divergence_curves(x, dt, delays, m, theiler, horizon, settings) -> list:
 def _combine_slopes(curves, m) -> tuple[float, tuple[float, float], bool]:
     """lambda = median slope of the Rosenstein curves (the embedding dimensions), the range is
     min..max over every curve (dimensions and Kantz radii); only curves with a scaling region
-    count, unless none has one.  ``region``: the Rosenstein curve at m has one."""
+    count, unless none has one.  ``region``: at least half of all the curves (dimensions and
+    radii) have one -- a single curve's fit is too fragile a vote for weak chaos."""
     usable = [c for c in curves if c.has_region and np.isfinite(c.slope)] or \
              [c for c in curves if np.isfinite(c.slope)]
     if not usable:
         return float("nan"), (float("nan"), float("nan")), False
     slopes = [c.slope for c in usable]
     point = [c.slope for c in usable if c.method == "rosenstein"] or slopes
-    region = any(c.has_region for c in curves if c.method == "rosenstein" and c.dimension == m)
+    region = 2 * sum(c.has_region for c in curves) >= len(curves)
     return float(np.median(point)), (float(np.min(slopes)), float(np.max(slopes))), region
 
 
