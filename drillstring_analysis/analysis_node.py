@@ -73,21 +73,15 @@ class AnalysisNode(Node):
         self.pub_forecast_lyapunov = self.create_publisher(Float64, "/drillstring/forecast_lyapunov", latched)
         self.pub_poincare = self.create_publisher(PointStamped, "/drillstring/poincare", STREAM_QOS)
         self.pub_diagnostics = self.create_publisher(DiagnosticArray, "/diagnostics", 10)
-<<<<<<< HEAD
-        self.create_subscription(String, "/drillstring/model", self._on_model, latched)
-        self.create_subscription(JointState, "/drillstring/modal_state", self._on_modal, stream)
-        self.lateral_sub = None
-        self._follow_section_source()
-=======
         self.source = p["source"]
         self.measured = None if self.source == "model" else self._wire_measured(p)
+        self.lateral_sub = None
         if self.source != "measured":
             self.create_subscription(String, "/drillstring/model", self._on_model, latched)
             self.create_subscription(JointState, "/drillstring/modal_state", self._on_modal, stream)
-            self.create_subscription(JointState, "/drillstring/lateral_state", self._on_lateral, stream)
+            self._follow_section_source()
             self.create_timer(FORECAST_POLL_PERIOD_S, lambda: self._publish(self.core.poll()))
             self.get_logger().info(f"waiting for /drillstring/model; forecast worker: {p['forecast_worker']}")
->>>>>>> datachaos
         self.create_subscription(Clock, "/clock", self._on_clock, 10)
         self.add_on_set_parameters_callback(self._validate)
         self.add_post_set_parameters_callback(self._apply)
@@ -132,7 +126,7 @@ class AnalysisNode(Node):
 
     def _follow_section_source(self) -> None:
         """Subscribe /drillstring/lateral_state only while the section is taken from it."""
-        wanted = self.core.settings.section_source == "lateral"
+        wanted = self.source != "measured" and self.core.settings.section_source == "lateral"
         if wanted and self.lateral_sub is None:
             self.lateral_sub = self.create_subscription(JointState, "/drillstring/lateral_state",
                                                         self._on_lateral, ros_support.RELIABLE_STREAM_QOS)
