@@ -1,7 +1,7 @@
 """Benchmark of the compiled modal integrator (not a test; prints a table and a verdict).
 
-    PYTHONPATH=. python bench/integrator.py                  # the full benchmark (~1-2 min)
-    PYTHONPATH=. python bench/integrator.py --revolutions 200 --scipy-revolutions 5   # quick
+    python bench/integrator.py                  # the full benchmark (~1-2 min)
+    python bench/integrator.py --revolutions 200 --scipy-revolutions 5   # quick
 
 Measured in one run:
 
@@ -33,17 +33,17 @@ import argparse
 import math
 import sys
 import time
-from pathlib import Path
 
 import numpy as np
 import scipy.integrate
 from numba import njit
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+import _common  # noqa: F401,E402  (puts this checkout on sys.path)
 
 from drillstring_sim import forces, integrator  # noqa: E402
 from drillstring_sim.config import ModelConfig  # noqa: E402
 from drillstring_sim.dynamics import ModalSystem, modal_rhs  # noqa: E402
+from rk4 import rk4_run  # noqa: E402
 
 TARGET_REAL_TIME_FACTOR = 1000.0
 TARGET_SPEEDUP_OVER_SCIPY = 100.0
@@ -129,19 +129,18 @@ def numpy_rhs_agreement(system: ModalSystem, omega: float, samples: int = 20) ->
     for _ in range(samples):
         z = np.concatenate([rng.normal(scale=0.5, size=2 * system.n_modes), [rng.uniform(0, 6.3)]])
         ref = np.zeros_like(z)
-        modal_rhs(z, omega, flags, system.omega2, system.damping, system.midspan_map,
-                  system.stabilizer_maps, system.params, ref)
+        modal_rhs(z, omega, flags, system.arrays, ref)
         worst = max(worst, float(np.abs(rhs(0.0, z) - ref).max() / np.abs(ref).max()))
     return worst
 
 
 # --- timing -------------------------------------------------------------------------------------
 @njit(cache=False)
-def _rhs_loop(z, omega, flags, omega2, damping, mid, stab, p, out, calls):
+def _rhs_loop(z, omega, flags, system, out, calls):
     total = 0.0
     for k in range(calls):
         z[0] += 1e-12                       # defeat hoisting of the call
-        modal_rhs(z, omega, flags, omega2, damping, mid, stab, p, out)
+        modal_rhs(z, omega, flags, system, out)
         total += out[0]
     return total
 
@@ -151,8 +150,7 @@ def rhs_microseconds(system: ModalSystem, omega: float, calls: int) -> float:
     state = integrator.new_state(system)
     integrator.simulate(system, 40.0, revolutions=SETTLE_REVOLUTIONS, state=state, sampling="none")
     z, out = state.z.copy(), np.zeros(system.state_size)
-    args = (omega, state.flags.copy(), system.omega2, system.damping, system.midspan_map,
-            system.stabilizer_maps, system.params, out)
+    args = (omega, state.flags.copy(), system.arrays, out)
     _rhs_loop(z, *args, 10)                 # compile
     start = time.perf_counter()
     _rhs_loop(z, *args, calls)
@@ -165,12 +163,6 @@ def time_adaptive(system: ModalSystem, rpm: float, revolutions: float) -> dict:
     result = integrator.simulate(system, rpm, revolutions=revolutions, sampling="none")
     wall = time.perf_counter() - start
     return {"wall_s": wall, "sim_s": result.sim_time_s, **result.stats}
-
-
-def rk4_run(system, z, t, steps, h, omega):
-    work = [np.zeros_like(z) for _ in range(5)]
-    return integrator.rk4_kernel(z, t, steps, h, omega, system.omega2, system.damping, system.midspan_map,
-                                 system.stabilizer_maps, system.params, *work)
 
 
 def time_rk4(system: ModalSystem, rpm: float, revolutions: float, steps_per_revolution: int) -> dict:

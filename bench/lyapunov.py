@@ -1,8 +1,8 @@
 """Benchmark of the Lyapunov-exponent pipeline of the drill-collar model.
 
-    PYTHONPATH=. python bench/lyapunov.py                     # everything (~1-2 min on 2 cores)
-    PYTHONPATH=. python bench/lyapunov.py --skip-sweep        # (a) and (c) only
-    PYTHONPATH=. python bench/lyapunov.py --sweep-values 9    # a 9-value subset of the sweep
+    python bench/lyapunov.py                     # everything (~1-2 min on 2 cores)
+    python bench/lyapunov.py --skip-sweep        # (a) and (c) only
+    python bench/lyapunov.py --sweep-values 9    # a 9-value subset of the sweep
 
 Measured in one run, after a warm-up that loads (or compiles, ~20 s the first time) the
 numba kernels:
@@ -33,7 +33,7 @@ from pathlib import Path
 
 import numpy as np
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+import _common  # noqa: F401,E402  (puts this checkout on sys.path)
 
 from drillstring_analysis.bifurcation import SweepSpec, default_workers, parse_range, run_sweep  # noqa: E402
 from drillstring_analysis.drillstring_flow import DrillstringTangentFlow  # noqa: E402
@@ -120,8 +120,7 @@ class ScipyVariational:
     def __call__(self, t, y):
         s = self.system
         z, eta = y[:self.n_state], y[self.n_state:]
-        modal_rhs(z, self.omega, self.flags, s.omega2, s.damping, s.midspan_map, s.stabilizer_maps,
-                  s.params, self.out)
+        modal_rhs(z, self.omega, self.flags, s.arrays, self.out)
         self.evaluations += 1
         return np.concatenate([self.out, modal_jacobian(s, z, self.omega, self.flags) @ eta])
 

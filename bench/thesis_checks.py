@@ -1,9 +1,9 @@
 """Checks of the model against the thesis's Lyapunov/bifurcation results (not a test suite:
 its output goes into the closing note).
 
-    PYTHONPATH=. python bench/thesis_checks.py                       # all parts (long: ~10-20 min)
-    PYTHONPATH=. python bench/thesis_checks.py --part points --part tables
-    PYTHONPATH=. python bench/thesis_checks.py --part modes --all-modes --json-out modes.json
+    python bench/thesis_checks.py                       # all parts (long: ~10-20 min)
+    python bench/thesis_checks.py --part points --part tables
+    python bench/thesis_checks.py --part modes --all-modes --json-out modes.json
 
 Parts (``--part``, repeatable or comma-separated; default all):
 
@@ -36,7 +36,7 @@ from pathlib import Path
 
 import numpy as np
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+import _common  # noqa: F401,E402  (puts this checkout on sys.path)
 
 from drillstring_analysis import poincare  # noqa: E402
 from drillstring_analysis.bifurcation import SweepSpec, default_workers, parse_range, run_sweep  # noqa: E402

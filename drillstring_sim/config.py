@@ -134,6 +134,23 @@ class ModelConfig:
         return ModelConfig.from_dict({**self.to_dict(), **changes})
 
 
+#: Fields that do not enter the modal basis (frequencies and shapes): the force laws, the
+#: structural damping (recomputed from the frequencies) and the time integration.  Every other
+#: field is a basis field: changing it means a new eigenproblem (ModalSystem.with_config).
+FORCE_AND_NUMERICS_FIELDS = (
+    "rayleigh_alpha", "rayleigh_beta", "imbalance", "imbalance_mass", "eccentricity", "drag",
+    "mud_density", "drag_coefficient", "drag_law", "stabilizer_damping", "contact", "clearance",
+    "wellbore_stiffness", "friction", "friction_coefficient", "friction_velocity",
+    "friction_whirl_scale", "friction_slip_scale", "stabilizer_radius", "rtol", "atol",
+    "max_step_fraction", "steps_per_revolution")
+
+
+def basis_changes(a: ModelConfig, b: ModelConfig) -> list[str]:
+    """The basis fields (all but FORCE_AND_NUMERICS_FIELDS) in which a and b differ."""
+    return [f.name for f in fields(ModelConfig)
+            if f.name not in FORCE_AND_NUMERICS_FIELDS and getattr(a, f.name) != getattr(b, f.name)]
+
+
 def annulus_area(outer_diameter: float, inner_diameter: float) -> float:
     """Area of a hollow circle [m^2]."""
     return math.pi / 4.0 * (outer_diameter ** 2 - inner_diameter ** 2)

@@ -34,6 +34,12 @@ from .config import ModelConfig
 #: Floating-point licences for the compiled kernels: reassociation and fused multiply-add
 #: let loops vectorise; NaN/Inf semantics are kept (no "nnan"/"ninf") so divergence checks work.
 FASTMATH = {"reassoc", "contract", "arcp", "nsz"}
+#: Options of every compiled function: cached, GIL released (a sim node and a forecast worker
+#: integrate in two threads of one process), numpy's division semantics (no ZeroDivisionError
+#: branch per division: a division by zero gives inf/nan, which the integrator rejects).
+JIT = {"cache": True, "nogil": True, "fastmath": FASTMATH, "error_model": "numpy"}
+#: The same, inlined into the caller at numba-IR level (small hot helpers).
+JIT_INLINE = {**JIT, "inline": "always"}
 
 # Indices into the packed parameter vector.
 P_IMBALANCE = 0        # m_e e0 [kg m]; 0 when the imbalance is off
@@ -66,21 +72,21 @@ def force_parameters(cfg: ModelConfig) -> np.ndarray:
     return p
 
 
-@njit(cache=True, inline="always", fastmath=FASTMATH)
+@njit(**JIT_INLINE)
 def norm2(x, y):
     """sqrt(x^2 + y^2): displacements and velocities here are far from overflow, so the plain
     square root replaces math.hypot, which is several times slower in the hot loop."""
     return math.sqrt(x * x + y * y)
 
 
-@njit(cache=True, inline="always", fastmath=FASTMATH)
+@njit(**JIT_INLINE)
 def imbalance_force(theta, omega, p):
     """m_e e0 Omega^2 (cos theta, sin theta) [N]."""
     amp = p[P_IMBALANCE] * omega * omega
     return amp * math.cos(theta), amp * math.sin(theta)
 
 
-@njit(cache=True, inline="always", fastmath=FASTMATH)
+@njit(**JIT_INLINE)
 def drag_force(ux, uy, vx, vy, p):
     """Quadratic mud drag at midspan [N]."""
     c = p[P_DRAG]
@@ -90,7 +96,7 @@ def drag_force(ux, uy, vx, vy, p):
     return -c * scale * vx, -c * scale * vy
 
 
-@njit(cache=True, inline="always", fastmath=FASTMATH)
+@njit(**JIT_INLINE)
 def midspan_force(ux, uy, vx, vy, theta, omega, p):
     """Imbalance plus drag at the midspan node [N]."""
     ex, ey = imbalance_force(theta, omega, p)
@@ -98,7 +104,7 @@ def midspan_force(ux, uy, vx, vy, theta, omega, p):
     return ex + dx, ey + dy
 
 
-@njit(cache=True, inline="always", fastmath=FASTMATH)
+@njit(**JIT_INLINE)
 def friction_argument(ux, uy, vx, vy, omega, p):
     """(q / q_s) whose tanh signs the friction: whirl speed or slip velocity over its scale."""
     r2 = ux * ux + uy * uy
@@ -108,22 +114,19 @@ def friction_argument(ux, uy, vx, vy, omega, p):
     return cross / r2 / p[P_FRICTION_SCALE]
 
 
-@njit(cache=True, inline="always", fastmath=FASTMATH)
-def stabilizer_force(ux, uy, vx, vy, omega, in_contact, p):
-    """Damper, wellbore contact spring and friction at one stabilizer [N].
+@njit(**JIT_INLINE)
+def contact_force(ux, uy, vx, vy, omega, p):
+    """Wellbore contact force [N] at one stabilizer in contact: radial spring plus friction.
 
-    ``in_contact`` comes from the integrator's event logic; the spring is evaluated on its
-    smooth extension (it may be marginally negative at the located crossing).
+    The spring is evaluated on its smooth extension (it may be marginally negative at a
+    located crossing, where r is a rounding error below s0).
     """
-    c = p[P_STAB_DAMPING]
-    fx, fy = -c * vx, -c * vy
     kb = p[P_WELL_STIFFNESS]
-    if not in_contact or kb == 0.0:
-        return fx, fy
+    if kb == 0.0:
+        return 0.0, 0.0
     r = norm2(ux, uy)
     spring = kb * (1.0 - p[P_CLEARANCE] / r)          # F_normal / r
-    fx -= spring * ux
-    fy -= spring * uy
+    fx, fy = -spring * ux, -spring * uy
     mu = p[P_FRICTION]
     if mu != 0.0:
         # F_t = -mu F_n sign(q) e_t with e_t = (-uy, ux) / r.
@@ -133,7 +136,22 @@ def stabilizer_force(ux, uy, vx, vy, omega, in_contact, p):
     return fx, fy
 
 
-@njit(cache=True, fastmath=FASTMATH)
+@njit(**JIT_INLINE)
+def stabilizer_force(ux, uy, vx, vy, omega, in_contact, p):
+    """Damper, and while ``in_contact`` the wellbore contact force, at one stabilizer [N].
+
+    ``in_contact`` is the integrator's located contact state (see :func:`is_in_contact`).
+    """
+    c = p[P_STAB_DAMPING]
+    fx, fy = -c * vx, -c * vy
+    if in_contact:
+        cx, cy = contact_force(ux, uy, vx, vy, omega, p)
+        fx += cx
+        fy += cy
+    return fx, fy
+
+
+@njit(**JIT)
 def midspan_jacobian(ux, uy, vx, vy, p, du, dv):
     """dF/du and dF/dv (2x2, written into ``du``, ``dv``) of the midspan force."""
     du[:] = 0.0
@@ -156,7 +174,7 @@ def midspan_jacobian(ux, uy, vx, vy, p, du, dv):
         dv[1, 1] = -c * (speed + vy * vy / speed)
 
 
-@njit(cache=True, fastmath=FASTMATH)
+@njit(**JIT)
 def stabilizer_jacobian(ux, uy, vx, vy, omega, in_contact, p, du, dv):
     """dF/du and dF/dv (2x2) of the stabilizer force."""
     du[:] = 0.0
@@ -205,15 +223,24 @@ def stabilizer_jacobian(ux, uy, vx, vy, omega, in_contact, p, du, dv):
     dv[1, 1] += -ux * da_vy
 
 
-@njit(cache=True, inline="always", fastmath=FASTMATH)
+@njit(**JIT_INLINE)
 def contact_gap(ux, uy, p):
-    """r - s0 [m]: positive while the stabilizer presses into the wellbore."""
-    return norm2(ux, uy) - p[P_CLEARANCE]
+    """r - s0 [m]: positive while the stabilizer presses into the wellbore (scalars or arrays)."""
+    return np.sqrt(ux * ux + uy * uy) - p[P_CLEARANCE]
+
+
+@njit(**JIT_INLINE)
+def is_in_contact(flag, ux, uy, p):
+    """The contact state of a stabilizer: its located flag (1/0), or, for flag -1, r > s0
+    with contact switched on (plain fixed-step integrators read contact off the state)."""
+    if flag >= 0:
+        return flag == 1
+    return p[P_WELL_STIFFNESS] > 0.0 and contact_gap(ux, uy, p) > 0.0
 
 
 def contact_energy(ux: float, uy: float, in_contact: bool, p: np.ndarray) -> float:
     """Potential energy in one stabilizer's contact spring [J]."""
     if not in_contact or p[P_WELL_STIFFNESS] == 0.0:
         return 0.0
-    gap = norm2(ux, uy) - p[P_CLEARANCE]
+    gap = contact_gap(ux, uy, p)
     return 0.5 * p[P_WELL_STIFFNESS] * gap * gap

@@ -36,8 +36,7 @@ from typing import Sequence
 
 import numpy as np
 
-from . import cli
-from . import integrator
+from . import cli, forces, integrator
 from .config import ModelConfig
 from .dynamics import ModalSystem
 
@@ -154,19 +153,18 @@ def run_full(cfg: ModelConfig, rpm: float, seconds: float, args: argparse.Namesp
     wall = time.perf_counter() - wall0
     stats: dict[str, float | None] = {"steps": None, "rejected_steps": None, "contact_events": None,
                                       "rhs_evaluations": None}
+    params = forces.force_parameters(cfg)
     for name in ("upper", "lower"):
-        radius = np.hypot(*points[f"{name}_stabilizer_displacement"].T)
-        stats[f"contact_fraction_{name}"] = float(np.mean(radius > cfg.clearance)) if len(radius) else 0.0
+        ux, uy = points[f"{name}_stabilizer_displacement"].T
+        in_contact = forces.contact_gap(ux, uy, params) > 0.0
+        stats[f"contact_fraction_{name}"] = float(np.mean(in_contact)) if len(in_contact) else 0.0
     return Run(t, states, points, "physical", seconds, wall, stats)
 
 
 # --- summary ----------------------------------------------------------------------------------
 def steady_amplitude(displacement: np.ndarray) -> float | None:
     """Largest radial displacement [m] over the last STEADY_FRACTION of the samples."""
-    if len(displacement) == 0:
-        return None
-    start = int(len(displacement) * (1.0 - STEADY_FRACTION))
-    return float(np.max(np.hypot(displacement[start:, 0], displacement[start:, 1])))
+    return integrator.radial_amplitude(displacement, STEADY_FRACTION)
 
 
 def summarize(run: Run, rpm: float, cfg: ModelConfig) -> dict:
