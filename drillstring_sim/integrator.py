@@ -182,7 +182,9 @@ class Stepper:
     def __init__(self, system: ModalSystem, rpm: float, state: IntegratorState | None = None):
         state = new_state(system) if state is None else state
         self._rpm = check_rpm(rpm)
-        self._clock = np.array([float(state.t), float(state.h), float(state.t)])
+        self._clock = np.zeros(kernel.N_CLOCK)
+        self._clock[kernel.CLOCK_T], self._clock[kernel.CLOCK_H] = float(state.t), float(state.h)
+        self._clock[kernel.CLOCK_ERR_OLD] = kernel.ERR_OLD_START
         self._flags = np.array(state.flags, dtype=np.int64)
         self._stats = np.array(state.stats, dtype=float)
         self._bind(system, np.array(state.z, dtype=float))
@@ -233,6 +235,7 @@ class Stepper:
             raise ValueError(f"state: expected {self._nz} values, got {len(z)}")
         self._y[:self._nz] = z
         self._flags[:] = self.system.contact_flags(self._y) if flags is None else flags
+        self._clock[kernel.CLOCK_ERR_OLD] = kernel.ERR_OLD_START
         if t is not None:
             self._clock[kernel.CLOCK_T] = float(t)
             self._resync_samples()
@@ -269,7 +272,7 @@ class Stepper:
             if rate_hz is None or not (math.isfinite(rate_hz) and rate_hz > 0):
                 raise ValueError(f"sample_rate_hz: must be > 0, got {rate_hz!r}")
             self._sample_dt = 1.0 / rate_hz
-            self._clock[kernel.CLOCK_T_NEXT] = self.t
+            self._set_grid(self.t)
         elif mode == "revolution":
             if not math.isfinite(phase_rad):
                 raise ValueError(f"phase_rad: must be finite, got {phase_rad!r}")
@@ -284,13 +287,19 @@ class Stepper:
         ahead = (phase - self._y[self._nz - 1]) % TWO_PI
         if ahead < 1e-12 and self._clock[kernel.CLOCK_T_NEXT] > self.t:
             ahead = TWO_PI                      # this passage was sampled already
-        self._clock[kernel.CLOCK_T_NEXT] = self.t + ahead / omega
+        self._set_grid(self.t + ahead / omega)
+
+    def _set_grid(self, t_first: float, index: int = 0) -> None:
+        """Samples at t_first + k * sample_dt from k = index on."""
+        self._clock[kernel.CLOCK_ORIGIN], self._clock[kernel.CLOCK_INDEX] = t_first, float(index)
+        self._clock[kernel.CLOCK_T_NEXT] = t_first + index * self._sample_dt
 
     def _resync_samples(self) -> None:
         """Move the next sample time past now after time passed without a buffer."""
         t, t_next = self.t, self._clock[kernel.CLOCK_T_NEXT]
         if self._mode == SAMPLE_RATE and t_next <= t:
-            self._clock[kernel.CLOCK_T_NEXT] = t_next + (math.floor((t - t_next) / self._sample_dt) + 1) * self._sample_dt
+            origin = self._clock[kernel.CLOCK_ORIGIN]
+            self._set_grid(origin, math.floor((t - origin) / self._sample_dt) + 1)
         elif self._mode == SAMPLE_REVOLUTION:
             self._clock[kernel.CLOCK_T_NEXT] = t
             self._schedule_revolution(self._phase)

@@ -62,9 +62,13 @@ STATUS_STEP_TOO_SMALL = 3
 # Statistics vector (Trajectory.stats) indices: counts, and seconds in contact per stabilizer.
 ST_STEPS, ST_REJECTED, ST_EVENTS, ST_RHS, ST_CONTACT_UPPER, ST_CONTACT_LOWER = range(6)
 N_STATS = 6
-# Clock vector (Trajectory.clock): time [s], next trial step [s] (0 = choose), next sample time [s].
-CLOCK_T, CLOCK_H, CLOCK_T_NEXT = range(3)
-N_CLOCK = 3
+# Clock vector (Trajectory.clock): time [s], next trial step [s] (0 = choose), the previous
+# accepted step's error norm (step-size controller memory), and the sample grid: next sample
+# time [s] = origin [s] + index * SamplePlan.dt (computed, not accumulated: exact sample times).
+CLOCK_T, CLOCK_H, CLOCK_ERR_OLD, CLOCK_T_NEXT, CLOCK_ORIGIN, CLOCK_INDEX = range(6)
+N_CLOCK = 6
+#: Controller memory after a (re)start.
+ERR_OLD_START = 1e-4
 
 #: omega [rad/s], rtol [-], atol [modal units], h_max [s], h_contact [s] (first step after a
 #: contact change), gap_tol [m] (hysteresis of the contact boundary).
@@ -336,9 +340,9 @@ def integrate_kernel(system, control, trajectory, t_end, plan, samples, work):
     """Advance the trajectory from its clock time to t_end [s] in place; returns a STATUS_*.
 
     Sampling (plan.mode): SAMPLE_STEPS stores every accepted step; SAMPLE_RATE stores the
-    dense output at clock[T_NEXT], + plan.dt, ...; SAMPLE_REVOLUTION the same with plan.dt one
-    revolution, clock[T_NEXT] being when the spindle angle next passes the section phase (the
-    caller computes it for the current, constant omega).  Returns STATUS_BUFFER_FULL when the
+    dense output at clock[ORIGIN] + k plan.dt from k = clock[INDEX] on; SAMPLE_REVOLUTION the same
+    with plan.dt one revolution, the origin being when the spindle angle next passes the section
+    phase (the caller computes it for the current, constant omega).  Returns STATUS_BUFFER_FULL when the
     samples buffer is full before t_end (call again with room to continue).
     """
     y, flags, clock, stats = trajectory.y, trajectory.flags, trajectory.clock, trajectory.stats
@@ -350,11 +354,11 @@ def integrate_kernel(system, control, trajectory, t_end, plan, samples, work):
     ntan = (y.size - nz) // (2 * n)
     mode, sample_dt = plan.mode, plan.dt
     capacity = samples.t.size
-    t, t_next = clock[CLOCK_T], clock[CLOCK_T_NEXT]
+    t, t_next, index = clock[CLOCK_T], clock[CLOCK_T_NEXT], clock[CLOCK_INDEX]
     h = clock[CLOCK_H] if clock[CLOCK_H] > 0.0 else h_contact
+    err_old = clock[CLOCK_ERR_OLD]
     status = STATUS_DONE
     _rhs(system, omega, flags, y, ntan, st, 0, work)
-    err_old = 1e-4
     while t < t_end:
         if mode != SAMPLE_NONE and samples.count[0] >= capacity:
             status = STATUS_BUFFER_FULL
@@ -420,7 +424,8 @@ def integrate_kernel(system, control, trajectory, t_end, plan, samples, work):
             while t_next <= t_new and samples.count[0] < capacity:
                 _dense(y, work.ynew, st, h_step, (t_next - t) / h_step, work.zd)
                 _store(samples, t_next, work.zd, flags, nz)
-                t_next += sample_dt
+                index += 1.0
+                t_next = clock[CLOCK_ORIGIN] + index * sample_dt
         for s in range(N_STABILIZERS):
             if flags[s] == 1:
                 stats[ST_CONTACT_UPPER + s] += h_step
@@ -432,7 +437,7 @@ def integrate_kernel(system, control, trajectory, t_end, plan, samples, work):
             flags[which] = 1 - flags[which]
             stats[ST_EVENTS] += 1
             _rhs(system, omega, flags, y, ntan, st, 0, work)
-            err_old = 1e-4
+            err_old = ERR_OLD_START
             h = min(h_step, h_contact) if h_step > 0.0 else h_contact
         if mode == SAMPLE_STEPS:
             # After the flag switch: the sample carries the contact state the next step uses.
@@ -446,5 +451,6 @@ def integrate_kernel(system, control, trajectory, t_end, plan, samples, work):
         fac = SAFETY * err_c ** (-0.2 + 0.75 * PI_BETA) * err_old ** PI_BETA
         h = h_step * min(FAC_MAX, max(FAC_MIN, fac))
         err_old = max(err, 1e-4)
-    clock[CLOCK_T], clock[CLOCK_H], clock[CLOCK_T_NEXT] = t, h, t_next
+    clock[CLOCK_T], clock[CLOCK_H], clock[CLOCK_ERR_OLD] = t, h, err_old
+    clock[CLOCK_T_NEXT], clock[CLOCK_INDEX] = t_next, index
     return status

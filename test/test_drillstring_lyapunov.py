@@ -98,8 +98,7 @@ def test_modal_jacobian_matches_finite_differences(contact, friction_velocity, d
     out = np.zeros(system.state_size)
 
     def rhs(zz):
-        modal_rhs(zz, omega, flags, system.omega2, system.damping, system.midspan_map,
-                  system.stabilizer_maps, system.params, out)
+        modal_rhs(zz, omega, flags, system.arrays, out)
         return out[:2 * n].copy()
 
     y_scale, v_scale = np.max(np.abs(z[:n])), np.max(np.abs(z[n:2 * n]))

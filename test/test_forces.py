@@ -9,7 +9,7 @@ import pytest
 
 from drillstring_sim import forces, integrator
 from drillstring_sim.config import ModelConfig
-from drillstring_sim.dynamics import ModalSystem, modal_jacobian, modal_rhs
+from drillstring_sim.dynamics import KernelSystem, ModalSystem, modal_jacobian, modal_rhs
 
 CFG = ModelConfig()
 P = forces.force_parameters(CFG)
@@ -102,13 +102,12 @@ def test_contact_spring_is_kb_times_penetration_radially_inward():
 def stabilizer_only_rhs(ux, uy, vx, vy, flag, p):
     """modal_rhs with identity maps at the upper stabilizer: returns its force [N] (flag logic)."""
     n = 2
-    mid = np.zeros((2, n))
-    stab = np.zeros((2, 2, n))
-    stab[0] = np.eye(2)
+    maps = np.zeros((3, 2, n))
+    maps[1] = np.eye(2)
     z = np.array([ux, uy, vx, vy, 0.0])
     out = np.zeros(5)
-    modal_rhs(z, OMEGA_40_RPM, np.array([flag, 0], dtype=np.int64), np.zeros(n), np.zeros(n),
-              mid, stab, p, out)
+    modal_rhs(z, OMEGA_40_RPM, np.array([flag, 0], dtype=np.int64), KernelSystem(np.zeros(n), np.zeros(n), maps, p),
+              out)
     return out[n], out[n + 1]
 
 
@@ -267,8 +266,7 @@ def test_modal_jacobian_matches_finite_differences(friction_velocity, drag_law, 
 
         def rhs(x):
             out = np.zeros(system.state_size)
-            modal_rhs(np.append(x, z[-1]), OMEGA_40_RPM, flags, system.omega2, system.damping,
-                      system.midspan_map, system.stabilizer_maps, system.params, out)
+            modal_rhs(np.append(x, z[-1]), OMEGA_40_RPM, flags, system.arrays, out)
             return out[:2 * n]
 
         scales = np.maximum(np.abs(z[:2 * n]), 1.0)

@@ -65,8 +65,7 @@ def dop853_reference(system, omega, z0, t0, t_end, t_eval):
 
     def rhs(t, z):
         out = np.empty_like(z)
-        modal_rhs(z, omega, flags, system.omega2, system.damping, system.midspan_map,
-                  system.stabilizer_maps, system.params, out)
+        modal_rhs(z, omega, flags, system.arrays, out)
         return out
 
     def gap_event(s, entering):
@@ -255,23 +254,6 @@ def steady_amplitudes_adaptive(cfg):
     return amplitudes(result)
 
 
-def steady_amplitudes_rk4(system, steps_per_revolution, revolutions=STEADY_REVOLUTIONS, last=6):
-    """Plain fixed-step RK4 (contact read off the state); amplitudes over the last revolutions,
-    sampled at every step."""
-    z = system.initial_state()
-    h = PERIOD / steps_per_revolution
-    work = [np.zeros_like(z) for _ in range(5)]
-    args = (h, OMEGA, system.omega2, system.damping, system.midspan_map, system.stabilizer_maps,
-            system.params, *work)
-    t = integrator.rk4_kernel(z, 0.0, steps_per_revolution * (revolutions - last), *args)
-    samples = []
-    for _ in range(steps_per_revolution * last):
-        t = integrator.rk4_kernel(z, t, 1, *args)
-        samples.append(z.copy())
-    points = system.points(np.array(samples))
-    return np.array([np.hypot(*points[name].T).max() for name in DISPLACEMENTS])
-
-
 def assert_converged(coarse, fine, clearance):
     assert np.all(np.abs(fine / coarse - 1.0) < 1e-3)
     # The stabilizers' penetration r - s0 (3.6e-5 m) is the sensitive part; hold it to 0.1 % too.
@@ -288,14 +270,39 @@ def test_halving_the_adaptive_step_changes_the_steady_amplitude_by_less_than_0_1
     assert_converged(coarse, fine, cfg.clearance)
 
 
-def test_halving_the_rk4_step_changes_the_steady_amplitude_by_less_than_0_1_percent():
-    """1000 vs 2000 steps per revolution.  Measured: midspan 1.5e-8, stabilizers 2.3e-7
-    (penetration 1.7e-4); RK4 at 2000 agrees with the adaptive kernel to 4.7e-7."""
+#: The reference's penetration error: DOP853 at rtol 1e-10 agrees with itself at 1e-12 to 1e-11 m.
+PENETRATION_TOLERANCE_M = 1e-6           # catches a 0.01 mm error with a factor 10 margin
+
+
+def test_rolling_contact_penetration_matches_dop853_and_the_contact_force():
+    """In rolling contact at 40 rpm both stabilizers sit about 3.6e-5 m deep in the wall.  The
+    penetration r - s0 itself (not the amplitude, which is the clearance to 0.1 %) agrees with an
+    independent integrator (DOP853, contact located by its own events) to 1e-6 m, and the
+    contact force the Stepper reports is k_b times it, radially inward."""
     system = ModalSystem.from_config(ModelConfig())
-    coarse = steady_amplitudes_rk4(system, 1000)
-    fine = steady_amplitudes_rk4(system, 2000)
-    assert_converged(coarse, fine, system.cfg.clearance)
-    assert np.all(np.abs(fine / steady_amplitudes_adaptive(system.cfg) - 1.0) < 1e-3)
+    state = integrator.new_state(system)
+    integrator.simulate(system, RPM, revolutions=50, state=state, sampling="none")
+    z0, t0 = state.z.copy(), state.t
+    stepper = integrator.Stepper(system, RPM, state)
+    motion = np.zeros((3, 6))
+    penetration, reported = [], []
+    times = t0 + np.linspace(0.0, PERIOD, 41)[1:]
+    for t in times:
+        stepper.advance_to(t)
+        stepper.point_motion(motion)
+        for pt in (1, 2):
+            ux, uy = motion[pt, :2]
+            r = math.hypot(ux, uy)
+            penetration.append(r - system.cfg.clearance)
+            reported.append(-(ux * motion[pt, 4] + uy * motion[pt, 5]) / r / system.cfg.wellbore_stiffness)
+    penetration, reported = np.array(penetration), np.array(reported)
+    reference, changes = dop853_reference(system, OMEGA, z0, t0, times[-1], times)
+    ref_points = system.points(reference)
+    ref_penetration = np.column_stack([np.hypot(*ref_points[f"{s}_stabilizer_displacement"].T)
+                                       for s in ("upper", "lower")]).ravel() - system.cfg.clearance
+    assert changes == 0 and np.all(ref_penetration > 1e-5)
+    assert np.abs(penetration - ref_penetration).max() < PENETRATION_TOLERANCE_M
+    assert np.abs(reported - penetration).max() < 1e-12
 
 
 # --- 5. thesis Fig. 4.2: reduced vs full model ----------------------------------------------------
@@ -472,3 +479,144 @@ def test_step_samples_are_the_accepted_steps():
     assert len(result.t) == result.stats["steps"] > 0
     assert np.all(np.diff(result.t) > 0.0)
     assert result.t[-1] == pytest.approx(5 * PERIOD, rel=1e-14)
+
+
+# --- 10. the Stepper as a solver object -------------------------------------------------------------
+def test_stepper_sampling_into_small_buffers_equals_one_large_buffer():
+    """Rate samples written 7 at a time into one reused buffer are the samples of one big buffer."""
+    system = ModalSystem.from_config(ModelConfig())
+    one = integrator.Stepper(system, 55.0)
+    one.set_sampling("rate", rate_hz=50.0)
+    big = integrator.SampleBuffer(200, system.state_size)
+    assert one.advance_to(2.0, big)
+    chunked = integrator.Stepper(system, 55.0)
+    chunked.set_sampling("rate", rate_hz=50.0)
+    small = integrator.SampleBuffer(7, system.state_size)
+    times, states = [], []
+    while True:
+        small.clear()
+        done = chunked.advance_to(2.0, small)
+        times.append(small.t[:small.count].copy())
+        states.append(small.z[:small.count].copy())
+        if done:
+            break
+    assert big.count >= 100                                  # 50 Hz over 2 s
+    np.testing.assert_array_equal(np.concatenate(times), big.t[:big.count])
+    np.testing.assert_array_equal(np.concatenate(states), big.z[:big.count])
+    assert chunked.steps == one.steps and chunked.rhs_evaluations == one.rhs_evaluations
+
+
+def test_stepper_statistics_and_views():
+    system = ModalSystem.from_config(ModelConfig())
+    stepper = integrator.Stepper(system, 55.0)
+    stepper.advance(1.0)
+    stats = stepper.stats
+    assert stats["steps"] == stepper.steps > 16 and stepper.events == stats["contact_events"] > 0
+    # Every trial step costs 6 evaluations plus one per (re)start: the FSAL count.
+    assert stepper.rhs_evaluations >= 6 * (stepper.steps + stepper.rejected)
+    assert 0.0 < stepper.contact_time[0] < 1.0
+    with pytest.raises(ValueError):
+        stepper.z[0] = 1.0                                  # a read-only view of the live state
+    with pytest.raises(ValueError, match="t: must be finite and >= the current time"):
+        stepper.advance_to(0.5)
+
+
+def test_revolution_sampling_follows_an_rpm_change():
+    """Once per revolution at phase 0 while the spindle goes from 40 to 55 rpm: every sample
+    sits on the phase, one revolution of the speed of its time apart."""
+    system = ModalSystem.from_config(ModelConfig())
+    stepper = integrator.Stepper(system, 40.0)
+    stepper.set_sampling("revolution", phase_rad=0.0)
+    buffer = integrator.SampleBuffer(20, system.state_size)
+    stepper.advance(3.2 * 60.0 / 40.0, buffer)
+    stepper.set_rpm(55.0)
+    stepper.advance(3.5 * 60.0 / 55.0, buffer)
+    t = buffer.t[:buffer.count]
+    assert buffer.count == 7                                # t = 0, 3 at 40 rpm, 3 at 55 rpm
+    wrapped = np.angle(np.exp(1j * buffer.z[:buffer.count, -1]))
+    assert np.abs(wrapped).max() < 1e-9
+    np.testing.assert_allclose(np.diff(t)[:3], 1.5, rtol=1e-12)
+    np.testing.assert_allclose(np.diff(t)[-2:], 60.0 / 55.0, rtol=1e-12)
+
+
+def test_point_motion_is_the_modal_state_mapped_to_the_points():
+    system = ModalSystem.from_config(ModelConfig())
+    stepper = integrator.Stepper(system, RPM)
+    stepper.advance(3.0)
+    motion = stepper.point_motion()
+    points = stepper.points()
+    for row, name in enumerate(("midspan", "upper_stabilizer", "lower_stabilizer")):
+        np.testing.assert_allclose(motion[row, 0:2], points[f"{name}_displacement"], rtol=1e-13)
+        np.testing.assert_allclose(motion[row, 2:4], points[f"{name}_velocity"], rtol=1e-13)
+    assert np.all(motion[0, 4:] == 0.0)                     # no wall at midspan
+    for row in (1, 2):
+        in_contact = stepper.flags[row - 1] == 1
+        assert (np.hypot(*motion[row, 4:]) > 0.0) == in_contact
+
+
+def test_with_config_reuses_the_modes_and_equals_a_fresh_system():
+    system = ModalSystem.from_config(ModelConfig())
+    changes = dict(clearance=0.02, friction_coefficient=0.1, drag_law="printed", rayleigh_beta=0.01, rtol=1e-6)
+    reused = system.with_config(system.cfg.replace(**changes))
+    fresh = ModalSystem.from_config(ModelConfig(**changes))
+    assert reused.model is system.model
+    rng = np.random.default_rng(7)
+    z = np.concatenate([rng.normal(scale=0.05, size=2 * system.n_modes), [0.3]])
+    np.testing.assert_allclose(reused.rhs(z, OMEGA), fresh.rhs(z, OMEGA), rtol=1e-9, atol=1e-9)
+    with pytest.raises(ValueError, match="elements"):
+        system.with_config(system.cfg.replace(elements=12))
+
+
+def test_projection_between_bases():
+    """10 -> 12 modes -> 10 is the identity (the 10 modes are among the 12); onto a finer mesh the
+    midspan and stabilizer displacements carry over to 1e-3 of their size, and a Stepper continues
+    on the new basis."""
+    system = ModalSystem.from_config(ModelConfig())
+    state = integrator.new_state(system)
+    integrator.simulate(system, RPM, revolutions=20, state=state, sampling="none")
+    more = ModalSystem.from_config(ModelConfig(modes=12))
+    there = more.project_state(state.z, system)
+    np.testing.assert_allclose(system.project_state(there, more), state.z, rtol=0, atol=1e-12)
+    finer = ModalSystem.from_config(ModelConfig(elements=14))
+    moved = finer.project_state(state.z, system)
+    for name, xy in system.points(state.z).items():
+        assert np.abs(finer.points(moved)[name] - xy).max() < 1e-3 * np.abs(xy).max(), name
+    stepper = integrator.Stepper(system, RPM, state)
+    stepper.set_system(finer)
+    stepper.advance(1.0)
+    assert stepper.z.shape == (finer.state_size,) and np.all(np.isfinite(stepper.z))
+
+
+# --- 11. simulate's buffers ---------------------------------------------------------------------------
+def test_simulate_over_many_step_buffers_equals_one_buffer(monkeypatch):
+    system = ModalSystem.from_config(ModelConfig())
+    whole = integrator.simulate(system, RPM, revolutions=2, sampling="steps")
+    monkeypatch.setattr(integrator, "STEP_CHUNK", 37)
+    chunked = integrator.simulate(system, RPM, revolutions=2, sampling="steps")
+    assert len(whole.t) > 5 * 37
+    np.testing.assert_array_equal(chunked.t, whole.t)
+    np.testing.assert_array_equal(chunked.states, whole.states)
+    np.testing.assert_array_equal(chunked.contact_flags, whole.contact_flags)
+
+
+def test_max_samples_truncation_is_reported():
+    system = ModalSystem.from_config(ModelConfig())
+    with pytest.warns(RuntimeWarning, match="max_samples = 25"):
+        result = integrator.simulate(system, RPM, duration_s=2.0, sampling="rate", max_samples=25)
+    assert result.truncated and len(result.t) == 25
+    assert result.final.t == pytest.approx(2.0)            # the run itself went to the end
+    full = integrator.simulate(system, RPM, duration_s=2.0, sampling="rate")
+    assert not full.truncated and len(full.t) == 201
+
+
+# --- 12. the other force-law options in the time domain ------------------------------------------
+@pytest.mark.slow
+@pytest.mark.parametrize("changes", [dict(friction_velocity="slip"), dict(drag_law="printed"),
+                                     dict(gravity_tension="exact")])
+def test_other_force_options_match_dop853_from_rest(changes):
+    """The same from-rest comparison as the default (2 revolutions, the first impacts) for each
+    option, at rtol 3e-7: displacements within 1e-6 of the independent integrator's."""
+    system = system_of(rtol=FROM_REST_RTOL, **changes)
+    deviation, result, changes_seen = compare_with_dop853(system, integrator.new_state(system))
+    assert result.stats["contact_events"] == changes_seen >= 1
+    assert max(deviation.values()) < 1e-6
