@@ -11,7 +11,7 @@ import pytest
 
 from drillstring_analysis import poincare
 from drillstring_analysis.drillstring_flow import DrillstringTangentFlow
-from drillstring_analysis.lyapunov_estimator import StreamingLyapunov, lyapunov_spectrum
+from drillstring_analysis.lyapunov_estimator import LyapunovAccumulator, StreamingLyapunov, lyapunov_spectrum
 from drillstring_analysis.operating_point import AnalysisSettings, analyse_point
 from drillstring_sim import forces, integrator
 from drillstring_sim.config import ModelConfig
@@ -207,6 +207,7 @@ def point_55():
     return analyse_point(ModelConfig(), RPM_CHAOTIC, THESIS_SETTINGS)
 
 
+@pytest.mark.slow
 def test_45_rpm_is_period_one_with_negative_exponent(point_45):
     # Measured: lambda_max = -0.466 1/s, Poincare spread 9e-7, one 0.7500 Hz peak.
     assert point_45.max_lyapunov < -0.1
@@ -219,6 +220,7 @@ def test_45_rpm_is_period_one_with_negative_exponent(point_45):
     assert peaks[0]["freq_hz"] == pytest.approx(RPM_PERIODIC / 60.0, abs=0.01)   # 0.75 Hz
 
 
+@pytest.mark.slow
 def test_55_rpm_is_chaotic_with_broad_spectrum(point_45, point_55):
     # Measured: lambda_max = +0.344 1/s, Poincare spread 0.47, breadth 0.196 vs 3.7e-6 at 45 rpm.
     assert point_55.max_lyapunov > 0.1
@@ -230,6 +232,7 @@ def test_55_rpm_is_chaotic_with_broad_spectrum(point_45, point_55):
     assert breadth_55 > 10.0 * breadth_45
 
 
+@pytest.mark.slow
 def test_orthonormality_record_at_55_rpm(point_55, system):
     flow = DrillstringTangentFlow(system, RPM_CHAOTIC)
     res = lyapunov_spectrum(flow, point_55.final_state, t0=0.0, n_intervals=200,
@@ -240,6 +243,7 @@ def test_orthonormality_record_at_55_rpm(point_55, system):
     assert np.all(np.isfinite(res.exponents))
 
 
+@pytest.mark.slow
 def test_full_spectrum_sum_equals_time_average_of_trace(system):
     # All 2N = 20 exponents at 45 rpm: sum lambda_i = (1/T) ln det = (1/T) int tr J dt (Liouville).
     rpm = RPM_PERIODIC
@@ -271,21 +275,51 @@ def test_full_spectrum_sum_equals_time_average_of_trace(system):
 
 def test_kernel_corrects_flags_of_the_sample_where_contact_switches_before_a_step(system):
     # A state clearly out of contact whose upper flag claims contact: the kernel switches the
-    # flag before its first step.  The sample already stored at that time (slot 0, passed in
-    # with n_out=1) must then carry the flags the step used, or a replay from it would
-    # integrate the wrong field (this was the streaming estimator's drift, see below).
+    # flag before its first step.  The sample already stored at that time (slot 0 of the
+    # buffer) must then carry the flags the step used, or a replay from it would integrate
+    # the wrong field (the streaming estimator drifted by 1e-3 over 100 intervals from this).
     z, _ = point_state(system, RPM_CHAOTIC, False, "whirl")
-    state = integrator.new_state(system, z)
-    state.flags[:] = [1, 0]
-    out_t, out_z = np.zeros(64), np.zeros((64, system.state_size))
-    out_f = np.zeros((64, 2), dtype=np.int64)
-    out_t[0], out_z[0], out_f[0] = state.t, state.z, state.flags
-    n_out, _, _ = integrator.advance(system, state, integrator.rpm_to_rad_s(RPM_CHAOTIC), 0.005,
-                                     sample_mode=integrator.SAMPLE_STEPS, out_t=out_t, out_z=out_z,
-                                     out_f=out_f, n_out=1)
-    assert n_out > 1
-    assert out_f[0].tolist() == [0, 0]
-    assert out_f[:n_out].max() == 0
+    stepper = integrator.Stepper(system, RPM_CHAOTIC)
+    stepper.set_state(z, 0.0, np.array([1, 0]))
+    stepper.set_sampling("steps")
+    buffer = integrator.SampleBuffer(64, system.state_size)
+    buffer.t[0], buffer.z[0], buffer.flags[0] = stepper.t, stepper.z, stepper.flags
+    buffer.count = 1
+    stepper.advance(0.005, buffer)
+    assert buffer.count > 1
+    assert buffer.flags[0].tolist() == [0, 0]
+    assert buffer.flags[:buffer.count].max() == 0
+
+
+def test_stream_with_three_vectors_across_an_rpm_change_reproduces_the_batch(system, settled_55):
+    """k = 3 and the spindle going from 55 to 50 rpm after 20 intervals: the streaming estimator,
+    fed every accepted step of the batch and told the new rpm when the batch changed it, gives
+    the batch's three exponents (measured agreement ~1e-12 relative)."""
+    interval, k, switch = interval_s(RPM_CHAOTIC), 3, 20
+    flow = DrillstringTangentFlow(system, RPM_CHAOTIC)
+    flow.record_steps = True
+    x = x0 = flow.pack(settled_55)
+    t0 = t = settled_55.t
+    acc = LyapunovAccumulator(k, t0)
+    Q = np.eye(system.tangent_size)[:, :k]
+    for m in range(1, 41):
+        if m == switch + 1:
+            flow.set_rpm(50.0)
+        x, Y = flow.advance(t, x, Q, t0 + m * interval - t)
+        Q = acc.renormalise(t0 + m * interval, Y)
+        t = t0 + m * interval
+    times, states = np.concatenate(flow.recorded_t), np.vstack(flow.recorded_z)
+    stream_flow = DrillstringTangentFlow(system, RPM_CHAOTIC)
+    stream = StreamingLyapunov(stream_flow, interval=interval, k=k)
+    assert stream.feed(t0, x0)
+    t_switch = t0 + switch * interval
+    for tb, xb in zip(times, states):
+        if tb > t_switch + 1e-12 and stream_flow.rpm != 50.0:
+            stream_flow.set_rpm(50.0)
+        assert stream.feed(tb, xb)
+    assert stream.intervals_done == acc.intervals_done == 40
+    np.testing.assert_allclose(stream.exponents, acc.exponents, rtol=1e-7)
+    assert not np.allclose(acc.exponents[0], acc.history[switch - 1][0], rtol=1e-3)   # the rpm mattered
 
 
 @pytest.fixture(scope="module")
@@ -316,6 +350,7 @@ def test_stream_fed_every_step_reproduces_the_batch(system, settled_55, batch_an
     np.testing.assert_allclose(stream.history_t, batch.history_t, rtol=0, atol=1e-9)
 
 
+@pytest.mark.slow
 def test_stream_fed_at_50_hz_tracks_the_exponent_of_its_trajectory(system, settled_55):
     # A 50-Hz record of a simulate() run (dense output, contact flags per sample) against the
     # same run fed every accepted step.  The latter reproduces the batch estimate along that

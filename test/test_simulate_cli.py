@@ -19,6 +19,10 @@ SHORT_RUN = ["--rpm", "40", "--revolutions", "20"]
 COLUMNS = ["t_s"] + [f"{p}_{q}" for p in ("midspan", "upper_stabilizer", "lower_stabilizer")
                      for q in ("x_m", "y_m", "vx_m_s", "vy_m_s")]
 
+#: Regression value: the steady 40-rpm midspan amplitude of the default 10-mode model as the
+#: integrator gave it when these tests were written (0.070341 m); the full physical model gives
+#: 0.070807 m (test_integrator's Fig. 4.2 test), so 1 % holds both.
+MIDSPAN_40_RPM_M = 0.0703
 
 def run_json(capsys, *args):
     assert simulate_cli.main(["--json", *args]) == 0
@@ -34,20 +38,20 @@ def test_json_summary_is_plausible(capsys):
     assert summary["rpm"] == 40.0
     assert summary["sim_time_s"] == pytest.approx(20 * PERIOD_40_RPM, rel=1e-12)
     # Steady forward whirl: midspan ~70 mm, stabilizers rolling just beyond the 25.4 mm clearance.
-    assert summary["midspan_amplitude_m"] == pytest.approx(0.0703, rel=0.01)
+    assert summary["midspan_amplitude_m"] == pytest.approx(MIDSPAN_40_RPM_M, rel=0.01)
     assert CLEARANCE < summary["stabilizer_amplitude_m"] < CLEARANCE * 1.01
     assert summary["contact_fraction"] == max(summary["contact_fraction_upper"], summary["contact_fraction_lower"])
     assert 0.9 < summary["contact_fraction"] <= 1.0      # in contact from the first revolution on
-    assert summary["steps"] > 20 * 16                     # at least steps_per_revolution per revolution
+    assert summary["rhs_evaluations"] >= 6 * summary["steps"] > 0    # six stages per accepted step
     assert 0.0 < summary["wall_time_s"] < 30.0
-    assert summary["samples"] == 3000                     # 30 s at 100 Hz
+    assert summary["samples"] == 3001                     # 0 to 30 s at 100 Hz, both ends
     assert ModelConfig.from_dict(summary["config"]) == ModelConfig()
 
 
 def test_human_summary(capsys):
     assert simulate_cli.main(SHORT_RUN) == 0
     out = capsys.readouterr().out
-    assert "40 rpm" in out and "midspan 70.3" in out and "contact fraction" in out
+    assert "40 rpm" in out and f"midspan {MIDSPAN_40_RPM_M * 1e3:.1f}" in out and "contact fraction" in out
 
 
 def test_options_reach_the_model(capsys):
@@ -67,10 +71,10 @@ def test_csv_output(tmp_path, capsys):
     with open(path, encoding="utf-8") as handle:
         assert handle.readline().strip().split(",") == COLUMNS
     table = np.loadtxt(path, delimiter=",", skiprows=1)
-    assert table.shape == (3000, 13)
-    np.testing.assert_allclose(table[:, 0], np.arange(3000) / 100.0, atol=1e-9)
+    assert table.shape == (3001, 13)
+    np.testing.assert_allclose(table[:, 0], np.arange(3001) / 100.0, atol=1e-9)
     radius = np.hypot(table[-600:, 1], table[-600:, 2])
-    assert radius.max() == pytest.approx(0.0703, rel=0.01)
+    assert radius.max() == pytest.approx(MIDSPAN_40_RPM_M, rel=0.01)
 
 
 def test_npz_output_and_revolution_sampling(tmp_path, capsys):
