@@ -293,8 +293,10 @@ def steady_response(cfg):
             "contact_fraction": max(result.stats["contact_fraction_upper"], result.stats["contact_fraction_lower"])}
 
 
+@pytest.mark.slow
 def test_steady_response_does_not_depend_on_the_friction_regularisation():
     default = steady_response(CFG)
+    # 0.0703 m: regression value (this model's steady 40-rpm midspan amplitude when written).
     assert default["midspan"] == pytest.approx(0.0703, rel=0.01)          # forward synchronous whirl
     assert 0.0 < default["penetration"] < 1e-4                             # rolling on the wall
     for divisor in (2.0, 4.0):
