@@ -320,14 +320,24 @@ def modal_rhs(z, omega, flags, system, out):
     flags : (2,) int64 contact flags (1/0 located, -1 read off the displacement);
     system : KernelSystem (``ModalSystem.arrays``).
     """
-    omega2, damping, maps = system.omega2, system.damping, system.maps
+    rhs_row(z, omega, flags, system.omega2, system.damping, system.maps, system.p, out.reshape((1, out.size)), 0)
+
+
+@njit(**JIT)
+def rhs_row(z, omega, flags, omega2, damping, maps, p, out, row):
+    """:func:`modal_rhs` into row ``row`` of a 2-D ``out``, from the system's arrays one by one.
+
+    The integration kernel's form: reading a field of a named tuple, or slicing a row, makes
+    numba count a reference atomically, which in the step loop cost more than the arithmetic;
+    plain arrays indexed in place cost nothing.
+    """
     n = omega2.size
-    f0x, f0y, f1x, f1y, f2x, f2y = _point_forces(z, n, omega, flags, maps, system.p)
+    f0x, f0y, f1x, f1y, f2x, f2y = _point_forces(z, n, omega, flags, maps, p)
     for i in range(n):
-        out[i] = z[n + i]
-        out[n + i] = (-damping[i] * z[n + i] - omega2[i] * z[i]
-                      + _load(maps, i, f0x, f0y, f1x, f1y, f2x, f2y))
-    out[2 * n] = omega
+        out[row, i] = z[n + i]
+        out[row, n + i] = (-damping[i] * z[n + i] - omega2[i] * z[i]
+                           + _load(maps, i, f0x, f0y, f1x, f1y, f2x, f2y))
+    out[row, 2 * n] = omega
 
 
 @njit(**JIT)
@@ -343,16 +353,15 @@ def point_jacobians(z, omega, flags, maps, p, du, dv):
 
 
 @njit(**JIT_INLINE)
-def tangent_rhs_into(eta, k, system, du, dv, out, offset):
+def tangent_rhs_into(eta, k, omega2, damping, maps, du, dv, out, row, offset):
     """d(eta)/dt = J eta for k tangent vectors stored flat from ``offset`` (eta[offset + i k + j]
-    is entry i of vector j), written into out[offset:], given the point Jacobians du, dv."""
-    omega2, damping, maps = system.omega2, system.damping, system.maps
+    is entry i of vector j), written into out[row, offset:], given the point Jacobians du, dv."""
     n = omega2.size
     for j in range(k):
         for i in range(n):
-            out[offset + i * k + j] = eta[offset + (n + i) * k + j]
-            out[offset + (n + i) * k + j] = (-damping[i] * eta[offset + (n + i) * k + j]
-                                             - omega2[i] * eta[offset + i * k + j])
+            out[row, offset + i * k + j] = eta[offset + (n + i) * k + j]
+            out[row, offset + (n + i) * k + j] = (-damping[i] * eta[offset + (n + i) * k + j]
+                                                  - omega2[i] * eta[offset + i * k + j])
         for pt in range(maps.shape[0]):
             dux = duy = dvx = dvy = 0.0
             for i in range(n):
@@ -363,7 +372,7 @@ def tangent_rhs_into(eta, k, system, du, dv, out, offset):
             fx = du[pt, 0, 0] * dux + du[pt, 0, 1] * duy + dv[pt, 0, 0] * dvx + dv[pt, 0, 1] * dvy
             fy = du[pt, 1, 0] * dux + du[pt, 1, 1] * duy + dv[pt, 1, 0] * dvx + dv[pt, 1, 1] * dvy
             for i in range(n):
-                out[offset + (n + i) * k + j] += maps[pt, 0, i] * fx + maps[pt, 1, i] * fy
+                out[row, offset + (n + i) * k + j] += maps[pt, 0, i] * fx + maps[pt, 1, i] * fy
 
 
 @njit(**JIT)
@@ -371,7 +380,8 @@ def _jacobian_columns(z, omega, flags, system, eye, out):
     du, dv = np.zeros((3, 2, 2)), np.zeros((3, 2, 2))
     point_jacobians(z, omega, flags, system.maps, system.p, du, dv)
     k = eye.shape[1]
-    tangent_rhs_into(eye.ravel(), k, system, du, dv, out.ravel(), 0)
+    tangent_rhs_into(eye.ravel(), k, system.omega2, system.damping, system.maps, du, dv,
+                     out.reshape((1, out.size)), 0, 0)
 
 
 def modal_jacobian(system: ModalSystem, z: np.ndarray, omega: float, flags=None) -> np.ndarray:

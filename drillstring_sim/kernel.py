@@ -44,7 +44,7 @@ import numpy as np
 from numba import njit
 
 from . import forces
-from .dynamics import N_POINTS, N_STABILIZERS, modal_rhs, point_jacobians, tangent_rhs_into
+from .dynamics import N_POINTS, N_STABILIZERS, point_jacobians, rhs_row, tangent_rhs_into
 from .forces import JIT, JIT_INLINE
 
 # Sampling modes (SamplePlan.mode).
@@ -119,14 +119,16 @@ def make_workspace(state_size: int, size: int) -> Workspace:
 # ---------------------------------------------------------------------------------------------
 # One step
 # ---------------------------------------------------------------------------------------------
+# Below the kernel's entry the arrays travel one by one: a named tuple's field read or a row
+# slice costs an atomic reference count in numba, and in the step loop those cost more than
+# the arithmetic (perf: 3/4 of the kernel's time before this layout).
 @njit(**JIT_INLINE)
-def _rhs(system, omega, flags, y, ntan, out, row, work):
+def _rhs(y, ntan, omega, flags, omega2, damping, maps, p, out, row, du, dv):
     """out[row] = d/dt of the integrated vector y (state and ntan tangent vectors)."""
-    f = out[row]
-    modal_rhs(y, omega, flags, system, f)
+    rhs_row(y, omega, flags, omega2, damping, maps, p, out, row)
     if ntan > 0:
-        point_jacobians(y, omega, flags, system.maps, system.p, work.du, work.dv)
-        tangent_rhs_into(y, ntan, system, work.du, work.dv, f, 2 * system.omega2.size + 1)
+        point_jacobians(y, omega, flags, maps, p, du, dv)
+        tangent_rhs_into(y, ntan, omega2, damping, maps, du, dv, out, row, 2 * omega2.size + 1)
 
 
 @njit(**JIT_INLINE)
@@ -179,25 +181,25 @@ def _error_norm(y, ynew, stages, h, n, ntan, atol, rtol):
 
 
 @njit(**JIT)
-def _dopri_step(system, omega, flags, y, h, ntan, atol, rtol, work):
+def _dopri_step(y, h, ntan, omega, flags, omega2, damping, maps, p, tol, stages, yt, ynew, du, dv):
     """One DP5 step of size h from y with stages[0] = f(y) given; returns the error norm.
 
-    On return work.ynew holds the 5th-order solution and stages[6] = f(ynew) (FSAL).
+    ``tol`` = (atol, rtol).  On return ynew holds the 5th-order solution and stages[6] =
+    f(ynew) (FSAL).
     """
-    st, yt = work.stages, work.yt
-    _stage(y, st, h, A2, yt)
-    _rhs(system, omega, flags, yt, ntan, st, 1, work)
-    _stage(y, st, h, A3, yt)
-    _rhs(system, omega, flags, yt, ntan, st, 2, work)
-    _stage(y, st, h, A4, yt)
-    _rhs(system, omega, flags, yt, ntan, st, 3, work)
-    _stage(y, st, h, A5, yt)
-    _rhs(system, omega, flags, yt, ntan, st, 4, work)
-    _stage(y, st, h, A6, yt)
-    _rhs(system, omega, flags, yt, ntan, st, 5, work)
-    _stage(y, st, h, B, work.ynew)
-    _rhs(system, omega, flags, work.ynew, ntan, st, 6, work)
-    return _error_norm(y, work.ynew, st, h, system.omega2.size, ntan, atol, rtol)
+    _stage(y, stages, h, A2, yt)
+    _rhs(yt, ntan, omega, flags, omega2, damping, maps, p, stages, 1, du, dv)
+    _stage(y, stages, h, A3, yt)
+    _rhs(yt, ntan, omega, flags, omega2, damping, maps, p, stages, 2, du, dv)
+    _stage(y, stages, h, A4, yt)
+    _rhs(yt, ntan, omega, flags, omega2, damping, maps, p, stages, 3, du, dv)
+    _stage(y, stages, h, A5, yt)
+    _rhs(yt, ntan, omega, flags, omega2, damping, maps, p, stages, 4, du, dv)
+    _stage(y, stages, h, A6, yt)
+    _rhs(yt, ntan, omega, flags, omega2, damping, maps, p, stages, 5, du, dv)
+    _stage(y, stages, h, B, ynew)
+    _rhs(ynew, ntan, omega, flags, omega2, damping, maps, p, stages, 6, du, dv)
+    return _error_norm(y, ynew, stages, h, omega2.size, ntan, tol[0], tol[1])
 
 
 @njit(**JIT_INLINE)
@@ -284,7 +286,7 @@ def _locate(c, p, sign_in, lo, hi):
 
 
 @njit(**JIT)
-def _first_crossing(y, ynew, stages, h, flags, system, c, tol):
+def _first_crossing(y, ynew, stages, h, flags, maps, p, c, tol):
     """Earliest fraction of the step at which a stabilizer's contact state changes.
 
     Returns (theta, stabilizer) or (2.0, -1) when none changes.  A stabilizer whose gap at
@@ -294,12 +296,11 @@ def _first_crossing(y, ynew, stages, h, flags, system, c, tol):
     the boundary: a state within tol of r = s0 keeps its flag, so a step that lands on a
     crossing (with its own local error) does not flip straight back.
     """
-    p = system.p
     best, which = 2.0, -1
     for s in range(N_STABILIZERS):
         if flags[s] < 0:
             continue
-        _project_dense(y, ynew, stages, h, system.maps, s + 1, c)
+        _project_dense(y, ynew, stages, h, maps, s + 1, c)
         sign_in = 1.0 if flags[s] == 1 else -1.0      # inside the current state: sign_in * gap >= 0
         if sign_in * _gap_at(c, 0.0, p) < -tol:
             return 0.0, s
@@ -322,14 +323,15 @@ def _first_crossing(y, ynew, stages, h, flags, system, c, tol):
 # Sampling
 # ---------------------------------------------------------------------------------------------
 @njit(**JIT_INLINE)
-def _store(samples, t, z, flags, nz):
-    k = samples.count[0]
-    samples.t[k] = t
-    for i in range(nz):
-        samples.z[k, i] = z[i]
+def _store(out_t, out_z, out_f, count, t, z, flags):
+    """Append (t, z[:2N+1], flags) to the sample buffers."""
+    k = count[0]
+    out_t[k] = t
+    for i in range(out_z.shape[1]):
+        out_z[k, i] = z[i]
     for s in range(N_STABILIZERS):
-        samples.flags[k, s] = flags[s]
-    samples.count[0] = k + 1
+        out_f[k, s] = flags[s]
+    count[0] = k + 1
 
 
 # ---------------------------------------------------------------------------------------------
@@ -345,22 +347,24 @@ def integrate_kernel(system, control, trajectory, t_end, plan, samples, work):
     phase (the caller computes it for the current, constant omega).  Returns STATUS_BUFFER_FULL when the
     samples buffer is full before t_end (call again with room to continue).
     """
-    y, flags, clock, stats = trajectory.y, trajectory.flags, trajectory.clock, trajectory.stats
-    omega, rtol, atol = control.omega, control.rtol, control.atol
-    h_max, h_contact, gap_tol = control.h_max, control.h_contact, control.gap_tol
-    st = work.stages
-    n = system.omega2.size
+    y, flags, clock, stats = trajectory
+    omega2, damping, maps, p = system
+    st, yt, ynew, zd, du, dv, dense = work
+    out_t, out_z, out_f, count = samples
+    omega, rtol, atol, h_max, h_contact, gap_tol = control
+    tol = (atol, rtol)
+    mode, sample_dt = plan
+    n = omega2.size
     nz = 2 * n + 1
     ntan = (y.size - nz) // (2 * n)
-    mode, sample_dt = plan.mode, plan.dt
-    capacity = samples.t.size
+    capacity = out_t.size
     t, t_next, index = clock[CLOCK_T], clock[CLOCK_T_NEXT], clock[CLOCK_INDEX]
     h = clock[CLOCK_H] if clock[CLOCK_H] > 0.0 else h_contact
     err_old = clock[CLOCK_ERR_OLD]
     status = STATUS_DONE
-    _rhs(system, omega, flags, y, ntan, st, 0, work)
+    _rhs(y, ntan, omega, flags, omega2, damping, maps, p, st, 0, du, dv)
     while t < t_end:
-        if mode != SAMPLE_NONE and samples.count[0] >= capacity:
+        if mode != SAMPLE_NONE and count[0] >= capacity:
             status = STATUS_BUFFER_FULL
             break
         tiny = MIN_STEP_RELATIVE * max(1.0, abs(t))
@@ -373,9 +377,9 @@ def integrate_kernel(system, control, trajectory, t_end, plan, samples, work):
         if h <= tiny:
             status = STATUS_STEP_TOO_SMALL
             break
-        err = _dopri_step(system, omega, flags, y, h, ntan, atol, rtol, work)
+        err = _dopri_step(y, h, ntan, omega, flags, omega2, damping, maps, p, tol, st, yt, ynew, du, dv)
         stats[ST_RHS] += 6
-        if not (math.isfinite(err) and _all_finite(work.ynew)):
+        if not (math.isfinite(err) and _all_finite(ynew)):
             # A non-finite trial: shrink and retry; if the state itself is bad, stop.
             # (The max-norm alone would miss a NaN: max(x, nan) keeps x.)
             if not _all_finite(y):
@@ -389,7 +393,7 @@ def integrate_kernel(system, control, trajectory, t_end, plan, samples, work):
             stats[ST_REJECTED] += 1
             continue
         # Accepted by the error test: look for a contact change inside the step.
-        theta, which = _first_crossing(y, work.ynew, st, h, flags, system, work.dense, gap_tol)
+        theta, which = _first_crossing(y, ynew, st, h, flags, maps, p, dense, gap_tol)
         event = which >= 0
         if event:
             h_event = theta * h
@@ -398,22 +402,22 @@ def integrate_kernel(system, control, trajectory, t_end, plan, samples, work):
                 # on the crossing): switch the flag and redo the step with the new field.
                 flags[which] = 1 - flags[which]
                 stats[ST_EVENTS] += 1
-                k = samples.count[0]
-                if mode == SAMPLE_STEPS and k > 0 and samples.t[k - 1] == t:
+                k = count[0]
+                if mode == SAMPLE_STEPS and k > 0 and out_t[k - 1] == t:
                     # The sample at this time must carry the contact state the next step
                     # uses (a replay from it, e.g. a shadowing estimator, takes that step).
-                    samples.flags[k - 1, which] = flags[which]
-                _rhs(system, omega, flags, y, ntan, st, 0, work)
+                    out_f[k - 1, which] = flags[which]
+                _rhs(y, ntan, omega, flags, omega2, damping, maps, p, st, 0, du, dv)
                 h = min(h, h_contact)
                 continue
             # Re-take the step to the crossing; check the re-taken step itself too (its own
             # trajectory may reach another crossing first), so an accepted step never hides
             # a contact change.
             for _ in range(EVENT_REFINEMENTS):
-                err = _dopri_step(system, omega, flags, y, h_event, ntan, atol, rtol, work)
+                err = _dopri_step(y, h_event, ntan, omega, flags, omega2, damping, maps, p, tol, st, yt, ynew, du, dv)
                 stats[ST_RHS] += 6
                 h = h_event
-                theta2, which2 = _first_crossing(y, work.ynew, st, h, flags, system, work.dense, gap_tol)
+                theta2, which2 = _first_crossing(y, ynew, st, h, flags, maps, p, dense, gap_tol)
                 if which2 < 0 or theta2 * h <= tiny:
                     break
                 which, h_event = which2, theta2 * h
@@ -421,9 +425,9 @@ def integrate_kernel(system, control, trajectory, t_end, plan, samples, work):
         t_new = t_end if h_step >= t_end - t else t + h_step    # land exactly on t_end
         if mode == SAMPLE_RATE or mode == SAMPLE_REVOLUTION:
             # Samples inside (t, t_new] come from the dense output of this step.
-            while t_next <= t_new and samples.count[0] < capacity:
-                _dense(y, work.ynew, st, h_step, (t_next - t) / h_step, work.zd)
-                _store(samples, t_next, work.zd, flags, nz)
+            while t_next <= t_new and count[0] < capacity:
+                _dense(y, ynew, st, h_step, (t_next - t) / h_step, zd)
+                _store(out_t, out_z, out_f, count, t_next, zd, flags)
                 index += 1.0
                 t_next = clock[CLOCK_ORIGIN] + index * sample_dt
         for s in range(N_STABILIZERS):
@@ -431,17 +435,17 @@ def integrate_kernel(system, control, trajectory, t_end, plan, samples, work):
                 stats[ST_CONTACT_UPPER + s] += h_step
         t = t_new
         for i in range(y.size):
-            y[i] = work.ynew[i]
+            y[i] = ynew[i]
         stats[ST_STEPS] += 1
         if event:
             flags[which] = 1 - flags[which]
             stats[ST_EVENTS] += 1
-            _rhs(system, omega, flags, y, ntan, st, 0, work)
+            _rhs(y, ntan, omega, flags, omega2, damping, maps, p, st, 0, du, dv)
             err_old = ERR_OLD_START
             h = min(h_step, h_contact) if h_step > 0.0 else h_contact
         if mode == SAMPLE_STEPS:
             # After the flag switch: the sample carries the contact state the next step uses.
-            _store(samples, t, y, flags, nz)
+            _store(out_t, out_z, out_f, count, t, y, flags)
         if event:
             continue
         for i in range(y.size):
