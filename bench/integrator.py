@@ -42,7 +42,7 @@ import _common  # noqa: F401,E402  (puts this checkout on sys.path)
 
 from drillstring_sim import forces, integrator  # noqa: E402
 from drillstring_sim.config import ModelConfig  # noqa: E402
-from drillstring_sim.dynamics import ModalSystem, modal_rhs  # noqa: E402
+from drillstring_sim.dynamics import ModalSystem, modal_rhs, rhs_row  # noqa: E402
 from rk4 import rk4_run  # noqa: E402
 
 TARGET_REAL_TIME_FACTOR = 1000.0
@@ -137,11 +137,14 @@ def numpy_rhs_agreement(system: ModalSystem, omega: float, samples: int = 20) ->
 # --- timing -------------------------------------------------------------------------------------
 @njit(cache=False)
 def _rhs_loop(z, omega, flags, system, out, calls):
+    """The kernel's own form of the right-hand side (rhs_row on the unpacked arrays)."""
+    omega2, damping, maps, p = system
+    out2 = out.reshape((1, out.size))
     total = 0.0
     for k in range(calls):
         z[0] += 1e-12                       # defeat hoisting of the call
-        modal_rhs(z, omega, flags, system, out)
-        total += out[0]
+        rhs_row(z, omega, flags, omega2, damping, maps, p, out2, 0)
+        total += out2[0, 0]
     return total
 
 
