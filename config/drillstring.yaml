@@ -23,11 +23,12 @@ drillstring_sim:
     density: 7850.0  # density of the steel [kg/m^3], read-only
     poisson_ratio: 0.3  # Poisson's ratio, read-only
     shear_coefficient: cowper  # Timoshenko shear coefficient, read-only
+    rotary_inertia: true  # rotary inertia of the sections (off with shear none: Euler-Bernoulli), read-only
     gravity: 9.81  # gravitational acceleration (stress stiffening) [m/s^2], read-only
     gravity_tension: element_top  # gravity tension per element, read-only
     modes: 10  # retained lateral modes N_r, read-only
-    rayleigh_alpha: 0.0  # Rayleigh damping, mass part alpha [1/s], read-only
-    rayleigh_beta: 0.02  # Rayleigh damping, stiffness part beta [s], read-only
+    rayleigh_alpha: 0.0  # Rayleigh damping, mass part alpha [1/s]
+    rayleigh_beta: 0.02  # Rayleigh damping, stiffness part beta [s]
     imbalance: true  # mass imbalance force on
     imbalance_mass: 6587.0  # imbalance mass m_e [kg]
     eccentricity: 0.0127  # imbalance eccentricity e_0 [m]

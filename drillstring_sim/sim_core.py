@@ -18,13 +18,12 @@ Force parameters (:data:`LIVE_FIELDS`) change live from the current state; every
 non-finite state is never returned: the core keeps the last good state, stops advancing and
 reports the fault until the model is changed.
 
-All the use of the integrator's Stepper is in :meth:`_new_stepper`, :meth:`_advance_to` and
-:meth:`_restore` (the Stepper API is being reshaped into a scipy-OdeSolver-like object).
+All the use of the integrator's Stepper is in :meth:`_new_stepper`, :meth:`_advance_to`,
+:meth:`_keep_good` and :meth:`_restore`.
 """
 from __future__ import annotations
 
 import collections
-import dataclasses
 import math
 import time
 from dataclasses import dataclass
@@ -37,17 +36,11 @@ from . import forces
 from .config import ModelConfig
 from .dynamics import N_STABILIZERS, ModalSystem, _point_state
 from .integrator import IntegrationError, Stepper, check_rpm, rpm_to_rad_s
+from .config import FORCE_AND_NUMERICS_FIELDS
 
 #: ModelConfig fields that only change force coefficients or the integration tolerances, so
 #: the modal basis survives a change.  Every other field is read-only while running.
-LIVE_FIELDS = frozenset({
-    "imbalance", "imbalance_mass", "eccentricity",
-    "drag", "mud_density", "drag_coefficient", "drag_law",
-    "stabilizer_damping", "contact", "clearance", "wellbore_stiffness",
-    "friction", "friction_coefficient", "friction_velocity", "friction_whirl_scale",
-    "friction_slip_scale", "stabilizer_radius",
-    "rtol", "atol", "max_step_fraction", "steps_per_revolution",
-})
+LIVE_FIELDS = frozenset(FORCE_AND_NUMERICS_FIELDS)
 BASIS_REASON = "it changes the modal basis; restart the node with the new value"
 
 
@@ -115,14 +108,14 @@ class SimulationCore:
 
     def _advance_to(self, t: float, rpm: float) -> None:
         self._stepper.set_rpm(rpm)
-        self._stepper.advance(t - self._stepper.t)
+        self._stepper.advance_to(t)
 
     def _keep_good(self) -> None:
         """Remember the stepper's state as the last good one (in place: once per sample)."""
-        state, good = self._stepper.state, self._good
-        good.t, good.h = state.t, state.h
-        np.copyto(good.z, state.z)
-        np.copyto(good.flags, state.flags)
+        stepper, good = self._stepper, self._good
+        good.t, good.h = stepper.t, stepper.h
+        np.copyto(good.z, stepper.z)
+        np.copyto(good.flags, stepper.flags)
 
     def _restore(self) -> None:
         """Put the last good state back into the stepper."""
@@ -136,7 +129,7 @@ class SimulationCore:
     @property
     def state(self) -> np.ndarray:
         """The current modal state [y, y', theta] (a copy)."""
-        return self._stepper.state.z.copy()
+        return self._stepper.z.copy()
 
     # ------------------------------------------------------------------ operator inputs
     @property
@@ -178,7 +171,7 @@ class SimulationCore:
     def set_model(self, cfg: ModelConfig) -> None:
         """Change force parameters live, from the current (last good) state; clears a fault."""
         self.check_model(cfg)
-        system = dataclasses.replace(self.system, cfg=cfg, params=forces.force_parameters(cfg))
+        system = self.system.with_config(cfg)
         state = self._good.copy()
         state.h = 0.0       # the step-size history belongs to the old forces
         self.cfg, self.system = cfg, system
@@ -223,7 +216,7 @@ class SimulationCore:
                 break
             if not self._step(t_sample):
                 break
-            out_t[k], out_z[k], out_f[k] = t_sample, self._stepper.state.z, self._stepper.state.flags
+            out_t[k], out_z[k], out_f[k] = t_sample, self._stepper.z, self._stepper.flags
             out_w[k] = rpm_to_rad_s(self._rpm)
             k += 1
             self._next_index += 1

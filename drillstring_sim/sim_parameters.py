@@ -30,6 +30,7 @@ MODEL_FIELDS = {
     "density": ("density of the steel", "kg/m^3", 100.0, 30000.0),
     "poisson_ratio": ("Poisson's ratio", "", -0.99, 0.49),
     "shear_coefficient": ("Timoshenko shear coefficient", SHEAR_COEFFICIENT_CHOICES),
+    "rotary_inertia": ("rotary inertia of the sections (off with shear none: Euler-Bernoulli)", "", None, None),
     "gravity": ("gravitational acceleration (stress stiffening)", "m/s^2", 0.0, 20.0),
     "gravity_tension": ("gravity tension per element", GRAVITY_TENSION_CHOICES),
     "modes": ("retained lateral modes N_r", "", 1, 400),

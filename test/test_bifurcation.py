@@ -191,7 +191,9 @@ def test_continuation_down_runs_in_decreasing_order():
 
 # --- bifurcation executable --------------------------------------------------------------------
 
-SMALL_CLI = ["--settle-revolutions", "200", "--intervals", "30", "--poincare-revolutions", "100"]
+# 500 settling revolutions reach the attractor and 200 x 0.1 rev keep the sign of lambda robust to
+# round-off: 30 intervals at 55 rpm flipped sign under a 5e-7 change of rtol.
+SMALL_CLI = ["--settle-revolutions", "500", "--intervals", "200", "--poincare-revolutions", "100"]
 
 
 def test_bifurcation_cli_json_output_and_plot(tmp_path, capsys):
@@ -210,7 +212,8 @@ def test_bifurcation_cli_json_output_and_plot(tmp_path, capsys):
         assert point["rpm"] == rpm
         assert np.isfinite(point["max_lyapunov"])
     lam = [p["max_lyapunov"] for p in summary["points"]]
-    # Measured with these settings: -0.128, +0.744, +0.767 1/s.
+    # Regression values with these settings (one run, 2026-12-14): -0.446, +0.541, +0.427 1/s;
+    # only the signs are asserted (the thesis: period-1 at 45 rpm, chaos from rest above 49.6 rpm).
     assert lam[0] < 0 < lam[1] and lam[2] > 0
     assert summary["onset_rpm"] == 50.0 and summary["onset_confirmed"] is True
     assert [p["regime"] for p in summary["points"]] == ["period-1", "chaotic", "chaotic"]
