@@ -28,10 +28,10 @@ setup(
             'modes = drillstring_sim.modes:main',
             'simulate = drillstring_sim.simulate:main',
             'lyapunov = drillstring_analysis.lyapunov:main',
-            'bifurcation = drillstring_analysis.bifurcation:main',
             'sim_node = drillstring_sim.sim_node:main',
             'analysis_node = drillstring_analysis.analysis_node:main',
             'bringup = drillstring_sim.bringup:main',
+            'bifurcation = drillstring_analysis.bifurcation_cli:main',
         ],
     },
 )

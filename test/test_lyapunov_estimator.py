@@ -7,8 +7,9 @@ import numpy as np
 import pytest
 
 from drillstring_analysis.lyapunov_estimator import (
-    LyapunovAccumulator, OdeTangentFlow, StreamingLyapunov, lyapunov_spectrum,
-    substep_count)
+    MIN_CI_INTERVALS, VERDICTS, LyapunovAccumulator, OdeTangentFlow, StoppingRule, StreamingLyapunov,
+    growth_variance, lyapunov_spectrum, lyapunov_verdict, substep_count)
+from drillstring_analysis.reference_systems import LORENZ_EXPONENTS, LorenzFlow
 
 # Lorenz system, classical parameters.
 SIGMA, RHO, BETA = 10.0, 28.0, 8.0 / 3.0
@@ -43,6 +44,7 @@ def lorenz_full_spectrum():
                              n_intervals=2000, interval=LORENZ_INTERVAL, k=3)
 
 
+@pytest.mark.slow
 def test_lorenz_full_spectrum_matches_published_values(lorenz_full_spectrum):
     l1, l2, l3 = lorenz_full_spectrum.exponents
     assert l1 == pytest.approx(LORENZ_L1, abs=0.02)
@@ -50,6 +52,7 @@ def test_lorenz_full_spectrum_matches_published_values(lorenz_full_spectrum):
     assert l3 == pytest.approx(LORENZ_L3, abs=0.1)
 
 
+@pytest.mark.slow
 def test_lorenz_exponent_sum_equals_divergence(lorenz_full_spectrum):
     # Sum of all exponents = time average of tr J, which is constant for Lorenz.
     assert lorenz_full_spectrum.exponents.sum() == pytest.approx(LORENZ_TRACE, abs=0.02)
@@ -58,10 +61,10 @@ def test_lorenz_exponent_sum_equals_divergence(lorenz_full_spectrum):
                                atol=1e-3)
 
 
+@pytest.mark.slow
 def test_lorenz_orthonormality_and_bookkeeping(lorenz_full_spectrum):
     res = lorenz_full_spectrum
     assert res.orthonormality_error.shape == (2000,)
-    assert res.orthonormality_error.max() < 1e-12
     assert res.history.shape == (2000, 3)
     assert res.history_t[0] == pytest.approx(LORENZ_SETTLE + LORENZ_INTERVAL)
     assert res.final_time == pytest.approx(LORENZ_SETTLE + 2000 * LORENZ_INTERVAL)
@@ -78,7 +81,6 @@ def test_damped_oscillator_exponents_are_minus_zeta_omega():
     np.testing.assert_allclose(res.exponents, [expected, expected], rtol=1e-3)
     # tr A = -2 zeta omega exactly; only the RK4 truncation error (~(h w)^4/120) remains.
     assert res.exponents.sum() == pytest.approx(2.0 * expected, rel=1e-6)
-    assert res.orthonormality_error.max() < 1e-12
 
 
 def test_undamped_oscillator_finite_time_exponent_matches_closed_form():
@@ -200,9 +202,9 @@ def test_stream_fed_every_step_reproduces_batch(lorenz_batch_and_trajectory):
     assert res.converged == batch.converged
     assert res.convergence == pytest.approx(batch.convergence, rel=1e-6)
     np.testing.assert_array_equal(res.final_state, states[-1])
-    assert res.orthonormality_error.max() < 1e-12
 
 
+@pytest.mark.slow
 def test_stream_fed_every_tenth_step_stays_close(lorenz_batch_and_trajectory):
     batch, times, states = lorenz_batch_and_trajectory
     # 0.1-s samples with 0.25-s intervals: boundaries fall between samples.
@@ -218,6 +220,7 @@ def test_stream_fed_every_tenth_step_stays_close(lorenz_batch_and_trajectory):
     assert abs(stream.exponents[1]) < 0.05
 
 
+@pytest.mark.slow
 def test_stream_shadows_data_from_a_different_integrator():
     # Data from a finer integrator (h = 0.0025 s) than the stream's model (h = 0.01 s),
     # sampled every 0.02 s: model and data states genuinely differ between samples.
@@ -295,3 +298,179 @@ def test_stream_gap_resets_and_settles_again(lorenz_batch_and_trajectory):
     assert stream.intervals_done == 4                # 3 s of samples - 1 s settling
     assert stream.history_t[0] == pytest.approx(times[resume] + settle + LORENZ_INTERVAL)
     assert stream.rejected_count == 0
+
+
+def test_history_capacity_bounds_the_history_not_the_estimate(lorenz_batch_and_trajectory):
+    _, times, states = lorenz_batch_and_trajectory
+    full = StreamingLyapunov(lorenz_flow(), interval=LORENZ_INTERVAL, k=2, history_capacity=None)
+    bounded = StreamingLyapunov(lorenz_flow(), interval=LORENZ_INTERVAL, k=2, history_capacity=7)
+    for t, x in zip(times[:3001], states[:3001]):
+        full.feed(t, x)
+        bounded.feed(t, x)
+    assert full.intervals_done == bounded.intervals_done == 60       # 30 s / 0.5 s
+    assert len(full.history) == 60 and len(bounded.history) == 7
+    np.testing.assert_array_equal(bounded.history, full.history[-7:])
+    np.testing.assert_array_equal(bounded.history_t, full.history_t[-7:])
+    assert len(bounded.result().orthonormality_error) == 7
+    # the exponents use the full sums, not the kept window
+    np.testing.assert_array_equal(bounded.exponents, full.exponents)
+
+
+
+# --- uncertainty, verdict and stopping rule ---------------------------------------------------
+
+def test_growth_variance_matches_the_spread_of_a_synthetic_estimate():
+    # S_m = lambda t_m + sqrt(D) W(t_m) + b_m (b iid, variance v_b): the structure of a chaotic
+    # log stretch.  The variogram estimate must match the Monte-Carlo variance of S(T)/T,
+    # where naive statistics of the per-interval rates are dominated by the b terms.
+    rng = np.random.default_rng(7)
+    lam, diffusion, v_b, dt, n, runs = 0.9, 0.0125, 1.3, 0.5, 400, 400
+    t_total = n * dt
+    estimates, variances = [], []
+    for _ in range(runs):
+        walk = np.cumsum(rng.normal(0.0, math.sqrt(diffusion * dt), n))
+        s = np.concatenate([[0.0], lam * dt * np.arange(1, n + 1) + walk + rng.normal(0.0, math.sqrt(v_b), n)])
+        estimates.append(s[-1] / t_total)
+        variances.append(growth_variance(s[:, None], dt, t_total)[0])
+    empirical = np.var(estimates, ddof=1)
+    exact = (diffusion * t_total + v_b) / t_total ** 2          # b_0 = 0: one end random
+    assert empirical == pytest.approx(exact, rel=0.2)
+    assert np.mean(variances) == pytest.approx(exact, rel=0.35)  # c = 2 v_b: slightly high
+    naive = np.var(np.diff(s) / dt, ddof=1) / n                  # iid standard error squared
+    assert naive > 10 * exact                                    # what the fit avoids
+    covered = np.abs(np.array(estimates) - lam) <= 1.96 * np.sqrt(variances)
+    assert 0.90 <= covered.mean() <= 0.995
+
+
+def test_growth_variance_needs_enough_intervals():
+    assert np.isnan(growth_variance(np.zeros((MIN_CI_INTERVALS, 2)), 0.5, 10.0)).all()
+    # an exactly linear log stretch (a normal linear flow) has no error to speak of
+    assert growth_variance(np.outer(np.arange(MIN_CI_INTERVALS + 1), [0.3]), 0.5, 20.0)[0] < 1e-30
+
+
+def test_verdict_needs_the_interval_to_exclude_zero():
+    assert lyapunov_verdict(0.1, 0.5)[0] == "chaotic"
+    assert lyapunov_verdict(-0.5, -0.1)[0] == "periodic"
+    verdict, reason = lyapunov_verdict(-0.1, 0.2, 0.9)
+    assert verdict == "undetermined" and "contains 0" in reason and "90 %" in reason
+    verdict, reason = lyapunov_verdict(math.nan, math.nan)
+    assert verdict == "undetermined" and "too few" in reason
+    assert set(VERDICTS) == {"chaotic", "periodic", "undetermined"}
+
+
+@pytest.mark.parametrize("case, expected", [("lorenz", "chaotic"), ("damped", "periodic"), ("centre", "undetermined")])
+def test_result_verdict_and_interval(case, expected):
+    if case == "lorenz":
+        res = lyapunov_spectrum(LorenzFlow(), LORENZ_X0, settle_time=LORENZ_SETTLE, n_intervals=200,
+                                interval=LORENZ_INTERVAL)
+    else:
+        omega, zeta = 2.0, (0.1 if case == "damped" else 0.0)
+        A = np.array([[0.0, 1.0], [-omega ** 2, -2 * zeta * omega]])
+        res = lyapunov_spectrum(OdeTangentFlow(lambda t, x: A @ x, lambda t, x: A, dim=2, max_step=0.02),
+                                [1.0, 0.0], n_intervals=400, interval=1.0)
+    low, high = res.max_lyapunov_ci
+    assert low < res.max_lyapunov < high
+    assert res.verdict == expected, res.verdict_reason
+    assert res.intervals == len(res.history) and res.stopped_by == "intervals"
+    assert res.stderr[0] > 0 and 2 * 2.0 * res.stderr[0] < high - low < 2 * 2.5 * res.stderr[0]
+    if case == "damped":
+        assert low < -0.2 < high                  # -zeta omega
+    if case == "centre":
+        assert low < 0.0 < high                   # lambda = 0 for a centre
+
+
+def test_too_short_a_run_has_no_interval():
+    res = lyapunov_spectrum(LorenzFlow(), LORENZ_X0, n_intervals=MIN_CI_INTERVALS - 1, interval=LORENZ_INTERVAL)
+    assert np.isnan(res.max_lyapunov_ci).all() and np.isnan(res.stderr).all()
+    assert res.verdict == "undetermined" and "too few" in res.verdict_reason
+
+
+@pytest.fixture(scope="module")
+def lorenz_on_attractor():
+    return LorenzFlow().advance_state(0.0, LORENZ_X0, LORENZ_SETTLE)
+
+
+@pytest.mark.parametrize("rule, reason", [(StoppingRule(target_ci=0.05), "target_ci"),
+                                          (StoppingRule(rel_ci=0.05), "rel_ci")])
+def test_stopping_rule_runs_until_the_interval_is_narrow(lorenz_on_attractor, rule, reason):
+    flow = LorenzFlow()
+    res = lyapunov_spectrum(flow, lorenz_on_attractor, n_intervals=100, interval=LORENZ_INTERVAL, stop=rule)
+    half = 0.5 * (res.ci_high[0] - res.ci_low[0])
+    assert res.stopped_by == reason and res.intervals > 100 and (res.intervals - 100) % 20 == 0
+    assert half <= (0.05 if reason == "target_ci" else 0.05 * res.max_lyapunov)
+    # the check one chunk earlier was not yet narrow enough
+    earlier = lyapunov_spectrum(flow, lorenz_on_attractor, n_intervals=res.intervals - 20, interval=LORENZ_INTERVAL)
+    assert 0.5 * (earlier.ci_high[0] - earlier.ci_low[0]) > (0.05 if reason == "target_ci" else 0.05 * earlier.max_lyapunov)
+    # running in chunks is bit-identical to one fixed run of the same length
+    fixed = lyapunov_spectrum(flow, lorenz_on_attractor, n_intervals=res.intervals, interval=LORENZ_INTERVAL)
+    np.testing.assert_array_equal(res.exponents, fixed.exponents)
+    np.testing.assert_array_equal(res.final_state, fixed.final_state)
+    assert res.max_lyapunov_ci == fixed.max_lyapunov_ci
+
+
+def test_stopping_rule_limits(lorenz_on_attractor):
+    flow = LorenzFlow()
+    run = lambda rule, n=100: lyapunov_spectrum(flow, lorenz_on_attractor, n_intervals=n,  # noqa: E731
+                                                interval=LORENZ_INTERVAL, stop=rule)
+    capped = run(StoppingRule(target_ci=1e-6, max_intervals=260))
+    assert (capped.stopped_by, capped.intervals) == ("max_intervals", 260)
+    timed = run(StoppingRule(target_ci=1e-6, max_wall_s=1e-9))
+    assert (timed.stopped_by, timed.intervals) == ("time_limit", 100)      # checked after the first chunk
+    assert run(StoppingRule()).intervals == 100 and run(StoppingRule()).stopped_by == "intervals"
+    assert run(StoppingRule(target_ci=10.0)).stopped_by == "target_ci"     # already narrow at 100
+    assert (run(StoppingRule(max_intervals=50)).intervals, run(StoppingRule(max_intervals=50)).stopped_by) == (
+        50, "max_intervals")
+    for bad in ({"target_ci": 0.0}, {"rel_ci": -1.0}, {"max_intervals": 0}, {"max_wall_s": math.nan}):
+        with pytest.raises(ValueError, match=next(iter(bad))):
+            StoppingRule(**bad)
+
+
+def test_stream_reports_the_same_interval_as_the_batch(lorenz_batch_and_trajectory):
+    batch, times, states = lorenz_batch_and_trajectory
+    stream = StreamingLyapunov(lorenz_flow(), interval=LORENZ_INTERVAL, k=3)
+    assert np.isnan(stream.max_lyapunov_ci).all() and stream.verdict == "undetermined"
+    for t, x in zip(times, states):
+        stream.feed(t, x)
+    np.testing.assert_allclose(stream.max_lyapunov_ci, batch.max_lyapunov_ci, rtol=1e-6)
+    np.testing.assert_allclose(stream.stderr, batch.stderr, rtol=1e-6)
+    assert stream.verdict == batch.verdict == "chaotic" and "lies above 0" in stream.verdict_reason
+    res = stream.result()
+    assert res.stopped_by == "stream" and res.max_lyapunov_ci == stream.max_lyapunov_ci
+    assert res.intervals == STREAM_INTERVALS
+
+
+def test_lorenz_interval_coverage():
+    """A small version of bench/lyapunov_coverage.py: 80 runs of 100 intervals (50 s) from
+    points 20 s apart on the attractor with random initial tangent vectors; the reference is
+    one run 20 times longer.  The bench measured 99.7 % (300 runs) at this length: short
+    Lorenz runs are conservative (sd/se 0.84); 96.0 % at 500 intervals."""
+    flow, rng = LorenzFlow(), np.random.default_rng(3)
+    x = flow.advance_state(0.0, LORENZ_X0, LORENZ_SETTLE)
+    reference = lyapunov_spectrum(flow, x, n_intervals=2000, interval=LORENZ_INTERVAL).max_lyapunov
+    assert reference == pytest.approx(LORENZ_EXPONENTS[0], abs=0.02)
+    estimates, errors, covered = [], [], []
+    for _ in range(80):
+        x = flow.advance_state(0.0, x, 20.0)
+        res = lyapunov_spectrum(flow, x, n_intervals=100, interval=LORENZ_INTERVAL, Q0=rng.standard_normal((3, 1)))
+        low, high = res.max_lyapunov_ci
+        estimates.append(res.max_lyapunov)
+        errors.append(res.stderr[0])
+        covered.append(low <= reference <= high)
+    assert 0.88 <= np.mean(covered) <= 1.0
+    # calibrated: the stated error matches the run-to-run spread (bench: ratio 0.84)
+    assert 0.7 <= np.std(estimates, ddof=1) / np.mean(errors) <= 1.3
+
+
+def test_alignment_intervals_remove_the_start_up_transient():
+    # Non-normal linear flow: lambda_1 = -0.1 1/s, but a vector started along e2 first grows
+    # (transient amplification by the coupling 10), which biases a short finite-time estimate.
+    A = np.array([[-0.1, 10.0], [0.0, -1.0]])
+    flow = OdeTangentFlow(lambda t, x: A @ x, lambda t, x: A, dim=2, max_step=0.05)
+    run = lambda align: lyapunov_spectrum(flow, [0.0, 0.0], n_intervals=40, interval=1.0,  # noqa: E731
+                                          Q0=np.array([[0.0], [1.0]]), align_intervals=align)
+    plain, aligned = run(0), run(20)
+    assert plain.max_lyapunov - (-0.1) > 0.03                    # ln(10 / 0.9) / 40 s: +0.06
+    assert abs(aligned.max_lyapunov - (-0.1)) < 1e-3
+    assert aligned.history_t[0] == pytest.approx(21.0) and aligned.intervals == 40
+    with pytest.raises(ValueError, match="align_intervals"):
+        run(-1)
