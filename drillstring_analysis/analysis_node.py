@@ -139,12 +139,14 @@ class AnalysisNode(Node):
             elif isinstance(e, live.FlagTransition):
                 self.pub_chaotic.publish(Bool(data=e.chaotic))
                 log.info(f"t = {e.t:.2f} s, {e.rpm:.2f} rpm: live flag {'CHAOTIC' if e.chaotic else 'not chaotic'}"
-                         f" (max Lyapunov exponent {e.max_lyapunov:+.3f} 1/s)")
+                         f" (max Lyapunov exponent {e.max_lyapunov:+.3f} 1/s, interval "
+                         f"[{e.max_lyapunov_ci_low:+.3f}, {e.max_lyapunov_ci_high:+.3f}])")
             elif isinstance(e, live.ForecastResult):
                 self.pub_forecast_chaotic.publish(Bool(data=e.chaotic))
                 self.pub_forecast_lyapunov.publish(Float64(data=e.max_lyapunov))
                 log.info(f"forecast for {e.rpm:.2f} rpm: {e.regime}, max Lyapunov exponent "
-                         f"{e.max_lyapunov:+.3f} 1/s ({e.wall_time_s:.1f} s)")
+                         f"{e.max_lyapunov:+.3f} 1/s, interval {live.forecast_interval_text(e)} "
+                         f"({e.wall_time_s:.1f} s)")
             elif isinstance(e, live.ForecastRequested):
                 log.info(f"t = {e.t:.2f} s: forecasting {e.rpm:.2f} rpm")
             elif isinstance(e, live.ForecastFailed):

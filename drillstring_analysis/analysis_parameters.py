@@ -25,7 +25,8 @@ SETTINGS_FIELDS = {
     "settling_revolutions": ("revolutions after an rpm or model change or a time jump before the "
                              "live verdict", "rev", 0.0, 1.0e5),
     "lyapunov_threshold": ("the chaos flag needs lambda_max beyond +-this", "1/s", 1.0e-6, 100.0),
-    "flag_hold_intervals": ("intervals lambda_max must stay beyond the threshold to set the flag",
+    "flag_hold_intervals": ("intervals lambda_max must stay beyond the threshold to set the flag "
+                            "(at least: it also waits for lambda's 95 % interval to exclude 0)",
                             "", 1, 1_000_000),
     "judge_after_intervals": ("intervals accumulated before the flag is judged (tangent vector "
                               "alignment)", "", 0, 1_000_000),

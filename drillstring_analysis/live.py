@@ -46,7 +46,7 @@ Every call returns a list of events, in the order they happened:
   counts per ``source.reason`` are in :attr:`AnalysisCore.dropped`.
 
 No event carries a non-finite number.  Regimes: waiting (no model or sample yet), settling,
-undetermined (settled, lambda not held beyond the threshold yet), periodic, quasi-periodic
+undetermined (settled, lambda not held beyond the threshold or its interval containing zero), periodic, quasi-periodic
 (not chaotic and the section is a closed curve), chaotic.  A live parameter change reaches
 the core through :meth:`configure`, not through the samples: a replay of a recording made
 with changed settings needs the same settings to reproduce it.
@@ -62,8 +62,18 @@ Behaviour
   have accumulated (the tangent vector's alignment transient: at 45 rpm the running lambda is
   still +0.06 1/s after 20 intervals, -0.36 after 50), lambda must stay above
   +``lyapunov_threshold`` (chaotic) or below -``lyapunov_threshold`` (not chaotic) for
-  ``flag_hold_intervals`` consecutive intervals to set the flag.  The flag keeps its value
-  through a restart until the new segment decides; the regime says ``settling`` meanwhile.
+  ``flag_hold_intervals`` consecutive intervals, *and* lambda's confidence interval (the
+  estimator's, at its ``ci_level``) must exclude zero on that side (low > 0 to set the flag,
+  high < 0 to clear it).  The hold is a minimum: while the interval still contains zero the
+  run keeps counting, and the flag changes at the first interval where both hold (at 55 rpm
+  the interval needs about 60-100 intervals, the hold's 50 + 30 about 80).  The flag keeps its
+  value through a restart until the new segment decides; the regime says ``settling``
+  meanwhile, then ``undetermined`` (with :meth:`AnalysisCore.verdict_reason`) until it decides
+  and whenever the interval contains zero.
+* The interval costs O(kept history), ~0.5 ms: it is evaluated every
+  :data:`CI_EVERY_INTERVALS` intervals and when the flag's hold is complete and only the
+  interval can decide, never per sample, and never by :meth:`diagnostics` (which reports the
+  last evaluation), so the same samples give the same events.
 * Forecast: ``rpm_steady_s`` [s simulated] after the start or the last rpm/model change (so
   a ramp asks once, at its end; a time jump is no new operating point) the state of that sample is sent to the forecaster.  A newer request
   supersedes an older one: a queued one is skipped, a running one's result is discarded.
@@ -92,7 +102,7 @@ import signal
 import threading
 from collections import Counter, deque
 from dataclasses import asdict, dataclass, fields
-from typing import Sequence, Union
+from typing import Callable, Sequence, Union
 
 import numpy as np
 
@@ -102,8 +112,8 @@ from drillstring_sim.dynamics import N_STABILIZERS, ModalSystem
 
 from . import poincare, spectrum
 from .drillstring_flow import DrillstringTangentFlow
-from .lyapunov_estimator import StreamingLyapunov
-from .operating_point import AnalysisSettings, analyse_point
+from .lyapunov_estimator import StreamingLyapunov, lyapunov_verdict
+from .operating_point import AnalysisSettings, _finite_or_none, analyse_point
 
 TWO_PI = 2.0 * math.pi
 
@@ -134,6 +144,9 @@ HISTORY_CAPACITY = 1000
 FORECAST_REASONS = ("start", "rpm", "model")
 #: Text of a value that is not available yet (never "nan").
 NOT_AVAILABLE = "n/a"
+#: Intervals between two evaluations of lambda's confidence interval (besides those the flag
+#: asks for when only the interval can decide).
+CI_EVERY_INTERVALS = 10
 
 
 # --- settings ---------------------------------------------------------------------------------
@@ -145,7 +158,8 @@ class LiveSettings:
     interval_revolutions: float = 0.1       # rev, Delta t of the streaming estimator (thesis 0.1 rev)
     settling_revolutions: float = 300.0     # rev, settling after an rpm/model change or time jump
     lyapunov_threshold: float = 0.05        # 1/s, lambda must cross +-this to set the flag
-    flag_hold_intervals: int = 30           # intervals lambda must stay beyond the threshold
+    flag_hold_intervals: int = 30           # intervals lambda must stay beyond the threshold (at least:
+                                            # the flag also waits for its interval to exclude 0)
     judge_after_intervals: int = 50         # intervals accumulated before the flag is judged
     convergence_tol: float = 0.05           # -, relative spread of lambda for "converged"
     time_jump_s: float = 1.0                # s, a larger gap (or confirmed step back) restarts
@@ -339,6 +353,11 @@ class LyapunovInterval:
     converged: bool
     chaotic: bool | None    # the live flag after this interval (None: no verdict yet)
     regime: str
+    # lambda's confidence interval and standard error [1/s] as of the last evaluation (at
+    # most CI_EVERY_INTERVALS - 1 intervals old); None while undefined (< 30 intervals).
+    max_lyapunov_ci_low: float | None = None
+    max_lyapunov_ci_high: float | None = None
+    max_lyapunov_stderr: float | None = None
 
 
 @dataclass(frozen=True)
@@ -347,6 +366,8 @@ class FlagTransition:
     chaotic: bool
     max_lyapunov: float
     rpm: float
+    max_lyapunov_ci_low: float      # 1/s, the interval that allowed the transition
+    max_lyapunov_ci_high: float
 
 
 @dataclass(frozen=True)
@@ -375,6 +396,11 @@ class ForecastResult:
     regime: str             # operating_point.analyse_point's regime (period-1, chaotic, ...)
     converged: bool
     wall_time_s: float
+    max_lyapunov_ci_low: float | None = None    # 1/s, at ci_level; None if undefined
+    max_lyapunov_ci_high: float | None = None
+    max_lyapunov_stderr: float | None = None    # 1/s
+    ci_level: float | None = None
+    lyapunov_verdict: str = "undetermined"      # from the interval (chaotic / periodic / undetermined)
 
 
 @dataclass(frozen=True)
@@ -411,7 +437,7 @@ class DiagnosticsSnapshot:
 # --- the chaos flag ---------------------------------------------------------------------------
 
 class ChaosFlag:
-    """Live chaos flag with hysteresis (see the module docstring)."""
+    """Live chaos flag with hysteresis and the confidence interval (see the module docstring)."""
 
     def __init__(self, threshold: float, hold: int, judge_after: int):
         self.threshold, self.hold, self.judge_after = float(threshold), int(hold), int(judge_after)
@@ -421,22 +447,41 @@ class ChaosFlag:
     def restart(self) -> None:
         """A new segment: forget the run, keep the value until the segment decides."""
         self.decided = False
+        self.blocked = False        # the hold is complete but the interval contains zero
         self._run_sign = 0
         self._run = 0
 
-    def update(self, max_lyapunov: float, intervals: int) -> bool:
-        """Account one interval's estimate; ``True`` when the flag changed."""
+    @property
+    def run(self) -> int:
+        """Consecutive intervals lambda has stayed beyond the threshold on one side."""
+        return self._run
+
+    def update(self, max_lyapunov: float, intervals: int,
+               interval: Callable[[], tuple[float, float]]) -> bool:
+        """Account one interval's estimate; ``True`` when the flag changed.
+
+        ``interval()`` gives lambda's confidence interval ``(low, high)`` [1/s] (NaN while
+        undefined); it is called only when the hold is complete and the flag would change
+        or decide, so an expensive interval is evaluated only when it matters."""
         if intervals < self.judge_after:
             return False
         sign = 1 if max_lyapunov > self.threshold else (-1 if max_lyapunov < -self.threshold else 0)
         self._run = self._run + 1 if (sign != 0 and sign == self._run_sign) else (1 if sign else 0)
         self._run_sign = sign
+        self.blocked = False
         if sign == 0 or self._run < self.hold:
             return False
-        self.decided = True
-        if self.value is (sign > 0):
+        chaotic = sign > 0
+        if self.decided and self.value is chaotic:
             return False
-        self.value = sign > 0
+        low, high = interval()
+        if not (low > 0.0 if chaotic else high < 0.0):       # NaN: not yet defined
+            self.blocked = True
+            return False
+        self.decided = True
+        if self.value is chaotic:
+            return False
+        self.value = chaotic
         return True
 
 
@@ -469,8 +514,11 @@ def run_forecast(request: ForecastRequest, systems: dict | None = None) -> Union
         lam = res.max_lyapunov
         if not math.isfinite(lam):
             return ForecastFailed(request.request_id, request.t, request.rpm, "non-finite exponent")
+        low, high = res.max_lyapunov_ci
         return ForecastResult(request.request_id, request.t, request.rpm, lam, lam > request.threshold,
-                              res.regime, bool(res.converged), res.wall_time_s)
+                              res.regime, bool(res.converged), res.wall_time_s, _finite_or_none(low),
+                              _finite_or_none(high), _finite_or_none(res.stderr), res.ci_level,
+                              res.lyapunov_verdict)
     except Exception as err:        # a worker must report, never die
         return ForecastFailed(request.request_id, request.t, request.rpm, f"{type(err).__name__}: {err}")
 
@@ -586,6 +634,20 @@ class _Segment:
     max_lyapunov: float = math.nan
     converged: bool = False
     lyapunov_events: int = 0
+    ci: tuple[float, float] = (math.nan, math.nan)     # 1/s, lambda's interval at ci_at
+    stderr: float = math.nan                           # 1/s
+    ci_at: int = 0                                     # intervals done at its evaluation
+
+    def refresh_interval(self) -> tuple[float, float]:
+        """Evaluate lambda's interval now (once per interval count at most)."""
+        done = self.estimator.intervals_done
+        if done != self.ci_at:
+            self.ci, self.stderr, self.ci_at = self.estimator.max_lyapunov_ci, float(self.estimator.stderr[0]), done
+        return self.ci
+
+    def interval_excludes_zero(self, chaotic: bool) -> bool:
+        low, high = self.ci
+        return low > 0.0 if chaotic else high < 0.0
 
 
 class AnalysisCore:
@@ -765,10 +827,26 @@ class AnalysisCore:
             return "waiting"
         if seg.lyapunov_events == 0 or not self.flag.decided:
             return "settling" if self._last_t is None or self._last_t < seg.settle_until else "undetermined"
+        if not seg.interval_excludes_zero(bool(self.flag.value)):
+            return "undetermined"
         if self.flag.value:
             return "chaotic"
         cls = self._poincare_class
         return "quasi-periodic" if cls is not None and cls.regime == "quasi-periodic" else "periodic"
+
+    def verdict_reason(self) -> str:
+        """Why :meth:`regime` is what it is (one sentence)."""
+        seg, regime = self._segment, self.regime()
+        if regime in ("waiting", "settling"):
+            return regime
+        flag = self.flag
+        judged = seg.estimator.intervals_done
+        if regime == "undetermined" and not flag.decided and not flag.blocked:
+            if judged < flag.judge_after:
+                return f"judging after {flag.judge_after} intervals ({judged} so far)"
+            return (f"lambda_max has stayed beyond +-{flag.threshold:g} 1/s for {flag.run} of "
+                    f"{flag.hold} intervals")
+        return lyapunov_verdict(*seg.ci, seg.estimator.ci_level)[1]
 
     def dominant_frequency_hz(self) -> float | None:
         """Largest peak of the midspan x spectrum over the last ``spectrum_samples`` samples."""
@@ -795,6 +873,8 @@ class AnalysisCore:
             message = "waiting for the model and modal states"
         elif lam is not None:
             message = f"{regime}, max Lyapunov exponent {lam:+.3f} 1/s"
+            if regime == "undetermined":
+                message += f": {self.verdict_reason()}"
         if self._poincare_class is not None and self._poincare_class.period and regime == "periodic":
             message += f" (period-{self._poincare_class.period})"
         if lag_s is not None and math.isfinite(lag_s) and lag_s > max_lag_s:
@@ -811,6 +891,7 @@ class AnalysisCore:
             "poincare_points": str(len(self._poincare)),
             "forecast_regime": self._forecast_regime(),
             "forecast_lyapunov": _fmt(None if forecast is None else forecast.max_lyapunov, "{:.6f}"),
+            "forecast_lyapunov_ci": forecast_interval_text(forecast),
             "samples_dropped": str(sum(self.dropped.values())),
             "chaotic": "unknown" if self.flag.value is None else str(self.flag.value).lower(),
             "intervals": str(0 if seg is None else seg.estimator.intervals_done),
@@ -818,6 +899,11 @@ class AnalysisCore:
             "lag_s": _fmt(lag_s, "{:.3f}"),
             "forecast_rpm": _fmt(None if forecast is None else forecast.rpm, "{:.3f}"),
             "forecasts_superseded": str(self.forecasts_superseded),
+            "max_lyapunov_ci_low": _fmt(None if seg is None else seg.ci[0], "{:.6f}"),
+            "max_lyapunov_ci_high": _fmt(None if seg is None else seg.ci[1], "{:.6f}"),
+            "max_lyapunov_stderr": _fmt(None if seg is None else seg.stderr, "{:.6f}"),
+            "ci_level": _fmt(None if seg is None else seg.estimator.ci_level, "{:g}"),
+            "verdict_reason": self.verdict_reason(),
         }
         values.update({f"dropped_{key}": str(n) for key, n in sorted(self.dropped.items())})
         return DiagnosticsSnapshot(level, message, values)
@@ -935,11 +1021,17 @@ class AnalysisCore:
                 self.dropped["lyapunov.non_finite"] += 1
                 continue
             seg.max_lyapunov = float(lam)
-            if self.flag.update(lam, done - new + i + 1):
-                events.append(FlagTransition(float(t), bool(self.flag.value), float(lam), seg.rpm))
+            n = done - new + i + 1
+            # The estimator's interval is that of its latest interval: evaluate it at the last
+            # of a batch (a flag asking earlier in a batch gets that one too).
+            if n == done and n - seg.ci_at >= CI_EVERY_INTERVALS:
+                seg.refresh_interval()
+            if self.flag.update(lam, n, seg.refresh_interval):
+                events.append(FlagTransition(float(t), bool(self.flag.value), float(lam), seg.rpm, *seg.ci))
             self._classify_poincare(lam)
-            events.append(LyapunovInterval(float(t), seg.rpm, float(lam), done - new + i + 1, seg.converged,
-                                           self.flag.value, self.regime()))
+            events.append(LyapunovInterval(float(t), seg.rpm, float(lam), n, seg.converged, self.flag.value,
+                                           self.regime(), _finite_or_none(seg.ci[0]),
+                                           _finite_or_none(seg.ci[1]), _finite_or_none(seg.stderr)))
         # Events precede by time: a transition happens at its interval's end.
         return sorted(events, key=lambda e: (e.t, isinstance(e, LyapunovInterval)))
 
@@ -985,6 +1077,13 @@ def _same_speed(a: float, b: float) -> bool:
 
 def _fmt(value: float | None, spec: str) -> str:
     return spec.format(value) if value is not None and math.isfinite(value) else NOT_AVAILABLE
+
+
+def forecast_interval_text(forecast: ForecastResult | None) -> str:
+    """``[low, high]`` [1/s] of a forecast (JSON-readable), or n/a."""
+    if forecast is None or forecast.max_lyapunov_ci_low is None or forecast.max_lyapunov_ci_high is None:
+        return NOT_AVAILABLE
+    return f"[{forecast.max_lyapunov_ci_low:.6f}, {forecast.max_lyapunov_ci_high:.6f}]"
 
 
 def event_dict(event: Event) -> dict:

@@ -3,6 +3,7 @@ sim node's message layouts: malformed input counted and skipped, no NaN publishe
 forecast at 45 and 55 rpm, parameters with descriptors, clean exit on SIGINT/SIGTERM."""
 from __future__ import annotations
 
+import json
 import math
 import signal
 import time
@@ -82,7 +83,7 @@ class Publishers:
 
 def test_malformed_and_out_of_order_messages_are_counted_and_skipped():
     names = list(live.modal_names(ModelConfig().modes))
-    _, record = modal_record(45.0, 5.0)
+    _, record = modal_record(45.0, 7.0)
     args = NODE_ARGS + ["-p", "forecast_worker:=none", "-p", "settling_revolutions:=1.0",
                         "-p", "diagnostics_period_s:=0.2"]
     with start(args) as proc, Probe() as probe:
@@ -128,9 +129,15 @@ def test_malformed_and_out_of_order_messages_are_counted_and_skipped():
         values, status = latest_status(diagnostics)
         assert values["samples_dropped"] == str(sum(injected.values()) + 3)
         assert values["rpm"] == "45.000"
-        # 1 settling revolution (1.33 s) then 0.133-s intervals: ~27 intervals in 5 s.
-        assert probe.wait_for(lambda: len(lyapunov) >= 25, 10, proc)
+        # 1 settling revolution (1.33 s) then 0.133-s intervals: ~42 intervals in 7 s.
+        assert probe.wait_for(lambda: len(lyapunov) >= 40, 10, proc)
         assert all(math.isfinite(m.data) for m in lyapunov)
+        # lambda's interval (defined from 30 intervals, evaluated every 10): a Student t at
+        # ~10 degrees of freedom, so about 2.2 standard errors either side.
+        low, high = float(values["max_lyapunov_ci_low"]), float(values["max_lyapunov_ci_high"])
+        stderr = float(values["max_lyapunov_stderr"])
+        assert low < high and stderr > 0.0 and 1.9 < (high - low) / (2.0 * stderr) < 2.7
+        assert values["ci_level"] == "0.95" and values["verdict_reason"]
         # Logged, throttled to one line per 5 s (the first was the bad model JSON).
         assert "skipped model message (invalid_model" in proc.output()
         assert 1 <= proc.output().count("skipped ") <= 2
@@ -164,19 +171,24 @@ def test_forecast_false_at_45_and_true_at_55_rpm_and_parameters():
         for t, pos, vel in record_45:
             pubs.modal.publish(modal_msg(t, names, pos, vel))
         # The first forecast includes the worker's start (kernels loaded from the cache).
-        assert probe.wait_for(lambda: len(forecast) >= 1, 60, proc), proc.output()
+        # (Bool and Float64 arrive on two topics: wait for both.)
+        assert probe.wait_for(lambda: len(forecast) >= 1 and len(forecast_lambda) >= 1, 60, proc), proc.output()
         assert forecast[0][1].data is False and forecast_lambda[0].data < -0.3
         changed = time.monotonic()
         for t, pos, vel in record_55:
             pubs.modal.publish(modal_msg(t, names, pos, vel))
-        assert probe.wait_for(lambda: len(forecast) >= 2, 10, proc), proc.output()
+        assert probe.wait_for(lambda: len(forecast) >= 2 and len(forecast_lambda) >= 2, 10, proc), proc.output()
         took = forecast[1][0] - changed
         assert forecast[1][1].data is True and 0.2 < forecast_lambda[1].data < 0.5
         # Thesis: -0.47 at 45 rpm, +0.29 .. +0.38 at 55 rpm.
         print(f"forecast at 55 rpm: lambda = {forecast_lambda[1].data:+.3f} 1/s, {took:.1f} s after the change")
         assert probe.wait_for(lambda: (latest_status(diagnostics)[0] or {}).get("forecast_regime") == "chaotic",
                               5, proc)
-        assert latest_status(diagnostics)[1].level == bytes([1])      # WARN: settling
+        values, status = latest_status(diagnostics)
+        assert status.level == bytes([1])      # WARN: settling
+        low, high = json.loads(values["forecast_lyapunov_ci"])       # the batch interval (500 intervals)
+        assert 0.0 < low < forecast_lambda[1].data < high
+        assert values["max_lyapunov_ci_low"] == "n/a"                 # settling: no live interval yet
 
 
 @pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM], ids=["SIGINT", "SIGTERM"])

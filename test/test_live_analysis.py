@@ -115,20 +115,75 @@ def test_core_fed_every_step_reproduces_the_batch_lyapunov_exponent(cfg, system)
 
 def test_chaos_flag_needs_the_threshold_crossed_for_the_hold_time():
     flag = live.ChaosFlag(threshold=0.05, hold=3, judge_after=2)
-    assert not flag.update(0.5, 1) and flag.value is None          # before judge_after
+    asked = []
+
+    def narrow():          # an interval around lambda that excludes zero on its side
+        asked.append(lam)
+        return (lam - 0.01, lam + 0.01)
+
+    lam = 0.5
+    assert not flag.update(lam, 1, narrow) and flag.value is None          # before judge_after
     # Flicker across the band: never three in a row beyond +-0.05.
     for i, lam in enumerate([0.2, 0.3, -0.2, 0.2, 0.04, 0.3, 0.3, -0.3, -0.3, 0.0]):
-        assert not flag.update(lam, 2 + i)
-    assert flag.value is None and not flag.decided
-    assert [flag.update(lam, 20 + i) for i, lam in enumerate([0.1, 0.1, 0.1])] == [False, False, True]
-    assert flag.value is True and flag.decided
-    assert not flag.update(0.1, 30)                               # no repeat transition
+        assert not flag.update(lam, 2 + i, narrow)
+    assert flag.value is None and not flag.decided and asked == []        # the interval is never needed
+    lam = 0.1
+    assert [flag.update(lam, 20 + i, narrow) for i in range(3)] == [False, False, True]
+    assert flag.value is True and flag.decided and asked == [0.1]          # asked once, at the hold's end
+    assert not flag.update(0.1, 30, narrow) and asked == [0.1]            # held: no repeat, nothing asked
     # Inside the band does not clear it; only a held negative excursion does.
-    assert [flag.update(lam, 40 + i) for i, lam in enumerate([0.0, -0.06, -0.06, 0.01, -0.1, -0.1, -0.1])] \
-        == [False] * 6 + [True]
+    changed = []
+    for i, lam in enumerate([0.0, -0.06, -0.06, 0.01, -0.1, -0.1, -0.1]):
+        changed.append(flag.update(lam, 40 + i, narrow))
+    assert changed == [False] * 6 + [True]
     assert flag.value is False
     flag.restart()
     assert flag.value is False and not flag.decided               # keeps the value over a restart
+
+
+def test_chaos_flag_waits_for_the_interval_to_exclude_zero():
+    flag = live.ChaosFlag(threshold=0.05, hold=2, judge_after=0)
+    intervals = iter([(math.nan, math.nan), (-0.1, 0.5), (0.0, 0.4), (0.01, 0.3)])
+    # lambda held above the threshold from the start: no transition until low > 0 ...
+    assert [flag.update(0.2, i, lambda: next(intervals)) for i in range(1, 6)] == [False] * 4 + [True]
+    assert flag.value is True
+    # ... and clearing needs high < 0, not just lambda below -threshold for the hold.
+    assert not flag.update(-0.2, 6, lambda: (-0.3, 0.1)) and not flag.update(-0.2, 7, lambda: (-0.3, 0.1))
+    assert flag.blocked and flag.value is True and flag.run == 2
+    assert flag.update(-0.2, 8, lambda: (-0.3, -0.1)) and flag.value is False and not flag.blocked
+
+
+def test_flag_does_not_set_while_the_interval_contains_zero(cfg, system):
+    """55 rpm from the attractor with a short settling and hold: lambda is above the threshold
+    from the first intervals, but the flag waits for the interval's lower bound to pass 0."""
+    settings = live.LiveSettings(settling_revolutions=1.0, judge_after_intervals=0, flag_hold_intervals=5,
+                                 forecast=False)
+    core = live.AnalysisCore(settings)
+    core.set_model(cfg.to_json())
+    run = integrator.simulate(system, RPM_CHAOTIC, duration_s=15.0, state=settled(system, RPM_CHAOTIC),
+                              sampling="rate", sample_rate_hz=200.0)
+    events = feed_run(core, system, run, lateral=False)
+    assert_all_finite(events)
+    intervals = of_type(events, live.LyapunovInterval)
+    [flip] = of_type(events, live.FlagTransition)
+    before = [e for e in intervals if e.t < flip.t]
+    held = [e for e in before[settings.flag_hold_intervals:] if e.max_lyapunov > settings.lyapunov_threshold]
+    # Measured: lambda ~ +0.6 .. +1.1 1/s from interval 13 on; the interval is undefined before
+    # 30 intervals and contains 0 at 30 .. 59 (e.g. [-0.44, +2.18] at 40); the flag sets at 60.
+    assert len(held) >= 25
+    assert all(e.regime == "undetermined" and e.chaotic is None for e in before)
+    straddling = [e for e in held if e.max_lyapunov_ci_low is not None and e.max_lyapunov_ci_low <= 0.0]
+    assert straddling and all(e.max_lyapunov_ci_high > 0.0 for e in straddling)
+    assert flip.chaotic and flip.max_lyapunov_ci_low > 0.0
+    after = [e for e in intervals if e.t >= flip.t]
+    assert after[0].regime == "chaotic" and after[0].max_lyapunov_ci_low == flip.max_lyapunov_ci_low
+    snap = core.diagnostics()
+    low, high = float(snap.values["max_lyapunov_ci_low"]), float(snap.values["max_lyapunov_ci_high"])
+    stderr = float(snap.values["max_lyapunov_stderr"])
+    assert 0.0 < low < float(snap.values["max_lyapunov"]) + 0.2 and low < high
+    # Student t at ~10 degrees of freedom: the half-width is about 2.2 standard errors.
+    assert 1.9 < (high - low) / (2.0 * stderr) < 2.7
+    assert snap.values["ci_level"] == "0.95" and "lies above 0" in snap.values["verdict_reason"]
 
 
 @pytest.fixture(scope="module")
@@ -176,8 +231,11 @@ def test_settling_then_flag_false_at_45_and_true_at_55_rpm(rpm_change_run):
     assert len(settled_45) > 20 and np.ptp(settled_45[:, 0]) < 1e-4 * np.max(np.abs(settled_45[:, 0]))
     settled_55 = np.array([[p.x, p.vx] for p in points if p.t > restarts[1].settle_until])
     assert np.ptp(settled_55[:, 0]) > 0.1 * np.max(np.abs(settled_55[:, 0]))
+    # The interval allowed each transition on its side.
+    assert flips[0].max_lyapunov_ci_high < 0.0 < flips[1].max_lyapunov_ci_low
     snap = core.diagnostics()
     assert snap.level == live.ERROR and snap.values["regime"] == "chaotic"
+    assert float(snap.values["max_lyapunov_ci_low"]) > 0.0
     assert float(snap.values["rpm"]) == pytest.approx(RPM_CHAOTIC)
     assert snap.values["samples_dropped"] == "0"
 
@@ -308,6 +366,11 @@ def test_sync_forecast_gives_the_thesis_regime(cfg, system, rpm, chaotic):
     assert (result.max_lyapunov < -0.3) if not chaotic else (0.2 < result.max_lyapunov < 0.5)
     assert result.regime == ("period-1" if not chaotic else "chaotic")
     assert core.diagnostics().values["forecast_regime"] == result.regime
+    # The batch interval (500 intervals) excludes zero on the forecast's side.
+    low, high = result.max_lyapunov_ci_low, result.max_lyapunov_ci_high
+    assert low < result.max_lyapunov < high and (low > 0.0 if chaotic else high < 0.0)
+    assert result.lyapunov_verdict == ("chaotic" if chaotic else "periodic") and result.ci_level == 0.95
+    assert core.diagnostics().values["forecast_lyapunov_ci"] == f"[{low:.6f}, {high:.6f}]"
 
 
 def test_process_forecast_does_not_block_and_newest_request_wins(cfg, system):
