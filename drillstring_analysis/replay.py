@@ -4,12 +4,21 @@
     replay FILE.mcap --json result.json --plot report.png --csv tables/
     replay FILE.mcap --from 120 --to 400 --settings settling_revolutions=100 lyapunov_threshold=0.02
     replay FILE.mcap --publish --rate 2                    # onto DDS, like ros2 bag play
+    replay rig.mcap --source measured --topic /rig/accel --field linear_acceleration.x
+    replay FILE.mcap --source both --settings window_s=60 update_period_s=10
 
 The recorded ``/drillstring/model``, ``/drillstring/modal_state`` and
 ``/drillstring/lateral_state`` messages are fed, in file order and as fast as the CPU allows,
 to the same class the analysis node runs (no DDS, no copy of its logic), with the forecast run
 synchronously ("sync"), so the same samples give the live node's lambda and flag transitions.
-Times are simulated seconds (header stamps). Files of a rosbag2 recorder are read as well as
+Times are simulated seconds (header stamps).
+
+``--source measured`` (the analysis node's ``source`` parameter) runs the measured-signal path
+instead: the ``--field`` path(s) of every ``--topic`` message go to the node's own
+:class:`~.data_chaos.measured.MeasuredChaosCore`, which gives a verdict every
+``update_period_s`` of sample time over the last ``window_s`` (the node's defaults, or
+``--settings``). No model or modal state is needed: a rig recording will do. ``--source both``
+runs both paths and reports their agreement per segment. Files of a rosbag2 recorder are read as well as
 our own; a truncated or damaged file is analysed as far as it can be read (see
 :func:`drillstring_analysis.mcap_io.read_messages`).
 
@@ -31,7 +40,8 @@ from pathlib import Path
 import yaml
 
 from . import live
-from .analysis_parameters import analysis_specs, settings_from
+from .analysis_parameters import SOURCES, analysis_specs, measured_fields, settings_from
+from .data_chaos.measured import MeasuredChaosCore, MeasuredSettings, agreement, sample_time
 from .mcap_io import ReadReport, message_class, read_messages
 
 MODEL, MODAL, LATERAL = '/drillstring/model', '/drillstring/modal_state', '/drillstring/lateral_state'
@@ -40,6 +50,8 @@ ANALYSED = (MODEL, MODAL, LATERAL)
 #: latched before its first sample; a recorder may store it a moment after the first states).
 MAX_PENDING = 100_000
 EXIT_OK, EXIT_NOTHING_READ, EXIT_USAGE = 0, 1, 2
+#: The analysis node's measured-path parameters that ``--settings`` takes as well.
+MEASURED_SETTINGS = ('window_s', 'min_window_s', 'update_period_s')
 
 
 # --- decoding ---------------------------------------------------------------------------------
@@ -72,6 +84,69 @@ def header_seconds(msg) -> float:
     return live.stamp_seconds(msg.header.stamp.sec, msg.header.stamp.nanosec)
 
 
+# --- the measured-signal path -----------------------------------------------------------------
+
+def _node_default(name):
+    return analysis_specs()[name].default
+
+
+@dataclass(frozen=True)
+class MeasuredInput:
+    """``--source measured|both``: the recorded signal and the node's window/update settings."""
+
+    topic: str = _node_default('measured_topic')
+    fields: tuple = measured_fields(_node_default('measured_field'))
+    window_s: float = _node_default('window_s')              # analysed span [s]
+    min_window_s: float = _node_default('min_window_s')      # signal before the first verdict [s]
+    update_period_s: float = _node_default('update_period_s')  # sample time between verdicts [s]
+
+    def core(self) -> MeasuredChaosCore:
+        return MeasuredChaosCore(MeasuredSettings(self.window_s, self.min_window_s, tuple(self.fields)))
+
+
+class MeasuredPath:
+    """The node's measured path over recorded time: every sample to :class:`MeasuredChaosCore`,
+    and an update where the node's ``update_period_s`` timer fires (once per period of sample
+    time, counted from the first sample; a gap in the recording gives one update, not many)."""
+
+    def __init__(self, spec: MeasuredInput):
+        self.spec, self.core = spec, spec.core()
+        self.verdicts: list = []        # MeasuredVerdict
+        self.messages = 0
+        self.fields_seen: list[str] = []   # the first message's fields, for a --field error
+        self._next_update = None
+
+    def feed(self, msg, log_time_s: float, t_from: float, t_to: float) -> None:
+        t = sample_time(msg, log_time_s)
+        if not t_from <= t <= t_to:
+            return
+        self.messages += 1
+        if self._next_update is None:
+            self.fields_seen = list(getattr(msg, 'get_fields_and_field_types', dict)())
+            self._next_update = t + self.spec.update_period_s
+        elif t > self._next_update:     # the timer fired before this sample arrived
+            self._update()
+            periods = math.floor((t - self._next_update) / self.spec.update_period_s) + 1
+            self._next_update += periods * self.spec.update_period_s
+        self.core.feed_message(msg, log_time_s)
+
+    def _update(self) -> None:
+        verdict = self.core.update()
+        if verdict is not None:
+            self.verdicts.append(verdict)
+
+
+def _finite(x):
+    return x if x is not None and math.isfinite(x) else None
+
+
+def measured_entry(v) -> dict:
+    low, high = v.max_lyapunov_range
+    return {'t': v.t, 'verdict': v.verdict, 'max_lyapunov': _finite(v.max_lyapunov),
+            'max_lyapunov_range': [_finite(low), _finite(high)], 'zero_one_K': _finite(v.zero_one_K),
+            'surrogate_rank': v.surrogate_rank, 'window_s': v.span_s, 'samples': v.samples}
+
+
 # --- the replay -------------------------------------------------------------------------------
 
 @dataclass
@@ -90,6 +165,40 @@ class ReplayResult:
     problems: list = field(default_factory=list)
     settings: live.LiveSettings = field(default_factory=live.LiveSettings)
     wall_time_s: float = 0.0
+    source: str = 'model'
+    measured: MeasuredPath | None = None
+
+    def model_regime_at(self, t: float) -> str:
+        """The model path's regime at simulated time ``t`` (its latest interval in that segment)."""
+        start = max((r.t for r in self.restarts if r.t <= t), default=None)
+        last = None if start is None else next((h for h in reversed(self.history) if start <= h.t <= t), None)
+        return last.regime if last else 'settling'
+
+    def measured_history(self) -> list[dict]:
+        if self.measured is None:
+            return []
+        out = [measured_entry(v) for v in self.measured.verdicts]
+        if self.source == 'both':
+            for entry in out:
+                entry['model_regime'] = self.model_regime_at(entry['t'])
+                entry['agreement'] = agreement(entry['model_regime'], entry['verdict'])
+        return out
+
+    def agreement(self) -> list[dict]:
+        """``--source both``: per model segment, how the measured verdicts in it compare with the
+        model regime at their time, and the segment's final verdicts side by side."""
+        history = self.measured_history()
+        out = []
+        for seg, nxt in zip(self.segments(), self.segments()[1:] + [None]):
+            t_next = nxt['t_start'] if nxt else math.inf
+            inside = [e for e in history if seg['t_start'] <= e['t'] < t_next]
+            counts = Counter(e['agreement'] for e in inside)
+            final = inside[-1]['verdict'] if inside else None
+            out.append({'t_start': seg['t_start'], 't_end': seg['t_end'], 'rpm': seg['rpm'],
+                        'model_regime': seg['regime'], 'measured_verdict': final,
+                        'agreement': agreement(seg['regime'], final), 'verdicts': len(inside),
+                        **{k: counts.get(k, 0) for k in ('agree', 'disagree', 'unknown')}})
+        return out
 
     def segments(self) -> list[dict]:
         """One entry per estimator run (constant rpm and model): its final regime and lambda."""
@@ -122,7 +231,17 @@ class ReplayResult:
             'file': {'complete': self.report.complete, 'skipped_chunks': self.report.skipped_chunks,
                      'problems': self.problems},
             'settings': asdict(self.settings),
+            'source': self.source,
+            **(self._measured_summary() if self.measured else {}),
         }
+
+    def _measured_summary(self) -> dict:
+        m = self.measured
+        out = {'measured_history': self.measured_history(),
+               'measured': {**asdict(m.spec), 'messages': m.messages, 'dropped': dict(m.core.dropped)}}
+        if self.source == 'both':
+            out['agreement'] = self.agreement()
+        return out
 
 
 class _Collector:
@@ -142,17 +261,27 @@ class _Collector:
 
 
 def replay(path, settings: live.LiveSettings = live.LiveSettings(), t_from: float = -math.inf,
-           t_to: float = math.inf, forecaster: str = 'sync') -> ReplayResult:
-    """Run :class:`AnalysisCore` over the file's samples with simulated time in [t_from, t_to]."""
+           t_to: float = math.inf, forecaster: str = 'sync', source: str = 'model',
+           measured: MeasuredInput = MeasuredInput()) -> ReplayResult:
+    """Run :class:`AnalysisCore` (``source`` model or both) and/or the measured path (measured
+    or both) over the file's samples with time in [t_from, t_to]."""
+    if source not in SOURCES:
+        raise ValueError(f'--source: one of {", ".join(SOURCES)}, got {source!r}')
     started = time.perf_counter()
-    result = ReplayResult(settings=settings)
+    result = ReplayResult(settings=settings, source=source,
+                          measured=MeasuredPath(measured) if source != 'model' else None)
     collect, decode = _Collector(result), Decoder()
     core = live.AnalysisCore(settings, forecaster=forecaster)
+    analysed = ANALYSED if source != 'measured' else ()
     pending: list = []
     try:
         for record in read_messages(path, result.report):
             result.messages[record.topic] += 1
-            if record.topic not in ANALYSED:
+            if result.measured and record.topic == measured.topic:
+                msg = decode(record)
+                if msg is not None:
+                    result.measured.feed(msg, record.log_time_ns * 1e-9, t_from, t_to)
+            if record.topic not in analysed:
                 continue
             msg = decode(record)
             if msg is None:
@@ -173,8 +302,22 @@ def replay(path, settings: live.LiveSettings = live.LiveSettings(), t_from: floa
     result.problems = list(result.report.problems) + [f'{n} x {what}' for what, n in decode.failures.items()]
     if pending:
         result.problems.append(f'no {MODEL} message: {len(pending)} samples could not be analysed')
+    if result.measured:
+        result.problems += _measured_problems(result.measured, result.messages)
     result.wall_time_s = time.perf_counter() - started
     return result
+
+
+def _measured_problems(path: MeasuredPath, messages: Counter) -> list[str]:
+    spec, dropped = path.spec, path.core.dropped
+    if not messages.get(spec.topic):
+        return [f'no messages on {spec.topic} (topics: {", ".join(sorted(messages)) or "none"}): '
+                'nothing for the measured path; choose one with --topic']
+    out = [f'measured: {n} x {why} on {spec.topic}' for why, n in sorted(dropped.items())]
+    if path.messages and dropped.get('field not in message', 0) == path.messages:
+        out.append(f'--field {",".join(spec.fields)}: not a numeric field of the {spec.topic} messages '
+                   f'(fields: {", ".join(path.fields_seen)})')
+    return out
 
 
 def _feed(core, result, topic, msg, t_from, t_to):
@@ -193,7 +336,25 @@ def _feed(core, result, topic, msg, t_from, t_to):
 
 def parse_settings(items: list[str], base: live.LiveSettings = live.LiveSettings()) -> live.LiveSettings:
     """``--settings``: a JSON object (text or file) and/or ``name=value`` items (YAML values, as
-    ``ros2 param set`` parses them). Raises ValueError naming the field."""
+    ``ros2 param set`` parses them). Raises ValueError naming the field. The measured path's
+    names (:data:`MEASURED_SETTINGS`) are accepted and left to :func:`parse_measured`."""
+    return settings_from(_checked(_setting_values(items), asdict(base)))
+
+
+def parse_measured(items: list[str], topic: str | None = None, field_paths: str | None = None) -> MeasuredInput:
+    """The measured path's input: ``--topic``, ``--field`` (comma list: one channel each) and the
+    ``window_s``/``min_window_s``/``update_period_s`` of ``--settings``, else the node's defaults."""
+    base = asdict(MeasuredInput())
+    values = _checked(_setting_values(items), {k: base[k] for k in MEASURED_SETTINGS})
+    spec = MeasuredInput(topic or base['topic'],
+                         measured_fields(field_paths) if field_paths is not None else base['fields'], **values)
+    if not spec.fields:
+        raise ValueError('--field: give at least one field path (e.g. data, position[0], midspan_x)')
+    spec.core()   # the node's own checks, e.g. min_window_s <= window_s
+    return spec
+
+
+def _setting_values(items: list[str]) -> dict:
     values: dict = {}
     for item in items:
         text = Path(item).read_text() if item.endswith('.json') and Path(item).is_file() else item
@@ -207,19 +368,27 @@ def parse_settings(items: list[str], base: live.LiveSettings = live.LiveSettings
             values[name.strip()] = yaml.safe_load(value)
         else:
             raise ValueError(f'--settings: expected name=value or a JSON object, got {item!r}')
+    return values
+
+
+def _checked(values: dict, base: dict) -> dict:
+    """``base`` updated with the ``values`` of its names, each checked against the node's
+    parameter spec (the other path's names are skipped; unknown names are refused)."""
     specs = analysis_specs()
-    names = {f.name for f in fields(live.LiveSettings)}
-    merged = asdict(base)
+    names = {f.name for f in fields(live.LiveSettings)} | set(MEASURED_SETTINGS)
+    merged = dict(base)
     for name, value in values.items():
         if name not in names:
             raise ValueError(f'--settings: unknown setting {name!r} (known: {", ".join(sorted(names))})')
+        if name not in merged:
+            continue
         if isinstance(merged[name], float) and isinstance(value, int) and not isinstance(value, bool):
             value = float(value)
         reason = specs[name].check(value)
         if reason:
             raise ValueError(f'--settings: {reason}')
         merged[name] = value
-    return settings_from(merged)
+    return merged
 
 
 # --- outputs ----------------------------------------------------------------------------------
@@ -261,8 +430,29 @@ def print_report(result: ReplayResult, path, out=sys.stdout, every_s: float = 10
         p(f'segment {s["t_start"]:.2f}-{s["t_end"]:.2f} s at {s["rpm"]:.2f} rpm: {s["regime"]}, '
           f'lambda = {_fmt(s["max_lyapunov"])} 1/s over {s["intervals"]} intervals'
           + (f'; forecast {s["forecast_regime"]}' if s['forecast_regime'] else ''))
-    if not result.messages.get(MODAL):
+    if result.source != 'measured' and not result.messages.get(MODAL):
         p(f'no {MODAL} messages: nothing to analyse (topics: {", ".join(sorted(result.messages)) or "none"})')
+    if result.measured:
+        _print_measured(result, p)
+
+
+def _print_measured(result: ReplayResult, p) -> None:
+    """Every measured verdict (with the model's regime under --source both), then per segment."""
+    m = result.measured
+    p(f'measured path: {m.messages} samples of {m.spec.topic} [{", ".join(m.spec.fields)}], window '
+      f'{m.spec.window_s:g} s, a verdict every {m.spec.update_period_s:g} s')
+    for e in result.measured_history():
+        low, high = e['max_lyapunov_range']
+        p(f't = {e["t"]:9.2f} s  measured: {e["verdict"]:<12}  lambda = {_fmt(e["max_lyapunov"])} 1/s '
+          f'[{_fmt(low)}, {_fmt(high)}]  K = {_fmt(e["zero_one_K"], ".2f")}'
+          + (f'  model {e["model_regime"]}: {e["agreement"]}' if 'agreement' in e else ''))
+    for a in result.agreement() if result.source == 'both' else []:
+        p(f'segment {a["t_start"]:.2f}-{a["t_end"]:.2f} s at {a["rpm"]:.2f} rpm: model {a["model_regime"]}, '
+          f'measured {a["measured_verdict"] or "none"} ({a["agreement"]}; {a["agree"]} agree, '
+          f'{a["disagree"]} disagree, {a["unknown"]} unknown of {a["verdicts"]})')
+    if m.messages and not m.verdicts:
+        p(f'measured path: no verdict (needs {m.spec.min_window_s:g} s of signal; '
+          f'had {m.core.span_s:.1f} s)')
 
 
 def write_plot(result: ReplayResult, path) -> None:
@@ -385,8 +575,8 @@ def write_csv(path, out_dir, t_from=-math.inf, t_to=math.inf) -> dict:
 def write_result_tables(result: ReplayResult, out_dir) -> None:
     """The replay's own history and transitions next to the recorded topics."""
     summary = result.summary()
-    for name in ('history', 'transitions', 'segments'):
-        table = summary[name]
+    for name in ('history', 'transitions', 'segments', 'measured_history', 'agreement'):
+        table = summary.get(name)
         if table:
             with open(Path(out_dir) / f'replay_{name}.csv', 'w', newline='') as f:
                 writer = csv.DictWriter(f, list(table[0]))
@@ -483,7 +673,14 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument('--to', dest='t_to', type=float, default=math.inf, metavar='S',
                         help='last simulated time analysed [s]')
     parser.add_argument('--settings', nargs='+', default=[], metavar='NAME=VALUE|JSON',
-                        help='analysis settings (the analysis node parameter names), e.g. settling_revolutions=100')
+                        help='analysis settings (the analysis node parameter names), e.g. settling_revolutions=100 '
+                             'or, for --source measured|both, window_s=60 min_window_s=30 update_period_s=5')
+    parser.add_argument('--source', choices=SOURCES, default='model',
+                        help="what the verdict comes from, as the analysis node's source parameter: the "
+                             "model (default), a measured signal (--topic/--field), or both with their agreement")
+    parser.add_argument('--topic', help=f'measured signal topic (default {MeasuredInput.topic})')
+    parser.add_argument('--field', help='measured field path(s), comma separated: data, linear_acceleration.x, '
+                                        f'position[0], a JointState name (default {",".join(MeasuredInput.fields)})')
     parser.add_argument('--no-forecast', action='store_true', help='skip the batch forecasts (about 2 s each)')
     parser.add_argument('--publish', action='store_true', help='publish the file onto DDS instead of analysing it')
     parser.add_argument('--rate', type=float, default=1.0, help='--publish speed factor (default 1.0)')
@@ -501,12 +698,14 @@ def main(argv=None) -> int:
         if not args.rate > 0:
             raise ValueError(f'--rate: must be > 0, got {args.rate}')
         settings = parse_settings(args.settings)
+        measured = parse_measured(args.settings, args.topic, args.field)
     except (ValueError, OSError) as err:
         print(f'error: {err}', file=sys.stderr)
         return EXIT_USAGE
     if args.publish:
         return EXIT_OK if publish(path, args.rate, args.t_from, args.t_to, args.delay) else EXIT_NOTHING_READ
-    result = replay(path, settings, args.t_from, args.t_to, forecaster='none' if args.no_forecast else 'sync')
+    result = replay(path, settings, args.t_from, args.t_to, forecaster='none' if args.no_forecast else 'sync',
+                    source=args.source, measured=measured)
     report_out = sys.stderr if args.json == '-' else sys.stdout
     print_report(result, path, out=report_out)
     if args.json:

@@ -209,3 +209,109 @@ def test_publish_replays_onto_dds_with_the_recorded_qos(tmp_path):
         assert elapsed >= 4.0   # 1 s of recording at rate 1 after the 3 s discovery delay
         # no /clock in the file: one from the log time (last message at 2.975 s)
         assert clocks and clocks[-1].clock.sec == 2
+
+
+# --- the measured-signal path (source measured / both) ----------------------------------------
+
+#: Lorenz x (chaotic, lambda 0.906 1/s) for 90 s, then a two-tone periodic signal for 95 s, at
+#: 100 Hz with 1 % sensor noise; an 85 s window judged every 45 s of sample time. (The 0-1 test
+#: wants about 17 median periods of Lorenz x: 60 s is not always enough.)
+RIG_DT, RIG_CHAOTIC, RIG_PERIODIC, RIG_T0 = 0.01, 9000, 9500, 1.7e9
+RIG_SETTINGS = ['window_s=85', 'min_window_s=80', 'update_period_s=45']
+
+
+def _lorenz_then_periodic():
+    import numpy as np
+    from scipy.integrate import solve_ivp
+
+    def lorenz(_, u):
+        x, y, z = u
+        return [10.0 * (y - x), x * (28.0 - z) - y, x * y - 8.0 / 3.0 * z]
+    t = np.arange(RIG_CHAOTIC + 2000) * RIG_DT
+    chaotic = solve_ivp(lorenz, (0, t[-1]), [1.0, 1.0, 1.0], t_eval=t, rtol=1e-9, atol=1e-9).y[0][2000:]
+    tp = np.arange(RIG_PERIODIC) * RIG_DT
+    periodic = 8.0 * (np.sin(2 * np.pi * 1.3 * tp) + 0.3 * np.sin(2 * np.pi * 3.1 * tp))
+    x = np.concatenate([chaotic, periodic])
+    return x + 0.01 * np.std(x) * np.random.default_rng(7).standard_normal(len(x))
+
+
+@pytest.fixture(scope='module')
+def rig_recording(tmp_path_factory):
+    """A rig's std_msgs/Float64 accelerometer channel (no header: times are the log times), no
+    model or modal state, written by the independent mcap_ros2 writer, beside a hookload topic."""
+    from mcap_ros2.writer import Writer
+    path = tmp_path_factory.mktemp('rig') / 'rig.mcap'
+    with open(path, 'wb') as f:
+        writer = Writer(f)
+        schema = writer.register_msgdef('std_msgs/msg/Float64', 'float64 data\n')
+        for i, x in enumerate(_lorenz_then_periodic()):
+            t_ns = int(round((RIG_T0 + i * RIG_DT) * 1e9))
+            writer.write_message('/rig/accel', schema, {'data': float(x)}, log_time=t_ns, publish_time=t_ns)
+            if i % 100 == 0:
+                writer.write_message('/rig/hookload', schema, {'data': 1.0e6}, log_time=t_ns, publish_time=t_ns)
+        writer.finish()
+    return path
+
+
+def test_measured_replay_of_a_rig_recording_without_model(rig_recording, tmp_path):
+    """The node's MeasuredChaosCore over the recording: chaotic on the Lorenz half, regular on the
+    periodic half, at the node's update instants (every 45 s of sample time from the first sample)."""
+    out = tmp_path / 'm.json'
+    proc = subprocess.run([sys.executable, '-m', 'drillstring_analysis.replay', str(rig_recording), '--source',
+                           'measured', '--topic', '/rig/accel', '--field', 'data', '--json', str(out),
+                           '--settings', *RIG_SETTINGS], cwd=REPO_ROOT, capture_output=True, text=True, timeout=300)
+    assert proc.returncode == 0, proc.stderr
+    data = json.loads(out.read_text())
+    history = data['measured_history']
+    rel = [round(e['t'] - RIG_T0) for e in history]
+    assert rel == [90, 135, 180]   # t: the newest sample in the window at each update (none at 45 s)
+    assert history[0]['verdict'] == 'chaotic' and history[2]['verdict'] == 'regular'
+    assert 0.7 < history[0]['max_lyapunov'] < 1.2 and history[0]['zero_one_K'] > 0.9   # Lorenz: 0.906 1/s
+    assert all(lo <= e['max_lyapunov'] <= hi for e in history for lo, hi in [e['max_lyapunov_range']])
+    assert abs(history[-1]['max_lyapunov']) < 0.1 and history[-1]['zero_one_K'] < 0.1
+    assert data['source'] == 'measured' and data['history'] == [] and data['measured']['messages'] == RIG_CHAOTIC + RIG_PERIODIC
+    assert data['measured']['window_s'] == 85.0
+    assert data['messages']['/rig/hookload'] == (RIG_CHAOTIC + RIG_PERIODIC) // 100
+    assert 'measured: chaotic' in proc.stdout and 'measured: regular' in proc.stdout
+    assert 'nothing to analyse' not in proc.stdout   # no modal state is expected in measured mode
+
+
+def test_measured_replay_is_the_node_core_fed_directly(rig_recording):
+    """No copy: MeasuredChaosCore fed by hand, updated at the same instants, gives the same verdicts."""
+    from drillstring_analysis.data_chaos.measured import MeasuredChaosCore, MeasuredSettings
+    spec = replay.parse_measured(RIG_SETTINGS, '/rig/accel', 'data')
+    result = replay.replay(rig_recording, source='measured', measured=spec, t_to=RIG_T0 + 95)
+    core = MeasuredChaosCore(MeasuredSettings(85.0, 80.0, ('data',)))
+    direct = []
+    for m in read_messages(rig_recording):
+        t = m.log_time_ns * 1e-9
+        if m.topic == '/rig/accel' and t <= RIG_T0 + 95:
+            if t > RIG_T0 + 45 * (len(direct) + 1):   # the node's timer, every 45 s from the first sample
+                direct.append(core.update())
+            core.feed_message(rclpy_serialization.deserialize_message(m.data, Float64), t)
+    assert direct[0] is None   # 45 s of signal: shorter than min_window_s
+    direct = [v for v in direct if v is not None]
+    assert [(v.t, v.verdict, v.max_lyapunov, v.zero_one_K) for v in result.measured.verdicts] == \
+        [(v.t, v.verdict, v.max_lyapunov, v.zero_one_K) for v in direct]
+    assert len(direct) == 1
+
+
+def test_measured_replay_without_the_topic_or_field(rig_recording, tmp_path):
+    run = lambda *a: subprocess.run([sys.executable, '-m', 'drillstring_analysis.replay', *a],  # noqa: E731
+                                    cwd=REPO_ROOT, capture_output=True, text=True, timeout=300)
+    proc = run(str(rig_recording), '--source', 'measured', '--topic', '/rig/none', '--field', 'data',
+               '--to', str(RIG_T0 + 1))
+    assert proc.returncode == 0, proc.stderr   # the file was read: a clear message, not a failure
+    assert 'no messages on /rig/none (topics: /rig/accel, /rig/hookload)' in proc.stdout
+    proc = run(str(rig_recording), '--source', 'measured', '--topic', '/rig/accel', '--field', 'linear_acceleration.x',
+               '--to', str(RIG_T0 + 1))
+    assert proc.returncode == 0 and "--field linear_acceleration.x: not a numeric field" in proc.stdout
+    assert '(fields: data)' in proc.stdout
+    garbage = tmp_path / 'garbage.mcap'
+    garbage.write_bytes(b'\x89MCAP0\r\n' + b'\x00' * 5)
+    proc = run(str(garbage), '--source', 'measured', '--topic', '/rig/accel', '--field', 'data')
+    assert proc.returncode == 1 and 'nothing could be read' in proc.stderr
+    proc = run(str(rig_recording), '--source', 'measured', '--settings', 'window_s=20', 'min_window_s=30')
+    assert proc.returncode == 2 and 'min_window_s' in proc.stderr
+    with pytest.raises(ValueError, match='update_period_s'):
+        replay.parse_measured(['update_period_s=0'])

@@ -95,10 +95,9 @@ class MeasuredChaosCore:
 
     def feed_message(self, msg, now_s: float) -> str | None:
         """Add one decoded message (any object with the configured fields: an rclpy message,
-        an MCAP-decoded one); time from its header stamp (sample time, simulated or not), or
-        ``now_s`` [s] (the receive time) for a message without a header, e.g. std_msgs/Float64."""
-        stamp = getattr(getattr(msg, "header", None), "stamp", None)
-        t = stamp.sec + 1e-9 * stamp.nanosec if stamp is not None else now_s
+        an MCAP-decoded one); time from :func:`sample_time`: the header stamp (sample time, simulated or
+        not), or ``now_s`` [s] (the receive time) without one, e.g. std_msgs/Float64."""
+        t = sample_time(msg, now_s)
         try:
             values = [field_value(msg, f) for f in self.settings.fields]
         except (KeyError, ValueError, IndexError, TypeError):
@@ -186,6 +185,15 @@ class MeasuredChaosCore:
                     agreement=agreement(regime, None if v is None else v.verdict))
         both.update({f"measured_{k}": val for k, val in values.items() if k != "source"})
         return max(m_level, level), f"{m_message}; {message}", both
+
+
+def sample_time(msg, now_s: float) -> float:
+    """A sample's time [s]: its header stamp, or ``now_s`` (receive or log time) for a message
+    without a header or with a zero stamp (an unstamped sensor driver), as data_chaos.inputs.read_mcap."""
+    stamp = getattr(getattr(msg, "header", None), "stamp", None)
+    if stamp is None or not (stamp.sec or stamp.nanosec):
+        return now_s
+    return stamp.sec + 1e-9 * stamp.nanosec
 
 
 def agreement(model_regime: str, verdict: str | None) -> str:
