@@ -315,3 +315,34 @@ def test_measured_replay_without_the_topic_or_field(rig_recording, tmp_path):
     assert proc.returncode == 2 and 'min_window_s' in proc.stderr
     with pytest.raises(ValueError, match='update_period_s'):
         replay.parse_measured(['update_period_s=0'])
+
+
+def test_both_sources_over_a_live_run_agree_per_segment(live_run):
+    """--source both: the model path exactly as --source model, plus the measured path on the
+    recorded midspan displacement (the node's default topic and fields) and their agreement."""
+    settings = replay.parse_settings([json.dumps(ANALYSIS)])
+    spec = replay.parse_measured(['window_s=30', 'min_window_s=25', 'update_period_s=5'])
+    assert (spec.topic, spec.fields) == ('/drillstring/lateral_state', ('midspan_x', 'midspan_y'))
+    model = replay.replay(live_run, settings, forecaster='none')
+    both = replay.replay(live_run, settings, forecaster='none', source='both', measured=spec)
+    assert [h.max_lyapunov for h in both.history] == [h.max_lyapunov for h in model.history]
+    verdicts = both.measured.verdicts
+    assert len(verdicts) >= 2 and both.measured.messages == model.messages['/drillstring/lateral_state']
+    # one update_period_s of sample time apart (t: the newest sample in the window, 200 Hz)
+    assert all(b.t - a.t >= 5.0 - 0.006 for a, b in zip(verdicts, verdicts[1:]))
+    history = both.measured_history()
+    for e in history:   # the model's regime at that time: its latest interval since the last restart
+        start = max(r.t for r in both.restarts if r.t <= e['t'])
+        latest = [h for h in both.history if start <= h.t <= e['t']]
+        assert e['model_regime'] == (latest[-1].regime if latest else 'settling')
+        decisive = e['verdict'] in ('chaotic', 'regular') and e['model_regime'] in ('chaotic', 'periodic',
+                                                                                     'quasi-periodic')
+        assert (e['agreement'] != 'unknown') == decisive
+    summary = both.summary()
+    rows = summary['agreement']
+    assert [r['rpm'] for r in rows] == pytest.approx([45.0, 55.0])
+    assert sum(r['verdicts'] for r in rows) == len(history)
+    assert all(r['agree'] + r['disagree'] + r['unknown'] == r['verdicts'] for r in rows)
+    assert rows[0]['model_regime'] == 'periodic' and rows[0]['disagree'] == 0   # 45 rpm: periodic either way
+    assert summary['source'] == 'both' and summary['measured_history'] == history
+    assert model.summary()['source'] == 'model' and 'measured_history' not in model.summary()
