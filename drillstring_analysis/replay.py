@@ -485,9 +485,18 @@ def write_plot(result: ReplayResult, path) -> None:
         twin.step([x for x, _ in steps], [y for _, y in steps], where='post', color='C1', lw=1)
         twin.set_ylabel('rotary speed [rpm]', color='C1')
         ax.legend(loc='lower left', fontsize=8)
+    measured = [e for e in result.measured_history() if e['max_lyapunov'] is not None]
+    if measured:   # the data path's lambda with its range, one point per verdict
+        lam = np.array([e['max_lyapunov'] for e in measured])
+        bounds = np.array([[lam[i] if b is None else b for b in e['max_lyapunov_range']]
+                           for i, e in enumerate(measured)])
+        spread = np.array([lam - bounds[:, 0], bounds[:, 1] - lam])
+        ax.errorbar([e['t'] for e in measured], lam, yerr=np.maximum(spread, 0), fmt='s', ms=4, color='C4',
+                    lw=0.8, label='λ_max from the measured signal')
+        ax.legend(loc='lower left', fontsize=8)
     ax.set_xlabel('simulated time [s]')
     ax.set_ylabel('max. Lyapunov exponent [1/s]')
-    ax.set_title('live estimate, flag and rpm')
+    ax.set_title('live estimate, flag and rpm' + (' (measured signal)' if result.source == 'measured' else ''))
     last_start = result.restarts[-1].settle_until if result.restarts else -math.inf
     ax = axes[0, 1]
     pts = [p for p in result.poincare if p.t >= last_start] or result.poincare

@@ -256,9 +256,9 @@ def rig_recording(tmp_path_factory):
 def test_measured_replay_of_a_rig_recording_without_model(rig_recording, tmp_path):
     """The node's MeasuredChaosCore over the recording: chaotic on the Lorenz half, regular on the
     periodic half, at the node's update instants (every 45 s of sample time from the first sample)."""
-    out = tmp_path / 'm.json'
+    out, png = tmp_path / 'm.json', tmp_path / 'm.png'
     proc = subprocess.run([sys.executable, '-m', 'drillstring_analysis.replay', str(rig_recording), '--source',
-                           'measured', '--topic', '/rig/accel', '--field', 'data', '--json', str(out),
+                           'measured', '--topic', '/rig/accel', '--field', 'data', '--json', str(out), '--plot', str(png),
                            '--settings', *RIG_SETTINGS], cwd=REPO_ROOT, capture_output=True, text=True, timeout=300)
     assert proc.returncode == 0, proc.stderr
     data = json.loads(out.read_text())
@@ -274,6 +274,7 @@ def test_measured_replay_of_a_rig_recording_without_model(rig_recording, tmp_pat
     assert data['messages']['/rig/hookload'] == (RIG_CHAOTIC + RIG_PERIODIC) // 100
     assert 'measured: chaotic' in proc.stdout and 'measured: regular' in proc.stdout
     assert 'nothing to analyse' not in proc.stdout   # no modal state is expected in measured mode
+    assert png.stat().st_size > 20_000
 
 
 def test_measured_replay_is_the_node_core_fed_directly(rig_recording):

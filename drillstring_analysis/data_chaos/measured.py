@@ -189,11 +189,9 @@ class MeasuredChaosCore:
 
 def sample_time(msg, now_s: float) -> float:
     """A sample's time [s]: its header stamp, or ``now_s`` (receive or log time) for a message
-    without a header or with a zero stamp (an unstamped sensor driver), as data_chaos.inputs.read_mcap."""
+    without a header.  A zero stamp is a time (simulated time starts at 0), not a missing one."""
     stamp = getattr(getattr(msg, "header", None), "stamp", None)
-    if stamp is None or not (stamp.sec or stamp.nanosec):
-        return now_s
-    return stamp.sec + 1e-9 * stamp.nanosec
+    return now_s if stamp is None else stamp.sec + 1e-9 * stamp.nanosec
 
 
 def agreement(model_regime: str, verdict: str | None) -> str:
