@@ -56,7 +56,7 @@ drillstring_analysis:
     interval_revolutions: 0.1  # re-orthonormalisation interval Delta t of the streaming Lyapunov estimator, in spindle revolutions [rev]
     settling_revolutions: 300.0  # revolutions after an rpm or model change or a time jump before the live verdict [rev]
     lyapunov_threshold: 0.05  # the chaos flag needs lambda_max beyond +-this [1/s]
-    flag_hold_intervals: 30  # intervals lambda_max must stay beyond the threshold to set the flag
+    flag_hold_intervals: 30  # intervals lambda_max must stay beyond the threshold (and its interval exclude 0) to change the flag
     judge_after_intervals: 50  # intervals accumulated before the flag is judged (tangent vector alignment)
     convergence_tol: 0.05  # relative spread of lambda_max over the last 20 % of the history for 'converged'
     time_jump_s: 1.0  # a gap in simulated time longer than this restarts the estimate [s]
@@ -72,3 +72,10 @@ drillstring_analysis:
     forecast_worker: process  # where the forecast runs: a worker process (the kernels hold the GIL), a thread, or none, read-only
     diagnostics_period_s: 1.0  # period of /diagnostics [s], read-only
     max_lag_s: 1.0  # lag behind the simulation (last /clock minus last analysed sample) reported as falling behind [s]
+    source: model  # what the verdict comes from: the model's tangent-space lambda, a measured signal (data path), or both with their agreement in /diagnostics, read-only
+    measured_topic: /drillstring/lateral_state  # topic of the measured signal, read-only
+    measured_type: sensor_msgs/JointState  # message type of measured_topic, read-only
+    measured_field: midspan_x,midspan_y  # field path(s), comma separated (one channel each): data, linear_acceleration.x, position[0] or a JointState name, read-only
+    window_s: 120.0  # sliding window of the measured signal [s], read-only
+    min_window_s: 30.0  # measured signal needed before the first verdict [s], read-only
+    update_period_s: 5.0  # period of the measured-signal verdict [s], read-only

@@ -62,8 +62,9 @@ def test_measured_source_publishes_the_data_verdict():
         # once the whole record is in the window (800 samples), lambda from all of it
         assert probe.wait_for(lambda: (latest(diagnostics)[0] or {}).get("window_samples") == "800", 20, proc), \
             latest(diagnostics)[0]
+        # the first update after that may have started on a shorter window: take the second
         n = len(lyapunov)
-        assert probe.wait_for(lambda: len(lyapunov) > n, 5, proc)
+        assert probe.wait_for(lambda: len(lyapunov) > n + 1, 15, proc)
         assert lyapunov[-1].data == pytest.approx(0.419 / DT, rel=0.15)      # Henon: 0.419 per step
         assert probe.wait_for(lambda: (latest(diagnostics)[0] or {}).get("dropped_measured.field not in message") == "1",
                               10, proc)

@@ -128,7 +128,8 @@ def test_live_force_change_and_read_only_basis():
 
 
 def test_live_fields_are_force_or_tolerance_fields():
-    # Every live field must leave the modal model (frequencies, maps, damping) unchanged.
+    # Every live field must leave the modal basis (frequencies, maps) unchanged, and all but the
+    # Rayleigh coefficients the modal damping too.
     base = SimulationCore(CFG).system
     changed = {"imbalance": False, "drag": False, "contact": False, "friction": False,
                "drag_law": "printed", "friction_velocity": "slip"}
@@ -142,7 +143,8 @@ def test_live_fields_are_force_or_tolerance_fields():
             value = old * 0.5
         other = SimulationCore(CFG.replace(**{name: value})).system
         np.testing.assert_array_equal(other.omega2, base.omega2, err_msg=name)
-        np.testing.assert_array_equal(other.damping, base.damping, err_msg=name)
+        if not name.startswith("rayleigh_"):
+            np.testing.assert_array_equal(other.damping, base.damping, err_msg=name)
         np.testing.assert_array_equal(other.stabilizer_maps, base.stabilizer_maps, err_msg=name)
 
 
@@ -150,7 +152,9 @@ def test_non_finite_state_is_held_and_reported():
     core = SimulationCore(CFG, rpm=45.0, sample_rate_hz=200.0)
     core.run_until(1.0)
     good = core.state
-    core._stepper.state.z[0] = math.nan          # fault injection: a corrupted state
+    corrupted = core.state
+    corrupted[0] = math.nan                       # fault injection: a corrupted state
+    core._stepper.set_state(corrupted, flags=core._stepper.flags.copy())
     samples = core.run_until(2.0)
     assert len(samples) == 0 and np.all(np.isfinite(samples.z))
     status = core.status()
@@ -177,3 +181,14 @@ def test_contact_force_is_the_wellbore_force():
     u = pts["upper_stabilizer_displacement"][in_contact]
     normal = -(f[in_contact, 0] * u).sum(axis=1) / r[in_contact]
     np.testing.assert_allclose(normal, CFG.wellbore_stiffness * (r[in_contact] - CFG.clearance), rtol=1e-9)
+
+
+def test_live_rayleigh_damping_matches_a_rebuilt_model():
+    # Rayleigh damping depends on the frequencies only, so a live change reuses the modes and
+    # must give the damping a model built from scratch has (2 zeta omega = alpha + beta omega^2).
+    core = SimulationCore(CFG)
+    changed = CFG.replace(rayleigh_alpha=0.1, rayleigh_beta=0.04)
+    core.set_model(changed)
+    rebuilt = SimulationCore(changed).system
+    np.testing.assert_allclose(core.system.damping, rebuilt.damping, rtol=1e-12, atol=0.0)
+    assert not np.array_equal(core.system.damping, SimulationCore(CFG).system.damping)
