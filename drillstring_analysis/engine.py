@@ -92,6 +92,38 @@ def config_hash(cfg: ModelConfig) -> str:
 
 
 # --- the engine -----------------------------------------------------------------------------------
+#: Seconds the client and the embedded cluster get to close after an interrupt (their default
+#: waits, seconds each, would break the "exit within 2 s of Ctrl-C" rule).
+ABANDON_TIMEOUT_S = 0.5
+
+
+def _close_quietly(part, timeout: float | None = None) -> None:
+    """Close a dask Client or cluster; an interrupted start leaves nothing to save."""
+    if part is None:
+        return
+    try:
+        part.close() if timeout is None else part.close(timeout=timeout)
+    except Exception:   # noqa: BLE001 - e.g. a close cancelled by the interrupt itself
+        pass
+
+
+def _kill_worker_processes(cluster) -> None:
+    """SIGKILL the worker processes of an embedded cluster's nannies, also those still starting
+    (``_created``: the nannies not yet in ``workers``).  Each nanny is first told it is closing
+    gracefully, so it closes when its worker dies instead of starting a new one."""
+    from distributed.core import Status
+    nannies = set(getattr(cluster, "workers", {}).values()) | set(getattr(cluster, "_created", ()))
+    for nanny in nannies:
+        if getattr(nanny, "status", None) == Status.running:
+            nanny.status = Status.closing_gracefully
+        pid = getattr(getattr(getattr(nanny, "process", None), "process", None), "pid", None)
+        if pid:
+            try:
+                os.kill(pid, signal.SIGKILL)
+            except OSError:
+                pass
+
+
 class Engine:
     """Submit tasks to a dask.distributed cluster and stream results back as they finish.
 
@@ -142,26 +174,27 @@ class Engine:
 
     def close(self) -> None:
         client, cluster, self.client, self.cluster = self.client, self.cluster, None, None
-        for part in (client, cluster):
-            if part is not None:
-                try:
-                    part.close()
-                except Exception:   # noqa: BLE001 - interrupted while workers started: nothing to save
-                    pass
+        _close_quietly(client)
+        _close_quietly(cluster)
 
     def abandon(self) -> None:
-        """Stop now: kill the embedded cluster's worker processes (busy in a compiled kernel
-        they would not answer a polite close for seconds), then close.  A remote cluster's
-        workers are left running; their pending points were cancelled with the stream."""
-        if self.cluster is not None:
-            for nanny in list(getattr(self.cluster, "workers", {}).values()):
-                pid = getattr(getattr(getattr(nanny, "process", None), "process", None), "pid", None)
-                if pid:
-                    try:
-                        os.kill(pid, signal.SIGKILL)
-                    except OSError:
-                        pass
-        self.close()
+        """Stop now (Ctrl-C, SIGTERM, a failure): kill the embedded cluster's worker processes
+        (busy in a compiled kernel they would not answer a polite close for seconds), then close
+        with short timeouts.  A remote cluster's workers are left running; their pending points
+        were cancelled with the stream."""
+        client, cluster, self.client, self.cluster = self.client, self.cluster, None, None
+        if cluster is None:
+            _close_quietly(client, ABANDON_TIMEOUT_S)
+            return
+        _kill_worker_processes(cluster)
+        _close_quietly(client, ABANDON_TIMEOUT_S)
+        _close_quietly(cluster, ABANDON_TIMEOUT_S)
+        _kill_worker_processes(cluster)   # any a nanny was still spawning
+        # A close interrupted mid-way (Ctrl-C while the client connected) leaves the cluster
+        # "closing" for good; distributed's exit hook would then poll it for 10 s.  Its workers
+        # are dead and its scheduler lives on this process's event loop thread, so it is done.
+        from distributed.core import Status
+        cluster.status = Status.closed
 
     def worker_count(self) -> int:
         if self.serial:

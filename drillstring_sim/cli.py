@@ -13,10 +13,12 @@ never a traceback.
 from __future__ import annotations
 
 import argparse
+import atexit
 import json
+import os
 import sys
 from contextlib import contextmanager
-from typing import Callable, Iterator, Sequence
+from typing import Callable, Iterator, NoReturn, Sequence
 
 from .config import ModelConfig, apply_overrides, coerce_field, field_names, field_type
 
@@ -54,9 +56,11 @@ def config_from_args(args: argparse.Namespace) -> ModelConfig:
 
 def run(main: Callable[[Sequence[str] | None], int], argv: Sequence[str] | None = None) -> int:
     """Run ``main``: invalid input (ValueError/OSError) exits 2, a failed computation
-    (RuntimeError, e.g. a diverging integration) exits 1, each with one line on stderr."""
+    (RuntimeError, e.g. a diverging integration) exits 1, each with one line on stderr.
+    An interrupted run (Ctrl-C, SIGTERM) of the process's own command line (``argv`` None)
+    ends the process at once with status 130: see :func:`exit_interrupted`."""
     try:
-        return main(argv)
+        status = main(argv)
     except (ValueError, OSError) as err:
         print(f"error: {err}", file=sys.stderr)
         return EXIT_USAGE
@@ -64,7 +68,26 @@ def run(main: Callable[[Sequence[str] | None], int], argv: Sequence[str] | None 
         print(f"error: {err}", file=sys.stderr)
         return EXIT_FAILED
     except KeyboardInterrupt:
-        return EXIT_INTERRUPTED
+        status = EXIT_INTERRUPTED
+    if status == EXIT_INTERRUPTED and argv is None:
+        exit_interrupted()
+    return status
+
+
+def exit_interrupted() -> NoReturn:
+    """End the process with status 130 after an interrupt, within the 2 s the standard allows.
+
+    The ``with`` blocks have closed their files and clusters by now; the exit handlers
+    (``atexit``) still run and the streams are flushed.  What is skipped is the interpreter's
+    teardown of numba, scipy and dask.distributed state, which alone takes 1-3 s on a loaded
+    machine."""
+    atexit._run_exitfuncs()
+    for stream in (sys.stdout, sys.stderr):
+        try:
+            stream.flush()
+        except (OSError, ValueError):   # a closed pipe: nothing left to tell
+            pass
+    os._exit(EXIT_INTERRUPTED)
 
 
 def run_executable(build_parser: Callable[[], argparse.ArgumentParser],
