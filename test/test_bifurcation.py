@@ -3,16 +3,18 @@
 from __future__ import annotations
 
 import json
+import signal
 import subprocess
 import sys
+import time
 from pathlib import Path
 from types import SimpleNamespace
 
 import numpy as np
 import pytest
 
-from drillstring_analysis import bifurcation, lyapunov
-from drillstring_analysis.bifurcation import SweepResult, SweepSpec, parse_range, run_sweep
+from drillstring_analysis import bifurcation_cli, lyapunov
+from drillstring_analysis.bifurcation import SweepResult, SweepSpec, find_onset, parse_range, run_sweep
 from drillstring_analysis.operating_point import AnalysisSettings, analyse_point
 from drillstring_sim import integrator
 from drillstring_sim.config import ModelConfig
@@ -81,6 +83,21 @@ def test_onset_is_none_without_an_upward_crossing(lambdas):
     assert synthetic(values, lambdas).onset() == (None, False)
 
 
+def test_find_onset_is_the_library_form_of_the_sweep_onset():
+    # Sweep engines for grids call it per line with plain arrays.
+    assert find_onset([55.0, 40.0, 50.0], [0.3, -0.5, 0.1], [0.5, 0.0, 1e-4]) == (50.0, False)
+    assert find_onset([40.0], [0.2], [0.5]).value is None
+
+
+def test_sweep_jobs_are_picklable_point_calls():
+    import pickle
+    spec = SweepSpec(ModelConfig(), "clearance", (0.0127, 0.0254), rpm=52.0, settings=SMALL)
+    jobs = pickle.loads(pickle.dumps(spec.jobs()))
+    assert [(job.cfg.clearance, job.rpm) for job in jobs] == [(0.0127, 52.0), (0.0254, 52.0)]
+    assert jobs[0].settings == SMALL
+    assert pickle.loads(pickle.dumps(analyse_point)) is analyse_point   # a top-level function
+
+
 def test_result_arrays_follow_the_given_order():
     result = synthetic([50, 40, 45], [0.1, -0.5, -0.2])
     np.testing.assert_array_equal(result.max_lyapunov, [0.1, -0.5, -0.2])
@@ -118,6 +135,7 @@ def test_small_sweep_signs_and_onset(serial_sweep):
     assert [p.rpm for p in serial_sweep.points] == list(SWEEP_RPM)
 
 
+@pytest.mark.slow
 def test_process_pool_gives_identical_results(serial_sweep):
     parallel = run_sweep(SweepSpec(ModelConfig(), "rpm", SWEEP_RPM, settings=SMALL), workers=2)
     for a, b in zip(serial_sweep.points, parallel.points):
@@ -130,6 +148,19 @@ def test_process_pool_gives_identical_results(serial_sweep):
     assert parallel.onset() == serial_sweep.onset()
 
 
+def test_any_executor_runs_the_independent_points(serial_sweep):
+    # A thread pool stands in for an external engine (e.g. a Dask client's executor).
+    from concurrent.futures import ThreadPoolExecutor
+    seen = []
+    with ThreadPoolExecutor(max_workers=2) as pool:
+        threaded = run_sweep(SweepSpec(ModelConfig(), "rpm", SWEEP_RPM, settings=SMALL), executor=pool,
+                             progress=lambda done, total, value, point: seen.append((done, total)))
+    assert sorted(seen) == [(1, 3), (2, 3), (3, 3)]
+    for a, b in zip(serial_sweep.points, threaded.points):
+        np.testing.assert_array_equal(a.exponents, b.exponents)
+
+
+@pytest.mark.slow
 def test_continuation_up_starts_each_point_from_the_previous_final_state(serial_sweep):
     up = run_sweep(SweepSpec(ModelConfig(), "rpm", SWEEP_RPM, settings=SMALL, start="up"))
     # The first point starts from rest as in the independent sweep: identical.
@@ -143,7 +174,7 @@ def test_continuation_up_starts_each_point_from_the_previous_final_state(serial_
     # ... which differs from the independent start; measured: it stays on the period-1
     # branch at 50 rpm (lambda = -0.23 1/s) where the start from rest is chaotic (+0.60):
     # coexisting attractors.
-    assert up.points[1].max_lyapunov != serial_sweep.points[1].max_lyapunov
+    assert up.points[1].max_lyapunov < 0.0 < serial_sweep.points[1].max_lyapunov
     assert up.points[1].regime == "period-1"
     assert up.points[2].max_lyapunov > 0
 
@@ -167,7 +198,7 @@ def test_bifurcation_cli_json_output_and_plot(tmp_path, capsys):
     npz, csv, png = tmp_path / "sweep.npz", tmp_path / "sweep.csv", tmp_path / "sweep.png"
     argv = ["--rpm", "45,50,55", *SMALL_CLI, "--workers", "2", "--json", "--quiet",
             "--output", str(npz), "--plot", str(png)]
-    assert bifurcation.main(argv) == 0
+    assert bifurcation_cli.main(argv) == 0
     out = capsys.readouterr()
     summary = json.loads(out.out)
     assert out.err == ""
@@ -191,13 +222,55 @@ def test_bifurcation_cli_json_output_and_plot(tmp_path, capsys):
     assert ModelConfig.from_json(str(data["config"])) == ModelConfig()
     assert png.stat().st_size > 1000 and png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     # CSV: one row per section point.
-    assert bifurcation.main(["--rpm", "45", *SMALL_CLI, "--quiet", "--output", str(csv)]) == 0
+    # Without --quiet the progress bar stays silent when stderr is not a terminal.
+    assert bifurcation_cli.main(["--rpm", "45", *SMALL_CLI, "--output", str(csv)]) == 0
+    out = capsys.readouterr()
+    assert out.err == "" and "chaos onset" in out.out
     rows = csv.read_text().splitlines()
     assert rows[0] == "rpm,max_lyapunov_per_s,regime,section_vx_m_s"
     assert len(rows) == 1 + 100
     assert rows[1].split(",")[0] == "45.0"
-    text = capsys.readouterr().out
-    assert "chaos onset" in text
+
+
+def test_progress_bar_draws_on_a_terminal_and_counts_points(monkeypatch):
+    import io
+    from drillstring_sim import cli
+
+    class Terminal(io.StringIO):
+        def isatty(self):
+            return True
+
+    term = Terminal()
+    monkeypatch.setattr(sys, "stderr", term)
+    with cli.progress_bar(3) as advance:
+        for value in (45, 50, 55):
+            advance(f"{value}: chaotic")
+    assert "3/3" in term.getvalue() and "55: chaotic" in term.getvalue()
+    quiet = Terminal()
+    monkeypatch.setattr(sys, "stderr", quiet)
+    with cli.progress_bar(3, quiet=True) as advance:
+        advance()
+    assert quiet.getvalue() == ""
+
+
+def test_param_sweep_end_to_end_reaches_the_model(capsys, tmp_path):
+    # Sweeping the clearance at 55 rpm: at 12.7 mm the stabilizers are in contact nearly all the
+    # time, at 50.8 mm (twice the 25.4 mm default) almost never -- the field reached the model.
+    npz = tmp_path / "clearance.npz"
+    assert bifurcation_cli.main(["--param", "clearance", "--values", "0.0127,0.0508", "--at-rpm", "55",
+                                 *SMALL_CLI, "--workers", "2", "--json", "--output", str(npz)]) == 0
+    summary = json.loads(capsys.readouterr().out)
+    assert summary["param"] == "clearance" and summary["rpm"] == 55.0
+    assert "onset_value" in summary and summary["onset_rpm"] is None
+    tight, loose = summary["points"]
+    assert (tight["clearance"], loose["clearance"]) == (0.0127, 0.0508)
+    assert tight["rpm"] == loose["rpm"] == 55.0
+    assert tight["contact_fraction"] > 0.9 and loose["contact_fraction"] < 0.05
+    np.testing.assert_array_equal(np.load(npz)["values"], [0.0127, 0.0508])
+    # an integer field takes integral values from the range text
+    spec = bifurcation_cli.sweep_spec_from_args(
+        bifurcation_cli.build_parser().parse_args(["--param", "elements", "--values", "8:10:2"]), ModelConfig())
+    assert [job.cfg.elements for job in spec.jobs()] == [8, 10]
 
 
 @pytest.mark.parametrize("argv, needle", [
@@ -210,18 +283,71 @@ def test_bifurcation_cli_json_output_and_plot(tmp_path, capsys):
 ])
 def test_bifurcation_cli_bad_input_exits_2_with_one_line(argv, needle, capsys, tmp_path, monkeypatch):
     monkeypatch.chdir(tmp_path)
-    assert bifurcation.main([*argv, "--quiet"]) == 2
+    assert bifurcation_cli.main([*argv, "--quiet"]) == 2
     err = capsys.readouterr().err
     assert err.startswith("error: ") and err.count("\n") == 1
     assert needle in err
 
 
 def test_bifurcation_executable_exit_status_in_a_subprocess():
-    proc = subprocess.run([sys.executable, "-m", "drillstring_analysis.bifurcation", "--rpm", "50:40:1"],
+    proc = subprocess.run([sys.executable, "-m", "drillstring_analysis.bifurcation_cli", "--rpm", "50:40:1"],
                           cwd=ROOT, capture_output=True, text=True, timeout=120)
     assert proc.returncode == 2
     assert proc.stdout == ""
     assert proc.stderr.count("\n") == 1 and "--rpm" in proc.stderr and "Traceback" not in proc.stderr
+
+
+# --- exit statuses 1 (failed computation) and 130 (interrupted) ------------------------------------
+
+#: A wall stiffness so large that the contact step size underflows at once: a real failed run.
+DIVERGING = ["--set", "wellbore_stiffness=1e30"]
+
+
+@pytest.mark.parametrize("module", ["lyapunov", "bifurcation_cli"])
+def test_failed_integration_exits_1_with_one_line(module, capsys):
+    main = {"lyapunov": lyapunov.main, "bifurcation_cli": bifurcation_cli.main}[module]
+    argv = ["--rpm", "55", *DIVERGING, "--settle-revolutions", "20", "--intervals", "5"]
+    assert main(argv + (["--workers", "1", "--quiet"] if module == "bifurcation_cli" else [])) == 1
+    err = capsys.readouterr().err
+    assert err.startswith("error: ") and err.count("\n") == 1 and "step size" in err
+
+
+@pytest.mark.parametrize("module", ["lyapunov", "bifurcation_cli"])
+def test_keyboard_interrupt_exits_130(module, monkeypatch, capsys):
+    def interrupted(*args, **kwargs):
+        raise KeyboardInterrupt
+    # both executables reach the analysis through operating_point.analyse_point
+    from drillstring_analysis import bifurcation, operating_point
+    monkeypatch.setattr(operating_point, "analyse_point", interrupted)
+    monkeypatch.setattr(lyapunov, "analyse_point", interrupted)
+    monkeypatch.setattr(bifurcation, "analyse_point", interrupted)
+    main = {"lyapunov": lyapunov.main, "bifurcation_cli": bifurcation_cli.main}[module]
+    assert main(["--rpm", "55", "--workers", "1"] if module == "bifurcation_cli" else ["--rpm", "55"]) == 130
+    assert "Traceback" not in capsys.readouterr().err
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("module, extra", [
+    ("lyapunov", ["--rpm", "55", "--spectrum-revolutions", "0"]),
+    ("bifurcation_cli", ["--rpm", "50,55,60", "--workers", "2"])])
+def test_sigint_ends_a_running_executable_with_130(module, extra):
+    # A long tangent stage (Python loop over intervals) so SIGINT arrives mid-computation.
+    argv = [sys.executable, "-m", f"drillstring_analysis.{module}", "--settle-revolutions", "50",
+            "--intervals", "200000", "--poincare-revolutions", "10", *extra]
+    proc = subprocess.Popen(argv, cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    try:
+        time.sleep(5.0)
+        assert proc.poll() is None, proc.communicate()
+        sent = time.monotonic()
+        proc.send_signal(signal.SIGINT)
+        out, err = proc.communicate(timeout=10)
+        assert time.monotonic() - sent < 2.0
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.communicate()
+    assert proc.returncode == 130
+    assert out == "" and "Traceback" not in err
 
 
 # --- lyapunov executable -----------------------------------------------------------------------
@@ -240,7 +366,34 @@ def test_lyapunov_cli_json(capsys):
     assert summary["wall_time_s"] > 0
     assert "history" not in summary
     assert summary["spectrum"]["peaks"]                # the spectrum runs after the exponents
-    assert summary["max_orthonormality_error"] < 1e-12
+    # the interval on lambda_max and how the run ended
+    low, high = summary["max_lyapunov_ci"]
+    assert low < summary["max_lyapunov"] < high
+    # Student t with about 10 degrees of freedom: wider than the normal 1.96, far from t_3
+    assert 2 * 2.0 * summary["stderr"] < high - low < 2 * 2.5 * summary["stderr"]
+    assert (summary["intervals"], summary["stopped_by"], summary["ci_level"]) == (40, "intervals", 0.95)
+    assert summary["lyapunov_verdict"] == ("chaotic" if low > 0 else "periodic" if high < 0 else "undetermined")
+    assert summary["verdict_reason"]
+
+
+def test_lyapunov_cli_stopping_rule(capsys):
+    # 45 rpm (period-1): a target of 0.05 1/s is reached within the 400-interval limit
+    argv = ["--rpm", "45", *LYAP_SMALL, "--spectrum-revolutions", "0", "--json", "--target-ci", "0.05",
+            "--max-intervals", "400", "--ci-level", "0.9"]
+    assert lyapunov.main(argv) == 0
+    summary = json.loads(capsys.readouterr().out)
+    low, high = summary["max_lyapunov_ci"]
+    assert summary["ci_level"] == 0.9
+    assert summary["stopped_by"] == "target_ci" and 40 <= summary["intervals"] <= 400
+    assert 0.5 * (high - low) <= 0.05
+    assert summary["lyapunov_verdict"] == "periodic" and high < 0
+    # an unreachable target stops at the limit and says so
+    assert lyapunov.main([*argv[:-4], "--target-ci", "1e-9", "--max-intervals", "60"]) == 0
+    summary = json.loads(capsys.readouterr().out)
+    assert (summary["stopped_by"], summary["intervals"]) == ("max_intervals", 60)
+    for bad, name in ((["--target-ci", "-1"], "target_ci"), (["--ci-level", "1.5"], "ci_level")):
+        assert lyapunov.main(["--rpm", "45", *LYAP_SMALL, *bad]) == 2
+        assert name in capsys.readouterr().err
 
 
 def test_lyapunov_cli_history(capsys):

@@ -10,34 +10,28 @@ import math
 
 import numpy as np
 import pytest
+import scipy.integrate
 import scipy.linalg
 
+from drillstring_analysis.reproduce import TABLE_4_1  # rows = mode 1..10, columns = ELEMENT_COUNTS [Hz]
 from drillstring_sim.assembly import THETA1, THETA2, THETA3, U1, U2, U3, FiniteElementModel
 from drillstring_sim.config import ModelConfig
 from drillstring_sim.modal import ModalAnalysis, ModalModel, deflated_eigh, rayleigh_damping_ratio
 
 ELEMENT_COUNTS = (4, 6, 8, 10, 12, 14)
 
-#: Thesis Table 4.1: rows = mode 1..10, columns = 4, 6, 8, 10, 12, 14 elements [Hz].
-TABLE_4_1 = np.array([
-    [0, 0, 0, 0, 0, 0],
-    [0.2822, 0.2723, 0.2674, 0.2643, 0.2622, 0.2608],
-    [2.1770, 2.1700, 2.1670, 2.1654, 2.1643, 2.1635],
-    [5.8763, 5.8453, 5.8365, 5.8332, 5.8315, 5.8306],
-    [11.4601, 11.4328, 11.3887, 11.3734, 11.367, 11.3638],
-    [20.9578, 18.9733, 18.8323, 18.7737, 18.749, 18.7373],
-    [32.7622, 28.2461, 28.2262, 28.0619, 27.9876, 27.9515],
-    [35.0903, 34.9655, 34.9219, 34.9017, 34.8908, 34.8841],
-    [50.7697, 43.3185, 39.6099, 39.2875, 39.1063, 39.0149],
-    [56.5814, 56.3502, 52.4243, 52.5086, 52.1465, 51.9479],
-])
 #: Table 4.6: modes 1..5 of the 10-element model and their damping ratios.
 TABLE_4_6_FREQUENCIES = (0.0, 0.2643, 2.1654, 5.8332, 11.3734)
 TABLE_4_6_DAMPING = (0.0166, 0.1361, 0.3665, 0.7146)
 #: Table 4.7: analytical lowest frequencies [Hz] (Blevins).
 TABLE_4_7_AXIAL, TABLE_4_7_TORSIONAL, TABLE_4_7_LATERAL = 56.219, 34.869, 2.097
-#: Free-free Euler-Bernoulli first root of cos(bL) cosh(bL) = 1.
-BETA_L_FREE_FREE = 4.7300407
+#: Free-free Euler-Bernoulli roots of cos(bL) cosh(bL) = 1 (Blevins, Table 8-1).
+BETA_L_FREE_FREE_ROOTS = (4.7300407, 7.8532046, 10.9956078, 14.1371655)
+BETA_L_FREE_FREE = BETA_L_FREE_FREE_ROOTS[0]
+#: The three beam theories as configuration switches.
+TIMOSHENKO = {}
+RAYLEIGH = {"shear_coefficient": "none"}
+EULER_BERNOULLI = {"shear_coefficient": "none", "rotary_inertia": False}
 
 
 @functools.lru_cache(maxsize=None)
@@ -163,6 +157,8 @@ def test_exact_tension_pendulum_against_rigid_pendulum_bound():
     # gravity stiffness is high), lowering the potential energy per unit kinetic energy.
     assert np.all(pend <= bound_hz * (1 + 1e-12))
     assert np.all(pend >= 0.98 * bound_hz)
+    # Regression value: this model's exact-tension pendulum at 10 elements (first computed with
+    # the element code of commit 9e070b5; not in the thesis, which tabulates element_top only).
     assert pend[ELEMENT_COUNTS.index(10)] == pytest.approx(0.2518, abs=1e-4)
     # ~5 % below the thesis's element_top value at 10 elements
     top10 = first_of_kind(model(elements=10).analysis, "pendulum", "x2")
@@ -244,16 +240,67 @@ def test_table_4_7_lateral_free_free():
     area, second_moment = collar_section(cfg)
     eb = BETA_L_FREE_FREE ** 2 / (2 * math.pi * cfg.collar_length ** 2) * math.sqrt(
         cfg.youngs_modulus * second_moment / (cfg.density * area))
-    cowper = first_of_kind(model(gravity=0.0).analysis, "flexible", "x2")
-    euler = first_of_kind(model(gravity=0.0, shear_coefficient="none").analysis, "flexible", "x2")
-    assert cowper == pytest.approx(eb, rel=1e-2)
-    # shear flexibility and rotary inertia both lower the Timoshenko frequency below E-B ...
-    assert cowper < eb
-    # ... and without shear (rotary inertia only) it is closer to the E-B value
-    assert abs(euler - eb) < abs(cowper - eb)
-    assert euler < eb
-    assert cowper == pytest.approx(2.0967, abs=1e-4)
-    assert euler == pytest.approx(2.0970, abs=1e-4)
+    assert eb == pytest.approx(TABLE_4_7_LATERAL, abs=5e-4)       # the thesis's analytical value
+    timoshenko = first_of_kind(model(gravity=0.0).analysis, "flexible", "x2")
+    assert timoshenko == pytest.approx(eb, rel=1e-3)
+    assert timoshenko < eb             # shear flexibility and rotary inertia both lower it
+
+
+def free_free_lateral_hz(count: int = 4, elements: int = 40, **theory) -> np.ndarray:
+    """Lowest ``count`` flexible x1-x2 frequencies of the weightless collar [Hz]."""
+    analysis = model(gravity=0.0, elements=elements, **theory).analysis
+    return np.array([m.frequency_hz for m in analysis.modes if m.kind == "flexible" and m.plane == "x2"][:count])
+
+
+def euler_bernoulli_free_free_hz(cfg: ModelConfig) -> np.ndarray:
+    area, second_moment = collar_section(cfg)
+    beta_l = np.array(BETA_L_FREE_FREE_ROOTS)
+    return beta_l ** 2 / (2 * math.pi * cfg.collar_length ** 2) * math.sqrt(
+        cfg.youngs_modulus * second_moment / (cfg.density * area))
+
+
+def test_euler_bernoulli_free_free_closed_form():
+    exact = euler_bernoulli_free_free_hz(ModelConfig())
+    got = free_free_lateral_hz(**EULER_BERNOULLI)
+    np.testing.assert_allclose(got, exact, rtol=2e-5)     # 40 elements: 1.5e-7 ... 1.1e-5
+    # the consistent cubic Hermite element converges as h^4 from above: halving the element
+    # length divides the error by about 16 (measured 14.3 ... 15.5 from 10 to 20 elements)
+    coarse, fine = (free_free_lateral_hz(elements=n, **EULER_BERNOULLI) for n in (10, 20))
+    assert np.all(coarse > fine) and np.all(fine > got) and np.all(got > exact)
+    ratio = (coarse - exact) / (fine - exact)
+    assert np.all((13.0 < ratio) & (ratio < 17.0))
+
+
+def test_rayleigh_beam_is_the_rotary_inertia_rayleigh_quotient():
+    """Rayleigh / Euler-Bernoulli frequency ratio against first-order perturbation theory.
+
+    Adding rotary inertia rho I to the kinetic energy of the exact E-B mode phi gives
+    omega_R^2 = omega_EB^2 / (1 + r^2 int phi'^2 / int phi^2), r^2 = I / A; the error of that
+    estimate is second order in r^2 beta^2 (<= 1e-6 here), the effect itself 1.7e-4 ... 1e-3.
+    """
+    cfg = ModelConfig()
+    length = cfg.collar_length
+    area, second_moment = collar_section(cfg)
+    predicted = []
+    for beta_l in BETA_L_FREE_FREE_ROOTS:
+        b = beta_l / length
+        sigma = (math.cosh(beta_l) - math.cos(beta_l)) / (math.sinh(beta_l) - math.sin(beta_l))
+        x = np.linspace(0.0, length, 4001)
+        phi = np.cosh(b * x) + np.cos(b * x) - sigma * (np.sinh(b * x) + np.sin(b * x))
+        slope = b * (np.sinh(b * x) - np.sin(b * x) - sigma * (np.cosh(b * x) + np.cos(b * x)))
+        ratio = scipy.integrate.simpson(slope ** 2, x=x) / scipy.integrate.simpson(phi ** 2, x=x)
+        predicted.append(1.0 / math.sqrt(1.0 + second_moment / area * ratio))
+    got = free_free_lateral_hz(**RAYLEIGH) / free_free_lateral_hz(**EULER_BERNOULLI)
+    effect = 1.0 - np.array(predicted)
+    assert effect.min() > 1e-4
+    np.testing.assert_allclose(1.0 - got, effect, rtol=1e-3)
+
+
+@pytest.mark.parametrize("elements", [10, 40])
+def test_timoshenko_below_rayleigh_below_euler_bernoulli(elements):
+    t, r, eb = (free_free_lateral_hz(elements=elements, **theory)
+                for theory in (TIMOSHENKO, RAYLEIGH, EULER_BERNOULLI))
+    assert np.all(t < r) and np.all(r < eb)
 
 
 # --- Table 4.6: damping ratios ------------------------------------------------------------------
@@ -385,7 +432,12 @@ def test_lateral_pairs_exactly_degenerate_and_pure():
     x2 = [mode for mode in analysis.lateral_modes if mode.plane == "x2"]
     x3 = [mode for mode in analysis.lateral_modes if mode.plane == "x3"]
     assert len(x2) == len(x3) == 2 * fe.n_nodes
-    assert [mode.omega for mode in x2] == [mode.omega for mode in x3]
+    # the x3 modes are mapped from x2 (theta2 = -du3/dx1), not solved: check that each is an
+    # eigenvector of the assembled x1-x3 block itself, K phi = omega^2 M phi
+    mass, stiffness = free_matrices(fe)
+    for mode in x3:
+        residual = stiffness @ mode.shape - mode.omega ** 2 * (mass @ mode.shape)
+        assert np.linalg.norm(residual) <= 1e-9 * np.linalg.norm(stiffness @ mode.shape) + 1e-9
     i2, i3 = fe.free_dofs_of((U2, THETA3)), fe.free_dofs_of((U3, THETA2))
     for a, b in zip(x2, x3):
         assert np.all(np.delete(a.shape, i2) == 0.0) and np.all(np.delete(b.shape, i3) == 0.0)
