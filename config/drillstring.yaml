@@ -70,3 +70,15 @@ drillstring_analysis:
     forecast_worker: process  # where the forecast runs: a worker process (the kernels hold the GIL), a thread, or none, read-only
     diagnostics_period_s: 1.0  # period of /diagnostics [s], read-only
     max_lag_s: 1.0  # lag behind the simulation (last /clock minus last analysed sample) reported as falling behind [s]
+    source: model  # what the verdict comes from: the model's tangent-space lambda, a measured signal (data path), or both with their agreement in /diagnostics, read-only
+    measured_topic: /drillstring/lateral_state  # topic of the measured signal, read-only
+    measured_type: sensor_msgs/JointState  # message type of measured_topic, read-only
+    measured_field: midspan_x,midspan_y  # field path(s), comma separated (one channel each): data, linear_acceleration.x, position[0] or a JointState name, read-only
+    window_s: 120.0  # sliding window of the measured signal [s], read-only
+    min_window_s: 30.0  # measured signal needed before the first verdict [s], read-only
+    update_period_s: 5.0  # period of the measured-signal verdict [s], read-only
+    advice: true  # publish /drillstring/rpm_advice: the periodic rpm bands around the current rpm, recomputed on a model change, when the rpm leaves the scan, or on ~/advise, read-only
+    dask_scheduler: ""  # where the advice runs: empty = an embedded LocalCluster (all cores but one), or a dask scheduler address tcp://HOST:8786, read-only
+    advice_span_rpm: 15.0  # advice: scan the current rpm +- this [rpm], read-only
+    advice_step_rpm: 0.5  # advice: rpm step of the scan [rpm], read-only
+    advice_settle_revolutions: 2000.0  # advice: settling revolutions per point (thesis 2000) [rev], read-only

@@ -12,15 +12,17 @@ go through the sweep cache when one is given, so asking twice for the same model
 """
 from __future__ import annotations
 
+import json
 import threading
 import time
 from dataclasses import dataclass, field
+from typing import Callable
 
 import numpy as np
 
 from drillstring_sim.config import ModelConfig
 
-from .engine import Engine, config_hash
+from .engine import Engine, config_hash, default_workers
 from .operating_point import AnalysisSettings
 from .sweep import Grid, PointCache, run_grid
 
@@ -69,6 +71,13 @@ class RpmAdvice:
                 "bands": [{"low_rpm": lo, "high_rpm": hi} for lo, hi in self.bands],
                 "safe_rpm_bands": self.text(), "points": self.points, "config_hash": self.config_hash,
                 "computed_at": self.computed_at, "wall_time_s": self.wall_time_s}
+
+    def to_json(self) -> str:
+        """The /drillstring/rpm_advice payload (a non-finite lambda becomes null: strict JSON)."""
+        data = self.to_dict()
+        data["points"] = [dict(p, max_lyapunov=p["max_lyapunov"] if np.isfinite(p["max_lyapunov"]) else None)
+                          for p in self.points]
+        return json.dumps(data, allow_nan=False)
 
 
 def is_periodic(max_lyapunov: float, regime: str) -> bool:
@@ -128,3 +137,118 @@ def advise_rpm(cfg: ModelConfig, rpm: float, engine: Engine | None = None,
         rpm=float(rpm), bands=periodic_bands(grid.rpms, [is_periodic(p.max_lyapunov, p.regime) for p in points]),
         points=[{"rpm": r, "max_lyapunov": p.max_lyapunov, "regime": p.regime} for r, p in zip(grid.rpms, points)],
         config_hash=config_hash(cfg), computed_at=time.time(), wall_time_s=time.perf_counter() - wall0)
+
+
+def advice_engine(scheduler: str = "") -> Engine:
+    """The advice's engine: ``tcp://...`` = that cluster; empty = an embedded LocalCluster that
+    leaves one core to the live analysis (on 2 cores: one worker)."""
+    if scheduler:
+        return Engine(scheduler=scheduler)
+    return Engine(workers=max(1, default_workers() - 1))
+
+
+class AdviceWorker:
+    """Runs :func:`advise_rpm` in a background thread; the newest request wins.
+
+    ``update(cfg, rpm)`` (cheap, for a timer) asks for advice when the model changed or the rpm
+    left the last scan; ``submit(cfg, rpm)`` asks unconditionally (on request).  A request for
+    another model cancels the running advice; requests while one runs are queued, only the newest
+    kept.  ``poll()`` returns an advice finished since the last poll, never one a newer model
+    superseded.  The engine comes from ``engine_factory`` in the worker thread, on first use.
+    """
+
+    def __init__(self, engine_factory: Callable[[], Engine], settings: AnalysisSettings = AnalysisSettings(),
+                 half_width: float = ADVICE_HALF_WIDTH_RPM, step: float = ADVICE_STEP_RPM,
+                 cache: PointCache | None = None):
+        self.settings, self.half_width, self.step, self.cache = settings, half_width, step, cache
+        self._factory, self._engine = engine_factory, None
+        self._cond = threading.Condition()
+        self._pending: tuple[ModelConfig, float] | None = None
+        self._running: ModelConfig | None = None
+        self._cancel = threading.Event()
+        self._asked: tuple[ModelConfig, tuple[float, float]] | None = None   # model, scan
+        self._done: RpmAdvice | None = None
+        self._closed = False
+        self.latest: RpmAdvice | None = None
+        self.cancelled = 0                        # advices a newer model stopped
+        self.error: str | None = None             # why the last advice failed
+        self._thread = threading.Thread(target=self._serve, name="rpm-advice", daemon=True)
+        self._thread.start()
+
+    @property
+    def running(self) -> ModelConfig | None:
+        """The model an advice is being computed for."""
+        with self._cond:
+            return self._running
+
+    @property
+    def busy(self) -> bool:
+        with self._cond:
+            return self._running is not None or self._pending is not None
+
+    def update(self, cfg: ModelConfig | None, rpm: float | None) -> bool:
+        """Submit when the model is new or ``rpm`` [rev/min] left the last scan."""
+        if cfg is None or rpm is None:
+            return False
+        if self._asked is not None and self._asked[0] == cfg and self._asked[1][0] <= rpm <= self._asked[1][1]:
+            return False
+        self.submit(cfg, rpm)
+        return True
+
+    def submit(self, cfg: ModelConfig, rpm: float) -> None:
+        rpms = advice_rpms(rpm, self.half_width, self.step)
+        with self._cond:
+            if self._running is not None and self._running != cfg:
+                self._cancel.set()
+            self._pending, self._asked = (cfg, float(rpm)), (cfg, (rpms[0], rpms[-1]))
+            self._cond.notify()
+
+    def poll(self) -> RpmAdvice | None:
+        with self._cond:
+            done, self._done = self._done, None
+            return done
+
+    def text(self) -> str:
+        """The ``safe_rpm_bands`` diagnostics value."""
+        if self.latest is not None:
+            return self.latest.text()
+        return f"failed: {self.error}" if self.error else ("computing" if self.busy else "waiting for the model")
+
+    def close(self, timeout_s: float = 0.5) -> None:
+        """Stop now: cancel, kill the embedded cluster's workers, close the engine."""
+        with self._cond:
+            self._closed = True
+            self._cancel.set()
+            self._cond.notify()
+        if self._engine is not None:
+            self._engine.abandon()
+        self._thread.join(timeout_s)
+
+    def _next(self):
+        with self._cond:
+            while self._pending is None and not self._closed:
+                self._cond.wait()
+            if self._closed:
+                return None
+            (cfg, rpm), self._pending = self._pending, None
+            self._running, self._cancel = cfg, threading.Event()
+            return cfg, rpm, self._cancel
+
+    def _serve(self) -> None:
+        while (job := self._next()) is not None:
+            cfg, rpm, cancel = job
+            advice = None
+            try:
+                if self._engine is None:
+                    self._engine = self._factory()
+                advice = advise_rpm(cfg, rpm, self._engine, self.settings, self.half_width, self.step,
+                                    self.cache, cancel)
+                self.error = None
+            except AdviceCancelled:
+                self.cancelled += 1
+            except Exception as err:   # noqa: BLE001 - reported in diagnostics, the node keeps running
+                self.error = f"{type(err).__name__}: {err}"
+            with self._cond:
+                self._running = None
+                if advice is not None and not cancel.is_set():
+                    self._done = self.latest = advice

@@ -8,6 +8,10 @@ and ``/drillstring/lateral_state`` (sensor_msgs/JointState, reliable) and ``/clo
 Publishes ``/drillstring/chaotic`` and ``/drillstring/forecast_chaotic`` (std_msgs/Bool,
 transient-local), ``/drillstring/max_lyapunov`` (std_msgs/Float64 [1/s], every interval),
 ``/drillstring/forecast_lyapunov`` (std_msgs/Float64 [1/s], transient-local),
+``/drillstring/rpm_advice`` (std_msgs/String JSON, transient-local: periodic rpm bands around the
+current rpm with lambda and regime per point, the model hash and when; also ``safe_rpm_bands`` in
+/diagnostics; recomputed in the background on a model change, when the rpm leaves the scan, or on
+the ``~/advise`` service, std_srvs/Trigger; :class:`drillstring_analysis.advisor.AdviceWorker`),
 ``/drillstring/poincare`` (geometry_msgs/PointStamped: x = midspan x [m], y = its velocity
 [m/s], z = 0, at each section crossing) and ``/diagnostics`` (``drillstring_analysis: lateral
 vibration``). Parameters: :mod:`drillstring_analysis.analysis_parameters`.
@@ -36,12 +40,14 @@ from rclpy.qos import QoSProfile, ReliabilityPolicy
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import Imu, JointState
 from std_msgs.msg import Bool, Float64, String
+from std_srvs.srv import Trigger
 
 from drillstring_sim import ros_support
 from drillstring_sim.sim_node import stamp
 
 from . import live
-from .analysis_parameters import analysis_specs, measured_fields, settings_from
+from .advisor import AdviceWorker, advice_engine
+from .analysis_parameters import advice_settings, analysis_specs, measured_fields, settings_from
 from .data_chaos.measured import MeasuredChaosCore, MeasuredSettings
 
 NODE_NAME = "drillstring_analysis"
@@ -50,6 +56,8 @@ TASK = "lateral vibration"
 DROP_LOG_PERIOD_S = 5.0
 #: Period of collecting finished forecasts [s].
 FORECAST_POLL_PERIOD_S = 0.1
+#: Period of checking whether an rpm advice is due or finished [s].
+ADVICE_POLL_PERIOD_S = 0.5
 STREAM_QOS = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE)
 MEASURED_MSG_TYPES = {"std_msgs/Float64": Float64, "sensor_msgs/Imu": Imu, "sensor_msgs/JointState": JointState}
 
@@ -81,6 +89,7 @@ class AnalysisNode(Node):
             self.create_subscription(JointState, "/drillstring/lateral_state", self._on_lateral, stream)
             self.create_timer(FORECAST_POLL_PERIOD_S, lambda: self._publish(self.core.poll()))
             self.get_logger().info(f"waiting for /drillstring/model; forecast worker: {p['forecast_worker']}")
+        self.advice = self._wire_advice(p) if p["advice"] and self.source != "measured" else None
         self.create_subscription(Clock, "/clock", self._on_clock, 10)
         self.add_on_set_parameters_callback(self._validate)
         self.add_post_set_parameters_callback(self._apply)
@@ -97,9 +106,20 @@ class AnalysisNode(Node):
                                f"fields {', '.join(core.settings.fields)}, window {p['window_s']:g} s")
         return core
 
+    def _wire_advice(self, p) -> AdviceWorker:
+        """The rpm advisor: a background worker, polled by a timer; ~/advise asks again now."""
+        worker = AdviceWorker(lambda: advice_engine(p["dask_scheduler"]), advice_settings(p),
+                              p["advice_span_rpm"], p["advice_step_rpm"])
+        self.pub_advice = self.create_publisher(String, "/drillstring/rpm_advice", ros_support.LATCHED_QOS)
+        self.create_service(Trigger, "~/advise", self._on_advise)
+        self.create_timer(ADVICE_POLL_PERIOD_S, self._poll_advice)
+        return worker
+
     def close(self) -> None:
-        """Stop the forecast worker (called by the runner before the node is destroyed)."""
+        """Stop the forecast and advice workers (called by the runner before the node is destroyed)."""
         self.core.close()
+        if self.advice is not None:
+            self.advice.close()
 
     # ------------------------------------------------------------------ parameters
     def _settings_with(self, params):
@@ -154,6 +174,22 @@ class AnalysisNode(Node):
             self.get_logger().info(f"t = {v.t:.2f} s: measured signal {v.verdict}, max Lyapunov exponent "
                                    f"{v.max_lyapunov:+.3f} 1/s, K = {v.zero_one_K:.2f}")
 
+    def _on_advise(self, request, response):
+        if self.core.model is None or self.core.rpm is None:
+            response.success, response.message = False, "no model or rpm yet"
+        else:
+            self.advice.submit(self.core.model, self.core.rpm)
+            response.success, response.message = True, f"advising around {self.core.rpm:.2f} rpm"
+        return response
+
+    def _poll_advice(self) -> None:
+        self.advice.update(self.core.model, self.core.rpm)
+        done = self.advice.poll()
+        if done is not None:
+            self.pub_advice.publish(String(data=done.to_json()))
+            self.get_logger().info(f"rpm advice around {done.rpm:.2f} rpm: periodic {done.text()} "
+                                   f"({done.wall_time_s:.1f} s)")
+
     def _on_clock(self, msg: Clock) -> None:
         self.clock_t = live.stamp_seconds(msg.clock.sec, msg.clock.nanosec)
 
@@ -198,6 +234,8 @@ class AnalysisNode(Node):
             level, message, values = self.measured.diagnostics()
         elif self.source == "both":
             level, message, values = self.measured.diagnostics((level, message, values, self.core.regime()))
+        if self.advice is not None:
+            values = dict(values, safe_rpm_bands=self.advice.text())
         status = ros_support.diagnostic_status(NODE_NAME, TASK, level, message, values)
         self.pub_diagnostics.publish(ros_support.diagnostic_array(self.get_clock().now().to_msg(), status))
 

@@ -4,6 +4,10 @@ The estimator, verdict and forecast settings are the fields of
 :class:`drillstring_analysis.live.LiveSettings` under the same names; they change live (a
 change of the estimator's interval, settling, section phase or buffer sizes restarts the
 estimate). The worker kind and the diagnostics period are fixed at start.
+
+The rpm advisor's parameters (``advice``, ``dask_scheduler``, ``advice_*``) are fixed at start
+too; its points use the forecast's Lyapunov intervals (``forecast_intervals``, ``forecast_interval_revolutions``)
+after ``advice_settle_revolutions``.
 """
 from __future__ import annotations
 
@@ -13,6 +17,7 @@ from dataclasses import fields
 from drillstring_sim.ros_support import ParameterSpec
 
 from .live import LiveSettings
+from .operating_point import AnalysisSettings
 
 FORECAST_WORKERS = ("process", "thread", "none")
 SOURCES = ("model", "measured", "both")
@@ -81,6 +86,33 @@ MEASURED_SPECS = (
 )
 
 
+#: The rpm advisor (drillstring_analysis.advisor): periodic bands around the current rpm.
+_ADVICE_AT_START = "the advice worker is started with the node"
+ADVICE_SPECS = (
+    ParameterSpec("advice", True, "publish /drillstring/rpm_advice: the periodic rpm bands around the "
+                  "current rpm, recomputed on a model change, when the rpm leaves the scan, or on ~/advise",
+                  read_only=True, read_only_reason=_ADVICE_AT_START),
+    ParameterSpec("dask_scheduler", "", "where the advice runs: empty = an embedded LocalCluster "
+                  "(all cores but one), or a dask scheduler address tcp://HOST:8786",
+                  read_only=True, read_only_reason=_ADVICE_AT_START),
+    ParameterSpec("advice_span_rpm", 15.0, "advice: scan the current rpm +- this", "rpm", 0.5, 200.0,
+                  read_only=True, read_only_reason=_ADVICE_AT_START),
+    ParameterSpec("advice_step_rpm", 0.5, "advice: rpm step of the scan", "rpm", 0.01, 50.0,
+                  read_only=True, read_only_reason=_ADVICE_AT_START),
+    ParameterSpec("advice_settle_revolutions", 2000.0, "advice: settling revolutions per point "
+                  "(thesis 2000)", "rev", 0.0, 1.0e6, read_only=True, read_only_reason=_ADVICE_AT_START),
+)
+
+
+def advice_settings(values: dict) -> AnalysisSettings:
+    """The analysis of each advice point: the forecast's intervals after the advice's settling."""
+    settle = values["advice_settle_revolutions"]
+    return AnalysisSettings(settle_revolutions=settle, intervals=int(values["forecast_intervals"]),
+                            interval_revolutions=values["forecast_interval_revolutions"],
+                            poincare_revolutions=int(min(500, settle)),
+                            poincare_phase_rad=values["poincare_phase_rad"])
+
+
 def measured_fields(text: str) -> tuple[str, ...]:
     return tuple(f.strip() for f in text.split(",") if f.strip())
 
@@ -95,7 +127,7 @@ def settings_specs() -> tuple[ParameterSpec, ...]:
 
 def analysis_specs() -> dict[str, ParameterSpec]:
     """Every parameter of the analysis node, by name."""
-    return {s.name: s for s in settings_specs() + NODE_SPECS + MEASURED_SPECS}
+    return {s.name: s for s in settings_specs() + NODE_SPECS + MEASURED_SPECS + ADVICE_SPECS}
 
 
 def settings_from(values: dict) -> LiveSettings:

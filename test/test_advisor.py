@@ -3,12 +3,14 @@
 Small settings (100 settling revolutions, 40 intervals; see test_sweep.py): 44 rpm is period-1
 with lambda_max < 0 and 56 rpm chaotic there.
 """
+import json
 import threading
+import time
 
 import pytest
 
 from drillstring_analysis import advisor
-from drillstring_analysis.engine import Engine
+from drillstring_analysis.engine import Engine, config_hash
 from drillstring_analysis.operating_point import AnalysisSettings
 from drillstring_analysis.sweep import PointCache
 from drillstring_sim.config import ModelConfig
@@ -65,3 +67,33 @@ def test_a_set_cancel_event_stops_the_advice(tmp_path):
     assert len(list(tmp_path.glob("*/*.npz"))) < 61       # stopped before the scan was done
     with pytest.raises(advisor.AdviceCancelled):           # already set: nothing runs
         advisor.advise_rpm(ModelConfig(), 50.0, Engine(workers=0), SMALL, cancel=cancel)
+
+
+def _wait(condition, timeout_s):
+    deadline = time.monotonic() + timeout_s
+    while not condition() and time.monotonic() < deadline:
+        time.sleep(0.02)
+    return condition()
+
+
+def test_the_worker_supersedes_a_running_advice_and_publishes_only_the_newest():
+    old, new = ModelConfig(), ModelConfig(friction_coefficient=0.1)
+    worker = advisor.AdviceWorker(lambda: Engine(workers=0), SMALL, half_width=3.0, step=1.0)
+    try:
+        assert worker.text() == "waiting for the model" and worker.poll() is None
+        assert not worker.update(None, 50.0) and not worker.update(old, None)
+        assert worker.update(old, 50.0)
+        assert not worker.update(old, 52.5)             # inside the last scan (47..53): nothing new
+        assert _wait(lambda: worker.running == old, 30)
+        assert worker.update(new, 50.0)                 # a newer model cancels the running advice
+        assert _wait(lambda: not worker.busy, 120)
+        advice = worker.poll()
+        assert advice is not None and advice.config_hash == config_hash(new) and worker.cancelled == 1
+        assert [p["rpm"] for p in advice.points] == [47.0, 48.0, 49.0, 50.0, 51.0, 52.0, 53.0]
+        assert worker.poll() is None and worker.latest is advice and worker.text() == advice.text()
+        data = json.loads(advice.to_json())
+        assert data["config_hash"] == config_hash(new) and data["safe_rpm_bands"] == advice.text()
+        assert worker.update(new, 60.0)                 # the rpm left the scan: advise again
+    finally:
+        worker.close()
+    assert not worker._thread.is_alive()

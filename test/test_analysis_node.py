@@ -10,14 +10,18 @@ import time
 from pathlib import Path
 
 import numpy as np
+import json
+
 import pytest
 from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import PointStamped
 from rclpy.parameter import Parameter
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Bool, Float64, String
+from std_srvs.srv import Trigger
 
 from drillstring_analysis import live
+from drillstring_analysis.engine import config_hash
 from drillstring_sim import integrator
 from drillstring_sim.config import ModelConfig
 from drillstring_sim.dynamics import ModalSystem
@@ -85,7 +89,7 @@ class Publishers:
 def test_malformed_and_out_of_order_messages_are_counted_and_skipped():
     names = list(live.modal_names(ModelConfig().modes))
     _, record = modal_record(45.0, 5.0)
-    args = NODE_ARGS + ["-p", "forecast_worker:=none", "-p", "settling_revolutions:=1.0",
+    args = NODE_ARGS + ["-p", "advice:=false", "-p", "forecast_worker:=none", "-p", "settling_revolutions:=1.0",
                         "-p", "diagnostics_period_s:=0.2"]
     with start(args) as proc, Probe() as probe:
         lyapunov = probe.collect("/drillstring/max_lyapunov", Float64, 1000)
@@ -143,7 +147,7 @@ def test_forecast_false_at_45_and_true_at_55_rpm_and_parameters():
     names = list(live.modal_names(ModelConfig().modes))
     run_45, record_45 = modal_record(45.0, 1.0)
     _, record_55 = modal_record(55.0, 1.0, state=run_45.final.copy())
-    with start(NODE_ARGS + ["-p", "rpm_steady_s:=0.2"]) as proc, Probe() as probe:
+    with start(NODE_ARGS + ["-p", "rpm_steady_s:=0.2", "-p", "advice:=false"]) as proc, Probe() as probe:
         forecast = probe.collect("/drillstring/forecast_chaotic", Bool, LATCHED_QOS, stamped=True)
         forecast_lambda = probe.collect("/drillstring/forecast_lyapunov", Float64, LATCHED_QOS)
         diagnostics = probe.collect("/diagnostics", DiagnosticArray, 100)
@@ -179,6 +183,43 @@ def test_forecast_false_at_45_and_true_at_55_rpm_and_parameters():
         assert probe.wait_for(lambda: (latest_status(diagnostics)[0] or {}).get("forecast_regime") == "chaotic",
                               5, proc)
         assert latest_status(diagnostics)[1].level == bytes([1])      # WARN: settling
+
+
+def test_rpm_advice_topic_and_diagnostics_with_small_settings():
+    """Around 45 rpm (+-1 at 1 rpm, 100 settling revolutions, 40 intervals) on the embedded
+    LocalCluster: latched bands JSON with lambda and regime per point, the model hash, the
+    diagnostics key, and ~/advise asking again."""
+    names = list(live.modal_names(ModelConfig().modes))
+    _, record = modal_record(45.0, 0.5)
+    args = NODE_ARGS + ["-p", "forecast_worker:=none", "-p", "advice_span_rpm:=1.0", "-p", "advice_step_rpm:=1.0",
+                        "-p", "advice_settle_revolutions:=100.0", "-p", "forecast_intervals:=40",
+                        "-p", "diagnostics_period_s:=0.2"]
+    with start(args) as proc, Probe() as probe:
+        advice = probe.collect("/drillstring/rpm_advice", String, LATCHED_QOS)
+        diagnostics = probe.collect("/diagnostics", DiagnosticArray, 100)
+        pubs = Publishers(probe)
+        assert probe.wait_for(pubs.connected, 30, proc), proc.output()
+        pubs.model.publish(String(data=ModelConfig().to_json()))
+        time.sleep(0.5)
+        for t, pos, vel in record:
+            pubs.modal.publish(modal_msg(t, names, pos, vel))
+        assert probe.wait_for(lambda: len(advice) >= 1, 120, proc), proc.output()
+        data = json.loads(advice[0].data)
+        assert [p["rpm"] for p in data["points"]] == [44.0, 45.0, 46.0]
+        assert data["config_hash"] == config_hash(ModelConfig()) and abs(data["computed_at"] - time.time()) < 120
+        lam = {p["rpm"]: p["max_lyapunov"] for p in data["points"]}
+        assert all(lam[r] < 0 and p["regime"] != "chaotic" for r, p in zip(lam, data["points"]))
+        # 44..46 rpm is period-1 below the onset (~49.5 rpm, Fig. 4.9d): one band, the whole scan.
+        assert data["bands"] == [{"low_rpm": 44.0, "high_rpm": 46.0}]
+        assert data["safe_rpm_bands"] == "44.0-46.0 (whole scan)"
+        assert probe.wait_for(lambda: (latest_status(diagnostics)[0] or {}).get("safe_rpm_bands")
+                              == data["safe_rpm_bands"], 5, proc)
+        client = probe.node.create_client(Trigger, f"/{NODE}/advise")
+        assert client.wait_for_service(10)
+        future = client.call_async(Trigger.Request())
+        assert probe.wait_for(future.done, 10, proc) and future.result().success, future.result()
+        assert probe.wait_for(lambda: len(advice) >= 2, 60, proc), proc.output()   # the points come from
+        assert json.loads(advice[1].data)["points"] == data["points"]            # the same deterministic runs
 
 
 @pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM], ids=["SIGINT", "SIGTERM"])
