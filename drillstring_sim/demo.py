@@ -94,7 +94,7 @@ class Operator:
 def start_bringup(factor: float, rate_hz: float, log_path: str) -> subprocess.Popen:
     argv = [sys.executable, "-m", "drillstring_sim.bringup", "--ros-args",
             "-p", f"real_time_factor:={factor}", "-p", f"sample_rate_hz:={rate_hz}",
-            "-p", f"rpm:={START_RPM}"]
+            "-p", f"rpm:={START_RPM}", "-p", "advice:=false"]   # the demo is about the live flag
     log = open(log_path, "w", encoding="utf-8")  # noqa: SIM115  closed with the process
     return subprocess.Popen(argv, stdout=log, stderr=subprocess.STDOUT)
 

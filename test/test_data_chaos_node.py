@@ -38,7 +38,8 @@ def node_args(source, *extra):
     return ["-m", "drillstring_analysis.analysis_node", "--ros-args", "-p", f"source:={source}",
             "-p", "measured_topic:=/rig/joints", "-p", "measured_type:=sensor_msgs/JointState",
             "-p", "measured_field:=accel_x", "-p", "window_s:=200.0", "-p", "min_window_s:=100.0",
-            "-p", "update_period_s:=1.0", "-p", "diagnostics_period_s:=0.2", "-p", "forecast_worker:=none", *extra]
+            "-p", "update_period_s:=1.0", "-p", "diagnostics_period_s:=0.2", "-p", "forecast_worker:=none",
+            "-p", "advice:=false", *extra]
 
 
 def test_measured_source_publishes_the_data_verdict():
