@@ -35,7 +35,6 @@ setup(
             'bringup = drillstring_sim.bringup:main',
             'mcap_recorder = drillstring_analysis.mcap_recorder:main',
             'replay = drillstring_analysis.replay:main',
-            'bifurcation = drillstring_analysis.bifurcation_cli:main',
             'sweep = drillstring_analysis.sweep:main',
             'reproduce = drillstring_analysis.reproduce:main',
         ],
