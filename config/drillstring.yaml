@@ -2,8 +2,10 @@
 #   ros2 run drillstring_vibration bringup --ros-args --params-file config/drillstring.yaml
 #   python -m drillstring_sim.bringup --ros-args --params-file config/drillstring.yaml
 # Units, ranges and which parameters are read-only at run time: `ros2 param describe`, or
-# drillstring_sim/sim_parameters.py and drillstring_analysis/analysis_parameters.py.
-# Read-only ones (the modal basis, the forecast worker) take effect at start only.
+# drillstring_sim/sim_parameters.py, drillstring_analysis/analysis_parameters.py and
+# drillstring_analysis/mcap_recorder.py.
+# Read-only ones (the modal basis, the forecast worker, the recorder's) take effect at start only.
+# bringup's own switch for the recorder: `--ros-args -p record:=false` (launch: `record:=false`).
 drillstring_sim:
   ros__parameters:
     rpm: 45.0  # spindle speed the string is driven at [rpm]
@@ -71,3 +73,13 @@ drillstring_analysis:
     forecast_worker: process  # where the forecast runs: a worker process (the kernels hold the GIL), a thread, or none, read-only
     diagnostics_period_s: 1.0  # period of /diagnostics [s], read-only
     max_lag_s: 1.0  # lag behind the simulation (last /clock minus last analysed sample) reported as falling behind [s]
+
+drillstring_recorder:
+  ros__parameters:
+    output: ''  # MCAP file to write; empty: runs/<node start, UTC>.mcap, read-only
+    compression: zstd  # chunk compression (zstd, lz4 or none), read-only
+    flush_period_s: 1.0  # longest time a message waits in an open chunk (what a crash can lose) [s], read-only
+    exclude_regex: ''  # topics matching this regular expression are not recorded, read-only
+    discovery_period_s: 0.5  # how often the graph is polled for new topics [s], read-only
+    queue_depth: 1000  # subscription history depth of best-effort topics (reliable: keep all) [messages], read-only
+    topics: []  # topics to record; empty: every topic of the graph, read-only

@@ -9,10 +9,14 @@ running lambda_max, regime changes. Ends by itself once the live flag says chaot
 (the thesis: not chaotic at 45 rpm, chaotic at 55), with status 0; status 1 if an expectation
 failed or the time limit passed.
 
+The run is recorded (bringup's recorder: every topic) to ``runs/<start, UTC>.mcap``; the demo
+prints the path and replays the file through the analysis (``drillstring_analysis.replay``, no
+DDS) for a last line with the recorded flag transitions.
+
 Nothing is fast-forwarded: the simulation runs at ``--factor`` x real time all along, and the
 analysis settles for its full ``settling_revolutions`` after each change.
 
-    python -m drillstring_sim.demo [--factor 8] [--rate 50] [--timeout 170]
+    python -m drillstring_sim.demo [--factor 8] [--rate 50] [--timeout 170] [--output FILE.mcap]
 """
 from __future__ import annotations
 
@@ -31,6 +35,9 @@ from rclpy.parameter import Parameter
 from rclpy.parameter_client import AsyncParameterClient
 from rosgraph_msgs.msg import Clock
 from std_msgs.msg import Bool, Float64
+
+from drillstring_analysis import replay
+from drillstring_analysis.mcap_recorder import default_output
 
 from .ros_support import LATCHED_QOS
 
@@ -100,10 +107,10 @@ class Operator:
                     self.say(f"regime      -> {regime} (running lambda_max {self._lambda()})")
 
 
-def start_bringup(factor: float, rate_hz: float, log_path: str) -> subprocess.Popen:
+def start_bringup(factor: float, rate_hz: float, output: str, log_path: str) -> subprocess.Popen:
     argv = [sys.executable, "-m", "drillstring_sim.bringup", "--ros-args",
             "-p", f"real_time_factor:={factor}", "-p", f"sample_rate_hz:={rate_hz}",
-            "-p", f"rpm:={START_RPM}"]
+            "-p", f"rpm:={START_RPM}", "-p", f"output:={output}"]
     log = open(log_path, "w", encoding="utf-8")  # noqa: SIM115  closed with the process
     return subprocess.Popen(argv, stdout=log, stderr=subprocess.STDOUT)
 
@@ -112,7 +119,8 @@ def run(args) -> int:
     log_path = os.path.join(tempfile.gettempdir(), f"drillstring-demo-{os.getpid()}.log")
     print(f"demo: bringup at {args.factor:g}x real time, {args.rate:g} samples/s, {START_RPM:g} rpm "
           f"(node log: {log_path})", flush=True)
-    bringup = start_bringup(args.factor, args.rate, log_path)
+    print(f"demo: recording every topic to {args.output}", flush=True)
+    bringup = start_bringup(args.factor, args.rate, args.output, log_path)
     rclpy.init(args=[])
     node = rclpy.create_node("drillstring_operator")
     executor = SingleThreadedExecutor()
@@ -153,7 +161,9 @@ def run(args) -> int:
         executor.shutdown(timeout_sec=1.0)
         node.destroy_node()
         rclpy.try_shutdown()
-    return summarize(op, ok, log_path)
+    status = summarize(op, ok, log_path)
+    report_recording(args.output)
+    return status
 
 
 def summarize(op: Operator, ok: bool, log_path: str) -> int:
@@ -172,11 +182,27 @@ def summarize(op: Operator, ok: bool, log_path: str) -> int:
     return 0 if good else 1
 
 
+def report_recording(path: str) -> None:
+    """The recorded file's path and what a replay of it says (the flag transitions)."""
+    if not os.path.isfile(path):
+        print(f"demo: no recording at {path} (see the node log)", flush=True)
+        return
+    result = replay.replay(path, forecaster="none")
+    flags = ", ".join(f"{'CHAOTIC' if e.chaotic else 'not chaotic'} at t = {e.t:.1f} s "
+                      f"(lambda_max {e.max_lyapunov:+.3f} 1/s)" for e in result.transitions) or "no flag"
+    print(f"demo: recorded {sum(result.messages.values())} messages on {len(result.messages)} topics "
+          f"to {path}" + ("" if result.report.complete else " (file incomplete)"), flush=True)
+    print(f"demo: replay of the file (python -m drillstring_analysis.replay {path}): {flags}; "
+          f"analysed in {result.wall_time_s:.1f} s", flush=True)
+
+
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--factor", type=float, default=8.0, help="real_time_factor of the simulation")
     parser.add_argument("--rate", type=float, default=50.0, help="sample_rate_hz of the simulation")
     parser.add_argument("--timeout", type=float, default=170.0, help="wall-clock limit [s]")
+    parser.add_argument("--output", default=str(default_output(time.time())),
+                        help="MCAP file the run is recorded to (default: runs/<start, UTC>.mcap)")
     return run(parser.parse_args(argv))
 
 

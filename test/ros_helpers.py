@@ -42,10 +42,10 @@ class Proc:
     """A started executable; a context manager that ends it if still running: SIGINT, then
     SIGKILL after 5 s (a graceful stop lets a node end its worker processes)."""
 
-    def __init__(self, argv: Sequence[str], env: dict | None = None):
+    def __init__(self, argv: Sequence[str], env: dict | None = None, cwd: Path = REPO_ROOT):
         self.log = tempfile.NamedTemporaryFile(prefix="node-", suffix=".log", delete=False)
         self.argv = list(argv)
-        self.popen = subprocess.Popen(self.argv, cwd=REPO_ROOT, env=env or dict(os.environ),
+        self.popen = subprocess.Popen(self.argv, cwd=cwd, env=env or dict(os.environ),
                                       stdout=self.log, stderr=subprocess.STDOUT)
 
     @property
@@ -74,10 +74,11 @@ class Proc:
         os.unlink(self.log.name)
 
 
-def start(args: Sequence[str], env: dict | None = None) -> Proc:
-    """Start ``args``: a list beginning with ``-m`` runs this interpreter, else an executable."""
+def start(args: Sequence[str], env: dict | None = None, cwd: Path = REPO_ROOT) -> Proc:
+    """Start ``args`` in ``cwd``: a list beginning with ``-m`` runs this interpreter, else an
+    executable."""
     argv = [sys.executable, *args] if args and args[0] == "-m" else list(args)
-    return Proc(argv, env)
+    return Proc(argv, env, cwd)
 
 
 def stop(proc: Proc, sig: int = signal.SIGINT, timeout: float = 10.0) -> tuple[int | None, float]:

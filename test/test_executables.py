@@ -1,15 +1,19 @@
 """The installed executables (where `ros2 run` finds them) start, serve their parameters, and
-end within 2 s with status 0 on SIGINT and SIGTERM; the launch file and parameters file."""
+end within 2 s with status 0 on SIGINT and SIGTERM (bringup's recording then complete); bringup
+records by default and not with `record:=false`; the launch file and parameters file."""
 import importlib.util
 import os
 import signal
 import stat
 import tempfile
+import time
 from pathlib import Path
 
 import pytest
 import yaml
+from diagnostic_msgs.msg import DiagnosticArray
 
+from drillstring_analysis.mcap_io import ReadReport, read_messages
 from ros_helpers import REPO_ROOT, Probe, start, stop
 
 PACKAGE = "drillstring_vibration"
@@ -19,7 +23,7 @@ LIB = PREFIX / "lib" / PACKAGE
 EXECUTABLES = {
     "sim_node": ("drillstring_sim",),
     "analysis_node": ("drillstring_analysis",),
-    "bringup": ("drillstring_sim", "drillstring_analysis"),
+    "bringup": ("drillstring_sim", "drillstring_analysis", "drillstring_recorder"),
 }
 needs_install = pytest.mark.skipif(
     not (REPO_ROOT / "install" / "setup.bash").is_file() or "install" not in os.environ.get("PYTHONPATH", ""),
@@ -37,8 +41,10 @@ def test_installed(exe):
 @needs_install
 @pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM], ids=["SIGINT", "SIGTERM"])
 @pytest.mark.parametrize("exe", EXECUTABLES)
-def test_runs_and_exits_cleanly_on_signal(exe, sig):
-    with start([str(LIB / exe), "--ros-args", "-p", "real_time_factor:=2.0"]) as proc, Probe() as probe:
+def test_runs_and_exits_cleanly_on_signal(exe, sig, tmp_path):
+    output = tmp_path / "run.mcap"
+    with start([str(LIB / exe), "--ros-args", "-p", "real_time_factor:=2.0", "-p", f"output:={output}"]) as proc, \
+            Probe() as probe:
         for node in EXECUTABLES[exe]:
             probe.parameters(node, timeout=60)
         assert proc.running(), proc.output()
@@ -46,6 +52,53 @@ def test_runs_and_exits_cleanly_on_signal(exe, sig):
         assert rc == 0, proc.output()
         assert seconds < 2.0, f"{exe} took {seconds:.2f} s to exit on {sig.name}"
         assert "Traceback" not in proc.output()
+    if "drillstring_recorder" in EXECUTABLES[exe]:
+        assert_complete_recording(output)
+
+
+def assert_complete_recording(path: Path) -> set:
+    """The file has its footer (summary and index written at the signal); returns its topics."""
+    report = ReadReport()
+    topics = {m.topic for m in read_messages(path, report)}
+    assert report.complete and not report.problems, report.problems
+    assert report.profile == "ros2"
+    return topics
+
+
+def wait_until_recorded(probe: Probe, proc, messages: int = 100, timeout: float = 60.0) -> None:
+    """Until the recorder's /diagnostics report ``messages`` written."""
+    statuses = probe.collect("/diagnostics", DiagnosticArray, 100)
+
+    def written():
+        return any(int({kv.key: kv.value for kv in s.values}.get("messages", 0)) >= messages
+                   for a in list(statuses) for s in a.status if s.name == "drillstring_recorder: recording")
+    assert probe.wait_for(written, timeout, proc), "the recorder wrote nothing"
+
+
+@needs_install
+def test_bringup_records_by_default_and_not_with_record_false(tmp_path):
+    """As `ros2 run drillstring_vibration bringup` in a fresh directory: runs/<start>.mcap,
+    complete after SIGINT; with `-p record:=false` no recorder node and no file."""
+    for name, args in (("default", []), ("off", ["-p", "record:=false"])):
+        cwd = tmp_path / name
+        cwd.mkdir()
+        with start([str(LIB / "bringup"), "--ros-args", "-p", "real_time_factor:=2.0", *args], cwd=cwd) as proc, Probe() as probe:
+            probe.parameters("drillstring_sim", timeout=60)
+            probe.parameters("drillstring_analysis", timeout=60)
+            if name == "default":
+                wait_until_recorded(probe, proc)
+            else:
+                time.sleep(1.0)
+                assert "drillstring_recorder" not in probe.node.get_node_names()
+            rc, seconds = stop(proc, signal.SIGINT)
+            assert rc == 0 and seconds < 2.0, proc.output()
+        files = list(cwd.rglob("*.mcap"))
+        if name == "default":
+            assert [f.parent.name for f in files] == ["runs"], files
+            topics = assert_complete_recording(files[0])
+            assert {"/drillstring/model", "/drillstring/modal_state", "/clock", "/diagnostics"} <= topics
+        else:
+            assert files == [] and not (cwd / "runs").exists()
 
 
 @needs_install
@@ -63,7 +116,7 @@ def test_launch_description():
     module = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(module)
     nodes = [e for e in module.generate_launch_description().entities if isinstance(e, Node)]
-    assert sorted(n.node_executable for n in nodes) == ["analysis_node", "sim_node"]
+    assert sorted(n.node_executable for n in nodes) == ["analysis_node", "mcap_recorder", "sim_node"]
 
 
 def _yaml_parameters():
@@ -72,14 +125,19 @@ def _yaml_parameters():
 
 
 def test_every_parameter_in_yaml_at_its_default():
+    from drillstring_analysis import mcap_recorder
     from drillstring_analysis.analysis_parameters import analysis_specs
     from drillstring_sim.sim_parameters import sim_specs
     values = _yaml_parameters()
-    for node, specs in (("drillstring_sim", sim_specs()), ("drillstring_analysis", analysis_specs())):
-        assert set(values[node]) == set(specs), node
+    recorder_specs = {spec.name: spec for spec in mcap_recorder.PARAMETERS}
+    for node, specs in (("drillstring_sim", sim_specs()), ("drillstring_analysis", analysis_specs()),
+                        (mcap_recorder.NODE_NAME, recorder_specs)):
+        extra = {"topics"} if node == mcap_recorder.NODE_NAME else set()   # a string array, unset
+        assert set(values[node]) == set(specs) | extra, node
         for name, spec in specs.items():
             got = values[node][name]
             assert got == spec.default and type(got) is type(spec.default), f"{node}.{name}"
+    assert values[mcap_recorder.NODE_NAME]["topics"] == []
 
 
 #: Parameters rclpy itself declares on every node.
@@ -91,6 +149,8 @@ def test_bringup_takes_the_params_file_and_declares_exactly_its_parameters():
     and a value from the file reaches the node."""
     path = REPO_ROOT / "config" / "drillstring.yaml"
     text = path.read_text().replace("    rpm: 45.0", "    rpm: 50")    # an integer, as YAML parses 50
+    output = Path(tempfile.mkdtemp()) / "run.mcap"
+    text = text.replace("    output: ''", f"    output: '{output}'")
     with tempfile.NamedTemporaryFile("w", suffix=".yaml", delete=False) as handle:
         handle.write(text)
     try:
@@ -99,8 +159,12 @@ def test_bringup_takes_the_params_file_and_declares_exactly_its_parameters():
             for node, values in _yaml_parameters().items():
                 client = probe.parameters(node, timeout=60)
                 future = client.list_parameters()
-                assert probe.wait_for(future.done, 10, proc)
+                assert probe.wait_for(future.done, 30, proc), f"list_parameters of {node} unanswered"
                 assert set(future.result().result.names) - RCLPY_OWN == set(values), node
             assert probe.get("drillstring_sim", ["rpm"]) == [50.0]
+            assert probe.get("drillstring_recorder", ["output"]) == [str(output)]
     finally:
         os.unlink(handle.name)
+    assert output.is_file()
+    output.unlink()
+    output.parent.rmdir()
