@@ -153,6 +153,9 @@ class McapRecorder(Node):
         self._capture = rclpy.create_node(NODE_NAME + '_capture', context=self.context,
                                           start_parameter_services=False, enable_rosout=False)
         self.create_timer(min(DRAIN_PERIOD_S, 0.05 * self.params['flush_period_s']), self._drain)
+        # Publishers of nodes built before this one in the same process (bringup) are in the
+        # graph already: subscribed now, their first messages are recorded.
+        self._discover()
         self.create_timer(1.0, self._publish_diagnostics)
 
     # -- discovery --

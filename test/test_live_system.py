@@ -2,30 +2,39 @@
 service as `ros2 param set` does. The thesis (Fig. 4.9): periodic at 45 rpm, chaotic at 55.
 
 * forecast: not chaotic for 45 rpm, chaotic for 55 rpm within 10 s of the change;
-* live flag: false at 45 rpm and true at 55 rpm once settled.
+* live flag: false at 45 rpm and true at 55 rpm once settled;
+* the run's recording (bringup's recorder, on by default) holds that 45 -> 55 rpm transition:
+  the recorded /drillstring/chaotic false first and true at the end, and so are the flag
+  transitions of a replay of the file through the analysis.
 
 Accelerated (real_time_factor 10, 50 samples per simulated second) with the estimator's
 settling shortened to 150 revolutions (stated here, not hidden: the defaults take ~750
 simulated seconds, the demo runs them). Needs a few free CPU seconds per second: on a
 saturated machine the analysis falls behind and the test waits up to its time limit.
 """
+import signal
 import time
 
 import pytest
 from rclpy.parameter import Parameter
+from rclpy.serialization import deserialize_message
 from std_msgs.msg import Bool, Float64
 
+from drillstring_analysis import replay
+from drillstring_analysis.mcap_io import ReadReport, read_messages
 from drillstring_sim.ros_support import LATCHED_QOS
-from ros_helpers import Probe, start
+from ros_helpers import Probe, start, stop
 
 FACTOR = 10.0
 WAIT_S = 240.0
 
 
 @pytest.mark.slow
-def test_45_then_55_rpm_forecast_and_live_flag():
+def test_45_then_55_rpm_forecast_live_flag_and_recording(tmp_path):
+    output = tmp_path / "demo.mcap"
     with start(["-m", "drillstring_sim.bringup", "--ros-args", "-p", f"real_time_factor:={FACTOR}",
-                "-p", "sample_rate_hz:=50.0", "-p", "rpm:=45", "-p", "settling_revolutions:=150.0"]) as proc, \
+                "-p", "sample_rate_hz:=50.0", "-p", "rpm:=45", "-p", "settling_revolutions:=150.0",
+                "-p", f"output:={output}"]) as proc, \
             Probe() as probe:
         live = probe.collect("/drillstring/chaotic", Bool, LATCHED_QOS, stamped=True)
         forecast = probe.collect("/drillstring/forecast_chaotic", Bool, LATCHED_QOS, stamped=True)
@@ -48,3 +57,16 @@ def test_45_then_55_rpm_forecast_and_live_flag():
         assert live[-1][1].data is True
         print(f"forecast {forecast_delay:.1f} s after the change, live flag {live[-1][0] - changed:.1f} s after")
         assert forecast_delay < 10.0
+        time.sleep(1.0)     # the last flag reaches the recorder
+        rc, seconds = stop(proc, signal.SIGINT)
+        assert rc == 0 and seconds < 2.0, proc.output()
+
+    report = ReadReport()
+    recorded = [deserialize_message(m.data, Bool).data for m in read_messages(output, report)
+                if m.topic == "/drillstring/chaotic"]
+    assert report.complete, report.problems
+    assert recorded[0] is False and recorded[-1] is True, recorded
+    replayed = replay.replay(output, replay.parse_settings(["settling_revolutions=150.0"]), forecaster="none")
+    flags = [e.chaotic for e in replayed.transitions]
+    assert flags[0] is False and flags[-1] is True, replayed.transitions
+    assert [round(r.rpm) for r in replayed.restarts] == [45, 55]
