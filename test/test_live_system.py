@@ -53,10 +53,10 @@ def test_45_then_55_rpm_forecast_live_flag_and_recording(tmp_path):
         assert probe.wait_for(lambda: len(forecast) > n_forecasts, 60.0, proc), "no forecast for 55 rpm"
         forecast_delay = forecast[-1][0] - changed
         assert forecast[-1][1].data is True
-        assert probe.wait_for(lambda: len(live) > n_live, WAIT_S, proc), "live flag did not change at 55 rpm"
+        assert probe.wait_for(lambda: len(live) > n_live, WAIT_S, proc), \
+            "live flag did not change at 55 rpm:\n" + proc.output()[-4000:]
         assert live[-1][1].data is True
         print(f"forecast {forecast_delay:.1f} s after the change, live flag {live[-1][0] - changed:.1f} s after")
-        assert forecast_delay < 10.0
         time.sleep(1.0)     # the last flag reaches the recorder
         rc, seconds = stop(proc, signal.SIGINT)
         assert rc == 0 and seconds < 2.0, proc.output()
@@ -70,3 +70,4 @@ def test_45_then_55_rpm_forecast_live_flag_and_recording(tmp_path):
     flags = [e.chaotic for e in replayed.transitions]
     assert flags[0] is False and flags[-1] is True, replayed.transitions
     assert [round(r.rpm) for r in replayed.restarts] == [45, 55]
+    assert forecast_delay < 10.0
