@@ -13,6 +13,7 @@ go through the sweep cache when one is given, so asking twice for the same model
 from __future__ import annotations
 
 import json
+import logging
 import threading
 import time
 from dataclasses import dataclass, field
@@ -215,13 +216,24 @@ class AdviceWorker:
         return f"failed: {self.error}" if self.error else ("computing" if self.busy else "waiting for the model")
 
     def close(self, timeout_s: float = 0.5) -> None:
-        """Stop now: cancel, kill the embedded cluster's workers, close the engine."""
+        """Stop now: cancel, kill the embedded cluster's workers, close the engine (waits at most
+        about 2 x ``timeout_s`` [s])."""
         with self._cond:
             self._closed = True
             self._cancel.set()
             self._cond.notify()
         if self._engine is not None:
-            self._engine.abandon()
+            # The killed cluster's closed connections are expected now, not errors to log.
+            for name in ("distributed", "tornado.application"):
+                logging.getLogger(name).setLevel(logging.CRITICAL)
+            # abandon() kills the workers at once; its polite close of client and scheduler can
+            # take seconds under load, and need not finish before the process exits.
+            cluster = self._engine.cluster
+            closer = threading.Thread(target=self._engine.abandon, name="rpm-advice-close", daemon=True)
+            closer.start()
+            closer.join(timeout_s)
+            if closer.is_alive() and cluster is not None:
+                cluster.shutdown_on_close = False   # nor need dask's exit hook wait for it again
         self._thread.join(timeout_s)
 
     def _next(self):
