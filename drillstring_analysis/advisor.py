@@ -14,6 +14,9 @@ from __future__ import annotations
 
 import json
 import logging
+import multiprocessing
+import os
+import signal
 import threading
 import time
 from dataclasses import dataclass, field
@@ -148,6 +151,16 @@ def advice_engine(scheduler: str = "") -> Engine:
     return Engine(workers=max(1, default_workers() - 1))
 
 
+def _kill_dask_workers() -> None:
+    """SIGKILL this process's embedded dask worker processes (also those still starting)."""
+    for child in multiprocessing.active_children():
+        if child.name.startswith("Dask Worker process") and child.pid:
+            try:
+                os.kill(child.pid, signal.SIGKILL)
+            except OSError:
+                pass
+
+
 class AdviceWorker:
     """Runs :func:`advise_rpm` in a background thread; the newest request wins.
 
@@ -216,24 +229,23 @@ class AdviceWorker:
         return f"failed: {self.error}" if self.error else ("computing" if self.busy else "waiting for the model")
 
     def close(self, timeout_s: float = 0.5) -> None:
-        """Stop now: cancel, kill the embedded cluster's workers, close the engine (waits at most
-        about 2 x ``timeout_s`` [s])."""
+        """Stop now: cancel, kill the embedded cluster's workers (a remote cluster: close the
+        client), wait up to ``timeout_s`` [s] for the thread (a daemon)."""
         with self._cond:
             self._closed = True
             self._cancel.set()
             self._cond.notify()
-        if self._engine is not None:
-            # The killed cluster's closed connections are expected now, not errors to log.
-            for name in ("distributed", "tornado.application"):
+        engine = self._engine
+        if engine is not None and engine.cluster is not None:
+            # Shutdown: kill the embedded cluster's workers (busy in a compiled kernel they would
+            # not answer a polite close for seconds) and let its scheduler end with the process;
+            # a polite close here keeps dask's threads busy past the node's 2-s exit budget.
+            for name in ("distributed", "tornado.application"):   # closed connections are expected now
                 logging.getLogger(name).setLevel(logging.CRITICAL)
-            # abandon() kills the workers at once; its polite close of client and scheduler can
-            # take seconds under load, and need not finish before the process exits.
-            cluster = self._engine.cluster
-            closer = threading.Thread(target=self._engine.abandon, name="rpm-advice-close", daemon=True)
-            closer.start()
-            closer.join(timeout_s)
-            if closer.is_alive() and cluster is not None:
-                cluster.shutdown_on_close = False   # nor need dask's exit hook wait for it again
+            engine.cluster.shutdown_on_close = False
+            _kill_dask_workers()
+        elif engine is not None:
+            engine.close()      # a remote cluster: the client's close cancels our pending points
         self._thread.join(timeout_s)
 
     def _next(self):

@@ -117,9 +117,9 @@ class AnalysisNode(Node):
 
     def close(self) -> None:
         """Stop the forecast and advice workers (called by the runner before the node is destroyed)."""
-        self.core.close()
         if self.advice is not None:
-            self.advice.close()
+            self.advice.close()     # first: killing its workers frees the cores for the rest
+        self.core.close()
 
     # ------------------------------------------------------------------ parameters
     def _settings_with(self, params):
