@@ -14,9 +14,6 @@ from __future__ import annotations
 
 import json
 import logging
-import multiprocessing
-import os
-import signal
 import threading
 import time
 from dataclasses import dataclass, field
@@ -151,16 +148,6 @@ def advice_engine(scheduler: str = "") -> Engine:
     return Engine(workers=max(1, default_workers() - 1))
 
 
-def _kill_dask_workers() -> None:
-    """SIGKILL this process's embedded dask worker processes (also those still starting)."""
-    for child in multiprocessing.active_children():
-        if child.name.startswith("Dask Worker process") and child.pid:
-            try:
-                os.kill(child.pid, signal.SIGKILL)
-            except OSError:
-                pass
-
-
 class AdviceWorker:
     """Runs :func:`advise_rpm` in a background thread; the newest request wins.
 
@@ -235,17 +222,10 @@ class AdviceWorker:
             self._closed = True
             self._cancel.set()
             self._cond.notify()
-        engine = self._engine
-        if engine is not None and engine.cluster is not None:
-            # Shutdown: kill the embedded cluster's workers (busy in a compiled kernel they would
-            # not answer a polite close for seconds) and let its scheduler end with the process;
-            # a polite close here keeps dask's threads busy past the node's 2-s exit budget.
+        if self._engine is not None:
             for name in ("distributed", "tornado.application"):   # closed connections are expected now
                 logging.getLogger(name).setLevel(logging.CRITICAL)
-            engine.cluster.shutdown_on_close = False
-            _kill_dask_workers()
-        elif engine is not None:
-            engine.close()      # a remote cluster: the client's close cancels our pending points
+            self._engine.abandon()      # kills busy workers: a polite close would take seconds
         self._thread.join(timeout_s)
 
     def _next(self):
