@@ -69,6 +69,9 @@ $(BUILD_STAMP): $(BUILD_INPUTS) $(VENV_STAMP)
 	@echo "build: colcon build"
 	@source $(VENV)/bin/activate && colcon build --base-paths . --build-base build --install-base install $(COLCON_ARGS)
 	@test -x install/drillstring_vibration/lib/drillstring_vibration/modes
+	@# One cached numba build per copy of the sources (see drillstring_analysis/compile_kernels.py).
+	@$(ENV_ACTIVATE) && python -m drillstring_analysis.compile_kernels
+	@$(RUN_IN_ENV) && cd / && python -m drillstring_analysis.compile_kernels
 	@touch $@
 
 demo: $(BUILD_STAMP)
