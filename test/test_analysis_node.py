@@ -199,7 +199,7 @@ def test_rpm_advice_topic_and_diagnostics_with_small_settings():
     diagnostics key, and ~/advise asking again."""
     names = list(live.modal_names(ModelConfig().modes))
     _, record = modal_record(45.0, 0.5)
-    args = NODE_ARGS + ["-p", "forecast_worker:=none", "-p", "advice_span_rpm:=1.0", "-p", "advice_step_rpm:=1.0",
+    args = NODE_ARGS + ["-p", "advice:=true", "-p", "forecast_worker:=none", "-p", "advice_span_rpm:=1.0", "-p", "advice_step_rpm:=1.0",
                         "-p", "advice_settle_revolutions:=100.0", "-p", "forecast_intervals:=40",
                         "-p", "diagnostics_period_s:=0.2"]
     with start(args) as proc, Probe() as probe:
