@@ -21,7 +21,7 @@ from __future__ import annotations
 
 import importlib
 import sys
-from typing import Sequence
+from typing import Iterator, Sequence
 
 import rclpy
 
@@ -64,11 +64,13 @@ def node_specs(record: bool) -> tuple:
     return NODES + ((RECORDER,) if record else ())
 
 
-def make_nodes(specs: Sequence[str] | None = None) -> list:
+def make_nodes(specs: Sequence[str] | None = None) -> Iterator:
+    """The nodes, one at a time (a signal during start-up still closes those already built)."""
     if specs is None:
         specs = node_specs(bringup_arguments()["record"])
     classes = [node_class(spec) for spec in specs]
-    return [cls() for cls in classes]
+    for cls in classes:
+        yield cls()
 
 
 def main(args=None) -> int:

@@ -9,9 +9,9 @@
   node's on-set callback; it returns a reason naming the field and the limit.
 * :func:`diagnostic_status` / :func:`diagnostic_array`: ``/diagnostics`` messages with
   ``"<node>: <task>"`` status names.
-* :func:`spin_nodes`: the body of every executable's ``main()``: build the nodes, spin them,
-  end cleanly (status 0) on SIGINT/SIGTERM, exit 2 with one line naming the field on bad
-  parameters.
+* :func:`spin_nodes`: the body of every executable's ``main()``: build the nodes, spin them
+  (each on its own single-threaded executor and thread), end cleanly (status 0) on
+  SIGINT/SIGTERM, exit 2 with one line naming the field on bad parameters.
 
 How rclpy 7.x (Jazzy) applies a set (``rclpy/node.py``), which shapes this module: pre-set
 callbacks may rewrite the list, then the *descriptors* are applied (read-only, static type,
@@ -29,6 +29,8 @@ import math
 import os
 import signal
 import sys
+import threading
+import time
 from dataclasses import dataclass
 from typing import Any, Callable, Iterable, Mapping, Sequence
 
@@ -38,7 +40,7 @@ from rcl_interfaces.msg import (FloatingPointRange, IntegerRange, ParameterDescr
                                 ParameterType)
 from rclpy.exceptions import (InvalidParameterTypeException, InvalidParameterValueException,
                               ParameterException)
-from rclpy.executors import ExternalShutdownException, MultiThreadedExecutor, SingleThreadedExecutor
+from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
@@ -168,11 +170,14 @@ def check_values(specs: Mapping[str, ParameterSpec], parameters: Sequence[Parame
 
 
 # --------------------------------------------------------------------------- diagnostics
+#: How a number that is not available yet is shown (never "nan").
+NOT_AVAILABLE = "n/a"
+
 def _text(value: Any) -> str:
     if isinstance(value, bool):
         return "true" if value else "false"
     if isinstance(value, float):
-        return f"{value:.6g}"
+        return f"{value:.6g}" if math.isfinite(value) else NOT_AVAILABLE
     return str(value)
 
 
@@ -210,12 +215,63 @@ def _raise_keyboard_interrupt(signum, frame):
     raise KeyboardInterrupt
 
 
-def spin_nodes(make_nodes: Callable[[], Sequence[Node]], args: Sequence[str] | None = None,
+class NodeThreads:
+    """Each node on its own :class:`SingleThreadedExecutor`: the first in the calling thread,
+    the others in daemon threads. An error in another thread's callback ends the first spin,
+    and :meth:`spin` raises it in the calling thread.
+
+    Why not rclpy's ``MultiThreadedExecutor``: with a callback still running, its wait set
+    finds the entities it has handed out ready again and returns at once, so its thread
+    spins at 100 % holding the GIL; in one process with the simulator publishing 1000
+    messages/s it starved the analysis node to 1/20 of the sample rate."""
+
+    def __init__(self, nodes: Sequence[Node]):
+        self.executors = []
+        for node in nodes:
+            executor = SingleThreadedExecutor(context=node.context)
+            executor.add_node(node)
+            self.executors.append(executor)
+        self.errors: list[BaseException] = []
+
+    def _spin_in_thread(self, executor) -> None:
+        try:
+            executor.spin()
+        except ExternalShutdownException:
+            pass
+        except Exception as err:  # noqa: BLE001
+            if executor.context.ok():
+                self.errors.append(err)
+                self.executors[0].shutdown(timeout_sec=0.0)     # wakes the calling thread
+
+    def spin(self) -> None:
+        """Until a signal (KeyboardInterrupt in the calling thread) or a shutdown."""
+        threads = [threading.Thread(target=self._spin_in_thread, args=(e,), daemon=True,
+                                    name=f"spin {next(iter(e.get_nodes())).get_name()}")
+                   for e in self.executors[1:]]
+        for thread in threads:
+            thread.start()
+        try:
+            self.executors[0].spin()
+        except ExternalShutdownException:
+            pass
+        if self.errors:
+            raise self.errors[0]
+
+    def shutdown(self, timeout_s: float = 1.0) -> None:
+        """Stop every spin, waiting at most ``timeout_s`` [s] in all for running callbacks."""
+        for executor in self.executors:
+            executor.shutdown(timeout_sec=0.0)      # all stop taking work at once
+        deadline = time.monotonic() + timeout_s
+        for executor in self.executors:
+            executor.shutdown(timeout_sec=max(0.0, deadline - time.monotonic()))
+
+
+def spin_nodes(make_nodes: Callable[[], Iterable[Node]], args: Sequence[str] | None = None,
                exit_process: bool = True) -> int:
     """Init rclpy (it parses ``--ros-args`` and installs SIGINT/SIGTERM handlers), build the
-    nodes, spin them until a signal, then destroy them (calling each node's ``close()`` first,
-    if it has one) and shut down. The exit status is 0 after a signal, 2 when a node refused
-    its parameters (one line on stderr naming the field).
+    nodes, spin them until a signal (:class:`NodeThreads`), then destroy them (calling each
+    node's ``close()`` first, if it has one) and shut down. The exit status is 0 after a
+    signal, 2 when a node refused its parameters (one line on stderr naming the field).
 
     With ``exit_process`` (the executables' case) the process then ends at once with that
     status: the atexit handlers run (logging, multiprocessing's children and semaphores), the
@@ -231,15 +287,13 @@ def spin_nodes(make_nodes: Callable[[], Sequence[Node]], args: Sequence[str] | N
                signal_handler_options=SignalHandlerOptions.SIGINT)
     signal.signal(signal.SIGTERM, _raise_keyboard_interrupt)
     nodes: list[Node] = []
-    executor = None
+    spinner = None
     status = EXIT_OK
     try:
-        nodes = list(make_nodes())
-        executor = (MultiThreadedExecutor(num_threads=max(2, len(nodes) + 1)) if len(nodes) > 1
-                    else SingleThreadedExecutor())
-        for node in nodes:
-            executor.add_node(node)
-        executor.spin()
+        for node in make_nodes():
+            nodes.append(node)
+        spinner = NodeThreads(nodes)
+        spinner.spin()
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     except ValueError as err:
@@ -251,12 +305,12 @@ def spin_nodes(make_nodes: Callable[[], Sequence[Node]], args: Sequence[str] | N
         if rclpy.ok():
             raise
     finally:
+        if spinner is not None:
+            spinner.shutdown()      # every spin ends (SIGTERM leaves the context up)
         for node in nodes:
             close = getattr(node, "close", None)
             if callable(close):
                 close()
-        if executor is not None:
-            executor.shutdown(timeout_sec=1.0)
         for node in nodes:
             node.destroy_node()
         rclpy.try_shutdown()

@@ -180,16 +180,21 @@ class SimNode(Node):
         if s.fault:
             level, message = ros_support.ERROR, f"non-finite state, holding t = {s.t:.3f} s: {s.fault}"
         elif s.behind:
-            level, message = ros_support.WARN, (f"falling behind: {s.achieved_factor:.3g}x of "
+            level, message = ros_support.WARN, (f"falling behind: {_factor_text(s.achieved_factor)} of "
                                                 f"{s.requested_factor:g}x real time")
         else:
-            level, message = ros_support.OK, f"running at {s.achieved_factor:.3g}x real time"
+            level, message = ros_support.OK, f"running at {_factor_text(s.achieved_factor)} real time"
         values = {"sim_time": s.t, "rpm": s.rpm, "target_rpm": s.target_rpm,
                   "requested_factor": s.requested_factor, "achieved_factor": s.achieved_factor,
                   "lag_s": s.lag_s, "samples_published": s.samples, "model_version": s.model_version,
                   "sample_rate_hz": self.core.sample_rate_hz}
         status = ros_support.diagnostic_status(NODE_NAME, "simulation", level, message, values)
         self.diag_pub.publish(ros_support.diagnostic_array(self.get_clock().now().to_msg(), status))
+
+
+def _factor_text(factor: float) -> str:
+    """The achieved real-time factor, or "n/a" before a second of history."""
+    return f"{factor:.3g}x" if math.isfinite(factor) else ros_support.NOT_AVAILABLE
 
 
 def main(args=None) -> int:

@@ -52,15 +52,16 @@ def test_runs_and_exits_cleanly_on_signal(exe, sig, tmp_path):
         assert rc == 0, proc.output()
         assert seconds < 2.0, f"{exe} took {seconds:.2f} s to exit on {sig.name}"
         assert "Traceback" not in proc.output()
+        log = proc.output()
     if "drillstring_recorder" in EXECUTABLES[exe]:
-        assert_complete_recording(output)
+        assert_complete_recording(output, log)
 
 
-def assert_complete_recording(path: Path) -> set:
+def assert_complete_recording(path: Path, log: str = "") -> set:
     """The file has its footer (summary and index written at the signal); returns its topics."""
     report = ReadReport()
     topics = {m.topic for m in read_messages(path, report)}
-    assert report.complete and not report.problems, report.problems
+    assert report.complete and not report.problems, f"{report.problems}\n{log[-3000:]}"
     assert report.profile == "ros2"
     return topics
 

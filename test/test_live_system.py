@@ -3,9 +3,7 @@ service as `ros2 param set` does. The thesis (Fig. 4.9): periodic at 45 rpm, cha
 
 * forecast: not chaotic for 45 rpm, chaotic for 55 rpm within 10 s of the change;
 * live flag: false at 45 rpm and true at 55 rpm once settled;
-* the run's recording holds that 45 -> 55 rpm transition (the recorder runs as its own
-  process here; with it inside bringup this test stalled at 45 rpm in 2 of 6 loaded runs, an
-  open problem; test_executables checks bringup's own recording):
+* the run's recording holds that 45 -> 55 rpm transition (bringup's own recorder):
   the recorded /drillstring/chaotic false first and true at the end, and so are the flag
   transitions of a replay of the file through the analysis.
 
@@ -32,15 +30,11 @@ WAIT_S = 240.0
 
 
 @pytest.mark.slow
-@pytest.mark.xfail(strict=False, reason="open defect (issue 8): since the last merges the live "
-                   "45 rpm verdict sometimes never comes (analysis silent after its forecast); "
-                   "it passed in the integration run and in one fresh-clone CI run, failed in three")
 def test_45_then_55_rpm_forecast_live_flag_and_recording(tmp_path):
     output = tmp_path / "demo.mcap"
     with start(["-m", "drillstring_sim.bringup", "--ros-args", "-p", f"real_time_factor:={FACTOR}",
                 "-p", "sample_rate_hz:=50.0", "-p", "rpm:=45", "-p", "settling_revolutions:=150.0",
-                "-p", "record:=false"]) as proc, \
-            start(["-m", "drillstring_analysis.mcap_recorder", "--ros-args", "-p", f"output:={output}"]) as recorder, \
+                "-p", f"output:={output}"]) as proc, \
             Probe() as probe:
         live = probe.collect("/drillstring/chaotic", Bool, LATCHED_QOS, stamped=True)
         forecast = probe.collect("/drillstring/forecast_chaotic", Bool, LATCHED_QOS, stamped=True)
@@ -66,8 +60,6 @@ def test_45_then_55_rpm_forecast_live_flag_and_recording(tmp_path):
         time.sleep(1.0)     # the last flag reaches the recorder
         rc, seconds = stop(proc, signal.SIGINT)
         assert rc == 0 and seconds < 2.0, proc.output()
-        rc, seconds = stop(recorder, signal.SIGINT)
-        assert rc == 0 and seconds < 2.0, recorder.output()
 
     report = ReadReport()
     recorded = [deserialize_message(m.data, Bool).data for m in read_messages(output, report)
