@@ -5,9 +5,10 @@ node alone keeps pace, and the two nodes under load over DDS.
     python bench/nodes.py --only breakdown   # or: pace, load, rates
 
 1. ``breakdown`` (in one process, no DDS): per-sample cost of each stage of the sim node
-   (integration, message building, serialisation, publish) and of the analysis node
-   (deserialisation, AnalysisCore.feed_modal_state), as ratios against the integration of the
-   same samples, the baseline run first in the same process.
+   (integration, CDR encoding, publish) and of the analysis node (CDR decoding,
+   AnalysisCore.feed_modal_state), with rclpy's deserialisation of the same messages for
+   comparison, as ratios against the integration of the same samples, the baseline run first
+   in the same process.
 2. ``pace``: the sim node alone at 200 Hz sampling, doubling real_time_factor until the
    achieved factor (its /diagnostics) falls below 97 % of the requested one.
 3. ``load``: sim_node and analysis_node as separate processes at sample_rate_hz 1000 and
@@ -156,26 +157,26 @@ def breakdown(rate_hz: float = 1000.0, seconds: float = 4.0) -> None:
     node = SimNode(parameter_overrides=[Parameter("sample_rate_hz", value=rate_hz)])
     core = node.core
     core.run_until(0.5)                                  # compile / warm up
-    list(node.messages(core.run_until(0.6)))
+    node.messages(core.run_until(0.6))
     t0 = time.perf_counter()
     samples = core.run_until(0.6 + seconds)
     t_integrate = time.perf_counter() - t0
     k = len(samples)
     t0 = time.perf_counter()
-    for _ in node.messages(samples):
-        pass
-    t_build = time.perf_counter() - t0
+    modal, lateral = node.messages(samples)
+    t_encode = time.perf_counter() - t0
     t0 = time.perf_counter()
-    blobs = [(serialize_message(m), serialize_message(lat)) for m, lat in node.messages(samples)]
-    t_serialize = time.perf_counter() - t0 - t_build
-    t0 = time.perf_counter()
-    for m, lat in node.messages(samples):
+    for m, lat in zip(modal, lateral):
         node.modal_pub.publish(m)
         node.lateral_pub.publish(lat)
-    t_publish = time.perf_counter() - t0 - t_build
-    rows = [("sim: integrate (SimulationCore)", t_integrate), ("sim: build 2 JointState", t_build),
-            ("sim: serialise 2 messages", t_serialize), ("sim: publish 2 (incl. serialise)", t_publish)]
-    rows += analysis_breakdown(core.cfg.to_json(), [b[0] for b in blobs])
+    t_publish = time.perf_counter() - t0
+    t0 = time.perf_counter()
+    for m, lat in zip(modal, lateral):         # what rclpy would build from the same bytes
+        deserialize_message(m, JointState), deserialize_message(lat, JointState)
+    t_rclpy = time.perf_counter() - t0
+    rows = [("sim: integrate (SimulationCore)", t_integrate), ("sim: encode 2 JointState (numpy CDR)", t_encode),
+            ("sim: publish 2 (bytes)", t_publish), ("(rclpy: deserialise 2 JointState)", t_rclpy)]
+    rows += analysis_breakdown(core.cfg.to_json(), modal)
     node.destroy_node()
     rclpy.try_shutdown()
     print(f"\n[breakdown] per sample, {k} samples at {rate_hz:g} Hz, {seconds:g} s simulated, one process")
@@ -183,7 +184,7 @@ def breakdown(rate_hz: float = 1000.0, seconds: float = 4.0) -> None:
     for name, total in rows:
         print(f"  {name:40s} {total / k * 1e6:10.1f} {total / t_integrate:12.2f}")
     budget = 1e6 / (rate_hz * 5)
-    sim_cost = (t_integrate + t_build + t_publish) / k * 1e6
+    sim_cost = (t_integrate + t_encode + t_publish) / k * 1e6
     print(f"  sim node total {sim_cost:.1f} us/sample against {budget:.0f} us available at "
           f"{rate_hz:g} Hz x 5 real time")
 
@@ -194,18 +195,19 @@ def analysis_breakdown(model_json: str, blobs: list[bytes]) -> list[tuple[str, f
     except ImportError as err:
         print(f"  (analysis stages skipped: {err})")
         return []
+    from drillstring_sim.joint_state_cdr import JointStateDecoder
     core = AnalysisCore(LiveSettings(settling_revolutions=0.0, forecast=False), forecaster="none")
     core.set_model(model_json)
+    decoder = JointStateDecoder()
     t0 = time.perf_counter()
-    decoded = [deserialize_message(b, JointState) for b in blobs]
+    decoded = [decoder.decode(b) for b in blobs]
     t_decode = time.perf_counter() - t0
     t0 = time.perf_counter()
     for m in decoded:
-        core.feed_modal_state(stamp_seconds(m.header.stamp.sec, m.header.stamp.nanosec),
-                              m.name, m.position, m.velocity)
+        core.feed_modal_state(stamp_seconds(m.sec, m.nanosec), m.name, m.position, m.velocity)
     t_feed = time.perf_counter() - t0
     core.close()
-    return [("analysis: deserialise modal_state", t_decode),
+    return [("analysis: decode modal_state (numpy CDR)", t_decode),
             ("analysis: feed_modal_state (lambda)", t_feed)]
 
 

@@ -56,6 +56,7 @@ drillstring_sim:
 drillstring_analysis:
   ros__parameters:
     interval_revolutions: 0.1  # re-orthonormalisation interval Delta t of the streaming Lyapunov estimator, in spindle revolutions [rev]
+    estimator_rate_hz: 200.0  # most samples per simulated second the streaming estimator shadows; faster streams are thinned to it (each skipped sample is still checked) [Hz]
     settling_revolutions: 300.0  # revolutions after an rpm or model change or a time jump before the live verdict [rev]
     lyapunov_threshold: 0.05  # the chaos flag needs lambda_max beyond +-this [1/s]
     flag_hold_intervals: 30  # intervals lambda_max must stay beyond the threshold (and its interval exclude 0) to change the flag

@@ -17,9 +17,22 @@
       <transport_descriptor>
         <transport_id>drillstring_loopback_udpv4</transport_id>
         <type>UDPv4</type>
+        <!-- 4 MiB socket buffers: with the 208 KiB Linux default, a burst of samples at
+             5,000 messages/s overflows a reader's receive buffer, and the reliable
+             topics then stall in retransmissions (the kernel caps these at
+             net.core.rmem_max / wmem_max). -->
+        <sendBufferSize>4194304</sendBufferSize>
+        <receiveBufferSize>4194304</receiveBufferSize>
         <interfaceWhiteList>
           <address>127.0.0.1</address>
         </interfaceWhiteList>
+      </transport_descriptor>
+      <!-- Shared memory between processes of this machine (no socket at all): what Fast DDS
+           uses by default between local processes, and the one transport that carries
+           thousands of samples a second without loss. -->
+      <transport_descriptor>
+        <transport_id>drillstring_shm</transport_id>
+        <type>SHM</type>
       </transport_descriptor>
     </transport_descriptors>
 
@@ -27,6 +40,7 @@
       <rtps>
         <useBuiltinTransports>false</useBuiltinTransports>
         <userTransports>
+          <transport_id>drillstring_shm</transport_id>
           <transport_id>drillstring_loopback_udpv4</transport_id>
         </userTransports>
         <defaultUnicastLocatorList>

@@ -43,6 +43,7 @@ from std_msgs.msg import Bool, Float64, String
 from std_srvs.srv import Trigger
 
 from drillstring_sim import ros_support
+from drillstring_sim.joint_state_cdr import JointStateDecoder
 from drillstring_sim.sim_node import stamp
 
 from . import live
@@ -60,10 +61,6 @@ FORECAST_POLL_PERIOD_S = 0.1
 ADVICE_POLL_PERIOD_S = 0.5
 STREAM_QOS = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE)
 MEASURED_MSG_TYPES = {"std_msgs/Float64": Float64, "sensor_msgs/Imu": Imu, "sensor_msgs/JointState": JointState}
-
-
-def _seconds(header) -> float:
-    return live.stamp_seconds(header.stamp.sec, header.stamp.nanosec)
 
 
 class AnalysisNode(Node):
@@ -84,9 +81,13 @@ class AnalysisNode(Node):
         self.source = p["source"]
         self.measured = None if self.source == "model" else self._wire_measured(p)
         self.lateral_sub = None
+        # JointState streams arrive as CDR bytes, read with numpy (rclpy's conversion of a
+        # 23-name message costs more than analysing the sample)
+        self._decoders = {"modal_state": JointStateDecoder(), "lateral_state": JointStateDecoder()}
         if self.source != "measured":
             self.create_subscription(String, "/drillstring/model", self._on_model, latched)
-            self.create_subscription(JointState, "/drillstring/modal_state", self._on_modal, stream)
+            ros_support.create_batched_subscription(self, JointState, "/drillstring/modal_state",
+                                                    self._on_modal, stream, raw=True)
             self._follow_section_source()
             self.create_timer(FORECAST_POLL_PERIOD_S, lambda: self._publish(self.core.poll()))
             self.get_logger().info(f"waiting for /drillstring/model; forecast worker: {p['forecast_worker']}")
@@ -148,8 +149,9 @@ class AnalysisNode(Node):
         """Subscribe /drillstring/lateral_state only while the section is taken from it."""
         wanted = self.source != "measured" and self.core.settings.section_source == "lateral"
         if wanted and self.lateral_sub is None:
-            self.lateral_sub = self.create_subscription(JointState, "/drillstring/lateral_state",
-                                                        self._on_lateral, ros_support.RELIABLE_STREAM_QOS)
+            self.lateral_sub = ros_support.create_batched_subscription(
+                self, JointState, "/drillstring/lateral_state", self._on_lateral, ros_support.RELIABLE_STREAM_QOS,
+                raw=True)
         elif not wanted and self.lateral_sub is not None:
             self.destroy_subscription(self.lateral_sub)
             self.lateral_sub = None
@@ -161,12 +163,25 @@ class AnalysisNode(Node):
         if self.core.model is not previous:
             self.get_logger().info(f"model received ({self.core.model.modes} modes)")
 
-    def _on_modal(self, msg: JointState) -> None:
-        self._publish(self.core.feed_modal_state(_seconds(msg.header), msg.name, msg.position, msg.velocity))
+    def _decode(self, source: str, data: bytes):
+        """A received JointState's arrays, or None (counted as malformed) if unreadable."""
+        try:
+            return self._decoders[source].decode(data)
+        except ValueError as err:
+            self._publish(self.core.reject(source, "malformed", str(err)))
+            return None
 
-    def _on_lateral(self, msg: JointState) -> None:
-        self._publish(self.core.feed_lateral_state(_seconds(msg.header), msg.name, msg.position,
-                                                   msg.velocity, msg.effort))
+    def _on_modal(self, data: bytes) -> None:
+        msg = self._decode("modal_state", data)
+        if msg is not None:
+            t = live.stamp_seconds(msg.sec, msg.nanosec)
+            self._publish(self.core.feed_modal_state(t, msg.name, msg.position, msg.velocity))
+
+    def _on_lateral(self, data: bytes) -> None:
+        msg = self._decode("lateral_state", data)
+        if msg is not None:
+            t = live.stamp_seconds(msg.sec, msg.nanosec)
+            self._publish(self.core.feed_lateral_state(t, msg.name, msg.position, msg.velocity, msg.effort))
 
     def _on_measured(self, msg) -> None:
         reason = self.measured.feed_message(msg, self.get_clock().now().nanoseconds * 1e-9)

@@ -30,6 +30,9 @@ _DEFAULTS = LiveSettings()
 SETTINGS_FIELDS = {
     "interval_revolutions": ("re-orthonormalisation interval Delta t of the streaming Lyapunov "
                              "estimator, in spindle revolutions", "rev", 1.0e-3, 10.0),
+    "estimator_rate_hz": ("most samples per simulated second the streaming estimator shadows; "
+                          "faster streams are thinned to it (each skipped sample is still checked)",
+                          "Hz", 1.0, 1.0e5),
     "settling_revolutions": ("revolutions after an rpm or model change or a time jump before the "
                              "live verdict", "rev", 0.0, 1.0e5),
     "lyapunov_threshold": ("the chaos flag needs lambda_max beyond +-this", "1/s", 1.0e-6, 100.0),

@@ -156,6 +156,8 @@ class LiveSettings:
     """Settings of the live analysis; the names are the analysis node's parameter names."""
 
     interval_revolutions: float = 0.1       # rev, Delta t of the streaming estimator (thesis 0.1 rev)
+    estimator_rate_hz: float = 200.0        # Hz, most samples per simulated second the estimator
+                                            # shadows (the rest are checked, not integrated)
     settling_revolutions: float = 300.0     # rev, settling after an rpm/model change or time jump
     lyapunov_threshold: float = 0.05        # 1/s, lambda must cross +-this to set the flag
     flag_hold_intervals: int = 30           # intervals lambda must stay beyond the threshold (at least:
@@ -175,7 +177,7 @@ class LiveSettings:
     forecast_interval_revolutions: float = 0.1      # rev, thesis Delta t
 
     def __post_init__(self) -> None:
-        positive = ("interval_revolutions", "lyapunov_threshold", "flag_hold_intervals",
+        positive = ("interval_revolutions", "estimator_rate_hz", "lyapunov_threshold", "flag_hold_intervals",
                     "convergence_tol", "time_jump_s", "poincare_capacity", "spectrum_samples",
                     "forecast_intervals", "forecast_interval_revolutions")
         non_negative = ("settling_revolutions", "judge_after_intervals", "rpm_steady_s",
@@ -637,6 +639,7 @@ class _Segment:
     ci: tuple[float, float] = (math.nan, math.nan)     # 1/s, lambda's interval at ci_at
     stderr: float = math.nan                           # 1/s
     ci_at: int = 0                                     # intervals done at its evaluation
+    last_fed: float = -math.inf                        # s, time of the last sample the estimator took
 
     def refresh_interval(self) -> tuple[float, float]:
         """Evaluate lambda's interval now (once per interval count at most)."""
@@ -708,6 +711,10 @@ class AnalysisCore:
             return [self._drop("modal_state", err.reason, err.detail, t)]
         return self._accept_modal(sample)
 
+    def reject(self, source: str, reason: str, detail: str) -> list[Event]:
+        """Count a message that could not even be read (e.g. malformed bytes on ``source``)."""
+        return [self._drop(source, reason, detail)]
+
     def feed_modal(self, sample: ModalSample) -> list[Event]:
         """A modal state sample as arrays (validated like :meth:`feed_modal_state`)."""
         if self._system is None:
@@ -742,7 +749,7 @@ class AnalysisCore:
             seg = self._segment
         self._track_phase(sample)
         try:
-            accepted = seg.estimator.feed(sample.t, self._flow_state(sample))
+            accepted = self._feed_estimator(seg, sample)
         except (integrator.IntegrationError, ValueError, FloatingPointError) as err:
             events.append(self._drop("modal_state", "integration_error", str(err), sample.t))
             self._segment, self._pending_reason = None, "integration_error"
@@ -757,6 +764,15 @@ class AnalysisCore:
             events += self._interval_events(seg)
             events += self._maybe_request_forecast(seg, sample)
         return events + self.poll()
+
+    def _feed_estimator(self, seg: _Segment, sample: ModalSample) -> bool:
+        """Samples closer than 1/estimator_rate_hz to the last one the estimator took are
+        skipped: it integrates its own model between the samples it shadows, so a faster
+        stream only costs time (5 ms between anchors at the 200 Hz default)."""
+        if sample.t - seg.last_fed < (1.0 - 1e-6) / self.settings.estimator_rate_hz:
+            return True
+        seg.last_fed = sample.t
+        return seg.estimator.feed(sample.t, self._flow_state(sample))
 
     def feed_lateral_state(self, t: float, names: Sequence[str], position, velocity, effort=()) -> list[Event]:
         """A ``/drillstring/lateral_state`` sample as JointState arrays."""

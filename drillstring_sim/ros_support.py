@@ -38,7 +38,7 @@ import rclpy
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from rcl_interfaces.msg import (FloatingPointRange, IntegerRange, ParameterDescriptor,
                                 ParameterType)
-from rclpy.exceptions import (InvalidParameterTypeException, InvalidParameterValueException,
+from rclpy.exceptions import (InvalidHandle, InvalidParameterTypeException, InvalidParameterValueException,
                               ParameterException)
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
@@ -208,6 +208,34 @@ def unless_shutting_down(node: Node, callback: Callable) -> Callable:
                 raise
             return None
     return guarded
+
+
+# --------------------------------------------------------------------------- subscriptions
+def create_batched_subscription(node: Node, msg_type, topic: str, callback: Callable, qos,
+                                max_batch: int = 1000, raw: bool = False):
+    """A subscription whose ``callback(msg)`` runs once per message, like any other; but once
+    the executor hands it one message, the same call also takes every message already waiting
+    (up to ``max_batch``, oldest first) straight from the middleware.
+
+    An executor round per message (wait set rebuilt, task created) costs about 80 µs in rclpy,
+    more than the analysis of a sample; taken in batches, a stream of thousands of messages a
+    second pays it once per batch."""
+    sub = None
+
+    def on_message(msg) -> None:
+        callback(msg)
+        for _ in range(max_batch - 1):
+            try:
+                with sub.handle:
+                    taken = sub.handle.take_message(sub.msg_type, sub.raw)
+            except InvalidHandle:       # destroyed meanwhile (shutdown)
+                return
+            if taken is None:
+                return
+            callback(taken[0])
+
+    sub = node.create_subscription(msg_type, topic, on_message, qos, raw=raw)
+    return sub
 
 
 # --------------------------------------------------------------------------- main()

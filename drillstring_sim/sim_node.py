@@ -24,7 +24,6 @@ from __future__ import annotations
 import math
 import sys
 import time
-from typing import Iterator
 
 import numpy as np
 from builtin_interfaces.msg import Time
@@ -38,6 +37,7 @@ from diagnostic_msgs.msg import DiagnosticArray
 from . import ros_support
 from .config import ModelConfig, field_names
 from .integrator import check_rpm
+from .joint_state_cdr import JointStateEncoder
 from .sim_core import Samples, SimulationCore
 from .sim_parameters import sim_specs
 
@@ -53,6 +53,12 @@ def split_stamp(t: float) -> tuple[int, int]:
     """Simulated time [s] as (sec, nanosec)."""
     sec = math.floor(t)
     return int(sec), min(999_999_999, int(round((t - sec) * 1e9)))
+
+
+def split_stamps(t: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """:func:`split_stamp` of an array of times [s]."""
+    sec = np.floor(t)
+    return sec.astype(np.int64), np.minimum(999_999_999, np.rint((t - sec) * 1e9)).astype(np.int64)
 
 
 def stamp(t: float) -> Time:
@@ -71,8 +77,8 @@ class SimNode(Node):
                                    p["real_time_factor"])
         n = self.core.system.n_modes
         self.modal_names = [f"mode_{i + 1}" for i in range(n)] + ["spindle", "contact_top", "contact_bottom"]
-        self._modal_msg = JointState(name=self.modal_names)
-        self._lateral_msg = JointState(name=LATERAL_NAMES)
+        self._modal_cdr = JointStateEncoder(self.modal_names, n + 3, n + 3, 0)
+        self._lateral_cdr = JointStateEncoder(LATERAL_NAMES, 6, 6, 6)
         self.clock_pub = self.create_publisher(Clock, "/clock", 10)
         self.lateral_pub = self.create_publisher(JointState, "/drillstring/lateral_state",
                                                  ros_support.RELIABLE_STREAM_QOS)
@@ -144,33 +150,26 @@ class SimNode(Node):
         self._reported_fault = self.core.fault
 
     def _publish_samples(self, samples: Samples) -> None:
-        for modal, lateral in self.messages(samples):
+        for modal, lateral in zip(*self.messages(samples)):
             self.modal_pub.publish(modal)
             self.lateral_pub.publish(lateral)
 
-    def messages(self, samples: Samples) -> Iterator[tuple[JointState, JointState]]:
-        """(modal_state, lateral_state) of each sample. The same two message objects are
-        updated and yielded for every sample (publish serialises at once), which saves most of
-        the per-message construction cost."""
+    def messages(self, samples: Samples) -> tuple[list[bytes], list[bytes]]:
+        """The modal_state and lateral_state messages of ``samples``, serialised (CDR bytes,
+        built for the whole tick at once: :mod:`drillstring_sim.joint_state_cdr`)."""
         k, n = len(samples), self.core.system.n_modes
         if not k:
-            return
+            return [], []
         z, pts, contact = samples.z, self.core.point_states(samples), self.core.contact_forces(samples)
         zeros = np.zeros((k, 2))
-        modal_pos = np.hstack([z[:, :n], z[:, 2 * n:], samples.flags]).tolist()
-        modal_vel = np.hstack([z[:, n:2 * n], samples.omega[:, None], zeros]).tolist()
+        sec, nanosec = split_stamps(samples.t)
+        modal = self._modal_cdr.encode(sec, nanosec, np.hstack([z[:, :n], z[:, 2 * n:], samples.flags]),
+                                       np.hstack([z[:, n:2 * n], samples.omega[:, None], zeros]), zeros[:, :0])
         places = ("midspan", "upper_stabilizer", "lower_stabilizer")
-        lateral_pos = np.hstack([pts[f"{p}_displacement"] for p in places]).tolist()
-        lateral_vel = np.hstack([pts[f"{p}_velocity"] for p in places]).tolist()
-        lateral_eff = np.hstack([zeros, contact.reshape(k, 4)]).tolist()
-        modal, lateral = self._modal_msg, self._lateral_msg
-        for i in range(k):
-            sec, nanosec = split_stamp(float(samples.t[i]))
-            modal.header.stamp.sec = lateral.header.stamp.sec = sec
-            modal.header.stamp.nanosec = lateral.header.stamp.nanosec = nanosec
-            modal.position, modal.velocity = modal_pos[i], modal_vel[i]
-            lateral.position, lateral.velocity, lateral.effort = lateral_pos[i], lateral_vel[i], lateral_eff[i]
-            yield modal, lateral
+        lateral = self._lateral_cdr.encode(sec, nanosec, np.hstack([pts[f"{p}_displacement"] for p in places]),
+                                           np.hstack([pts[f"{p}_velocity"] for p in places]),
+                                           np.hstack([zeros, contact.reshape(k, 4)]))
+        return modal, lateral
 
     def _publish_model(self) -> None:
         self.model_pub.publish(String(data=self.core.cfg.to_json()))

@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import math
 import time
-from dataclasses import astuple
+from dataclasses import astuple, replace
 
 import numpy as np
 import pytest
@@ -93,7 +93,8 @@ def test_core_fed_every_step_reproduces_the_batch_lyapunov_exponent(cfg, system)
     batch = lyapunov_spectrum(flow, x0, t0=start.t, n_intervals=100, interval=interval, k=1)
     times, states = np.concatenate(flow.recorded_t), np.vstack(flow.recorded_z)
 
-    core = live.AnalysisCore(live.LiveSettings(settling_revolutions=0.0, forecast=False))
+    # every accepted step as a sample (some < 1 ms apart): no thinning
+    core = live.AnalysisCore(live.LiveSettings(settling_revolutions=0.0, forecast=False, estimator_rate_hz=1e5))
     core.set_model(cfg.to_json())
     names = live.modal_names(system.n_modes)
     omega = integrator.rpm_to_rad_s(RPM_CHAOTIC)
@@ -109,6 +110,30 @@ def test_core_fed_every_step_reproduces_the_batch_lyapunov_exponent(cfg, system)
     assert np.max(np.abs(lam - batch.history[:, 0])) < 1e-7 * abs(batch.exponents[0])
     np.testing.assert_allclose([e.t for e in intervals], batch.history_t, rtol=0, atol=1e-9)
     assert [e.intervals for e in intervals] == list(range(1, 101))
+
+
+def test_a_fast_stream_is_thinned_to_the_estimator_rate(cfg, system):
+    """A 1000 Hz stream with estimator_rate_hz 200: the estimator shadows every fifth sample,
+    so lambda equals that of the 200 Hz stream of the same samples exactly, and the skipped
+    samples are still checked (a NaN among them is counted)."""
+    run = integrator.simulate(system, RPM_CHAOTIC, revolutions=60, state=settled(system, RPM_CHAOTIC),
+                              sample_rate_hz=1000.0)
+    settings = live.LiveSettings(settling_revolutions=0.0, forecast=False, estimator_rate_hz=200.0)
+    lam = {}
+    for stride in (1, 5):
+        core = live.AnalysisCore(settings, forecaster="none")
+        core.set_model(cfg.to_json())
+        every = replace(run, t=run.t[::stride], states=run.states[::stride], contact_flags=run.contact_flags[::stride])
+        events = feed_run(core, system, every, lateral=False)
+        lam[stride] = [e.max_lyapunov for e in of_type(events, live.LyapunovInterval)]
+        assert sum(core.dropped.values()) == 0
+    assert len(lam[1]) > 300 and lam[1] == lam[5]
+    run.states[3, 0] = np.nan           # a sample the estimator skips
+    core = live.AnalysisCore(settings, forecaster="none")
+    core.set_model(cfg.to_json())
+    feed_run(core, system, replace(run, t=run.t[:10], states=run.states[:10], contact_flags=run.contact_flags[:10]),
+             lateral=False)
+    assert dict(core.dropped) == {"modal_state.non_finite": 1}
 
 
 # --- settling, hysteresis, rpm change ------------------------------------------------------------
