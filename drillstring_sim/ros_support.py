@@ -27,6 +27,7 @@ from __future__ import annotations
 import atexit
 import math
 import os
+import re
 import signal
 import sys
 import threading
@@ -311,8 +312,12 @@ def spin_nodes(make_nodes: Callable[[], Iterable[Node]], args: Sequence[str] | N
     # SIGTERM: the same KeyboardInterrupt, raised by a Python handler in the main thread. With
     # rclpy handling SIGTERM itself, only its context shutdown ends the spin, and that
     # intermittently left an executable hanging for over 10 s.
-    rclpy.init(args=sys.argv if args is None else list(args),
-               signal_handler_options=SignalHandlerOptions.SIGINT)
+    try:
+        rclpy.init(args=sys.argv if args is None else list(args),
+                   signal_handler_options=SignalHandlerOptions.SIGINT)
+    except RuntimeError as err:     # rcl's RCLError: an unparsable -p value or --params-file
+        print(f"error: {_without_source_locations(str(err))}", file=sys.stderr)
+        return _finish(EXIT_USAGE, exit_process)
     signal.signal(signal.SIGTERM, _raise_keyboard_interrupt)
     nodes: list[Node] = []
     spinner = None
@@ -342,9 +347,18 @@ def spin_nodes(make_nodes: Callable[[], Iterable[Node]], args: Sequence[str] | N
         for node in nodes:
             node.destroy_node()
         rclpy.try_shutdown()
+    return _finish(status, exit_process)
+
+
+def _finish(status: int, exit_process: bool) -> int:
     if exit_process:
         atexit._run_exitfuncs()     # what a normal exit runs first: logging, multiprocessing, ...
         sys.stdout.flush()
         sys.stderr.flush()
         os._exit(status)
     return status
+
+
+def _without_source_locations(text: str) -> str:
+    """rcl's message without the C source locations (", at /project/src/parse.c:935")."""
+    return re.sub(r", at /\S+:\d+", "", text)

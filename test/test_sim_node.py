@@ -154,11 +154,14 @@ def test_foreign_parameter_not_rejected(sim):
     assert result.successful, result.reason
 
 
-def test_bad_start_parameter_exits_2_naming_it():
-    with start(["-m", "drillstring_sim.sim_node", "--ros-args", "-p", "clearance:=0.0"]) as proc:
+@pytest.mark.parametrize("args, needle", [(["-p", "clearance:=0.0"], "clearance"),
+                                          (["-p", "rpm:=[1,"], "rpm:=[1,"),       # YAML rcl cannot parse
+                                          (["--params-file", "/nonexistent/p.yaml"], "/nonexistent/p.yaml")])
+def test_bad_start_parameter_exits_2_naming_it(args, needle):
+    with start(["-m", "drillstring_sim.sim_node", "--ros-args", *args]) as proc:
         rc = proc.popen.wait(60)
         assert rc == 2
-        assert "clearance" in proc.output() and "Traceback" not in proc.output()
+        assert needle in proc.output() and "Traceback" not in proc.output()
 
 
 def test_live_sample_rate_and_ramp(sim):
