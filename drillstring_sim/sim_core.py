@@ -19,7 +19,8 @@ non-finite state is never returned: the core keeps the last good state, stops ad
 reports the fault until the model is changed.
 
 All the use of the integrator's Stepper is in :meth:`_new_stepper`, :meth:`_advance_to`,
-:meth:`_keep_good` and :meth:`_restore`.
+:meth:`_sample_chunk` (at a steady rpm, up to :data:`CHUNK_SAMPLES` samples per integrator
+call, from its dense output), :meth:`_keep_good` and :meth:`_restore`.
 """
 from __future__ import annotations
 
@@ -35,12 +36,14 @@ from numba import njit
 from . import forces
 from .config import ModelConfig
 from .dynamics import N_STABILIZERS, ModalSystem, _point_state
-from .integrator import IntegrationError, Stepper, check_rpm, rpm_to_rad_s
+from .integrator import IntegrationError, SampleBuffer, Stepper, check_rpm, rpm_to_rad_s
 from .config import FORCE_AND_NUMERICS_FIELDS
 
 #: ModelConfig fields that only change force coefficients or the integration tolerances, so
 #: the modal basis survives a change.  Every other field is read-only while running.
 LIVE_FIELDS = frozenset(FORCE_AND_NUMERICS_FIELDS)
+#: Samples taken in one integrator call at a steady rpm (the budget is checked between calls).
+CHUNK_SAMPLES = 256
 BASIS_REASON = "it changes the modal basis; restart the node with the new value"
 
 
@@ -93,6 +96,7 @@ class SimulationCore:
         self.real_time_factor = _positive("real_time_factor", real_time_factor)
         self._clock = clock
         self._stepper = self._new_stepper(self.system, None)
+        self._buffer = SampleBuffer(CHUNK_SAMPLES, self.system.state_size)
         self._good = self._stepper.state.copy()
         self._next_index = 0            # index k of the next sample, at t = k / sample_rate_hz
         self._target_t = 0.0            # simulated time the wall clock asks for [s]
@@ -107,7 +111,8 @@ class SimulationCore:
         return Stepper(system, self._rpm, state=state)
 
     def _advance_to(self, t: float, rpm: float) -> None:
-        self._stepper.set_rpm(rpm)
+        if rpm != self._stepper.rpm:
+            self._stepper.set_rpm(rpm)
         self._stepper.advance_to(t)
 
     def _keep_good(self) -> None:
@@ -207,23 +212,61 @@ class SimulationCore:
     def _run(self, t_end: float, deadline: float) -> Samples:
         n = self.system.state_size
         capacity = max(0, int((t_end - self.t) * self.sample_rate_hz) + 2)
-        out_t, out_z = np.empty(capacity), np.empty((capacity, n))
-        out_f, out_w = np.empty((capacity, N_STABILIZERS), dtype=np.int64), np.empty(capacity)
+        out = Samples(np.empty(capacity), np.empty((capacity, n)), np.empty((capacity, N_STABILIZERS), dtype=np.int64),
+                      np.empty(capacity))
         k = 0
         while self.fault is None and k < capacity:
             t_sample = self._next_index / self.sample_rate_hz
             if t_sample > t_end or self._clock() > deadline:
                 break
-            if not self._step(t_sample):
+            if self._rpm != self._target_rpm:      # ramping: the rpm changes every sample
+                got = self._sample_one(t_sample, out, k)
+            else:
+                due = math.floor(t_end * self.sample_rate_hz) - self._next_index + 1
+                got = self._sample_chunk(t_sample, min(due, CHUNK_SAMPLES, capacity - k), t_end, out, k)
+            if not got:
                 break
-            out_t[k], out_z[k], out_f[k] = t_sample, self._stepper.z, self._stepper.flags
-            out_w[k] = rpm_to_rad_s(self._rpm)
-            k += 1
-            self._next_index += 1
+            k += got
         if self.fault is None and self._clock() <= deadline and self.t < t_end:
             self._step(t_end)       # up to the target between samples (the /clock time)
         self.samples_produced += k
-        return Samples(out_t[:k], out_z[:k], out_f[:k], out_w[:k])
+        return Samples(out.t[:k], out.z[:k], out.flags[:k], out.omega[:k])
+
+    def _sample_one(self, t_sample: float, out: Samples, k: int) -> int:
+        if not self._step(t_sample):
+            return 0
+        out.t[k], out.z[k], out.flags[k], out.omega[k] = t_sample, self._stepper.z, self._stepper.flags, \
+            rpm_to_rad_s(self._rpm)
+        self._next_index += 1
+        return 1
+
+    def _sample_chunk(self, t_sample: float, count: int, t_end: float, out: Samples, k: int) -> int:
+        """Up to ``count`` samples from ``t_sample`` on at a constant rpm in one integrator call
+        (the Stepper's dense output fills a buffer); 0 on a fault (its samples are dropped)."""
+        if count <= 1:
+            return self._sample_one(t_sample, out, k)
+        if not self._step(t_sample):
+            return 0
+        stepper, buffer, dt = self._stepper, self._buffer, 1.0 / self.sample_rate_hz
+        stepper.set_sampling("rate", self.sample_rate_hz)       # the first sample now, at t_sample
+        buffer.clear()
+        last = min(t_end, t_sample + (count - 0.5) * dt)
+        try:
+            stepper.advance_to(last, buffer)
+        except IntegrationError as err:
+            self.fault = str(err)
+            self._restore()
+            return 0
+        finally:
+            stepper.set_sampling("none")
+        got = min(buffer.count, count)
+        index = self._next_index + np.arange(got)
+        out.t[k:k + got] = index / self.sample_rate_hz        # the grid's own times, k / rate
+        out.z[k:k + got], out.flags[k:k + got] = buffer.z[:got], buffer.flags[:got]
+        out.omega[k:k + got] = rpm_to_rad_s(self._rpm)
+        self._keep_good()
+        self._next_index += got
+        return got
 
     def _step(self, t: float) -> bool:
         """Integrate to t [s] with the ramped rpm; on a non-finite state keep the last good one."""

@@ -64,15 +64,18 @@ class _SlowClock:
 
 
 def test_budget_carries_lag_without_skipping_physics():
-    core = SimulationCore(CFG, rpm=45.0, sample_rate_hz=200.0, real_time_factor=1.0, clock=_SlowClock())
+    """The budget is checked between integrator calls (a call takes up to CHUNK_SAMPLES samples):
+    at 100x real time a 50 ms tick asks for 1000 samples, the 3 ms budget allows two calls."""
+    factor = 100.0
+    core = SimulationCore(CFG, rpm=45.0, sample_rate_hz=200.0, real_time_factor=factor, clock=_SlowClock())
     times = []
-    for i in range(21):                         # 1 s of wall time, 5 ms budget per tick
-        times.extend(core.tick(0.05 * i, budget_s=0.005).t)
+    for i in range(21):                         # 1 s of wall time, 3 ms budget per tick
+        times.extend(core.tick(0.05 * i, budget_s=0.003).t)
     times = np.array(times)
     np.testing.assert_array_equal(times, np.arange(len(times)) / 200.0)   # contiguous grid
     status = core.status()
-    assert core.t < 0.9 and status.lag_s > 0.1 and status.behind
-    assert status.achieved_factor < 0.9
+    assert core.t < 0.9 * factor and status.lag_s > 0.1 * factor and status.behind
+    assert status.achieved_factor < 0.9 * factor
 
 
 def test_lag_beyond_the_cap_is_forgiven_not_caught_up():
