@@ -119,3 +119,73 @@ def test_diagnostic_status_name_and_values():
                                       {"achieved_factor": 0.123456789, "finite": True})
     assert s.name == "drillstring_sim: simulation" and s.level == ros_support.WARN
     assert [(kv.key, kv.value) for kv in s.values] == [("achieved_factor", "0.123457"), ("finite", "true")]
+
+
+# --- NodeThreads and batched subscriptions --------------------------------------------------------
+
+def _nodes_in_own_context(*names):
+    context = Context()
+    rclpy.init(context=context, args=[])
+    return context, [rclpy.create_node(n, context=context, start_parameter_services=False) for n in names]
+
+
+def test_each_node_spins_on_its_own_thread_and_errors_reach_the_caller():
+    """A callback of one node blocking for 0.3 s does not stop another node's 100 Hz timer
+    (one executor for both would); an error in the second node's callback ends spin() with it."""
+    import time
+    context, (slow, fast) = _nodes_in_own_context("slow_node", "fast_node")
+    ticks, state = [], {"blocked": None}
+
+    def block():
+        start = time.monotonic()
+        time.sleep(0.3)
+        state["blocked"] = (start, time.monotonic())
+
+    def tick():
+        ticks.append(time.monotonic())
+        if state["blocked"] and len(ticks) > 60:
+            raise RuntimeError("fast_node failed")
+
+    slow.create_timer(0.05, block)
+    fast.create_timer(0.01, tick)
+    spinner = ros_support.NodeThreads([slow, fast])
+    started = time.monotonic()
+    try:
+        with pytest.raises(RuntimeError, match="fast_node failed"):
+            spinner.spin()
+        assert time.monotonic() - started < 5.0
+    finally:
+        spinner.shutdown()
+        for node in (slow, fast):
+            node.destroy_node()
+        rclpy.try_shutdown(context=context)
+    begin, end = state["blocked"]
+    assert sum(begin < t < end for t in ticks) >= 10        # ~30 ticks while the other node slept
+
+
+def test_batched_subscription_delivers_every_message_in_order():
+    from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
+    from std_msgs.msg import Int64
+    import time
+    context, (pub_node, sub_node) = _nodes_in_own_context("batch_pub", "batch_sub")
+    qos = QoSProfile(history=HistoryPolicy.KEEP_ALL, depth=1, reliability=ReliabilityPolicy.RELIABLE)
+    got = []
+    ros_support.create_batched_subscription(sub_node, Int64, "/batch_test", lambda m: got.append(m.data), qos,
+                                            max_batch=64)
+    pub = pub_node.create_publisher(Int64, "/batch_test", qos)
+    executor = SingleThreadedExecutor(context=context)
+    executor.add_node(sub_node)
+    try:
+        deadline = time.monotonic() + 10
+        while pub.get_subscription_count() < 1 and time.monotonic() < deadline:
+            executor.spin_once(timeout_sec=0.05)
+        for i in range(500):
+            pub.publish(Int64(data=i))
+        while len(got) < 500 and time.monotonic() < deadline:
+            executor.spin_once(timeout_sec=0.05)
+    finally:
+        executor.shutdown(timeout_sec=1.0)
+        pub_node.destroy_node()
+        sub_node.destroy_node()
+        rclpy.try_shutdown(context=context)
+    assert got == list(range(500))
