@@ -45,10 +45,10 @@ import rclpy  # noqa: E402
 from diagnostic_msgs.msg import DiagnosticArray  # noqa: E402
 from geometry_msgs.msg import PointStamped  # noqa: E402
 from rclpy.parameter import Parameter  # noqa: E402
-from rclpy.serialization import deserialize_message, serialize_message  # noqa: E402
+from rclpy.serialization import deserialize_message  # noqa: E402
 from sensor_msgs.msg import JointState  # noqa: E402
 
-from drillstring_sim.ros_support import RELIABLE_STREAM_QOS  # noqa: E402
+from drillstring_sim.ros_support import RELIABLE_STREAM_QOS, create_batched_subscription  # noqa: E402
 
 BENCH_LAMBDA_TOPIC = "/bench/lyapunov_stamped"
 TICKS = os.sysconf("SC_CLK_TCK")
@@ -113,9 +113,10 @@ class Probe:
         self.sim_status: list[tuple[float, dict]] = []
         self.analysis_status: list[tuple[float, dict]] = []
         if modal:
-            self.node.create_subscription(JointState, "/drillstring/modal_state",
-                                          lambda m: self.modal.append((stamp_of(m), time.monotonic())),
-                                          RELIABLE_STREAM_QOS, raw=True)
+            # batched takes: the probe must not be the slowest reader on this 2-core machine
+            create_batched_subscription(self.node, JointState, "/drillstring/modal_state",
+                                        lambda m: self.modal.append((stamp_of(m), time.monotonic())),
+                                        RELIABLE_STREAM_QOS, raw=True)
         if lyapunov:
             self.node.create_subscription(PointStamped, BENCH_LAMBDA_TOPIC, self._on_lambda, 1000)
         self.node.create_subscription(DiagnosticArray, "/diagnostics", self._on_diagnostics, 50)
