@@ -95,8 +95,10 @@ Behaviour
 """
 from __future__ import annotations
 
+import ctypes
 import math
 import multiprocessing
+import os
 import queue
 import signal
 import threading
@@ -147,6 +149,8 @@ NOT_AVAILABLE = "n/a"
 #: Intervals between two evaluations of lambda's confidence interval (besides those the flag
 #: asks for when only the interval can decide).
 CI_EVERY_INTERVALS = 10
+#: prctl option: a signal for this process when its parent dies (linux/prctl.h).
+PR_SET_PDEATHSIG = 1
 
 
 # --- settings ---------------------------------------------------------------------------------
@@ -550,10 +554,22 @@ def serve_forecasts(requests, results, warm_up: bool = True) -> None:
         results.put(run_forecast(request, systems))
 
 
-def _serve_in_process(requests, results) -> None:
+def _die_with_parent(parent_pid: int) -> None:
+    """Linux: the kernel kills this process when its parent dies, even by SIGKILL (a closed
+    queue is only noticed at the next request, which never comes)."""
+    try:
+        ctypes.CDLL(None, use_errno=True).prctl(PR_SET_PDEATHSIG, signal.SIGKILL)
+    except (OSError, AttributeError):
+        return                          # not Linux: the EOF on the queue remains
+    if os.getppid() != parent_pid:      # the parent died before the request took effect
+        os._exit(0)
+
+
+def _serve_in_process(requests, results, parent_pid: int) -> None:
     """Worker process body: Ctrl-C in a terminal reaches the whole process group, but only
     the parent decides when the worker ends; a parent that died closes the pipe (EOFError)."""
     signal.signal(signal.SIGINT, signal.SIG_IGN)
+    _die_with_parent(parent_pid)
     try:
         serve_forecasts(requests, results)
     except (EOFError, OSError, BrokenPipeError):
@@ -574,7 +590,7 @@ class Forecaster:
         if mode == "process":
             ctx = multiprocessing.get_context("spawn")     # never fork a process with DDS threads
             self._requests, self._results = ctx.Queue(), ctx.Queue()
-            self._worker = ctx.Process(target=_serve_in_process, args=(self._requests, self._results),
+            self._worker = ctx.Process(target=_serve_in_process, args=(self._requests, self._results, os.getpid()),
                                        name="drillstring-forecast", daemon=True)
         elif mode == "thread":
             self._requests, self._results = queue.Queue(), queue.Queue()

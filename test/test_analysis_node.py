@@ -255,3 +255,25 @@ def test_exits_within_2_s_with_status_0_while_a_forecast_runs(sig):
             time.sleep(0.05)
         assert not any(alive(p) for p in workers)
         assert "Traceback" not in proc.output()
+
+
+def test_forecast_worker_dies_with_a_node_killed_by_sigkill():
+    """The worker process asks the kernel for SIGKILL at its parent's death (prctl), so a
+    killed node leaves no forecast process behind."""
+    names = list(live.modal_names(ModelConfig().modes))
+    _, record = modal_record(55.0, 0.2)
+    with start(NODE_ARGS + ["-p", "rpm_steady_s:=0.0", "-p", "advice:=false"]) as proc, Probe() as probe:
+        pubs = Publishers(probe)
+        assert probe.wait_for(pubs.connected, 30, proc), proc.output()
+        pubs.model.publish(String(data=ModelConfig().to_json()))
+        time.sleep(0.5)
+        for t, pos, vel in record:
+            pubs.modal.publish(modal_msg(t, names, pos, vel))
+        assert probe.wait_for(lambda: children(proc.pid), 20, proc), proc.output()
+        workers = children(proc.pid)
+        proc.popen.kill()
+        proc.popen.wait(5)
+        deadline = time.monotonic() + 2.0
+        while any(alive(p) for p in workers) and time.monotonic() < deadline:
+            time.sleep(0.05)
+        assert not any(alive(p) for p in workers)
