@@ -1,8 +1,8 @@
 """``bringup``: the whole live system in one process (the embedded default).
 
 Starts the simulator (``drillstring_sim``), the analysis (``drillstring_analysis``) and the
-MCAP recorder (``drillstring_recorder``: every topic to ``runs/<start, UTC>.mcap``) on one
-multi-threaded executor, so each node's callbacks run on their own thread. Parameters pass
+MCAP recorder (``drillstring_recorder``: every topic to ``runs/<start, UTC>.mcap``), each on
+its own single-threaded executor and thread (:class:`drillstring_sim.ros_support.NodeThreads`). Parameters pass
 through as for any ROS 2 process:
 
     ros2 run drillstring_vibration bringup --ros-args --params-file config/drillstring.yaml

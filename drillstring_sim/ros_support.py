@@ -199,8 +199,8 @@ def diagnostic_array(stamp, *statuses: DiagnosticStatus) -> DiagnosticArray:
 
 def unless_shutting_down(node: Node, callback: Callable) -> Callable:
     """``callback`` for a timer/subscription that stays quiet when the context was shut down
-    under it (a signal arrived mid-callback: publishing then raises "context is invalid"; a
-    multi-threaded executor would print it as a never-retrieved exception)."""
+    under it (a signal arrived mid-callback: publishing then raises "context is invalid", which
+    is the shutdown, not a failure)."""
     def guarded(*args):
         try:
             return callback(*args)
