@@ -42,8 +42,10 @@ N_POINTS = len(POINT_NAMES)
 #: Columns of :func:`point_motion`'s output, per point.
 POINT_COLUMNS = ("ux_m", "uy_m", "vx_m_s", "vy_m_s", "contact_fx_n", "contact_fy_n")
 
-#: The arrays the compiled kernels read: omega^2 [1/s^2] and 2 zeta omega [1/s] per mode (N,),
-#: the point maps (3, 2, N) and the packed force parameters (:func:`forces.force_parameters`).
+#: What the compiled kernels read: omega^2 [1/s^2] and 2 zeta omega [1/s] per mode (N,), the
+#: point maps (3, 2, N) and the packed force parameters (:func:`forces.force_parameters`) as a
+#: tuple of floats: indexed alike, but a tuple is passed by value, so no call in the step loop
+#: counts references to it (an array is reference-counted atomically at every call).
 KernelSystem = namedtuple("KernelSystem", "omega2 damping maps p")
 
 
@@ -123,8 +125,9 @@ class ModalSystem:
 
     @cached_property
     def arrays(self) -> KernelSystem:
-        """The arrays of the compiled kernels."""
-        return KernelSystem(omega2=self.omega2, damping=self.damping, maps=self.maps, p=self.params)
+        """The arrays (and force parameters) of the compiled kernels."""
+        return KernelSystem(omega2=self.omega2, damping=self.damping, maps=self.maps,
+                            p=tuple(self.params.tolist()))
 
     def initial_state(self, theta: float = 0.0) -> np.ndarray:
         """The collar at rest on the axis, spindle at ``theta`` [rad]."""
@@ -352,7 +355,7 @@ def point_jacobians(z, omega, flags, maps, p, du, dv):
         forces.stabilizer_jacobian(ux, uy, vx, vy, omega, in_contact, p, du[pt], dv[pt])
 
 
-@njit(**JIT_INLINE)
+@njit(**JIT)
 def tangent_rhs_into(eta, k, omega2, damping, maps, du, dv, out, row, offset):
     """d(eta)/dt = J eta for k tangent vectors stored flat from ``offset`` (eta[offset + i k + j]
     is entry i of vector j), written into out[row, offset:], given the point Jacobians du, dv."""

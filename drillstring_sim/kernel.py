@@ -119,10 +119,14 @@ def make_workspace(state_size: int, size: int) -> Workspace:
 # ---------------------------------------------------------------------------------------------
 # One step
 # ---------------------------------------------------------------------------------------------
-# Below the kernel's entry the arrays travel one by one: a named tuple's field read or a row
-# slice costs an atomic reference count in numba, and in the step loop those cost more than
-# the arithmetic (perf: 3/4 of the kernel's time before this layout).
-@njit(**JIT_INLINE)
+# Reference counting (perf: 2/3 of the step time went to numba's atomic NRT_incref/decref).
+# A compiled function increments and decrements each array argument on entry and exit unless
+# it calls no other non-inlined compiled function (then the pairs are pruned away), and a
+# numba-inlined helper adds a pair for each array it is passed inside a branch.  Hence: the
+# force parameters reach the kernels as a tuple of floats (no count at all), rhs_row is a
+# call-free leaf, and _rhs is a real call (inlined, its arrays would be counted at each of the
+# six stages of a step).
+@njit(**JIT)
 def _rhs(y, ntan, omega, flags, omega2, damping, maps, p, out, row, du, dv):
     """out[row] = d/dt of the integrated vector y (state and ntan tangent vectors)."""
     rhs_row(y, omega, flags, omega2, damping, maps, p, out, row)
