@@ -278,28 +278,54 @@ def test_modal_jacobian_matches_finite_differences(friction_velocity, drag_law, 
 
 
 # --- friction regularisation ----------------------------------------------------------------------
-#: 40 rpm is steady (amplitudes constant to 1e-6) after ~15 revolutions; 40 leave margin.
-STEADY_REVOLUTIONS_40_RPM = 40
-STEADY_WINDOW = 0.2
+# In the steady 40-rpm whirl and even through the first impacts from rest the whirl speed at
+# the wall is >= 15 tanh scales (tanh saturated): there the scale cannot matter.  It matters
+# where the stabilizer meets the wall with almost no whirl: the collar moving towards the wall
+# along x, offset ONSET_OFFSET_M along y, so the whirl speed at the first contact is
+# offset * v / s0^2 ~ 0.8 q_s, and each rebound slows the whirl further.
+ONSET_OFFSET_M = 2e-3
+ONSET_SPEED_M_S = 0.05
+ONSET_SPAN_S = 1.0
+ONSET_CFG = CFG.replace(imbalance=False, drag=False, rtol=1e-8, atol=1e-11)
+STABILIZERS = ("upper_stabilizer_displacement", "lower_stabilizer_displacement")
 
 
-def steady_response(cfg):
-    result = integrator.simulate(ModalSystem.from_config(cfg), 40.0, revolutions=STEADY_REVOLUTIONS_40_RPM,
-                                 sampling="rate", sample_rate_hz=200.0)
-    stabilizer = max(result.amplitude(f"{s}_stabilizer_displacement", STEADY_WINDOW) for s in ("upper", "lower"))
-    return {"midspan": result.amplitude("midspan_displacement", STEADY_WINDOW),
-            "stabilizer": stabilizer,
-            "penetration": stabilizer - cfg.clearance,
-            "contact_fraction": max(result.stats["contact_fraction_upper"], result.stats["contact_fraction_lower"])}
+def onset_run(cfg):
+    """The stabilizers' motion [m] and whirl speed [rad/s] over ONSET_SPAN_S from the onset state."""
+    system = ModalSystem.from_config(cfg)
+    n = system.n_modes
+    kinds = [(m.kind, m.plane) for m in system.model.retained]
+    tx, ty = kinds.index(("translation", "x2")), kinds.index(("translation", "x3"))
+    z = system.initial_state()
+    z[ty] = ONSET_OFFSET_M / system.stabilizer_maps[0][1, ty]
+    z[n + tx] = ONSET_SPEED_M_S / abs(system.stabilizer_maps[0][0, tx])
+    result = integrator.simulate(system, 40.0, duration_s=ONSET_SPAN_S, state=integrator.new_state(system, z),
+                                 sampling="rate", sample_rate_hz=5000.0)
+    u = result.points["upper_stabilizer_displacement"]
+    v = result.points["upper_stabilizer_velocity"]
+    whirl = (u[:, 0] * v[:, 1] - u[:, 1] * v[:, 0]) / np.maximum(np.hypot(u[:, 0], u[:, 1]), 1e-30) ** 2
+    return result, whirl[result.contact_flags[:, 0] == 1]
 
 
-@pytest.mark.slow
-def test_steady_response_does_not_depend_on_the_friction_regularisation():
-    default = steady_response(CFG)
-    # 0.0703 m: regression value (this model's steady 40-rpm midspan amplitude when written).
-    assert default["midspan"] == pytest.approx(0.0703, rel=0.01)          # forward synchronous whirl
-    assert 0.0 < default["penetration"] < 1e-4                             # rolling on the wall
-    for divisor in (2.0, 4.0):
-        finer = steady_response(CFG.replace(friction_whirl_scale=CFG.friction_whirl_scale / divisor))
-        for key in default:
-            assert finer[key] == pytest.approx(default[key], rel=5e-3), key
+def onset_deviation(a, b) -> float:
+    return max(float(np.abs(a.points[k] - b.points[k]).max()) for k in STABILIZERS)
+
+
+def test_response_converges_as_the_friction_regularisation_sharpens():
+    """Regularised Coulomb friction: as the tanh scale q_s -> 0 the response converges (it does
+    not keep changing), and q_s itself moves it by much less than friction does.
+
+    Measured (stabilizer displacements, max over 1 s): friction on vs off 9.9e-4 m; q_s -> q_s/2
+    7.4e-5 m, q_s/2 -> q_s/4 4.3e-5 m, q_s/4 -> q_s/8 2.4e-5 m (ratio ~0.58 per halving).
+    """
+    base, whirl = onset_run(ONSET_CFG)
+    assert len(whirl) > 1000
+    assert np.mean(np.abs(whirl) < CFG.friction_whirl_scale) > 0.5       # tanh not saturated
+    off, _ = onset_run(ONSET_CFG.replace(friction=False))
+    friction_effect = onset_deviation(base, off)
+    assert friction_effect > 5e-4
+    runs = [base] + [onset_run(ONSET_CFG.replace(friction_whirl_scale=CFG.friction_whirl_scale / d))[0]
+                     for d in (2.0, 4.0, 8.0)]
+    changes = [onset_deviation(a, b) for a, b in zip(runs, runs[1:])]
+    assert changes[0] < 0.1 * friction_effect
+    assert changes[1] < 0.75 * changes[0] and changes[2] < 0.75 * changes[1]
