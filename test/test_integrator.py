@@ -53,20 +53,23 @@ def displacement_deviation(system, states, reference) -> dict[str, float]:
 
 
 # --- 1. against scipy DOP853 ----------------------------------------------------------------------
-def dop853_reference(system, omega, z0, t0, t_end, t_eval):
+def dop853_reference(system, omega, z0, t0, t_end, t_eval, rhs_of=None):
     """The modal equations with scipy's DOP853, restarted at every contact change.
 
     Contact is a discrete flag per stabilizer inside each segment (the same smooth field as the
     compiled kernel), switched at events located by solve_ivp on r - s0, so no step straddles
-    the kink.  Returns the states at ``t_eval`` and the number of contact changes.
+    the kink.  ``rhs_of(flags)`` gives the right-hand side (default: the compiled modal_rhs).
+    Returns the states at ``t_eval`` and the number of contact changes.
     """
     n = system.n_modes
     flags = integrator.initial_flags(system, z0)
 
-    def rhs(t, z):
+    def compiled_rhs(t, z):
         out = np.empty_like(z)
         modal_rhs(z, omega, flags, system.arrays, out)
         return out
+
+    rhs = compiled_rhs if rhs_of is None else rhs_of(flags)
 
     def gap_event(s, entering):
         shift = -REFERENCE_GAP_HYSTERESIS if entering else REFERENCE_GAP_HYSTERESIS
@@ -303,6 +306,74 @@ def test_rolling_contact_penetration_matches_dop853_and_the_contact_force():
     assert changes == 0 and np.all(ref_penetration > 1e-5)
     assert np.abs(penetration - ref_penetration).max() < PENETRATION_TOLERANCE_M
     assert np.abs(reported - penetration).max() < 1e-12
+
+
+class IndependentModalRhs:
+    """The modal equations with the force laws written out again from the thesis (§2.2), in
+    numpy and without drillstring_sim.forces: imbalance m_e e0 Omega^2 (cos theta, sin theta),
+    drag -c_f |v| v at midspan, dampers -c_d v and, at a stabilizer in contact, the wall spring
+    -k_b (r - s0) e_r and Coulomb friction -mu_b k_b (r - s0) tanh(w / q_s) e_t, with w the whirl
+    speed and e_t = (-uy, ux) / r."""
+
+    def __init__(self, system, omega, flags):
+        self.system, self.omega, self.flags, self.cfg = system, omega, flags, system.cfg
+
+    def stabilizer(self, u, v, in_contact):
+        cfg = self.cfg
+        force = -cfg.stabilizer_damping * v
+        if in_contact:
+            r = math.hypot(u[0], u[1])
+            normal = cfg.wellbore_stiffness * (r - cfg.clearance)
+            whirl = (u[0] * v[1] - u[1] * v[0]) / r ** 2
+            e_r, e_t = u / r, np.array([-u[1], u[0]]) / r
+            mu = cfg.friction_coefficient if cfg.friction else 0.0
+            force = force - normal * e_r - mu * normal * math.tanh(whirl / cfg.friction_whirl_scale) * e_t
+        return force
+
+    def __call__(self, t, z):
+        s, cfg = self.system, self.cfg
+        n = s.n_modes
+        y, v = z[:n], z[n:2 * n]
+        mid_v = s.midspan_map @ v
+        force = cfg.imbalance_mass * cfg.eccentricity * self.omega ** 2 * np.array([math.cos(z[-1]), math.sin(z[-1])])
+        force = force - cfg.fluid_damping_coefficient * math.hypot(*mid_v) * mid_v
+        acc = -s.damping * v - s.omega2 * y + s.midspan_map.T @ force
+        for k, phi in enumerate(s.stabilizer_maps):
+            acc += phi.T @ self.stabilizer(phi @ y, phi @ v, self.flags[k] == 1)
+        return np.concatenate([v, acc, [self.omega]])
+
+
+def stabilizer_penetrations(system, states) -> np.ndarray:
+    points = system.points(states)
+    return np.column_stack([np.hypot(*points[f"{s}_stabilizer_displacement"].T)
+                            for s in ("upper", "lower")]) - system.cfg.clearance
+
+
+def test_friction_acts_in_rolling_contact_as_an_independent_force_law_says():
+    """In rolling contact at 40 rpm (forward whirl at Omega, far beyond the tanh scale) the wall
+    friction is mu_b k_b (r - s0) against the whirl.  Over one revolution from the rolling state the
+    kernel follows DOP853 on an independently written force law to 1e-6 m in the penetration
+    r - s0; the same reference without friction, from the same state, leaves it by 2e-6 m or more,
+    so a friction force that did not act in the time domain fails here.  (Measured: kernel vs
+    reference 1.3e-8 m, vs the frictionless reference 9.1e-6 m; steady penetration 3.58e-5 m with
+    friction, 4.04e-5 m without.)  The radial force alone cannot show friction: it is
+    k_b (r - s0) with or without it, to rounding, because friction is tangential."""
+    system = ModalSystem.from_config(ModelConfig())
+    assert system.cfg.friction and system.cfg.friction_coefficient == 0.2
+    state = integrator.new_state(system)
+    integrator.simulate(system, RPM, revolutions=50, state=state, sampling="none")
+    z0, t0 = state.z.copy(), state.t
+    result = integrator.simulate(system, RPM, revolutions=1, state=state, sampling="rate", sample_rate_hz=40.0)
+    times = result.t
+    reference, changes = dop853_reference(system, OMEGA, z0, t0, times[-1], times,
+                                          rhs_of=lambda flags: IndependentModalRhs(system, OMEGA, flags))
+    frictionless = system.with_config(system.cfg.replace(friction=False))
+    no_friction, _ = dop853_reference(frictionless, OMEGA, z0, t0, times[-1], times,
+                                      rhs_of=lambda flags: IndependentModalRhs(frictionless, OMEGA, flags))
+    ours = stabilizer_penetrations(system, result.states)
+    assert changes == 0 and np.all(ours > 1e-5)
+    assert np.abs(ours - stabilizer_penetrations(system, reference)).max() < PENETRATION_TOLERANCE_M
+    assert np.abs(ours - stabilizer_penetrations(system, no_friction)).max() > 2 * PENETRATION_TOLERANCE_M
 
 
 # --- 5. thesis Fig. 4.2: reduced vs full model ----------------------------------------------------
