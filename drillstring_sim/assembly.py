@@ -26,7 +26,7 @@ from functools import cached_property
 
 import numpy as np
 
-from .config import ModelConfig
+from .config import ModelConfig, annulus_area
 from .elements import TimoshenkoBeamElement, cowper_shear_coefficient
 
 DOFS_PER_NODE = 6
@@ -42,6 +42,11 @@ class Section:
     outer_diameter: float  # m
     inner_diameter: float  # m
     elements: int
+
+    @property
+    def area(self) -> float:
+        """Cross-section area [m^2]."""
+        return annulus_area(self.outer_diameter, self.inner_diameter)
 
 
 def sections_of(cfg: ModelConfig) -> list[Section]:
@@ -130,9 +135,8 @@ class FiniteElementModel:
         node = 0
         segment_weights = []
         for sec in self.sections:
-            area = np.pi / 4.0 * (sec.outer_diameter ** 2 - sec.inner_diameter ** 2)
             h = sec.length / sec.elements
-            segment_weights += [self.cfg.density * area * h * self.cfg.gravity] * sec.elements
+            segment_weights += [self.cfg.density * sec.area * h * self.cfg.gravity] * sec.elements
             node += sec.elements
         weights[:-1] = np.cumsum(segment_weights[::-1])[::-1]
         return weights

@@ -41,6 +41,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .config import annulus_area
+
 #: Gauss-Legendre points: 4 integrate polynomials up to degree 7 exactly; the highest here is
 #: degree 6 (cubic x cubic in the translational mass) and 5 (linear tension x quadratic^2).
 QUADRATURE_POINTS = 4
@@ -88,7 +90,7 @@ class TimoshenkoBeamElement:
     @property
     def area(self) -> float:
         """A [m^2]."""
-        return math.pi / 4.0 * (self.outer_diameter ** 2 - self.inner_diameter ** 2)
+        return annulus_area(self.outer_diameter, self.inner_diameter)
 
     @property
     def second_moment(self) -> float:
