@@ -124,8 +124,8 @@ def make_workspace(state_size: int, size: int) -> Workspace:
 # it calls no other non-inlined compiled function (then the pairs are pruned away), and a
 # numba-inlined helper adds a pair for each array it is passed inside a branch.  Hence: the
 # force parameters reach the kernels as a tuple of floats (no count at all), rhs_row is a
-# call-free leaf, and _rhs is a real call (inlined, its arrays would be counted at each of the
-# six stages of a step).
+# call-free leaf that the stages of a state-only step call directly, and _rhs (state and
+# tangent vectors) is a real call: inlined, its arrays would be counted twice per stage.
 @njit(**JIT)
 def _rhs(y, ntan, omega, flags, omega2, damping, maps, p, out, row, du, dv):
     """out[row] = d/dt of the integrated vector y (state and ntan tangent vectors)."""
@@ -191,6 +191,35 @@ def _dopri_step(y, h, ntan, omega, flags, omega2, damping, maps, p, tol, stages,
     ``tol`` = (atol, rtol).  On return ynew holds the 5th-order solution and stages[6] =
     f(ynew) (FSAL).
     """
+    if ntan == 0:
+        _state_stages(y, h, omega, flags, omega2, damping, maps, p, stages, yt, ynew)
+    else:
+        _tangent_stages(y, h, ntan, omega, flags, omega2, damping, maps, p, stages, yt, ynew, du, dv)
+    return _error_norm(y, ynew, stages, h, omega2.size, ntan, tol[0], tol[1])
+
+
+# The stages twice: without tangent vectors each stage calls the call-free rhs_row directly (no
+# reference counting per stage); with them, _rhs (which counts its arrays once per call).
+@njit(**JIT)
+def _state_stages(y, h, omega, flags, omega2, damping, maps, p, stages, yt, ynew):
+    """stages[1..6] and ynew of a step of the modal state alone."""
+    _stage(y, stages, h, A2, yt)
+    rhs_row(yt, omega, flags, omega2, damping, maps, p, stages, 1)
+    _stage(y, stages, h, A3, yt)
+    rhs_row(yt, omega, flags, omega2, damping, maps, p, stages, 2)
+    _stage(y, stages, h, A4, yt)
+    rhs_row(yt, omega, flags, omega2, damping, maps, p, stages, 3)
+    _stage(y, stages, h, A5, yt)
+    rhs_row(yt, omega, flags, omega2, damping, maps, p, stages, 4)
+    _stage(y, stages, h, A6, yt)
+    rhs_row(yt, omega, flags, omega2, damping, maps, p, stages, 5)
+    _stage(y, stages, h, B, ynew)
+    rhs_row(ynew, omega, flags, omega2, damping, maps, p, stages, 6)
+
+
+@njit(**JIT)
+def _tangent_stages(y, h, ntan, omega, flags, omega2, damping, maps, p, stages, yt, ynew, du, dv):
+    """stages[1..6] and ynew of a step of the state and ntan tangent vectors."""
     _stage(y, stages, h, A2, yt)
     _rhs(yt, ntan, omega, flags, omega2, damping, maps, p, stages, 1, du, dv)
     _stage(y, stages, h, A3, yt)
@@ -203,7 +232,6 @@ def _dopri_step(y, h, ntan, omega, flags, omega2, damping, maps, p, tol, stages,
     _rhs(yt, ntan, omega, flags, omega2, damping, maps, p, stages, 5, du, dv)
     _stage(y, stages, h, B, ynew)
     _rhs(ynew, ntan, omega, flags, omega2, damping, maps, p, stages, 6, du, dv)
-    return _error_norm(y, ynew, stages, h, omega2.size, ntan, tol[0], tol[1])
 
 
 @njit(**JIT_INLINE)
