@@ -213,14 +213,15 @@ def unless_shutting_down(node: Node, callback: Callable) -> Callable:
 
 # --------------------------------------------------------------------------- subscriptions
 def create_batched_subscription(node: Node, msg_type, topic: str, callback: Callable, qos,
-                                max_batch: int = 1000, raw: bool = False):
+                                max_batch: int = 100, raw: bool = False):
     """A subscription whose ``callback(msg)`` runs once per message, like any other; but once
     the executor hands it one message, the same call also takes every message already waiting
     (up to ``max_batch``, oldest first) straight from the middleware.
 
     An executor round per message (wait set rebuilt, task created) costs about 80 µs in rclpy,
     more than the analysis of a sample; taken in batches, a stream of thousands of messages a
-    second pays it once per batch."""
+    second pays it once per batch. A bounded batch lets the executor turn to the node's other
+    callbacks (another stream, timers) every ``max_batch`` messages, which bounds latency."""
     sub = None
 
     def on_message(msg) -> None:
