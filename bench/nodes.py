@@ -235,15 +235,15 @@ def sim_reaches(factor: float, rate_hz: float = 200.0, seconds: float = 8.0) -> 
 
 def pace(rate_hz: float = 200.0) -> None:
     print(f"\n[pace] sim node alone, {rate_hz:g} Hz sampling, no subscribers: requested -> achieved factor")
-    best, factor = None, 10.0
-    while factor <= 2000:
+    best = None
+    for factor in (10.0, 20.0, 40.0, 80.0, 160.0, 320.0, 640.0, 1000.0):    # 1000: the parameter's maximum
         achieved, cpu = sim_reaches(factor, rate_hz)
         keeps = achieved >= 0.97 * factor
         print(f"  real_time_factor {factor:7g}: achieved {achieved:8.2f}  CPU {cpu * 100:5.0f} %  "
               f"{'keeps pace' if keeps else 'falls behind'}")
         if not keeps:
             break
-        best, factor = factor, factor * 2
+        best = factor
     print(f"  highest factor keeping real-time pace at {rate_hz:g} Hz: {best}")
 
 
