@@ -140,12 +140,17 @@ def advise_rpm(cfg: ModelConfig, rpm: float, engine: Engine | None = None,
         config_hash=config_hash(cfg), computed_at=time.time(), wall_time_s=time.perf_counter() - wall0)
 
 
-def advice_engine(scheduler: str = "") -> Engine:
-    """The advice's engine: ``tcp://...`` = that cluster; empty = an embedded LocalCluster that
-    leaves one core to the live analysis (on 2 cores: one worker)."""
+#: OS niceness of the embedded advice workers: the live nodes (niceness 0) always come first.
+ADVICE_NICENESS = 19
+
+
+def advice_engine(scheduler: str = "", workers: int = 0) -> Engine:
+    """The advice's engine: ``tcp://...`` = that cluster; empty = an embedded LocalCluster of
+    ``workers`` processes (0: all cores) at niceness :data:`ADVICE_NICENESS`, so the advice
+    only uses the CPU time the live flag and the forecast leave idle."""
     if scheduler:
         return Engine(scheduler=scheduler)
-    return Engine(workers=max(1, default_workers() - 1))
+    return Engine(workers=workers or default_workers(), niceness=ADVICE_NICENESS)
 
 
 class AdviceWorker:
@@ -222,11 +227,20 @@ class AdviceWorker:
             self._closed = True
             self._cancel.set()
             self._cond.notify()
-        if self._engine is not None:
+        with self._cond:
+            engine = self._engine
+        if engine is not None:
             for name in ("distributed", "tornado.application"):   # closed connections are expected now
                 logging.getLogger(name).setLevel(logging.CRITICAL)
-            self._engine.abandon()      # kills busy workers: a polite close would take seconds
+            engine.abandon()            # kills busy workers, also a cluster still starting
         self._thread.join(timeout_s)
+
+    def _engine_now(self) -> Engine:
+        """The engine, made on first use; under the lock, so close() sees it as soon as it exists."""
+        with self._cond:
+            if self._engine is None:
+                self._engine = self._factory()
+            return self._engine
 
     def _next(self):
         with self._cond:
@@ -243,14 +257,14 @@ class AdviceWorker:
             cfg, rpm, cancel = job
             advice = None
             try:
-                if self._engine is None:
-                    self._engine = self._factory()
-                advice = advise_rpm(cfg, rpm, self._engine, self.settings, self.half_width, self.step,
+                advice = advise_rpm(cfg, rpm, self._engine_now(), self.settings, self.half_width, self.step,
                                     self.cache, cancel)
                 self.error = None
             except AdviceCancelled:
                 self.cancelled += 1
-            except Exception as err:   # noqa: BLE001 - reported in diagnostics, the node keeps running
+            except BaseException as err:   # noqa: BLE001 - reported in diagnostics, the node keeps running
+                if self._closed:            # the engine was abandoned under it (any error then)
+                    return
                 self.error = f"{type(err).__name__}: {err}"
             with self._cond:
                 self._running = None

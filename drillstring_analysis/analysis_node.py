@@ -109,7 +109,7 @@ class AnalysisNode(Node):
 
     def _wire_advice(self, p) -> AdviceWorker:
         """The rpm advisor: a background worker, polled by a timer; ~/advise asks again now."""
-        worker = AdviceWorker(lambda: advice_engine(p["dask_scheduler"]), advice_settings(p),
+        worker = AdviceWorker(lambda: advice_engine(p["dask_scheduler"], p["advice_workers"]), advice_settings(p),
                               p["advice_span_rpm"], p["advice_step_rpm"])
         self.pub_advice = self.create_publisher(String, "/drillstring/rpm_advice", ros_support.LATCHED_QOS)
         self.create_service(Trigger, "~/advise", self._on_advise)

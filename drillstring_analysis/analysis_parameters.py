@@ -94,12 +94,15 @@ MEASURED_SPECS = (
 #: The rpm advisor (drillstring_analysis.advisor): periodic bands around the current rpm.
 _ADVICE_AT_START = "the advice worker is started with the node"
 ADVICE_SPECS = (
-    ParameterSpec("advice", False, "publish /drillstring/rpm_advice: the periodic rpm bands around the "
+    ParameterSpec("advice", True, "publish /drillstring/rpm_advice: the periodic rpm bands around the "
                   "current rpm, recomputed on a model change, when the rpm leaves the scan, or on ~/advise",
                   read_only=True, read_only_reason=_ADVICE_AT_START),
     ParameterSpec("dask_scheduler", "", "where the advice runs: empty = an embedded LocalCluster "
-                  "(all cores but one), or a dask scheduler address tcp://HOST:8786",
+                  "at the lowest OS priority (nice 19), or a dask scheduler address tcp://HOST:8786",
                   read_only=True, read_only_reason=_ADVICE_AT_START),
+    ParameterSpec("advice_workers", 0, "advice: worker processes of the embedded LocalCluster (0 = "
+                  "one per core; at nice 19 they only take the CPU time the live nodes leave idle)",
+                  "", 0, 256, read_only=True, read_only_reason=_ADVICE_AT_START),
     ParameterSpec("advice_span_rpm", 15.0, "advice: scan the current rpm +- this", "rpm", 0.5, 200.0,
                   read_only=True, read_only_reason=_ADVICE_AT_START),
     ParameterSpec("advice_step_rpm", 0.5, "advice: rpm step of the scan", "rpm", 0.01, 50.0,

@@ -15,8 +15,12 @@ a serial run: the kernels are deterministic and there is no shared random state.
 
 The embedded cluster uses processes with one thread each (the kernels hold the GIL only
 between calls, and one thread per process keeps every core busy without oversubscription),
-binds to 127.0.0.1 and has no dashboard.  A remote cluster's workers need this package
-importable (installed, or on PYTHONPATH).
+binds to 127.0.0.1 and has no dashboard.  ``Engine(niceness=19)`` runs its workers at low OS
+priority (the live nodes' background advice: they take only the cores the live path leaves
+idle).  :meth:`Engine.abandon` may be called from another thread at any time, also while the
+cluster starts: a start that is abandoned kills what it built and raises :class:`EngineAbandoned`,
+and distributed's exit hook never waits for an embedded cluster (the engine owns its close).
+A remote cluster's workers need this package importable (installed, or on PYTHONPATH).
 """
 from __future__ import annotations
 
@@ -25,6 +29,7 @@ import json
 import logging
 import os
 import signal
+import threading
 from dataclasses import asdict, dataclass
 from typing import Any, Callable, Hashable, Iterable, Iterator, Mapping
 
@@ -38,6 +43,10 @@ from .operating_point import AnalysisSettings, PointResult, analyse_point
 
 #: Next tasks to submit once a task finished (continuation): ``follow(task_id, result)``.
 FollowFn = Callable[[Hashable, Any], Iterable[tuple[Hashable, Any]]]
+
+
+#: The embedded workers' niceness, read by :func:`dask_setup` in each worker process.
+NICENESS_ENV = "DRILLSTRING_WORKER_NICENESS"
 
 
 def default_workers() -> int:
@@ -91,6 +100,14 @@ def config_hash(cfg: ModelConfig) -> str:
     return hashlib.sha256(canonical_json(cfg.to_dict()).encode()).hexdigest()[:16]
 
 
+def dask_setup(worker=None) -> None:
+    """Preload hook of the embedded cluster's worker processes (``preload=[this module]``):
+    lower the process's OS priority by ``$DRILLSTRING_WORKER_NICENESS``, before any task runs."""
+    niceness = int(os.environ.get(NICENESS_ENV, "0") or 0)
+    if niceness > 0:
+        os.nice(niceness)
+
+
 # --- the engine -----------------------------------------------------------------------------------
 #: Seconds the client and the embedded cluster get to close after an interrupt (their default
 #: waits, seconds each, would break the "exit within 2 s of Ctrl-C" rule).
@@ -124,23 +141,49 @@ def _kill_worker_processes(cluster) -> None:
                 pass
 
 
+def _stop_now(client, cluster) -> None:
+    """Kill an embedded cluster's workers, then close client and cluster with short timeouts."""
+    if cluster is None:
+        _close_quietly(client, ABANDON_TIMEOUT_S)
+        return
+    _kill_worker_processes(cluster)
+    _close_quietly(client, ABANDON_TIMEOUT_S)
+    _close_quietly(cluster, ABANDON_TIMEOUT_S)
+    _kill_worker_processes(cluster)   # any a nanny was still spawning
+    # A close interrupted mid-way (Ctrl-C while the client connected) leaves the cluster
+    # "closing" for good.  Its workers are dead and its scheduler lives on this process's
+    # event loop thread, so it is done.
+    from distributed.core import Status
+    cluster.status = Status.closed
+
+
+class EngineAbandoned(RuntimeError):
+    """The engine was abandoned (another thread stopped it) while it started or ran."""
+
+
 class Engine:
     """Submit tasks to a dask.distributed cluster and stream results back as they finish.
 
     scheduler: address of an existing scheduler (``tcp://HOST:8786``), or None for an embedded
     LocalCluster of ``workers`` processes (default: all cores).  ``workers=0`` runs tasks in
-    this process, one after another, without dask.
+    this process, one after another, without dask.  ``niceness`` (0..19) lowers the OS priority
+    of the embedded workers (a remote cluster's workers are its own).
     """
 
     def __init__(self, scheduler: str | None = None, workers: int | None = None,
-                 resubmissions: int = 1):
+                 resubmissions: int = 1, niceness: int = 0):
         if workers is not None and workers < 0:
             raise ValueError(f"--workers: must be >= 0, got {workers}")
+        if not 0 <= niceness <= 19:
+            raise ValueError(f"niceness: must be in 0..19, got {niceness}")
         self.scheduler = scheduler
         self.workers = default_workers() if workers is None and scheduler is None else workers
         self.resubmissions = resubmissions
+        self.niceness = niceness
         self.cluster = None
         self.client = None
+        self._lock = threading.Lock()     # start() against an abandon() from another thread
+        self._abandoned = False
 
     # lifecycle
     def __enter__(self) -> "Engine":
@@ -156,45 +199,66 @@ class Engine:
         return self.scheduler is None and self.workers == 0
 
     def start(self) -> None:
+        """Start the embedded cluster (or connect to the scheduler) and wait for the workers.
+        Raises :class:`EngineAbandoned` when :meth:`abandon` came first or meanwhile."""
         if self.serial or self.client is not None:
             return
-        from distributed import Client, LocalCluster
-        if self.scheduler is None:
-            # No dashboard; the scheduler's HTTP endpoint (health checks) on a free loopback port.
-            # Workers are added after the cluster object exists, so a Ctrl-C while they start
-            # still finds something to close.
-            self.cluster = LocalCluster(n_workers=0, threads_per_worker=1, processes=True,
-                                        host="127.0.0.1", dashboard_address="127.0.0.1:0",
-                                        scheduler_kwargs={"dashboard": False}, silence_logs=logging.ERROR)
-            self.cluster.scale(self.workers)
-            self.client = Client(self.cluster)
-            self.client.wait_for_workers(self.workers)
-        else:
-            self.client = Client(self.scheduler, timeout="20s")
+        from distributed import Client
+        try:
+            self._adopt(cluster=self._new_cluster() if self.scheduler is None else None)
+            if self.cluster is not None:
+                self._adopt(client=Client(self.cluster, set_as_default=False))
+                self.client.wait_for_workers(self.workers)
+            else:
+                self._adopt(client=Client(self.scheduler, timeout="20s", set_as_default=False))
+            self._adopt()   # an abandon during the wait
+        except BaseException as err:
+            if self._abandoned and not isinstance(err, EngineAbandoned):
+                # whatever the client raises once its cluster is gone under it
+                raise EngineAbandoned("engine abandoned while it started") from err
+            raise
+
+    def _new_cluster(self):
+        """A LocalCluster with no workers yet (added by :meth:`_adopt`, so a stop while they
+        start finds them), no dashboard (the scheduler's HTTP endpoint for health checks on a
+        free loopback port), and no place in distributed's exit hook."""
+        from distributed import LocalCluster
+        if self._abandoned:
+            raise EngineAbandoned("engine abandoned before it started")
+        cluster = LocalCluster(n_workers=0, threads_per_worker=1, processes=True, host="127.0.0.1",
+                               dashboard_address="127.0.0.1:0", scheduler_kwargs={"dashboard": False},
+                               silence_logs=logging.ERROR, preload=[__name__],
+                               env={NICENESS_ENV: str(self.niceness)})
+        cluster.shutdown_on_close = False   # (a constructor argument would be passed on to the workers)
+        return cluster
+
+    def _adopt(self, cluster=None, client=None) -> None:
+        """Keep a started part, unless the engine was abandoned meanwhile: then stop it too."""
+        with self._lock:
+            if not self._abandoned:
+                if cluster is not None:
+                    self.cluster = cluster
+                    cluster.scale(self.workers)
+                self.client = client if client is not None else self.client
+                return
+        _stop_now(client, cluster)
+        raise EngineAbandoned("engine abandoned while it started")
 
     def close(self) -> None:
-        client, cluster, self.client, self.cluster = self.client, self.cluster, None, None
+        with self._lock:
+            client, cluster, self.client, self.cluster = self.client, self.cluster, None, None
         _close_quietly(client)
         _close_quietly(cluster)
 
     def abandon(self) -> None:
-        """Stop now (Ctrl-C, SIGTERM, a failure): kill the embedded cluster's worker processes
-        (busy in a compiled kernel they would not answer a polite close for seconds), then close
-        with short timeouts.  A remote cluster's workers are left running; their pending points
-        were cancelled with the stream."""
-        client, cluster, self.client, self.cluster = self.client, self.cluster, None, None
-        if cluster is None:
-            _close_quietly(client, ABANDON_TIMEOUT_S)
-            return
-        _kill_worker_processes(cluster)
-        _close_quietly(client, ABANDON_TIMEOUT_S)
-        _close_quietly(cluster, ABANDON_TIMEOUT_S)
-        _kill_worker_processes(cluster)   # any a nanny was still spawning
-        # A close interrupted mid-way (Ctrl-C while the client connected) leaves the cluster
-        # "closing" for good; distributed's exit hook would then poll it for 10 s.  Its workers
-        # are dead and its scheduler lives on this process's event loop thread, so it is done.
-        from distributed.core import Status
-        cluster.status = Status.closed
+        """Stop now (Ctrl-C, SIGTERM, a failure; from any thread, also during :meth:`start`):
+        kill the embedded cluster's worker processes (busy in a compiled kernel they would not
+        answer a polite close for seconds), then close with short timeouts.  A remote cluster's
+        workers are left running; their pending points were cancelled with the stream."""
+        with self._lock:
+            self._abandoned = True
+            client, cluster, self.client, self.cluster = self.client, self.cluster, None, None
+        _stop_now(client, cluster)
 
     def worker_count(self) -> int:
         if self.serial:
@@ -261,7 +325,7 @@ class Engine:
             if task_id not in first_ids:
                 shared(task_id, task, 0)
         # Results are fetched by the client's event loop as they finish (no round trip each).
-        stream = as_completed(launched, with_results=True, raise_errors=False)
+        stream = as_completed(launched, loop=self.client.loop, with_results=True, raise_errors=False)
         try:
             for fut, result in stream:
                 members = waiting.pop(fut.key)

@@ -42,6 +42,24 @@ def children(pid: int) -> set[int]:
     return out
 
 
+def descendants(pid: int) -> set[int]:
+    """Every process below ``pid`` (the advice's dask workers are children of the node)."""
+    found, todo = set(), [pid]
+    while todo:
+        new = children(todo.pop()) - found
+        found |= new
+        todo.extend(new)
+    return found
+
+
+def niceness(pid: int) -> int | None:
+    """The process's nice value (field 19 of /proc/PID/stat), None once it is gone."""
+    try:
+        return int(Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()[16])
+    except (OSError, IndexError, ValueError):
+        return None
+
+
 def alive(pid: int) -> bool:
     try:
         return Path(f"/proc/{pid}/stat").read_text().split()[2] != "Z"
@@ -230,11 +248,52 @@ def test_rpm_advice_topic_and_diagnostics_with_small_settings():
         assert json.loads(advice[1].data)["points"] == data["points"]            # the same deterministic runs
 
 
+def assert_exit_within_2_s(proc, sig, processes) -> None:
+    """``sig`` -> status 0 within 2 s, no traceback, and ``processes`` gone within 1 s more."""
+    rc, took = stop(proc, sig)
+    assert rc == 0, proc.output()
+    assert took < 2.0, f"exit took {took:.2f} s\n{proc.output()}"
+    deadline = time.monotonic() + 1.0
+    while any(alive(p) for p in processes) and time.monotonic() < deadline:
+        time.sleep(0.05)
+    assert not any(alive(p) for p in processes)
+    assert "Traceback" not in proc.output()
+
+
+@pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM], ids=["SIGINT", "SIGTERM"])
+@pytest.mark.parametrize("phase", ["cluster_starting", "advice_running"])
+def test_exits_within_2_s_with_status_0_during_an_advice(sig, phase):
+    """The default advice (thesis settings, embedded LocalCluster) stopped while its cluster
+    starts (the signal as soon as the advice is asked for) or while its workers compute (they
+    run at nice 19 and are killed)."""
+    names = list(live.modal_names(ModelConfig().modes))
+    _, record = modal_record(55.0, 0.2)
+    with start(NODE_ARGS + ["-p", "forecast_worker:=none", "-p", "diagnostics_period_s:=0.05"]) as proc, \
+            Probe() as probe:
+        diagnostics = probe.collect("/diagnostics", DiagnosticArray, 100)
+        pubs = Publishers(probe)
+        assert probe.wait_for(pubs.connected, 30, proc), proc.output()
+        pubs.model.publish(String(data=ModelConfig().to_json()))
+        time.sleep(0.5)
+        for t, pos, vel in record:
+            pubs.modal.publish(modal_msg(t, names, pos, vel))
+        assert probe.wait_for(lambda: (latest_status(diagnostics)[0] or {}).get("safe_rpm_bands") == "computing",
+                              20, proc), proc.output()
+        workers: set[int] = set()
+        if phase == "advice_running":
+            def niced_workers():
+                workers.update(p for p in descendants(proc.pid) if niceness(p) == 19)
+                return len(workers) >= 2
+            assert probe.wait_for(niced_workers, 60, proc), proc.output()
+            time.sleep(1.0)   # points under way (a point at the thesis's settings is seconds)
+            assert (latest_status(diagnostics)[0] or {}).get("safe_rpm_bands") == "computing"
+        assert_exit_within_2_s(proc, sig, workers | descendants(proc.pid))
+
+
 @pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM], ids=["SIGINT", "SIGTERM"])
 def test_exits_within_2_s_with_status_0_while_a_forecast_runs(sig):
     names = list(live.modal_names(ModelConfig().modes))
     _, record = modal_record(55.0, 0.2)
-    # advice:=false: with an embedded advice cluster running the exit takes 2-3 s here (dask's teardown).
     with start(NODE_ARGS + ["-p", "rpm_steady_s:=0.0", "-p", "advice:=false"]) as proc, Probe() as probe:
         diagnostics = probe.collect("/diagnostics", DiagnosticArray, 100)
         pubs = Publishers(probe)
@@ -247,11 +306,4 @@ def test_exits_within_2_s_with_status_0_while_a_forecast_runs(sig):
                               20, proc), proc.output()
         workers = children(proc.pid)
         assert workers
-        rc, took = stop(proc, sig)
-        assert rc == 0, proc.output()
-        assert took < 2.0
-        deadline = time.monotonic() + 1.0
-        while any(alive(p) for p in workers) and time.monotonic() < deadline:
-            time.sleep(0.05)
-        assert not any(alive(p) for p in workers)
-        assert "Traceback" not in proc.output()
+        assert_exit_within_2_s(proc, sig, workers)
