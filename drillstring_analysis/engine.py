@@ -102,10 +102,17 @@ def config_hash(cfg: ModelConfig) -> str:
 
 def dask_setup(worker=None) -> None:
     """Preload hook of the embedded cluster's worker processes (``preload=[this module]``):
-    lower the process's OS priority by ``$DRILLSTRING_WORKER_NICENESS``, before any task runs."""
+    lower the process's OS priority by ``$DRILLSTRING_WORKER_NICENESS``, before any task runs.
+    At 19 (the lowest) the process also gets Linux's SCHED_IDLE policy where there is one: a
+    waking normal process then preempts it at once instead of after a time slice."""
     niceness = int(os.environ.get(NICENESS_ENV, "0") or 0)
     if niceness > 0:
         os.nice(niceness)
+    if niceness >= 19 and hasattr(os, "SCHED_IDLE"):
+        try:
+            os.sched_setscheduler(0, os.SCHED_IDLE, os.sched_param(0))
+        except OSError:
+            pass        # not permitted here: the niceness alone
 
 
 # --- the engine -----------------------------------------------------------------------------------

@@ -11,11 +11,19 @@ import pytest
 from drillstring_analysis.engine import Engine, EngineAbandoned
 
 
+def _priority(_=None):
+    return os.nice(0), os.sched_getscheduler(0)
+
+
 def test_embedded_workers_run_at_the_requested_niceness():
+    """19: nice 19 and SCHED_IDLE (Linux), in every worker and in the tasks themselves."""
+    idle = getattr(os, "SCHED_IDLE", os.SCHED_OTHER)
     with Engine(workers=2, niceness=19) as engine:
         engine.start()
-        assert sorted(engine.client.run(os.nice, 0).values()) == [19, 19]
-        assert engine.map(os.nice, [0, 0, 0]) == [19, 19, 19]    # the tasks themselves
+        assert sorted(engine.client.run(_priority).values()) == [(19, idle)] * 2
+        assert engine.map(_priority, [0, 0, 0]) == [(19, idle)] * 3
+    with Engine(workers=1, niceness=5) as engine:
+        assert engine.map(_priority, [0]) == [(min(19, os.nice(0) + 5), os.SCHED_OTHER)]
     with Engine(workers=1) as engine:
         engine.start()
         assert list(engine.client.run(os.nice, 0).values()) == [os.nice(0)]   # default: inherited
