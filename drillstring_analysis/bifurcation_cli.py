@@ -3,9 +3,11 @@
     python -m drillstring_analysis.bifurcation_cli --rpm 40:60:0.4 --output sweep.npz --plot sweep.png
     python -m drillstring_analysis.bifurcation_cli --rpm 40:60:0.4 --set drag=false --set friction=false
     python -m drillstring_analysis.bifurcation_cli --param clearance --values 0.0127:0.0508:0.0127 --at-rpm 55
+    python -m drillstring_analysis.bifurcation_cli --rpm 40:60:0.4 --scheduler tcp://10.0.0.5:8786
 
-The sweep itself is :mod:`drillstring_analysis.bifurcation`; figures are
-:mod:`drillstring_analysis.plots`.
+The sweep itself is :mod:`drillstring_analysis.bifurcation`, its points on the sweep engine
+(:mod:`drillstring_analysis.engine`: a LocalCluster here, or ``--scheduler`` as for ``sweep``);
+figures are :mod:`drillstring_analysis.plots`.
 """
 from __future__ import annotations
 
@@ -15,7 +17,9 @@ from typing import Sequence
 from drillstring_sim import cli, integrator
 
 from .bifurcation import START_CHOICES, SweepResult, SweepSpec, parse_range, run_sweep, write_output
+from .engine import Engine
 from .operating_point import add_settings_arguments, settings_from_args
+from .sweep import add_scheduler_argument
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -27,6 +31,7 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--start", choices=START_CHOICES, default="independent",
                         help="independent starts from rest (default) or continuation up/down")
     parser.add_argument("--workers", type=int, default=None, help="parallel processes (default: cores)")
+    add_scheduler_argument(parser)
     parser.add_argument("--output", help="write .npz or .csv")
     parser.add_argument("--plot", help="write the diagram and lambda_max plot (.png)")
     parser.add_argument("--json", action="store_true", help="print a JSON summary")
@@ -38,6 +43,9 @@ def build_parser() -> argparse.ArgumentParser:
 
 def sweep_spec_from_args(args: argparse.Namespace, cfg) -> SweepSpec:
     """The validated :class:`SweepSpec` of the command line."""
+    if args.scheduler and args.start != "independent":
+        raise ValueError("--scheduler: a continuation (--start up/down) is one chain of points and runs "
+                         "here; for continuation on a cluster use `sweep --start up` (one chain per grid line)")
     if args.param == "rpm":
         values = parse_range(args.values or args.rpm, "--rpm")
         for v in values:
@@ -63,8 +71,13 @@ def format_table(result: SweepResult) -> str:
 def run_command(args: argparse.Namespace, cfg) -> int:
     spec = sweep_spec_from_args(args, cfg)
     with cli.progress_bar(len(spec.values), quiet=args.quiet or args.json) as advance:
-        result = run_sweep(spec, args.workers, lambda done, total, value, point: advance(
-            f"{value:g}: lambda={point.max_lyapunov:+.3f} {point.regime}"))
+        progress = lambda done, total, value, point: advance(   # noqa: E731
+            f"{value:g}: lambda={point.max_lyapunov:+.3f} {point.regime}")
+        if args.scheduler:
+            with Engine(scheduler=args.scheduler) as engine:
+                result = run_sweep(spec, progress=progress, engine=engine)
+        else:
+            result = run_sweep(spec, args.workers, progress)
     if args.output:
         write_output(result, args.output)
     if args.plot:

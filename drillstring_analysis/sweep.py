@@ -357,10 +357,15 @@ def _to_list(value):
 
 
 # --- command line ---------------------------------------------------------------------------------------
+def add_scheduler_argument(group) -> None:
+    """``--scheduler``: an existing Dask cluster (also ``bifurcation``'s)."""
+    group.add_argument("--scheduler", metavar="ADDRESS",
+                       help="existing Dask scheduler, e.g. tcp://HOST:8786 (default: a LocalCluster here)")
+
+
 def add_engine_arguments(parser: argparse.ArgumentParser) -> None:
     g = parser.add_argument_group("engine (dask.distributed)")
-    g.add_argument("--scheduler", metavar="ADDRESS",
-                   help="existing Dask scheduler, e.g. tcp://HOST:8786 (default: a LocalCluster here)")
+    add_scheduler_argument(g)
     g.add_argument("--workers", type=int, default=None,
                    help="LocalCluster worker processes (default: all cores; 0 = serial, in this process)")
     g.add_argument("--cache", default=os.environ.get("DRILLSTRING_SWEEP_CACHE", "runs/cache"),

@@ -283,6 +283,7 @@ def test_param_sweep_end_to_end_reaches_the_model(capsys, tmp_path):
     (["--rpm", "0,50"], "rpm"),
     (["--rpm", "45", "--set", "clearance=-1"], "clearance"),
     (["--rpm", "45", "--output", "sweep.txt", "--intervals", "5", "--settle-revolutions", "5"], "--output"),
+    (["--rpm", "45,46", "--start", "up", "--scheduler", "tcp://127.0.0.1:9"], "--scheduler"),
 ])
 def test_bifurcation_cli_bad_input_exits_2_with_one_line(argv, needle, capsys, tmp_path, monkeypatch):
     monkeypatch.chdir(tmp_path)

@@ -134,6 +134,22 @@ def test_separate_scheduler_and_two_workers_equal_serial(external_cluster, seria
     assert_same_points(result.results, serial_grid.results)
 
 
+def test_bifurcation_cli_on_a_separate_scheduler_equals_its_serial_run(external_cluster, capsys):
+    """`bifurcation --scheduler` runs the same points through the same engine: the JSON summary
+    equals the serial run's (--workers 1, in this process) but for the wall time."""
+    from drillstring_analysis import bifurcation_cli
+    address, _ = external_cluster
+    argv = ["--rpm", "44,56", *SMALL_ARGS[:6], "--json", "--quiet"]   # (bifurcation keeps no spectrum)
+    summaries = []
+    for extra in (["--workers", "1"], ["--scheduler", address]):
+        assert bifurcation_cli.main([*argv, *extra]) == 0
+        summary = json.loads(capsys.readouterr().out)
+        summary.pop("wall_time_s")
+        summaries.append(summary)
+    assert summaries[1] == summaries[0]
+    assert [p["regime"] != "chaotic" for p in summaries[0]["points"]] == [True, False]   # 44 periodic, 56 chaotic
+
+
 def test_a_worker_killed_mid_sweep_loses_no_point(external_cluster, serial_grid):
     address, workers = external_cluster
     killed = []
