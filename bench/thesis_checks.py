@@ -28,10 +28,8 @@ from __future__ import annotations
 
 import argparse
 import json
-import multiprocessing
 import sys
 import time
-from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 
 import numpy as np
@@ -40,6 +38,7 @@ import _common  # noqa: F401,E402  (puts this checkout on sys.path)
 
 from drillstring_analysis import poincare  # noqa: E402
 from drillstring_analysis.bifurcation import SweepSpec, default_workers, parse_range, run_sweep  # noqa: E402
+from drillstring_analysis.engine import Engine  # noqa: E402
 from drillstring_analysis.operating_point import AnalysisSettings, analyse_point  # noqa: E402
 from drillstring_sim.config import ModelConfig, apply_overrides  # noqa: E402
 
@@ -120,11 +119,10 @@ def _point(job):
 
 
 def parallel_map(fn, jobs, workers):
-    if workers <= 1 or len(jobs) <= 1:
-        return [fn(j) for j in jobs]
-    method = "fork" if "fork" in multiprocessing.get_all_start_methods() else "spawn"
-    with ProcessPoolExecutor(max_workers=workers, mp_context=multiprocessing.get_context(method)) as pool:
-        return list(pool.map(fn, jobs))
+    """``fn`` over ``jobs`` in order, on the sweep engine (the sweeps' own parallel path;
+    one worker or one job: in this process)."""
+    with Engine(workers=0 if workers <= 1 or len(jobs) <= 1 else workers) as engine:
+        return engine.map(fn, jobs)
 
 
 def spread(values) -> float:
