@@ -1,6 +1,6 @@
 """Benchmark of the sweep engine (dask.distributed) against a serial run and a bare process pool.
 
-    PYTHONPATH=. python bench/sweep.py                  # ~2-3 min on 2 cores
+    PYTHONPATH=. python bench/sweep.py                  # ~4 min on 2 free cores
     PYTHONPATH=. python bench/sweep.py --points 8 --settle-revolutions 500
 
 Measured in one run, after warming the kernels in every process:
@@ -13,6 +13,10 @@ Measured in one run, after warming the kernels in every process:
     the same points -> extra wall time per point, target < 2 %; and the engine's own cost per
     task, from ``--noop-tasks`` tasks that return a real point result (submission, scheduling,
     transfer and deserialisation of the result, with no computation);
+    (b) and (c) are ``--rounds`` interleaved rounds (each round runs 1 worker, 2 workers and
+    the pool back to back, in a rotating order, on clusters and a pool started once), so
+    a change of the machine's load hits all three alike: the ratios are per round, reported
+    as the median and the range over the rounds;
 (d) a 10,000-point grid: time on 2 and 64 cores from the measured throughput, the task graph
     (pickled tasks) and the client memory for the results, and the scheduler's task rate
     against the rate 64 workers would ask of it.
@@ -66,23 +70,51 @@ def timed(fn) -> tuple[float, object]:
     return time.perf_counter() - t0, out
 
 
-def run_engine(tasks, workers: int) -> tuple[float, float]:
-    """(start-up [s], sweep wall time [s]) on a LocalCluster of ``workers`` processes."""
-    engine = Engine(workers=workers)
-    startup, _ = timed(lambda: (engine.start(), engine.client.run(_warm)))
-    try:
-        wall, _ = timed(lambda: engine.map(analyse_task, tasks))
-    finally:
-        engine.close()
-    return startup, wall
+class EngineRunner:
+    """A started LocalCluster of ``workers`` processes, kernels warm; ``run(tasks)`` -> wall [s]."""
+
+    def __init__(self, workers: int):
+        self.engine = Engine(workers=workers)
+        self.startup, _ = timed(lambda: (self.engine.start(), self.engine.client.run(_warm)))
+
+    def run(self, tasks) -> float:
+        return timed(lambda: self.engine.map(analyse_task, tasks))[0]
+
+    def close(self) -> None:
+        self.engine.close()
 
 
-def run_pool(tasks, workers: int) -> float:
-    method = "fork" if "fork" in multiprocessing.get_all_start_methods() else "spawn"
-    with ProcessPoolExecutor(workers, mp_context=multiprocessing.get_context(method)) as pool:
-        list(pool.map(_warm_arg, range(workers)))
-        wall, _ = timed(lambda: list(pool.map(analyse_task, tasks)))
-    return wall
+class PoolRunner:
+    """A bare ProcessPoolExecutor (fork) of ``workers`` processes, kernels warm."""
+
+    def __init__(self, workers: int):
+        method = "fork" if "fork" in multiprocessing.get_all_start_methods() else "spawn"
+        self.pool = ProcessPoolExecutor(workers, mp_context=multiprocessing.get_context(method))
+        list(self.pool.map(_warm_arg, range(workers)))
+
+    def run(self, tasks) -> float:
+        return timed(lambda: list(self.pool.map(analyse_task, tasks)))[0]
+
+    def close(self) -> None:
+        self.pool.shutdown()
+
+
+def interleaved(runners: dict, tasks, rounds: int) -> dict[str, list[float]]:
+    """Wall times per runner over ``rounds`` rounds, each round every runner once, the order
+    rotating from round to round."""
+    names = list(runners)
+    walls: dict[str, list[float]] = {n: [] for n in names}
+    for r in range(rounds):
+        order = names[r % len(names):] + names[:r % len(names)]
+        for name in order:
+            walls[name].append(runners[name].run(tasks))
+        log(f"    round {r + 1}: " + ", ".join(f"{n} {walls[n][-1]:.1f} s" for n in names))
+    return walls
+
+
+def median_range(values) -> str:
+    v = np.asarray(values, dtype=float)
+    return f"median {np.median(v):+.3g} (range {v.min():+.3g} .. {v.max():+.3g}, {len(v)} rounds)"
 
 
 def _warm_arg(_):
@@ -105,6 +137,7 @@ def main(argv=None) -> int:
     parser.add_argument("--settle-revolutions", type=float, default=1000.0)
     parser.add_argument("--intervals", type=int, default=250)
     parser.add_argument("--noop-tasks", type=int, default=1000)
+    parser.add_argument("--rounds", type=int, default=3, help="interleaved rounds of (b) and (c)")
     args = parser.parse_args(argv)
     settings = AnalysisSettings(settle_revolutions=args.settle_revolutions, intervals=args.intervals)
     tasks = tasks_for(args.points, settings)
@@ -116,13 +149,19 @@ def main(argv=None) -> int:
     per_point = t_serial / len(tasks)
     log(f"(a) serial in this process: {t_serial:.1f} s, {per_point:.2f} s/point = "
         f"{60.0 / per_point:.1f} points per core-minute")
-    start1, t1 = run_engine(tasks, 1)
-    log(f"(b) LocalCluster 1 worker: {t1:.1f} s (start-up {start1:.1f} s)")
-    start2, t2 = run_engine(tasks, 2)
-    log(f"    LocalCluster 2 workers: {t2:.1f} s (start-up {start2:.1f} s); speed-up {t1 / t2:.2f}x")
-    t_pool = run_pool(tasks, 2)
-    log(f"(c) bare ProcessPoolExecutor(2): {t_pool:.1f} s; engine vs pool {100 * (t2 - t_pool) / t_pool:+.1f} % "
-        f"({(t2 - t_pool) / len(tasks) * 1e3:+.0f} ms per point)")
+    runners = {"1 worker": EngineRunner(1), "2 workers": EngineRunner(2), "pool(2)": PoolRunner(2)}
+    log(f"(b,c) LocalCluster start-up (excluded): 1 worker {runners['1 worker'].startup:.1f} s, "
+        f"2 workers {runners['2 workers'].startup:.1f} s; {args.rounds} interleaved rounds:")
+    try:
+        walls = interleaved(runners, tasks, args.rounds)
+    finally:
+        for runner in runners.values():
+            runner.close()
+    w1, w2, wp = (np.array(walls[n]) for n in ("1 worker", "2 workers", "pool(2)"))
+    speedup, overhead = w1 / w2, (w2 - wp) / wp
+    log(f"(b) speed-up 2 workers vs 1: {median_range(speedup)}x")
+    log(f"(c) engine(2) vs bare ProcessPoolExecutor(2): {median_range(100 * overhead)} %; per point "
+        f"{1e3 * np.median(w2 - wp) / len(tasks):+.0f} ms")
     cost, rate = engine_cost_per_task(serial[0], args.noop_tasks, 2)
     log(f"    engine cost per task (no computation, {args.noop_tasks} tasks returning a point result): "
         f"{cost * 1e3:.2f} ms = {100 * cost / per_point:.2f} % of a point's compute; {rate:.0f} tasks/s")
@@ -130,7 +169,7 @@ def main(argv=None) -> int:
     task_bytes = np.mean([len(pickle.dumps(t)) for t in tasks])
     result_bytes = np.mean([len(pickle.dumps(p)) for p in serial])
     core_s = STUDY_POINTS * per_point
-    eff2 = t1 / t2 / 2.0
+    eff2 = float(np.median(speedup)) / 2.0
     log(f"(d) {STUDY_POINTS} points at {per_point:.2f} s/point:")
     log(f"    2 cores: {core_s / (2 * eff2) / 60:.0f} min (measured 2-worker efficiency {eff2:.2f}); "
         f"{CLUSTER_CORES} cores: {core_s / CLUSTER_CORES / 60:.1f} min at perfect scaling")
@@ -140,8 +179,8 @@ def main(argv=None) -> int:
     log(f"    task graph: {STUDY_POINTS} independent tasks x {task_bytes / 1e3:.1f} kB pickled = "
         f"{STUDY_POINTS * task_bytes / 1e6:.0f} MB; client results: {result_bytes / 1e3:.1f} kB per point = "
         f"{STUDY_POINTS * result_bytes / 1e6:.0f} MB for the whole grid")
-    verdicts = [("2-worker speed-up >= 1.8x", t1 / t2 >= 1.8), ("engine overhead vs a bare pool < 2 %",
-                                                                (t2 - t_pool) / t_pool < 0.02),
+    verdicts = [("2-worker speed-up >= 1.8x (median)", np.median(speedup) >= 1.8),
+                ("engine overhead vs a bare pool < 2 % (median)", np.median(overhead) < 0.02),
                 ("engine cost per task < 2 % of a point", cost / per_point < 0.02)]
     for name, ok in verdicts:
         log(f"{'PASS' if ok else 'MISS'}: {name}")
