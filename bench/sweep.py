@@ -16,7 +16,8 @@ Measured in one run, after warming the kernels in every process:
     (b) and (c) are ``--rounds`` interleaved rounds (each round runs 1 worker, 2 workers and
     the pool back to back, in a rotating order, on clusters and a pool started once), so
     a change of the machine's load hits all three alike: the ratios are per round, reported
-    as the median and the range over the rounds;
+    as the median and the range over the rounds, with the pool's own speed-up over 1 worker
+    as the ceiling the machine's free cores set in that run;
 (d) a 10,000-point grid: time on 2 and 64 cores from the measured throughput, the task graph
     (pickled tasks) and the client memory for the results, and the scheduler's task rate
     against the rate 64 workers would ask of it.
@@ -159,7 +160,8 @@ def main(argv=None) -> int:
             runner.close()
     w1, w2, wp = (np.array(walls[n]) for n in ("1 worker", "2 workers", "pool(2)"))
     speedup, overhead = w1 / w2, (w2 - wp) / wp
-    log(f"(b) speed-up 2 workers vs 1: {median_range(speedup)}x")
+    log(f"(b) speed-up 2 workers vs 1: {median_range(speedup)}x; the bare pool(2) vs 1 worker, what the "
+        f"machine's free cores allowed this run: {median_range(w1 / wp)}x")
     log(f"(c) engine(2) vs bare ProcessPoolExecutor(2): {median_range(100 * overhead)} %; per point "
         f"{1e3 * np.median(w2 - wp) / len(tasks):+.0f} ms")
     cost, rate = engine_cost_per_task(serial[0], args.noop_tasks, 2)
