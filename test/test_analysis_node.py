@@ -248,6 +248,18 @@ def test_rpm_advice_topic_and_diagnostics_with_small_settings():
         assert json.loads(advice[1].data)["points"] == data["points"]            # the same deterministic runs
 
 
+def feed_the_default_model_at_55_rpm(probe, proc) -> None:
+    """The model, then 0.2 s of its modal state at 55 rpm (the node then forecasts and advises)."""
+    names = list(live.modal_names(ModelConfig().modes))
+    _, record = modal_record(55.0, 0.2)
+    pubs = Publishers(probe)
+    assert probe.wait_for(pubs.connected, 30, proc), proc.output()
+    pubs.model.publish(String(data=ModelConfig().to_json()))
+    time.sleep(0.5)
+    for t, pos, vel in record:
+        pubs.modal.publish(modal_msg(t, names, pos, vel))
+
+
 def assert_exit_within_2_s(proc, sig, processes) -> None:
     """``sig`` -> status 0 within 2 s, no traceback, and ``processes`` gone within 1 s more."""
     rc, took = stop(proc, sig)
@@ -266,17 +278,10 @@ def test_exits_within_2_s_with_status_0_during_an_advice(sig, phase):
     """The default advice (thesis settings, embedded LocalCluster) stopped while its cluster
     starts (the signal as soon as the advice is asked for) or while its workers compute (they
     run at nice 19 and are killed)."""
-    names = list(live.modal_names(ModelConfig().modes))
-    _, record = modal_record(55.0, 0.2)
     with start(NODE_ARGS + ["-p", "forecast_worker:=none", "-p", "diagnostics_period_s:=0.05"]) as proc, \
             Probe() as probe:
         diagnostics = probe.collect("/diagnostics", DiagnosticArray, 100)
-        pubs = Publishers(probe)
-        assert probe.wait_for(pubs.connected, 30, proc), proc.output()
-        pubs.model.publish(String(data=ModelConfig().to_json()))
-        time.sleep(0.5)
-        for t, pos, vel in record:
-            pubs.modal.publish(modal_msg(t, names, pos, vel))
+        feed_the_default_model_at_55_rpm(probe, proc)
         assert probe.wait_for(lambda: (latest_status(diagnostics)[0] or {}).get("safe_rpm_bands") == "computing",
                               20, proc), proc.output()
         workers: set[int] = set()
@@ -292,16 +297,9 @@ def test_exits_within_2_s_with_status_0_during_an_advice(sig, phase):
 
 @pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM], ids=["SIGINT", "SIGTERM"])
 def test_exits_within_2_s_with_status_0_while_a_forecast_runs(sig):
-    names = list(live.modal_names(ModelConfig().modes))
-    _, record = modal_record(55.0, 0.2)
     with start(NODE_ARGS + ["-p", "rpm_steady_s:=0.0", "-p", "advice:=false"]) as proc, Probe() as probe:
         diagnostics = probe.collect("/diagnostics", DiagnosticArray, 100)
-        pubs = Publishers(probe)
-        assert probe.wait_for(pubs.connected, 30, proc), proc.output()
-        pubs.model.publish(String(data=ModelConfig().to_json()))
-        time.sleep(0.5)
-        for t, pos, vel in record:
-            pubs.modal.publish(modal_msg(t, names, pos, vel))
+        feed_the_default_model_at_55_rpm(probe, proc)
         assert probe.wait_for(lambda: (latest_status(diagnostics)[0] or {}).get("forecast_regime") == "running",
                               20, proc), proc.output()
         workers = children(proc.pid)
