@@ -215,20 +215,13 @@ def test_rpm_advice_topic_and_diagnostics_with_small_settings():
     """Around 45 rpm (+-1 at 1 rpm, 100 settling revolutions, 40 intervals) on the embedded
     LocalCluster: latched bands JSON with lambda and regime per point, the model hash, the
     diagnostics key, and ~/advise asking again."""
-    names = list(live.modal_names(ModelConfig().modes))
-    _, record = modal_record(45.0, 0.5)
     args = NODE_ARGS + ["-p", "advice:=true", "-p", "forecast_worker:=none", "-p", "advice_span_rpm:=1.0", "-p", "advice_step_rpm:=1.0",
                         "-p", "advice_settle_revolutions:=100.0", "-p", "forecast_intervals:=40",
                         "-p", "diagnostics_period_s:=0.2"]
     with start(args) as proc, Probe() as probe:
         advice = probe.collect("/drillstring/rpm_advice", String, LATCHED_QOS)
         diagnostics = probe.collect("/diagnostics", DiagnosticArray, 100)
-        pubs = Publishers(probe)
-        assert probe.wait_for(pubs.connected, 30, proc), proc.output()
-        pubs.model.publish(String(data=ModelConfig().to_json()))
-        time.sleep(0.5)
-        for t, pos, vel in record:
-            pubs.modal.publish(modal_msg(t, names, pos, vel))
+        feed_the_default_model(probe, proc, 45.0, 0.5)
         assert probe.wait_for(lambda: len(advice) >= 1, 120, proc), proc.output()
         data = json.loads(advice[0].data)
         assert [p["rpm"] for p in data["points"]] == [44.0, 45.0, 46.0]
@@ -248,10 +241,11 @@ def test_rpm_advice_topic_and_diagnostics_with_small_settings():
         assert json.loads(advice[1].data)["points"] == data["points"]            # the same deterministic runs
 
 
-def feed_the_default_model_at_55_rpm(probe, proc) -> None:
-    """The model, then 0.2 s of its modal state at 55 rpm (the node then forecasts and advises)."""
+def feed_the_default_model(probe, proc, rpm: float = 55.0, duration_s: float = 0.2) -> None:
+    """The model, then ``duration_s`` of its modal state at ``rpm`` (the node then forecasts
+    and advises)."""
     names = list(live.modal_names(ModelConfig().modes))
-    _, record = modal_record(55.0, 0.2)
+    _, record = modal_record(rpm, duration_s)
     pubs = Publishers(probe)
     assert probe.wait_for(pubs.connected, 30, proc), proc.output()
     pubs.model.publish(String(data=ModelConfig().to_json()))
@@ -281,7 +275,7 @@ def test_exits_within_2_s_with_status_0_during_an_advice(sig, phase):
     with start(NODE_ARGS + ["-p", "forecast_worker:=none", "-p", "diagnostics_period_s:=0.05"]) as proc, \
             Probe() as probe:
         diagnostics = probe.collect("/diagnostics", DiagnosticArray, 100)
-        feed_the_default_model_at_55_rpm(probe, proc)
+        feed_the_default_model(probe, proc)
         assert probe.wait_for(lambda: (latest_status(diagnostics)[0] or {}).get("safe_rpm_bands") == "computing",
                               20, proc), proc.output()
         workers: set[int] = set()
@@ -299,7 +293,7 @@ def test_exits_within_2_s_with_status_0_during_an_advice(sig, phase):
 def test_exits_within_2_s_with_status_0_while_a_forecast_runs(sig):
     with start(NODE_ARGS + ["-p", "rpm_steady_s:=0.0", "-p", "advice:=false"]) as proc, Probe() as probe:
         diagnostics = probe.collect("/diagnostics", DiagnosticArray, 100)
-        feed_the_default_model_at_55_rpm(probe, proc)
+        feed_the_default_model(probe, proc)
         assert probe.wait_for(lambda: (latest_status(diagnostics)[0] or {}).get("forecast_regime") == "running",
                               20, proc), proc.output()
         workers = children(proc.pid)
