@@ -144,6 +144,14 @@ class McapRecorder(Node):
             self.writer = BagWriter(output, self.params['compression'], self.params['flush_period_s'])
         except RecordingError as err:
             self._fail(err)
+        self._capture = None
+        try:
+            self._start_capture()
+        except BaseException:   # a signal during start-up (bringup): the file still gets its summary
+            self.close()
+            raise
+
+    def _start_capture(self):
         self.get_logger().info(f'recording to {self.writer.path} ({self.params["compression"]}, '
                                f'chunks closed every {self.params["flush_period_s"]} s)')
         self.create_timer(self.params['discovery_period_s'], self._discover)
@@ -257,7 +265,8 @@ class McapRecorder(Node):
                 except Exception:  # noqa: BLE001 - handles gone at shutdown, or the disk: close anyway
                     pass
             self.writer.close()
-            self._capture.destroy_node()
+            if self._capture is not None:
+                self._capture.destroy_node()
             # after a signal the node's context is shut down: log without the /rosout publisher
             rclpy.logging.get_logger('mcap_recorder').info(f'wrote {self.writer.message_count} messages on '
                                    f'{len(self.writer.topics)} topics to {self.writer.path}')

@@ -190,3 +190,27 @@ def test_disk_full_is_reported_exits_nonzero_and_the_file_stays_readable(tmp_pat
         report = ReadReport()
         n = sum(1 for m in read_messages(mnt / 'run.mcap', report) if m.topic == '/drillstring/modal_state')
         assert n > 50 and not report.complete
+
+
+def test_a_signal_during_start_up_still_completes_the_file(tmp_path, monkeypatch):
+    """bringup builds the recorder while SIGINT may arrive: a KeyboardInterrupt raised inside
+    the constructor, after the file was opened, closes the file with its summary."""
+    import rclpy
+    from rclpy.context import Context
+    from rclpy.parameter import Parameter
+    from drillstring_analysis import mcap_recorder
+
+    def interrupted(self):
+        raise KeyboardInterrupt
+    monkeypatch.setattr(mcap_recorder.McapRecorder, '_discover', interrupted)
+    context = Context()
+    rclpy.init(context=context, args=[])
+    output = tmp_path / 'start.mcap'
+    try:
+        with pytest.raises(KeyboardInterrupt):
+            mcap_recorder.McapRecorder(context=context, parameter_overrides=[Parameter('output', value=str(output))])
+    finally:
+        rclpy.try_shutdown(context=context)
+    report = ReadReport()
+    list(read_messages(output, report))
+    assert report.complete and not report.problems, report.problems
