@@ -24,6 +24,7 @@ The machine is shared (2 cores, other jobs running): figures vary run to run; th
 from __future__ import annotations
 
 import argparse
+import gc
 import math
 import os
 import signal
@@ -122,6 +123,7 @@ class Probe:
         self.node.create_subscription(DiagnosticArray, "/diagnostics", self._on_diagnostics, 50)
         self.executor = SingleThreadedExecutor(context=self.context)
         self.executor.add_node(self.node)
+        gc.freeze()         # as the nodes do: the probe's own full collections are not the nodes' latency
         self.thread = threading.Thread(target=self._spin, daemon=True)
         self.thread.start()
 

@@ -25,6 +25,7 @@ before declaring.
 from __future__ import annotations
 
 import atexit
+import gc
 import math
 import os
 import re
@@ -326,6 +327,10 @@ def spin_nodes(make_nodes: Callable[[], Iterable[Node]], args: Sequence[str] | N
     try:
         for node in make_nodes():
             nodes.append(node)
+        # Everything built so far (numba, numpy, the message modules: ~10^5 objects) lives as
+        # long as the process: out of the collector's reach, a full collection no longer
+        # stalls a callback for tens of milliseconds.
+        gc.freeze()
         spinner = NodeThreads(nodes)
         spinner.spin()
     except (KeyboardInterrupt, ExternalShutdownException):
