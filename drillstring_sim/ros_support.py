@@ -263,6 +263,7 @@ class NodeThreads:
             executor.add_node(node)
             self.executors.append(executor)
         self.errors: list[BaseException] = []
+        self.threads: list[threading.Thread] = []
 
     def _spin_in_thread(self, executor) -> None:
         try:
@@ -276,10 +277,10 @@ class NodeThreads:
 
     def spin(self) -> None:
         """Until a signal (KeyboardInterrupt in the calling thread) or a shutdown."""
-        threads = [threading.Thread(target=self._spin_in_thread, args=(e,), daemon=True,
-                                    name=f"spin {next(iter(e.get_nodes())).get_name()}")
-                   for e in self.executors[1:]]
-        for thread in threads:
+        self.threads = [threading.Thread(target=self._spin_in_thread, args=(e,), daemon=True,
+                                         name=f"spin {next(iter(e.get_nodes())).get_name()}")
+                        for e in self.executors[1:]]
+        for thread in self.threads:
             thread.start()
         try:
             self.executors[0].spin()
@@ -288,13 +289,17 @@ class NodeThreads:
         if self.errors:
             raise self.errors[0]
 
-    def shutdown(self, timeout_s: float = 1.0) -> None:
-        """Stop every spin, waiting at most ``timeout_s`` [s] in all for running callbacks."""
+    def shutdown(self, timeout_s: float = 1.0) -> bool:
+        """Stop every spin and wait at most ``timeout_s`` [s] in all for the threads to end
+        (their running callbacks finish first); True when they all did. rclpy 7.1's
+        ``Executor.shutdown`` does not wait for running callbacks itself, and a node destroyed
+        under a running callback crashes the process (SIGSEGV)."""
         for executor in self.executors:
-            executor.shutdown(timeout_sec=0.0)      # all stop taking work at once
+            executor.shutdown(timeout_sec=0.0)      # flag and wake-up only
         deadline = time.monotonic() + timeout_s
-        for executor in self.executors:
-            executor.shutdown(timeout_sec=max(0.0, deadline - time.monotonic()))
+        for thread in self.threads:
+            thread.join(max(0.0, deadline - time.monotonic()))
+        return not any(thread.is_alive() for thread in self.threads)
 
 
 def spin_nodes(make_nodes: Callable[[], Iterable[Node]], args: Sequence[str] | None = None,
@@ -344,14 +349,16 @@ def spin_nodes(make_nodes: Callable[[], Iterable[Node]], args: Sequence[str] | N
         if rclpy.ok():
             raise
     finally:
-        if spinner is not None:
-            spinner.shutdown()      # every spin ends (SIGTERM leaves the context up)
+        # every spin ends (SIGTERM leaves the context up); a thread still in a callback after
+        # the timeout keeps its node: the process exits without destroying them
+        stopped = spinner is None or spinner.shutdown()
         for node in nodes:
             close = getattr(node, "close", None)
             if callable(close):
                 close()
-        for node in nodes:
-            node.destroy_node()
+        if stopped:
+            for node in nodes:
+                node.destroy_node()
         rclpy.try_shutdown()
     return _finish(status, exit_process)
 
