@@ -49,7 +49,7 @@ from rclpy.parameter import Parameter  # noqa: E402
 from rclpy.serialization import deserialize_message  # noqa: E402
 from sensor_msgs.msg import JointState  # noqa: E402
 
-from drillstring_sim.ros_support import RELIABLE_STREAM_QOS, create_batched_subscription  # noqa: E402
+from drillstring_sim.ros_support import RELIABLE_STREAM_QOS  # noqa: E402
 
 BENCH_LAMBDA_TOPIC = "/bench/lyapunov_stamped"
 TICKS = os.sysconf("SC_CLK_TCK")
@@ -109,15 +109,18 @@ class Probe:
         self.context = rclpy.context.Context()
         rclpy.init(context=self.context, args=[])
         self.node = rclpy.create_node("bench_probe", context=self.context)
-        self.modal: list[tuple[float, float]] = []         # (stamp, receive wall time)
-        self.lyapunov: list[tuple[float, float, float]] = []   # (interval t, lambda, receive)
+        self.modal: list[tuple[float, float, float]] = []   # (stamp, receive monotonic, DDS source time)
+        self.lyapunov: list[tuple[float, float, float, float]] = []   # (interval t, lambda, receive, publish)
         self.sim_status: list[tuple[float, dict]] = []
         self.analysis_status: list[tuple[float, dict]] = []
         if modal:
-            # batched takes: the probe must not be the slowest reader on this 2-core machine
-            create_batched_subscription(self.node, JointState, "/drillstring/modal_state",
-                                        lambda m: self.modal.append((stamp_of(m), time.monotonic())),
-                                        RELIABLE_STREAM_QOS, raw=True)
+            # taken off an un-spun node every 2 ms, as the recorder does (the probe must not be
+            # the slowest reader), with each sample's DDS source timestamp (its publication)
+            self._capture = rclpy.create_node("bench_probe_capture", context=self.context,
+                                              start_parameter_services=False, enable_rosout=False)
+            self._modal_sub = self._capture.create_subscription(JointState, "/drillstring/modal_state",
+                                                                lambda m: None, RELIABLE_STREAM_QOS, raw=True)
+            self.node.create_timer(0.002, self._drain_modal)
         if lyapunov:
             self.node.create_subscription(PointStamped, BENCH_LAMBDA_TOPIC, self._on_lambda, 1000)
         self.node.create_subscription(DiagnosticArray, "/diagnostics", self._on_diagnostics, 50)
@@ -133,9 +136,16 @@ class Probe:
         except Exception:  # noqa: BLE001  shutdown while spinning
             pass
 
+    def _drain_modal(self):
+        sub = self._modal_sub
+        with sub.handle:
+            while (taken := sub.handle.take_message(sub.msg_type, True)) is not None:
+                data, info = taken
+                self.modal.append((stamp_of(data), time.monotonic(), info["source_timestamp"] * 1e-9))
+
     def _on_lambda(self, msg):
         t = msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9
-        self.lyapunov.append((t, msg.point.x, time.monotonic()))
+        self.lyapunov.append((t, msg.point.x, time.monotonic(), msg.point.y))
 
     def _on_diagnostics(self, msg):
         now = time.monotonic()
@@ -251,7 +261,7 @@ def pace(rate_hz: float = 200.0) -> None:
 
 # --------------------------------------------------------------------------- 3./4. load
 ANALYSIS_CHILD = """
-import sys, rclpy
+import sys, time, rclpy
 from geometry_msgs.msg import PointStamped
 from drillstring_analysis import live
 from drillstring_analysis.analysis_node import AnalysisNode
@@ -269,7 +279,7 @@ class Instrumented(AnalysisNode):
             if isinstance(e, live.LyapunovInterval):
                 msg = PointStamped()
                 msg.header.stamp = stamp(e.t)
-                msg.point.x = e.max_lyapunov
+                msg.point.x, msg.point.y = e.max_lyapunov, time.time()     # y: when published [s]
                 self._bench.publish(msg)
 
 sys.exit(ros_support.spin_nodes(lambda: [Instrumented()]))
@@ -327,21 +337,22 @@ def lost_in(modal: list[tuple[float, float]], rate_hz: float) -> tuple[int, int]
     return len(np.unique(index)), span - len(np.unique(index))
 
 
-def latency(modal: list, lyapunov: list) -> np.ndarray:
-    """Wall seconds from the probe's reception of the state stamped with a lambda interval's
-    end time to its reception of that lambda."""
+def latency(modal: list, lyapunov: list) -> tuple[np.ndarray, np.ndarray]:
+    """Seconds from the state stamped with a lambda interval's end time to that lambda: from
+    the state's publication (its DDS source timestamp) to the lambda's publication (the
+    analysis node's clock at the call), and from the probe's reception of the one to its
+    reception of the other."""
     if not modal or not lyapunov:
-        return np.zeros(0)
-    stamps = np.array([m[0] for m in modal])
-    received = np.array([m[1] for m in modal])
-    order = np.argsort(stamps)
-    stamps, received = stamps[order], received[order]
-    out = []
-    for t, _, got in lyapunov:
-        i = np.searchsorted(stamps, t - 1e-9)
-        if i < len(stamps) and abs(stamps[i] - t) < 1e-6:
-            out.append(got - received[i])
-    return np.array(out)
+        return np.zeros(0), np.zeros(0)
+    states = np.array(modal)
+    states = states[np.argsort(states[:, 0])]
+    published, received = [], []
+    for t, _, got, sent in lyapunov:
+        i = np.searchsorted(states[:, 0], t - 1e-9)
+        if i < len(states) and abs(states[i, 0] - t) < 1e-6:
+            published.append(sent - states[i, 2])
+            received.append(got - states[i, 1])
+    return np.array(published), np.array(received)
 
 
 def report_load(result: dict) -> None:
@@ -356,13 +367,14 @@ def report_load(result: dict) -> None:
     print(f"  analysis node counters: " + ", ".join(f"{k}={v}" for k, v in result["analysis"].items()
                                                       if "drop" in k or "lag" in k))
     print(f"  CPU: sim_node {result['cpu'][0] * 100:.0f} %, analysis_node {result['cpu'][1] * 100:.0f} % of one core")
-    lat = latency(result["modal"], result["lyapunov"])
-    if len(lat):
-        print(f"  latency state -> lambda (probe receptions, {len(lat)} intervals): "
-              f"p50 {np.percentile(lat, 50) * 1e3:.1f} ms, p99 {np.percentile(lat, 99) * 1e3:.1f} ms, "
-              f"max {lat.max() * 1e3:.1f} ms")
-    else:
+    published, received = latency(result["modal"], result["lyapunov"])
+    if not len(published):
         print("  latency: no lambda intervals matched to received states")
+    for what, lat in (("publication -> publication", published), ("probe receptions", received)):
+        if len(lat):
+            print(f"  latency state -> lambda ({what}, {len(lat)} intervals): "
+                  f"p50 {np.percentile(lat, 50) * 1e3:.1f} ms, p99 {np.percentile(lat, 99) * 1e3:.1f} ms, "
+                  f"max {lat.max() * 1e3:.1f} ms")
 
 
 def bounded(result: dict) -> bool:
