@@ -364,7 +364,7 @@ def report_load(result: dict) -> None:
         print(f"  {wall:7.1f} {t:8.1f} {achieved:7.2f} {lag:15.3f} {dropped:8.0f}  {regime}")
     received, missing = lost_in(result["modal"], rate)
     print(f"  modal_state at the probe: {received} received, {missing} missing in the stamp sequence")
-    print(f"  analysis node counters: " + ", ".join(f"{k}={v}" for k, v in result["analysis"].items()
+    print("  analysis node counters: " + ", ".join(f"{k}={v}" for k, v in result["analysis"].items()
                                                       if "drop" in k or "lag" in k))
     print(f"  CPU: sim_node {result['cpu'][0] * 100:.0f} %, analysis_node {result['cpu'][1] * 100:.0f} % of one core")
     published, received = latency(result["modal"], result["lyapunov"])

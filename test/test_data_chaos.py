@@ -5,14 +5,11 @@ also this package's tangent-space estimator: 0.904); Henon (a 1.4, b 0.3) 0.419 
 The drill-string checks (slow) compare with the tangent-space lambda of the model itself.
 """
 import json
-import subprocess
-import sys
 
 import numpy as np
 import pytest
 from scipy import signal
 from scipy.integrate import solve_ivp
-from scipy.spatial import cKDTree
 
 from drillstring_analysis.data_chaos import analyse, embedding, surrogates, zero_one
 from drillstring_analysis.data_chaos.divergence import scaling_region

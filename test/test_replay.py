@@ -8,7 +8,7 @@ import time
 import pytest
 
 from drillstring_analysis import live, replay
-from drillstring_analysis.mcap_io import BagWriter, ReadReport, qos_dict, read_messages
+from drillstring_analysis.mcap_io import BagWriter, qos_dict, read_messages
 
 rclpy_serialization = pytest.importorskip('rclpy.serialization')
 from rclpy.parameter import Parameter  # noqa: E402

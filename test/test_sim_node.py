@@ -1,6 +1,5 @@
 """The sim node over DDS (a subprocess, loopback only): topics, parameters as `ros2 param`
 sets them (AsyncParameterClient), rejected values, atomic sets, descriptors, diagnostics."""
-import json
 import math
 
 import pytest
