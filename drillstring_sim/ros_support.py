@@ -293,9 +293,14 @@ class NodeThreads:
         """Stop every spin and wait at most ``timeout_s`` [s] in all for the threads to end
         (their running callbacks finish first); True when they all did. rclpy 7.1's
         ``Executor.shutdown`` does not wait for running callbacks itself, and a node destroyed
-        under a running callback crashes the process (SIGSEGV)."""
+        under a running callback crashes the process (SIGSEGV).
+
+        After SIGINT rclpy has shut the context down, which wakes every executor and ends its
+        spin; ``Executor.shutdown`` would then trigger a guard condition of the shut-down
+        middleware, which also crashes (seen as SIGSEGV in ``GuardCondition.trigger``)."""
         for executor in self.executors:
-            executor.shutdown(timeout_sec=0.0)      # flag and wake-up only
+            if executor.context.ok():
+                executor.shutdown(timeout_sec=0.0)      # flag and wake-up only
         deadline = time.monotonic() + timeout_s
         for thread in self.threads:
             thread.join(max(0.0, deadline - time.monotonic()))

@@ -269,10 +269,10 @@ def assert_exit_within_2_s(proc, sig, processes) -> None:
 @pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM], ids=["SIGINT", "SIGTERM"])
 @pytest.mark.parametrize("phase", ["cluster_starting", "advice_running"])
 def test_exits_within_2_s_with_status_0_during_an_advice(sig, phase):
-    """The default advice (thesis settings, embedded LocalCluster) stopped while its cluster
+    """The advice at its default settings (thesis settings, embedded LocalCluster) stopped while its cluster
     starts (the signal as soon as the advice is asked for) or while its workers compute (they
     run at nice 19 and are killed)."""
-    with start(NODE_ARGS + ["-p", "forecast_worker:=none", "-p", "diagnostics_period_s:=0.05"]) as proc, \
+    with start(NODE_ARGS + ["-p", "advice:=true", "-p", "forecast_worker:=none", "-p", "diagnostics_period_s:=0.05"]) as proc, \
             Probe() as probe:
         diagnostics = probe.collect("/diagnostics", DiagnosticArray, 100)
         feed_the_default_model(probe, proc)
