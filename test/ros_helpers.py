@@ -157,6 +157,12 @@ class Probe:
             raise AssertionError(f"parameter services of {node_name} not up after {timeout} s")
         return client
 
+    def responding(self, node_name: str, timeout: float = 60.0) -> None:
+        """Until ``node_name`` answers a parameter call: its services are discovered as soon as
+        the node exists, but answered only once its constructor has finished and it spins."""
+        client = self.parameters(node_name, timeout)
+        self._result(client.list_parameters([], 1), timeout)
+
     def _result(self, future, timeout: float):
         deadline = time.monotonic() + timeout
         while not future.done():

@@ -46,7 +46,7 @@ def test_runs_and_exits_cleanly_on_signal(exe, sig, tmp_path):
     with start([str(LIB / exe), "--ros-args", "-p", "real_time_factor:=2.0", "-p", f"output:={output}"]) as proc, \
             Probe() as probe:
         for node in EXECUTABLES[exe]:
-            probe.parameters(node, timeout=60)
+            probe.responding(node, timeout=60)
         assert proc.running(), proc.output()
         rc, seconds = stop(proc, sig)
         assert rc == 0, proc.output()
