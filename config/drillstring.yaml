@@ -82,7 +82,7 @@ drillstring_analysis:
     window_s: 120.0  # sliding window of the measured signal [s], read-only
     min_window_s: 30.0  # measured signal needed before the first verdict [s], read-only
     update_period_s: 5.0  # period of the measured-signal verdict [s], read-only
-    advice: false  # publish /drillstring/rpm_advice: the periodic rpm bands around the current rpm, recomputed on a model change, when the rpm leaves the scan, or on ~/advise, read-only
+    advice: true  # publish /drillstring/rpm_advice: the periodic rpm bands around the current rpm, recomputed on a model change, when the rpm leaves the scan, or on ~/advise, read-only
     dask_scheduler: ""  # where the advice runs: empty = an embedded LocalCluster at the lowest OS priority (nice 19), or a dask scheduler address tcp://HOST:8786, read-only
     advice_workers: 0  # advice: worker processes of the embedded LocalCluster (0 = one per core; at nice 19 they only take the CPU time the live nodes leave idle), read-only
     advice_span_rpm: 15.0  # advice: scan the current rpm +- this [rpm], read-only

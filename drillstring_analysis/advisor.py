@@ -9,14 +9,26 @@ analysis node to run in the background: pass the node's engine (``Engine(schedul
 a cluster) and a ``threading.Event`` that a newer model change sets; the advice then stops at
 the next finished point, cancelling what is still queued (:class:`AdviceCancelled`).  Points
 go through the sweep cache when one is given, so asking twice for the same model is instant.
+
+:class:`AdviceWorker` runs advices in a background thread of this process;
+:class:`AdviceProcess` (what the analysis node uses) runs that worker, its dask client and the
+embedded cluster in a child process of their own session, so the node's process holds no dask
+threads; stopping it takes milliseconds (the child kills its workers and exits; a child that
+does not answer gets one SIGKILL to its process group).
 """
 from __future__ import annotations
 
 import json
 import logging
+import multiprocessing
+import multiprocessing.util
+import os
+import queue
+import signal
 import threading
 import time
 from dataclasses import dataclass, field
+from pathlib import Path
 from typing import Callable
 
 import numpy as np
@@ -24,6 +36,7 @@ import numpy as np
 from drillstring_sim.config import ModelConfig
 
 from .engine import Engine, config_hash, default_workers
+from .live import die_with_parent
 from .operating_point import AnalysisSettings
 from .sweep import Grid, PointCache, run_grid
 
@@ -153,7 +166,38 @@ def advice_engine(scheduler: str = "", workers: int = 0) -> Engine:
     return Engine(workers=workers or default_workers(), niceness=ADVICE_NICENESS)
 
 
-class AdviceWorker:
+class _AdviceRequests:
+    """When to ask for advice and what diagnostics say, for both advisors: ``update(cfg, rpm)``
+    (cheap, for a timer) asks when the model changed or the rpm left the last scan; subclasses
+    implement ``submit`` (ask unconditionally) and keep ``latest``, ``error`` and ``busy``."""
+
+    half_width: float
+    step: float
+    latest: RpmAdvice | None
+    error: str | None
+    _asked: tuple[ModelConfig, tuple[float, float]] | None
+
+    def update(self, cfg: ModelConfig | None, rpm: float | None) -> bool:
+        """Submit when the model is new or ``rpm`` [rev/min] left the last scan."""
+        if cfg is None or rpm is None:
+            return False
+        if self._asked is not None and self._asked[0] == cfg and self._asked[1][0] <= rpm <= self._asked[1][1]:
+            return False
+        self.submit(cfg, rpm)
+        return True
+
+    def _note_asked(self, cfg: ModelConfig, rpm: float) -> None:
+        rpms = advice_rpms(rpm, self.half_width, self.step)
+        self._asked = (cfg, (rpms[0], rpms[-1]))
+
+    def text(self) -> str:
+        """The ``safe_rpm_bands`` diagnostics value."""
+        if self.latest is not None:
+            return self.latest.text()
+        return f"failed: {self.error}" if self.error else ("computing" if self.busy else "waiting for the model")
+
+
+class AdviceWorker(_AdviceRequests):
     """Runs :func:`advise_rpm` in a background thread; the newest request wins.
 
     ``update(cfg, rpm)`` (cheap, for a timer) asks for advice when the model changed or the rpm
@@ -192,33 +236,18 @@ class AdviceWorker:
         with self._cond:
             return self._running is not None or self._pending is not None
 
-    def update(self, cfg: ModelConfig | None, rpm: float | None) -> bool:
-        """Submit when the model is new or ``rpm`` [rev/min] left the last scan."""
-        if cfg is None or rpm is None:
-            return False
-        if self._asked is not None and self._asked[0] == cfg and self._asked[1][0] <= rpm <= self._asked[1][1]:
-            return False
-        self.submit(cfg, rpm)
-        return True
-
     def submit(self, cfg: ModelConfig, rpm: float) -> None:
-        rpms = advice_rpms(rpm, self.half_width, self.step)
         with self._cond:
             if self._running is not None and self._running != cfg:
                 self._cancel.set()
-            self._pending, self._asked = (cfg, float(rpm)), (cfg, (rpms[0], rpms[-1]))
+            self._pending = (cfg, float(rpm))
+            self._note_asked(cfg, rpm)
             self._cond.notify()
 
     def poll(self) -> RpmAdvice | None:
         with self._cond:
             done, self._done = self._done, None
             return done
-
-    def text(self) -> str:
-        """The ``safe_rpm_bands`` diagnostics value."""
-        if self.latest is not None:
-            return self.latest.text()
-        return f"failed: {self.error}" if self.error else ("computing" if self.busy else "waiting for the model")
 
     def close(self, timeout_s: float = 0.5) -> None:
         """Stop now: cancel, kill the embedded cluster's workers (a remote cluster: close the
@@ -270,3 +299,145 @@ class AdviceWorker:
                 self._running = None
                 if advice is not None and not cancel.is_set():
                     self._done = self.latest = advice
+
+
+# --- the advisor in a process of its own -----------------------------------------------------------
+#: How often the advice process reports a finished advice or a changed state [s].
+ADVICE_REPORT_PERIOD_S = 0.1
+
+
+@dataclass(frozen=True)
+class AdviceProcessSettings:
+    """What the advice process is started with (it cannot change afterwards)."""
+
+    scheduler: str = ""                         # tcp://HOST:8786, or "" for the embedded cluster
+    workers: int = 0                            # embedded cluster's processes (0: one per core)
+    settings: AnalysisSettings = AnalysisSettings()
+    half_width: float = ADVICE_HALF_WIDTH_RPM   # rev/min
+    step: float = ADVICE_STEP_RPM               # rev/min
+
+
+def _serve_advice(requests, reports, parent_pid: int, start: AdviceProcessSettings) -> None:
+    """Advice process body: an :class:`AdviceWorker` fed from ``requests`` ((seq, cfg, rpm);
+    None ends it), reporting ("advice", RpmAdvice) and ("state", seq, busy, error, cancelled)."""
+    os.setsid()                     # its own process group: one killpg stops it and its cluster
+    die_with_parent(parent_pid)
+    os.nice(ADVICE_NICENESS)        # the scheduler and client are background work too
+    worker = AdviceWorker(lambda: advice_engine(start.scheduler, start.workers), start.settings,
+                          start.half_width, start.step)
+    seq, state = 0, None
+    try:
+        while True:
+            try:
+                request = requests.get(timeout=ADVICE_REPORT_PERIOD_S)
+            except queue.Empty:
+                request = ()
+            if request is None:
+                _exit_now()
+            if request:
+                seq, cfg, rpm = request
+                worker.submit(cfg, rpm)
+            done = worker.poll()
+            if done is not None:
+                reports.put(("advice", done))
+            now = ("state", seq, worker.busy, worker.error, worker.cancelled)
+            if now != state:
+                reports.put(now)
+                state = now
+    except (EOFError, OSError, BrokenPipeError):
+        _exit_now()                 # the node is gone
+
+
+def _exit_now() -> None:
+    """End the advice process within milliseconds: SIGKILL its children (the embedded
+    cluster's workers, busy in a kernel), release its semaphores (multiprocessing's
+    finalizers: the nannies' queues and events, which the resource tracker would otherwise
+    report as leaked when the node exits), exit without waiting for dask's threads."""
+    for task in Path("/proc/self/task").glob("*"):
+        try:
+            children = (task / "children").read_text().split()
+        except OSError:
+            continue
+        for pid in children:
+            try:
+                os.kill(int(pid), signal.SIGKILL)
+            except OSError:
+                pass
+    multiprocessing.util._run_finalizers(0)
+    os._exit(0)
+
+
+class AdviceProcess(_AdviceRequests):
+    """:class:`AdviceWorker` in a child process (spawned: never fork a process with DDS threads)
+    with its own session, polled by the node; same interface.  ``close()`` ends the advice's
+    client, scheduler and embedded workers at once, without running any dask shutdown code in
+    the node's process."""
+
+    def __init__(self, start: AdviceProcessSettings = AdviceProcessSettings()):
+        self.half_width, self.step = start.half_width, start.step
+        self.latest: RpmAdvice | None = None
+        self.error: str | None = None
+        self.cancelled = 0
+        self._asked = None
+        self._model_hash: str | None = None         # of the newest request: older advice is stale
+        self._sent = self._reported = 0             # request numbers sent / known to the child
+        self._child_busy = False
+        self._done: RpmAdvice | None = None
+        ctx = multiprocessing.get_context("spawn")
+        self._requests, self._reports = ctx.Queue(), ctx.Queue()
+        self._process = ctx.Process(target=_serve_advice, args=(self._requests, self._reports, os.getpid(), start),
+                                    name="drillstring-advice", daemon=False)   # (daemons cannot have children)
+        self._process.start()
+
+    @property
+    def pid(self) -> int | None:
+        return self._process.pid if self._process is not None else None
+
+    @property
+    def busy(self) -> bool:
+        return self._sent > self._reported or self._child_busy
+
+    def submit(self, cfg: ModelConfig, rpm: float) -> None:
+        self._sent += 1
+        self._model_hash = config_hash(cfg)
+        self._note_asked(cfg, rpm)
+        self._requests.put((self._sent, cfg, float(rpm)))
+
+    def poll(self) -> RpmAdvice | None:
+        """An advice finished since the last poll (of the newest model), or None."""
+        while True:
+            try:
+                report = self._reports.get_nowait()
+            except (queue.Empty, OSError, ValueError):
+                break
+            if report[0] == "advice":
+                if report[1].config_hash == self._model_hash:
+                    self._done = self.latest = report[1]
+            else:
+                _, self._reported, self._child_busy, self.error, self.cancelled = report
+        if self._process is not None and not self._process.is_alive() and self.error is None:
+            self.error = f"the advice process exited (code {self._process.exitcode})"
+        done, self._done = self._done, None
+        return done
+
+    def close(self, timeout_s: float = 0.3) -> None:
+        """Ask the advice process to end (it kills its workers and exits); after ``timeout_s``
+        [s] SIGKILL its process group (a child still starting, or stuck)."""
+        process, self._process = self._process, None
+        if process is None:
+            return
+        try:
+            self._requests.put(None)
+        except (OSError, ValueError):
+            pass
+        process.join(timeout_s)
+        if process.is_alive():
+            for kill, target in ((os.killpg, process.pid), (os.kill, process.pid)):
+                try:
+                    kill(target, signal.SIGKILL)   # the group once it has one, else the child itself
+                except OSError:
+                    pass
+            process.join(timeout_s)
+        for q in (self._requests, self._reports):
+            q.cancel_join_thread()
+            q.close()

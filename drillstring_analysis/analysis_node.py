@@ -11,7 +11,8 @@ transient-local), ``/drillstring/max_lyapunov`` (std_msgs/Float64 [1/s], every i
 ``/drillstring/rpm_advice`` (std_msgs/String JSON, transient-local: periodic rpm bands around the
 current rpm with lambda and regime per point, the model hash and when; also ``safe_rpm_bands`` in
 /diagnostics; recomputed in the background on a model change, when the rpm leaves the scan, or on
-the ``~/advise`` service, std_srvs/Trigger; :class:`drillstring_analysis.advisor.AdviceWorker`),
+the ``~/advise`` service, std_srvs/Trigger; :class:`drillstring_analysis.advisor.AdviceProcess`, a
+child process with the advice's dask client and embedded cluster),
 ``/drillstring/poincare`` (geometry_msgs/PointStamped: x = midspan x [m], y = its velocity
 [m/s], z = 0, at each section crossing) and ``/diagnostics`` (``drillstring_analysis: lateral
 vibration``). Parameters: :mod:`drillstring_analysis.analysis_parameters`.
@@ -47,7 +48,7 @@ from drillstring_sim.joint_state_cdr import JointStateDecoder
 from drillstring_sim.sim_node import stamp
 
 from . import live
-from .advisor import AdviceWorker, advice_engine
+from .advisor import AdviceProcess, AdviceProcessSettings
 from .analysis_parameters import advice_settings, analysis_specs, measured_fields, settings_from
 from .data_chaos.measured import MeasuredChaosCore, MeasuredSettings
 
@@ -108,10 +109,10 @@ class AnalysisNode(Node):
                                f"fields {', '.join(core.settings.fields)}, window {p['window_s']:g} s")
         return core
 
-    def _wire_advice(self, p) -> AdviceWorker:
-        """The rpm advisor: a background worker, polled by a timer; ~/advise asks again now."""
-        worker = AdviceWorker(lambda: advice_engine(p["dask_scheduler"], p["advice_workers"]), advice_settings(p),
-                              p["advice_span_rpm"], p["advice_step_rpm"])
+    def _wire_advice(self, p) -> AdviceProcess:
+        """The rpm advisor: a background process, polled by a timer; ~/advise asks again now."""
+        worker = AdviceProcess(AdviceProcessSettings(p["dask_scheduler"], p["advice_workers"], advice_settings(p),
+                                                     p["advice_span_rpm"], p["advice_step_rpm"]))
         self.pub_advice = self.create_publisher(String, "/drillstring/rpm_advice", ros_support.LATCHED_QOS)
         self.create_service(Trigger, "~/advise", self._on_advise)
         self.create_timer(ADVICE_POLL_PERIOD_S, self._poll_advice)
@@ -120,7 +121,7 @@ class AnalysisNode(Node):
     def close(self) -> None:
         """Stop the forecast and advice workers (called by the runner before the node is destroyed)."""
         if self.advice is not None:
-            self.advice.close()     # first: killing its workers frees the cores for the rest
+            self.advice.close()     # first: killing its processes frees the cores for the rest
         self.core.close()
 
     # ------------------------------------------------------------------ parameters

@@ -97,7 +97,7 @@ MEASURED_SPECS = (
 #: The rpm advisor (drillstring_analysis.advisor): periodic bands around the current rpm.
 _ADVICE_AT_START = "the advice worker is started with the node"
 ADVICE_SPECS = (
-    ParameterSpec("advice", False, "publish /drillstring/rpm_advice: the periodic rpm bands around the "
+    ParameterSpec("advice", True, "publish /drillstring/rpm_advice: the periodic rpm bands around the "
                   "current rpm, recomputed on a model change, when the rpm leaves the scan, or on ~/advise",
                   read_only=True, read_only_reason=_ADVICE_AT_START),
     ParameterSpec("dask_scheduler", "", "where the advice runs: empty = an embedded LocalCluster "

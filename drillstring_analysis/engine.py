@@ -121,6 +121,11 @@ def dask_setup(worker=None) -> None:
 ABANDON_TIMEOUT_S = 0.5
 
 
+#: Seconds the embedded cluster's workers get to start (a worker that cannot start would
+#: otherwise be waited for forever).
+WORKER_START_TIMEOUT_S = 120.0
+
+
 def _close_quietly(part, timeout: float | None = None) -> None:
     """Close a dask Client or cluster; an interrupted start leaves nothing to save."""
     if part is None:
@@ -215,7 +220,7 @@ class Engine:
             self._adopt(cluster=self._new_cluster() if self.scheduler is None else None)
             if self.cluster is not None:
                 self._adopt(client=Client(self.cluster, set_as_default=False))
-                self.client.wait_for_workers(self.workers)
+                self.client.wait_for_workers(self.workers, timeout=WORKER_START_TIMEOUT_S)
             else:
                 self._adopt(client=Client(self.scheduler, timeout="20s", set_as_default=False))
             self._adopt()   # an abandon during the wait

@@ -554,7 +554,7 @@ def serve_forecasts(requests, results, warm_up: bool = True) -> None:
         results.put(run_forecast(request, systems))
 
 
-def _die_with_parent(parent_pid: int) -> None:
+def die_with_parent(parent_pid: int) -> None:
     """Linux: the kernel kills this process when its parent dies, even by SIGKILL (a closed
     queue is only noticed at the next request, which never comes)."""
     try:
@@ -569,7 +569,7 @@ def _serve_in_process(requests, results, parent_pid: int) -> None:
     """Worker process body: Ctrl-C in a terminal reaches the whole process group, but only
     the parent decides when the worker ends; a parent that died closes the pipe (EOFError)."""
     signal.signal(signal.SIGINT, signal.SIG_IGN)
-    _die_with_parent(parent_pid)
+    die_with_parent(parent_pid)
     try:
         serve_forecasts(requests, results)
     except (EOFError, OSError, BrokenPipeError):

@@ -5,9 +5,11 @@ and 45 rpm, watches the analysis topics as a rig-monitoring client would, and on
 verdict at 45 rpm is in, changes the rpm to 55 through the parameter service exactly as
 ``ros2 param set /drillstring_sim rpm 55.0`` does (an ``AsyncParameterClient``). One line per
 event, stamped with simulated time: rpm changes, forecasts, live flag transitions with the
-running lambda_max, regime changes. Ends by itself once the live flag says chaotic at 55 rpm
-(the thesis: not chaotic at 45 rpm, chaotic at 55), with status 0; status 1 if an expectation
-failed or the time limit passed.
+running lambda_max, regime changes, and the rpm advice (the periodic rpm bands around 45 rpm,
+computed in the background at the demo's coarser advice settings: 1 rpm steps, 1000 settling
+revolutions per point). Ends by itself once the live flag says chaotic at 55 rpm (the thesis:
+not chaotic at 45 rpm, chaotic at 55) and the advice is in, with status 0; status 1 if an
+expectation failed or the time limit passed.
 
 The run is recorded (bringup's recorder: every topic) to ``runs/<start, UTC>.mcap``; the demo
 prints the path and replays the file through the analysis (``drillstring_analysis.replay``, no
@@ -21,6 +23,7 @@ analysis settles for its full ``settling_revolutions`` after each change.
 from __future__ import annotations
 
 import argparse
+import json
 import os
 import signal
 import subprocess
@@ -34,7 +37,7 @@ from rclpy.executors import SingleThreadedExecutor
 from rclpy.parameter import Parameter
 from rclpy.parameter_client import AsyncParameterClient
 from rosgraph_msgs.msg import Clock
-from std_msgs.msg import Bool, Float64
+from std_msgs.msg import Bool, Float64, String
 
 from drillstring_analysis import replay
 from drillstring_analysis.mcap_recorder import default_output
@@ -43,6 +46,9 @@ from .ros_support import LATCHED_QOS
 
 ANALYSIS_STATUS = "drillstring_analysis: lateral vibration"
 START_RPM, NEW_RPM = 45.0, 55.0
+#: The demo's advice: rpm +-15 at 1 rpm, 1000 settling revolutions per point (the node's
+#: default, 0.5 rpm and the thesis's 2000, takes about two minutes on two idle cores).
+ADVICE_ARGS = ("advice_step_rpm:=1.0", "advice_settle_revolutions:=1000.0")
 
 
 class Operator:
@@ -57,12 +63,14 @@ class Operator:
         self.live = {}          # rpm -> last live flag at that rpm
         self.forecast = {}      # rpm -> forecast flag
         self._forecast_pair = [None, None]      # (flag, lambda) of the forecast arriving
+        self.advice: dict | None = None         # the latest /drillstring/rpm_advice
         node.create_subscription(Clock, "/clock", self._clock, 10)
         node.create_subscription(Float64, "/drillstring/max_lyapunov", self._lyapunov, 100)
         node.create_subscription(Bool, "/drillstring/chaotic", self._live_flag, LATCHED_QOS)
         node.create_subscription(Float64, "/drillstring/forecast_lyapunov", self._forecast_value, LATCHED_QOS)
         node.create_subscription(Bool, "/drillstring/forecast_chaotic", self._forecast_flag, LATCHED_QOS)
         node.create_subscription(DiagnosticArray, "/diagnostics", self._diagnostics, 10)
+        node.create_subscription(String, "/drillstring/rpm_advice", self._advice, LATCHED_QOS)
 
     def say(self, text: str) -> None:
         print(f"t = {self.t:7.1f} s  rpm {self.rpm:5.1f}  {text}", flush=True)
@@ -98,6 +106,12 @@ class Operator:
         self.forecast[self.rpm] = chaotic
         self.say(f"forecast    -> {'CHAOTIC' if chaotic else 'not chaotic'} (lambda_max {value:+.3f} 1/s)")
 
+    def _advice(self, msg):
+        self.advice = json.loads(msg.data)
+        low, high = self.advice["scan_rpm"]
+        self.say(f"rpm advice  -> periodic at {self.advice['safe_rpm_bands']} rpm (scan {low:g}-{high:g} rpm, "
+                 f"{len(self.advice['points'])} points, {self.advice['wall_time_s']:.0f} s)")
+
     def _diagnostics(self, msg):
         for status in msg.status:
             if status.name == ANALYSIS_STATUS:
@@ -110,8 +124,9 @@ class Operator:
 def start_bringup(factor: float, rate_hz: float, output: str, log_path: str) -> subprocess.Popen:
     argv = [sys.executable, "-m", "drillstring_sim.bringup", "--ros-args",
             "-p", f"real_time_factor:={factor}", "-p", f"sample_rate_hz:={rate_hz}",
-            "-p", f"rpm:={START_RPM}", "-p", f"output:={output}",
-            "-p", "advice:=false"]      # the demo is about the live flag and the forecast
+            "-p", f"rpm:={START_RPM}", "-p", f"output:={output}"]
+    for arg in ADVICE_ARGS:
+        argv += ["-p", arg]
     log = open(log_path, "w", encoding="utf-8")  # noqa: SIM115  closed with the process
     return subprocess.Popen(argv, stdout=log, stderr=subprocess.STDOUT)
 
@@ -151,6 +166,7 @@ def run(args) -> int:
                 op.say(f"Setting parameter failed: {result.reason if result else 'no answer'}")
                 ok = False
         ok = ok and spin_until(lambda: op.live.get(NEW_RPM) is True and NEW_RPM in op.forecast)
+        ok = ok and spin_until(lambda: op.advice is not None)
     except KeyboardInterrupt:
         ok = False
     finally:
@@ -178,9 +194,22 @@ def summarize(op: Operator, ok: bool, log_path: str) -> int:
         mark = "ok" if got is want else "UNEXPECTED"
         good = good and got is want
         print(f"demo: {what:20s} {text:12s} [{mark}]")
+    advice_ok = op.advice is not None and advised_periodic(op.advice, START_RPM) is True \
+        and advised_periodic(op.advice, NEW_RPM) is False
+    good = good and advice_ok
+    print(f"demo: {'rpm advice':20s} {op.advice['safe_rpm_bands'] if op.advice else 'none':12s} "
+          f"[{'ok' if advice_ok else 'UNEXPECTED'}: {START_RPM:g} rpm inside a band, {NEW_RPM:g} outside]")
     print("demo: done: not chaotic at 45 rpm, chaotic at 55 rpm (thesis Fig. 4.9)" if good
           else f"demo: FAILED (see {log_path})", flush=True)
     return 0 if good else 1
+
+
+def advised_periodic(advice: dict, rpm: float) -> bool | None:
+    """Whether ``rpm`` lies in one of the advice's periodic bands (None: outside its scan)."""
+    low, high = advice["scan_rpm"]
+    if not low <= rpm <= high:
+        return None
+    return any(b["low_rpm"] <= rpm <= b["high_rpm"] for b in advice["bands"])
 
 
 def report_recording(path: str) -> None:

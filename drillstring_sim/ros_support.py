@@ -46,7 +46,7 @@ from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
-from rclpy.signals import SignalHandlerOptions
+from rclpy.signals import SignalHandlerOptions, uninstall_signal_handlers
 
 EXIT_OK = 0
 EXIT_USAGE = 2
@@ -354,6 +354,7 @@ def spin_nodes(make_nodes: Callable[[], Iterable[Node]], args: Sequence[str] | N
         if rclpy.ok():
             raise
     finally:
+        handlers = _stop_signal_handling()
         # every spin ends (SIGTERM leaves the context up); a thread still in a callback after
         # the timeout keeps its node: the process exits without destroying them
         stopped = spinner is None or spinner.shutdown()
@@ -365,7 +366,24 @@ def spin_nodes(make_nodes: Callable[[], Iterable[Node]], args: Sequence[str] | N
             for node in nodes:
                 node.destroy_node()
         rclpy.try_shutdown()
+        if not exit_process:
+            for signum, handler in handlers.items():
+                signal.signal(signum, handler)
     return _finish(status, exit_process)
+
+
+def _stop_signal_handling() -> dict:
+    """Before anything is shut down: end rclpy's signal thread and ignore further signals.
+
+    On SIGINT, rclpy's signal thread triggers every executor's SIGINT guard condition from a
+    list it reads without a lock, then shuts the contexts down. An executor shut down
+    meanwhile (its guard condition unregistered and freed) crashes the process: SIGSEGV in
+    ``rcl_trigger_guard_condition`` on that thread (rclpy 7.1), seen in about 1 of 10
+    signalled starts of ``bringup`` under load. Uninstalling the handlers joins the thread,
+    so nothing is freed under it; a second Ctrl-C during the cleanup (well under 2 s) is
+    ignored, so the recorder still closes its file. Returns the Python handlers it replaced."""
+    uninstall_signal_handlers()
+    return {signum: signal.signal(signum, signal.SIG_IGN) for signum in (signal.SIGINT, signal.SIGTERM)}
 
 
 def _finish(status: int, exit_process: bool) -> int:

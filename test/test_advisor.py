@@ -4,8 +4,10 @@ Small settings (100 settling revolutions, 40 intervals; see test_sweep.py): 44 r
 with lambda_max < 0 and 56 rpm chaotic there.
 """
 import json
+import os
 import threading
 import time
+from pathlib import Path
 
 import pytest
 
@@ -97,3 +99,54 @@ def test_the_worker_supersedes_a_running_advice_and_publishes_only_the_newest():
     finally:
         worker.close()
     assert not worker._thread.is_alive()
+
+
+def _descendants(pid: int) -> set[int]:
+    found, todo = set(), [pid]
+    while todo:
+        for task in Path(f"/proc/{todo.pop()}/task").glob("*"):
+            try:
+                new = {int(c) for c in (task / "children").read_text().split()} - found
+            except OSError:
+                continue
+            found |= new
+            todo.extend(new)
+    return found
+
+
+def test_the_advice_process_gives_the_in_process_numbers_and_dies_with_its_cluster_on_close():
+    """The node's advisor: worker, client and a one-worker LocalCluster in a child process of its own
+    session.  A newer model supersedes the first request; the advice equals a serial in-process
+    run bit for bit; close() kills the child's whole process group at once."""
+    old, new = ModelConfig(), ModelConfig(friction_coefficient=0.1)
+    proc = advisor.AdviceProcess(advisor.AdviceProcessSettings(workers=1, settings=SMALL, half_width=1.0, step=1.0))
+    try:
+        assert proc.text() == "waiting for the model" and proc.poll() is None
+        assert proc.update(old, 45.0) and proc.busy and proc.text() == "computing"
+        assert proc.update(new, 45.0)
+        advice = None
+
+        def finished():
+            nonlocal advice
+            advice = advice or proc.poll()
+            return advice is not None and not proc.busy
+        assert _wait(finished, 120), proc.error
+        assert os.getpgid(proc.pid) == proc.pid                       # its own process group
+        group = {proc.pid} | _descendants(proc.pid)
+        assert len(group) >= 2                                        # + the worker its nanny started
+    finally:
+        proc.close()
+    with Engine(workers=0) as engine:
+        serial = advisor.advise_rpm(new, 45.0, engine, SMALL, half_width=1.0, step=1.0)
+    assert advice.config_hash == config_hash(new) and advice.points == serial.points
+    assert advice.bands == serial.bands and proc.text() == serial.text()
+    assert _wait(lambda: not any(Path(f"/proc/{p}").exists() and "Z" not in _state(p) for p in group), 1.0), \
+        {p: _state(p) for p in group}
+
+
+def _state(pid: int) -> str:
+    """The process state letter from /proc (``""`` once it is gone)."""
+    try:
+        return Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()[0]
+    except (OSError, IndexError):
+        return ""

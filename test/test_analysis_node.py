@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import json
 import math
+import os
 import signal
 import time
 from pathlib import Path
@@ -43,7 +44,7 @@ def children(pid: int) -> set[int]:
 
 
 def descendants(pid: int) -> set[int]:
-    """Every process below ``pid`` (the advice's dask workers are children of the node)."""
+    """Every process below ``pid`` (the advice process and its dask workers)."""
     found, todo = set(), [pid]
     while todo:
         new = children(todo.pop()) - found
@@ -255,7 +256,8 @@ def feed_the_default_model(probe, proc, rpm: float = 55.0, duration_s: float = 0
 
 
 def assert_exit_within_2_s(proc, sig, processes) -> None:
-    """``sig`` -> status 0 within 2 s, no traceback, and ``processes`` gone within 1 s more."""
+    """``sig`` -> status 0 within 2 s, no traceback, ``processes`` gone within 1 s more, and no
+    semaphore left for multiprocessing's resource tracker to report (it warns as it exits)."""
     rc, took = stop(proc, sig)
     assert rc == 0, proc.output()
     assert took < 2.0, f"exit took {took:.2f} s\n{proc.output()}"
@@ -263,7 +265,7 @@ def assert_exit_within_2_s(proc, sig, processes) -> None:
     while any(alive(p) for p in processes) and time.monotonic() < deadline:
         time.sleep(0.05)
     assert not any(alive(p) for p in processes)
-    assert "Traceback" not in proc.output()
+    assert "Traceback" not in proc.output() and "leaked semaphore" not in proc.output(), proc.output()
 
 
 @pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM], ids=["SIGINT", "SIGTERM"])
@@ -282,7 +284,7 @@ def test_exits_within_2_s_with_status_0_during_an_advice(sig, phase):
         if phase == "advice_running":
             def niced_workers():
                 workers.update(p for p in descendants(proc.pid) if niceness(p) == 19)
-                return len(workers) >= 2
+                return len(workers) >= 1 + len(os.sched_getaffinity(0))   # the advice process, a worker per core
             assert probe.wait_for(niced_workers, 60, proc), proc.output()
             time.sleep(1.0)   # points under way (a point at the thesis's settings is seconds)
             assert (latest_status(diagnostics)[0] or {}).get("safe_rpm_bands") == "computing"
