@@ -1,13 +1,11 @@
-"""Compile the numba kernels once and cache them, so that every later process loads the same code.
+"""Compile the numba kernels once and cache them, so that later processes start at once.
 
-Why this exists: the first process that compiles a kernel keeps its own in-memory build while
-every later process loads numba's cached object code, and the two can differ in the last bit
-of a floating-point sum (fast-math lets the compiler reassociate). On a chaotic orbit that bit
-grows, so a parallel sweep (worker processes) would not equal a serial run made in the process
-that compiled first. Compiling here, in a process that then exits, makes every later process --
-tests, nodes, sweep workers -- load one cached build. ``make build`` runs this for the source
-tree and for the installed tree (numba caches next to each copy of the sources); about 20 s
-the first time, a second or two when the cache is current.
+A process that compiles the kernels itself spends about 20 s on it before its first step; every
+later process loads numba's cached object code in a second or two. ``make build`` runs this for
+the source tree and for the installed tree (numba caches next to each copy of the sources), so
+that tests, nodes and sweep workers never compile.  The numbers do not depend on it: the
+kernels use strict IEEE arithmetic (``forces.JIT``), so a fresh build and the cached one give
+the same bits (``test_integrator.py`` checks it).
 
     python -m drillstring_analysis.compile_kernels
 """

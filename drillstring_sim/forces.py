@@ -31,13 +31,15 @@ from numba import njit
 
 from .config import ModelConfig
 
-#: Floating-point licences for the compiled kernels: reassociation and fused multiply-add
-#: let loops vectorise; NaN/Inf semantics are kept (no "nnan"/"ninf") so divergence checks work.
-FASTMATH = {"reassoc", "contract", "arcp", "nsz"}
 #: Options of every compiled function: cached, GIL released (a sim node and a forecast worker
 #: integrate in two threads of one process), numpy's division semantics (no ZeroDivisionError
-#: branch per division: a division by zero gives inf/nan, which the integrator rejects).
-JIT = {"cache": True, "nogil": True, "fastmath": FASTMATH, "error_model": "numpy"}
+#: branch per division: a division by zero gives inf/nan, which the integrator rejects), and
+#: strict IEEE arithmetic.  Fast-math (reassociation, fused multiply-add) was 13 % faster per
+#: step, but let the compiler round a sum differently in a process that compiled a kernel
+#: itself than in one that loaded the cached build; a chaotic orbit grows that last bit, so
+#: the same point gave lambda_max -0.037 in one process and +0.589 in another.  Strict
+#: arithmetic gives the same bits however and wherever a kernel was compiled.
+JIT = {"cache": True, "nogil": True, "fastmath": False, "error_model": "numpy"}
 #: The same, inlined into the caller at numba-IR level (small hot helpers).
 JIT_INLINE = {**JIT, "inline": "always"}
 

@@ -523,6 +523,37 @@ def test_runs_are_deterministic():
     assert np.array_equal(steppers[0].state.z, steppers[1].state.z)
 
 
+#: A chaotic point (55 rpm) with its tangent vector: fingerprint of its end state and lambda.
+_FINGERPRINT = """
+import hashlib, json
+import numpy as np
+from drillstring_sim.config import ModelConfig
+from drillstring_analysis.operating_point import AnalysisSettings, analyse_point
+r = analyse_point(ModelConfig(), 55.0, AnalysisSettings(settle_revolutions=200, intervals=50, poincare_revolutions=50))
+print(json.dumps([r.max_lyapunov, hashlib.sha1(np.asarray(r.final_state).tobytes()).hexdigest()]))
+"""
+
+
+@pytest.mark.slow
+def test_a_fresh_compile_gives_the_same_bits_as_the_cached_build(tmp_path):
+    """A process that compiles the kernels itself (empty NUMBA_CACHE_DIR: ~20 s) and one that loads
+    the cached build give the same chaotic orbit bit for bit: what makes a cold remote dask worker
+    equal a serial run.  With fast-math kernels they did not (lambda_max -0.037 against +0.589 1/s
+    for this point: a reassociated sum rounds differently, and the orbit grows the difference)."""
+    import json
+    import os
+    import subprocess
+    import sys
+
+    def fingerprint(env):
+        out = subprocess.run([sys.executable, "-c", _FINGERPRINT], env=env, capture_output=True, text=True,
+                             timeout=300, check=True).stdout
+        return json.loads(out.splitlines()[-1])
+
+    fresh = fingerprint(dict(os.environ, NUMBA_CACHE_DIR=str(tmp_path)))
+    assert list(tmp_path.rglob("*.nbi")), "the fresh process did not compile into its own cache"
+    assert fingerprint(dict(os.environ)) == fresh
+
 # --- 9. sampling ----------------------------------------------------------------------------------
 def test_revolution_samples_are_one_period_apart_at_the_phase():
     system = ModalSystem.from_config(ModelConfig())
