@@ -222,7 +222,8 @@ def test_45_rpm_is_period_one_with_negative_exponent(point_45):
 
 @pytest.mark.slow
 def test_55_rpm_is_chaotic_with_broad_spectrum(point_45, point_55):
-    # Measured: lambda_max = +0.344 1/s, Poincare spread 0.47, breadth 0.196 vs 3.7e-6 at 45 rpm.
+    # Measured (bench/thesis_checks.py --part points): lambda_max = +0.541 1/s,
+    # Poincare spread 0.49, breadth 0.21 vs 3.7e-6 at 45 rpm.
     assert point_55.max_lyapunov > 0.1
     assert point_55.regime == "chaotic"
     assert point_55.poincare_spread > 0.1
