@@ -36,7 +36,7 @@ import numpy as np
 from drillstring_sim.config import ModelConfig
 
 from .engine import Engine, config_hash, default_workers
-from .live import die_with_parent
+from .live import die_with_parent, stop_process
 from .operating_point import AnalysisSettings
 from .sweep import Grid, PointCache, run_grid
 
@@ -367,6 +367,15 @@ def _exit_now() -> None:
     os._exit(0)
 
 
+def _kill_group(process) -> None:
+    """SIGKILL the advice process's group (once the child made it), else the child itself."""
+    for kill in (os.killpg, os.kill):
+        try:
+            kill(process.pid, signal.SIGKILL)
+        except OSError:
+            pass
+
+
 class AdviceProcess(_AdviceRequests):
     """:class:`AdviceWorker` in a child process (spawned: never fork a process with DDS threads)
     with its own session, polled by the node; same interface.  ``close()`` ends the advice's
@@ -424,20 +433,5 @@ class AdviceProcess(_AdviceRequests):
         """Ask the advice process to end (it kills its workers and exits); after ``timeout_s``
         [s] SIGKILL its process group (a child still starting, or stuck)."""
         process, self._process = self._process, None
-        if process is None:
-            return
-        try:
-            self._requests.put(None)
-        except (OSError, ValueError):
-            pass
-        process.join(timeout_s)
-        if process.is_alive():
-            for kill, target in ((os.killpg, process.pid), (os.kill, process.pid)):
-                try:
-                    kill(target, signal.SIGKILL)   # the group once it has one, else the child itself
-                except OSError:
-                    pass
-            process.join(timeout_s)
-        for q in (self._requests, self._reports):
-            q.cancel_join_thread()
-            q.close()
+        if process is not None:
+            stop_process(process, self._requests, self._reports, timeout_s, timeout_s, _kill_group)

@@ -621,20 +621,29 @@ class Forecaster:
         worker, self._worker = self._worker, None
         if worker is None:
             return
-        try:
-            self._requests.put(None)
-        except (OSError, ValueError):
-            pass
         if isinstance(worker, threading.Thread):
+            self._requests.put(None)
             worker.join(timeout_s)           # a daemon thread mid-forecast dies with the process
             return
-        worker.join(min(timeout_s, 0.1))
-        if worker.is_alive():
-            worker.terminate()
-            worker.join(timeout_s)
-        for q in (self._requests, self._results):
-            q.cancel_join_thread()
-            q.close()
+        stop_process(worker, self._requests, self._results, min(timeout_s, 0.1), timeout_s,
+                     lambda process: process.terminate())
+
+
+def stop_process(process, requests, results, grace_s: float, timeout_s: float, kill: Callable) -> None:
+    """End a worker process that serves ``requests``: None on the queue, ``grace_s`` [s] to leave
+    by itself, then ``kill(process)`` and up to ``timeout_s`` [s] more; both queues are closed
+    without waiting for their feeder threads (the process may have died holding a message)."""
+    try:
+        requests.put(None)
+    except (OSError, ValueError):
+        pass
+    process.join(grace_s)
+    if process.is_alive():
+        kill(process)
+        process.join(timeout_s)
+    for q in (requests, results):
+        q.cancel_join_thread()
+        q.close()
 
 
 # --- the core ---------------------------------------------------------------------------------
