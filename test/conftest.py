@@ -72,3 +72,31 @@ def pytest_report_header(config):
             f"RMW={os.environ['RMW_IMPLEMENTATION']} "
             f"profile={os.environ.get('FASTDDS_DEFAULT_PROFILES_FILE', '<Fast DDS defaults>')}")
 
+
+
+# --- without ROS 2 (e.g. a system Python beside a ROS install not sourced) -----------------
+# Modules that need ROS 2 are skipped as a whole, with the module named; the library tests run.
+ROS_PACKAGES = frozenset({
+    'rclpy', 'rcl_interfaces', 'builtin_interfaces', 'std_msgs', 'sensor_msgs', 'geometry_msgs',
+    'diagnostic_msgs', 'std_srvs', 'rosgraph_msgs', 'rosidl_runtime_py', 'rosidl_parser', 'rpyutils',
+    'ament_index_python',
+})
+
+
+class _SkipWithoutRos:
+    """A meta-path finder that turns an import of a ROS 2 package into a skip of the test."""
+
+    def find_spec(self, name, path=None, target=None):
+        if name.partition('.')[0] in ROS_PACKAGES:
+            import pytest
+            pytest.skip(f"needs ROS 2 ({name} is not importable here)", allow_module_level=True)
+        return None
+
+
+def _ros_importable() -> bool:
+    import importlib.util
+    return importlib.util.find_spec('rclpy') is not None
+
+
+if not _ros_importable():
+    sys.meta_path.insert(0, _SkipWithoutRos())
