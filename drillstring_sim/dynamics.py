@@ -29,6 +29,7 @@ from functools import cached_property
 
 import numpy as np
 from numba import njit
+from threadpoolctl import threadpool_limits
 
 from . import forces
 from .forces import JIT, JIT_INLINE
@@ -79,12 +80,16 @@ class ModalSystem:
 
     @classmethod
     def from_config(cls, cfg: ModelConfig) -> "ModalSystem":
-        model = ModalModel(cfg)
-        return cls(cfg=cfg, omega2=np.ascontiguousarray(model.omega ** 2),
-                   damping=np.ascontiguousarray(model.modal_damping),
-                   midspan_map=np.ascontiguousarray(model.midspan_map),
-                   stabilizer_maps=np.ascontiguousarray(model.stabilizer_maps),
-                   params=forces.force_parameters(cfg), model=model)
+        # One BLAS thread: a threaded LAPACK (OpenBLAS under numpy 1.26, as Ubuntu 24.04 ships)
+        # splits the eigen-solution's sums by thread count, so the modes' last bits, and a
+        # chaotic orbit after them, would depend on the threads a process has (a dask worker has 1).
+        with threadpool_limits(limits=1, user_api="blas"):
+            model = ModalModel(cfg)
+            return cls(cfg=cfg, omega2=np.ascontiguousarray(model.omega ** 2),
+                       damping=np.ascontiguousarray(model.modal_damping),
+                       midspan_map=np.ascontiguousarray(model.midspan_map),
+                       stabilizer_maps=np.ascontiguousarray(model.stabilizer_maps),
+                       params=forces.force_parameters(cfg), model=model)
 
     def with_config(self, cfg: ModelConfig) -> "ModalSystem":
         """This system with the force and numerics fields of ``cfg``, reusing the modes.
