@@ -8,7 +8,7 @@ package_name = 'drillstring_vibration'
 setup(
     name=package_name,
     version='0.1.0',
-    packages=['drillstring_sim', 'drillstring_analysis', 'drillstring_analysis.data_chaos'],
+    packages=['drillstring_sim', 'drillstring_sim.torsion', 'drillstring_analysis', 'drillstring_analysis.data_chaos'],
     data_files=[
         ('share/ament_index/resource_index/packages', ['resource/' + package_name]),
         ('share/' + package_name, ['package.xml']),

@@ -1,0 +1,15 @@
+"""Torsional dynamics of a drill string: a plain library (no ROS import), in progress (issue 20).
+
+* :mod:`.bit_friction` -- the velocity-weakening bit-rock friction law of Navarro-Lopez &
+  Cortes (2007) with a Karnopp stick band, and its regularised (tanh) counterpart.
+* :mod:`.chain` -- a lumped torsional chain (rotary table, pipe, BHA, bit) with the NL&C
+  4-DOF reference parameters.
+* :mod:`.hybrid` -- event-driven integration of the stick/slip hybrid system (every
+  transition located), and its tangent flow with saltation matrices at each switch, usable
+  by :func:`drillstring_analysis.lyapunov_estimator.lyapunov_spectrum`.
+* :mod:`.stability` -- steady rotation, its Jacobian eigenvalues and the predicted onset of
+  stick-slip in drive torque.
+
+The lateral FE/modal model (``drillstring_sim.kernel`` and friends) does not use this package
+yet; coupling it in is the rest of issue 20.
+"""
