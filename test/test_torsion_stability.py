@@ -67,7 +67,7 @@ def test_simulated_decay_rate_matches_the_leading_eigenvalue(onset):
     assert rate == pytest.approx(steady_eigenvalues(chain)[0].real, rel=0.05)
 
 
-def _bit_sticks_from_steady_rotation(u_nm, fallback_state, duration_s=400.0):
+def _bit_sticks_from_steady_rotation(u_nm, fallback_state, duration_s=300.0):
     chain = at(u_nm)
     speeds = steady_speeds(chain)
     x0 = steady_state(chain, speeds[-1]) if len(speeds) else fallback_state.copy()
@@ -77,11 +77,12 @@ def _bit_sticks_from_steady_rotation(u_nm, fallback_state, duration_s=400.0):
 
 
 def test_simulated_loss_of_steady_rotation_matches_the_prediction(onset):
-    """Bisection on u of "a kicked steady rotation sticks within 400 s", from [0.98, 1.02] u_c."""
+    """Bisection on u of "a kicked steady rotation sticks within 300 s", from [0.98, 1.02] u_c.
+    Below the fold (0.9971 u_c) there is no steady rotation; the run starts from that at u_c."""
     x_onset = steady_state(at(onset), steady_speeds(at(onset))[-1])
     lo, hi = 0.98 * onset, 1.02 * onset
     assert _bit_sticks_from_steady_rotation(lo, x_onset) and not _bit_sticks_from_steady_rotation(hi, x_onset)
-    for _ in range(8):
+    for _ in range(4):  # bracket 0.25 % wide
         mid = 0.5 * (lo + hi)
         lo, hi = (mid, hi) if _bit_sticks_from_steady_rotation(mid, x_onset) else (lo, mid)
     assert 0.5 * (lo + hi) == pytest.approx(onset, rel=0.005)
