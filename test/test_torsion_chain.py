@@ -4,8 +4,9 @@ Reference: the open-loop stick-slip figure ("stick-slip vibration.jpg": u = 10 k
 W_ob = 97,347 N, from rest, 0-100 s) of the public re-implementation
 alwaysuu/active-control-for-drill-string-systems (code/drillstring.m, ode45 with a Karnopp
 band of 1e-6 rad/s).  Read off that figure over 60-100 s: period about 8.2 s, bit peak about
-6.7 rad/s, table between about 0.3 and 4.4 rad/s.  (Its legend swaps the labels: the green
-curve starting at 0 and oscillating without sticking is the table.)
+6.7 rad/s, table between about 0.3 and 4.4 rad/s.  (Its legend is shifted by one entry,
+main.m's labels for a plot with a reference line: the green curve, which never sticks, is the
+table; the blue one, which sticks at 0, is the bit.)
 """
 import numpy as np
 import pytest
