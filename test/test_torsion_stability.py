@@ -5,26 +5,24 @@ As the drive torque u falls the speed falls, the weakening steepens, and a compl
 slipping Jacobian crosses the imaginary axis (a Hopf point) at u_c = 9263.05 N m, 0.3 % above
 the fold u_fold = 9236.34 N m where steady rotation ceases to exist.  Simulation: the bit
 sticks from a perturbed steady rotation below u_c and not above it (bisected onset within
-0.5 %).  The stick-slip cycle is not born at u_c: it coexists with stable steady rotation from
+0.5 %); likewise in weight on bit at u = 10 kN m.  The stick-slip cycle is not born at u_c: it coexists with stable steady rotation from
 about 9.9 kN m (below, the open-loop drive stalls with the bit stuck) up to about 10.55 kN m
 (continuation upwards from the u = 10 kN m cycle) -- strongly subcritical, hysteretic.
 """
-import dataclasses
-
 import numpy as np
 import pytest
 
 from drillstring_sim.torsion.chain import STUCK, nlc_2007_chain
 from drillstring_sim.torsion.hybrid import integrate, simulate
-from drillstring_sim.torsion.stability import (stability_onset_torque, steady_eigenvalues, steady_speeds,
-                                               steady_state)
+from drillstring_sim.torsion.stability import (stability_onset, stability_onset_torque, steady_eigenvalues,
+                                               steady_speeds, steady_state, with_drive_torque, with_wob)
 
 CHAIN = nlc_2007_chain()
 BIT_KICK_RAD_S = 1e-3
 
 
 def at(u_nm):
-    return dataclasses.replace(CHAIN, drive_torque_nm=u_nm)
+    return with_drive_torque(CHAIN, u_nm)
 
 
 @pytest.fixture(scope="module")
@@ -67,8 +65,9 @@ def test_simulated_decay_rate_matches_the_leading_eigenvalue(onset):
     assert rate == pytest.approx(steady_eigenvalues(chain)[0].real, rel=0.05)
 
 
-def _bit_sticks_from_steady_rotation(u_nm, fallback_state, duration_s=300.0):
-    chain = at(u_nm)
+def _bit_sticks_from_steady_rotation(chain, fallback_state, duration_s=300.0):
+    """Whether a steady rotation of ``chain`` (or ``fallback_state`` where none exists), kicked
+    by 1e-3 rad/s at the bit, sticks within ``duration_s``."""
     speeds = steady_speeds(chain)
     x0 = steady_state(chain, speeds[-1]) if len(speeds) else fallback_state.copy()
     x0[chain.bit_index] += BIT_KICK_RAD_S
@@ -76,16 +75,36 @@ def _bit_sticks_from_steady_rotation(u_nm, fallback_state, duration_s=300.0):
     return any(s.after == STUCK for s in switches)
 
 
-def test_simulated_loss_of_steady_rotation_matches_the_prediction(onset):
-    """Bisection on u of "a kicked steady rotation sticks within 300 s", from [0.98, 1.02] u_c.
-    Below the fold (0.9971 u_c) there is no steady rotation; the run starts from that at u_c."""
-    x_onset = steady_state(at(onset), steady_speeds(at(onset))[-1])
-    lo, hi = 0.98 * onset, 1.02 * onset
-    assert _bit_sticks_from_steady_rotation(lo, x_onset) and not _bit_sticks_from_steady_rotation(hi, x_onset)
-    for _ in range(4):  # bracket 0.25 % wide
-        mid = 0.5 * (lo + hi)
-        lo, hi = (mid, hi) if _bit_sticks_from_steady_rotation(mid, x_onset) else (lo, mid)
-    assert 0.5 * (lo + hi) == pytest.approx(onset, rel=0.005)
+def _simulated_onset(vary, predicted, sticks_above):
+    """Bisection of "a kicked steady rotation sticks" over ``vary``'s parameter in
+    [0.98, 1.02] x ``predicted``, 4 halvings (a bracket 0.25 % wide); runs where no steady
+    rotation exists start from the one at ``predicted``."""
+    at_onset = vary(CHAIN, predicted)
+    x_onset = steady_state(at_onset, steady_speeds(at_onset)[-1])
+    low, high = 0.98 * predicted, 1.02 * predicted
+    unstable, stable = (high, low) if sticks_above else (low, high)
+    assert _bit_sticks_from_steady_rotation(vary(CHAIN, unstable), x_onset)
+    assert not _bit_sticks_from_steady_rotation(vary(CHAIN, stable), x_onset)
+    for _ in range(4):
+        mid = 0.5 * (stable + unstable)
+        if _bit_sticks_from_steady_rotation(vary(CHAIN, mid), x_onset):
+            unstable = mid
+        else:
+            stable = mid
+    return 0.5 * (stable + unstable)
+
+
+def test_simulated_loss_of_steady_rotation_matches_the_prediction_in_drive_torque(onset):
+    """Below the fold (0.9971 u_c) there is no steady rotation."""
+    assert _simulated_onset(with_drive_torque, onset, sticks_above=False) == pytest.approx(onset, rel=0.005)
+
+
+def test_simulated_loss_of_steady_rotation_matches_the_prediction_in_wob():
+    """At u = 10 kN m steady rotation loses stability as the weight on bit rises, at a Hopf point
+    W_c = 106.22 kN (fold 0.4 % higher)."""
+    wob_c = stability_onset(CHAIN, with_wob, 97_347.0, 106_400.0)
+    assert wob_c == pytest.approx(106_220.0, rel=5e-4)
+    assert _simulated_onset(with_wob, wob_c, sticks_above=True) == pytest.approx(wob_c, rel=0.005)
 
 
 @pytest.mark.slow
@@ -101,4 +120,4 @@ def test_stick_slip_branch_coexists_with_stable_steady_rotation():
     assert sticking[10_400.0] >= 10  # about 12 cycles of 8.3 s in 100 s
     assert sticking[10_700.0] == 0
     assert steady_eigenvalues(at(10_400.0))[0].real < 0.0
-    assert not _bit_sticks_from_steady_rotation(10_400.0, None, duration_s=200.0)
+    assert not _bit_sticks_from_steady_rotation(at(10_400.0), None, duration_s=200.0)

@@ -19,6 +19,7 @@ public re-implementation alwaysuu/active-control-for-drill-string-systems (code/
 from __future__ import annotations
 
 import math
+import numbers
 from dataclasses import dataclass
 
 import numpy as np
@@ -59,7 +60,7 @@ class BitFriction:
     def __post_init__(self) -> None:
         for name in ("wob_n", "bit_radius_m", "mu_cb", "mu_sb", "gamma_b", "v_f_rad_s", "stick_band_rad_s"):
             value = getattr(self, name)
-            if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
+            if isinstance(value, bool) or not isinstance(value, numbers.Real) or not math.isfinite(value):
                 raise ValueError(f"{name}: expected a finite number, got {value!r}")
         checks = (("wob_n", self.wob_n >= 0.0, "must be >= 0 N"),
                   ("bit_radius_m", self.bit_radius_m > 0.0, "must be > 0 m"),

@@ -17,7 +17,8 @@ from scipy.optimize import brentq
 
 from .chain import SLIP_FORWARD, TorsionalChain
 
-__all__ = ["steady_speeds", "steady_state", "steady_eigenvalues", "stability_onset_torque"]
+__all__ = ["steady_speeds", "steady_state", "steady_eigenvalues", "with_drive_torque", "with_wob",
+           "stability_onset", "stability_onset_torque"]
 
 
 def _torque_balance(chain: TorsionalChain, omega: float) -> float:
@@ -58,12 +59,28 @@ def steady_eigenvalues(chain: TorsionalChain) -> np.ndarray:
     return ev[np.argsort(-ev.real)]
 
 
-def stability_onset_torque(chain: TorsionalChain, u_low_nm: float, u_high_nm: float) -> float:
-    """Drive torque [N m] in ``[u_low, u_high]`` at which the fastest steady rotation loses
+def with_drive_torque(chain: TorsionalChain, u_nm: float) -> TorsionalChain:
+    """The chain with drive torque ``u_nm`` [N m]."""
+    return dataclasses.replace(chain, drive_torque_nm=u_nm)
+
+
+def with_wob(chain: TorsionalChain, wob_n: float) -> TorsionalChain:
+    """The chain with weight on bit ``wob_n`` [N]."""
+    return dataclasses.replace(chain, bit=dataclasses.replace(chain.bit, wob_n=wob_n))
+
+
+def stability_onset(chain: TorsionalChain, vary, low: float, high: float) -> float:
+    """Value in ``[low, high]`` of the parameter that ``vary(chain, value)`` sets (e.g.
+    :func:`with_drive_torque`, :func:`with_wob`) at which the fastest steady rotation loses
     stability (largest real part of :func:`steady_eigenvalues` crosses 0)."""
-    def growth(u: float) -> float:
-        ev = steady_eigenvalues(dataclasses.replace(chain, drive_torque_nm=u))
+    def growth(value: float) -> float:
+        ev = steady_eigenvalues(vary(chain, value))
         if not len(ev):
-            raise ValueError(f"drive_torque_nm: no steady rotation at {u} N m")
+            raise ValueError(f"no steady rotation at {value} (outside the branch)")
         return float(ev[0].real)
-    return brentq(growth, u_low_nm, u_high_nm, xtol=1e-6)
+    return brentq(growth, low, high, xtol=1e-9 * max(abs(low), abs(high)))
+
+
+def stability_onset_torque(chain: TorsionalChain, u_low_nm: float, u_high_nm: float) -> float:
+    """Drive torque [N m] in ``[u_low, u_high]`` at which steady rotation loses stability."""
+    return stability_onset(chain, with_drive_torque, u_low_nm, u_high_nm)
