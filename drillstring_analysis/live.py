@@ -32,7 +32,7 @@ layouts are those of the sim node's ``sensor_msgs/JointState`` messages:
 Every call returns a list of events, in the order they happened:
 
 * :class:`Restart` -- the estimator started again (``reason``: start, rpm, model, time_jump,
-  settings, integration_error) and reports ``settling`` until ``settle_until`` [s];
+  overload, settings, integration_error) and reports ``settling`` until ``settle_until`` [s];
 * :class:`LyapunovInterval` -- one per renormalisation interval: the running finite-time
   lambda_max [1/s] (published on ``/drillstring/max_lyapunov``), the flag and the regime;
 * :class:`FlagTransition` -- the live chaos flag changed (``/drillstring/chaotic``); the first
@@ -58,6 +58,13 @@ Behaviour
   than ``time_jump_s``) restarts the estimator: ``settling`` for ``settling_revolutions``,
   then lambda accumulates from there (:class:`StreamingLyapunov`, shadowing the received
   states, interval ``interval_revolutions`` of a revolution).
+* Samples missing from the stream: a step in time longer than :data:`GAP_SPACING_RATIO` times
+  the previous step (and no longer than ``time_jump_s``) means samples were lost on the way
+  (counted as ``modal_state.lost``, as many as the spacing says); samples the node sheds on
+  purpose when it cannot keep pace are counted by :meth:`AnalysisCore.shed` (``*.overload``).
+  Either way the estimate restarts at the next sample with reason ``overload``: lambda never
+  integrates across a gap. It is the same operating point, so the settling still ends when
+  it would have (the simulator's orbit went on meanwhile) and a forecast still due stays due.
 * Chaos flag with hysteresis (:class:`ChaosFlag`): once ``judge_after_intervals`` intervals
   have accumulated (the tangent vector's alignment transient: at 45 rpm the running lambda is
   still +0.06 1/s after 20 intervals, -0.36 after 50), lambda must stay above
@@ -142,6 +149,17 @@ MIN_SPECTRUM_SAMPLES = 64
 #: Intervals of lambda history the streaming estimator keeps (its convergence window is the
 #: last 20 % of it).
 HISTORY_CAPACITY = 1000
+#: A step in simulated time longer than this many times the previous step means samples were
+#: lost (the simulator samples on a uniform grid; 1.5 leaves room for rounding of the stamps
+#: and is exceeded by a single missing sample).
+GAP_SPACING_RATIO = 1.5
+#: Drop reasons of samples that never reached the core (the others were received and refused).
+GAP_REASONS = ("lost", "overload")
+#: Two steps in time this close (relative) are one uniform spacing (stamps are rounded to 1 ns).
+UNIFORM_REL_TOL = 1e-6
+#: Consecutive equal steps that make a stream uniform (an adaptive integrator's steps repeat
+#: at most twice or three times, when it splits one).
+UNIFORM_STEPS = 5
 #: Restart reasons that mean a new operating point (and so a forecast).
 FORECAST_REASONS = ("start", "rpm", "model")
 #: Text of a value that is not available yet (never "nan").
@@ -345,7 +363,7 @@ def parse_lateral_state(t: float, names: Sequence[str], position, velocity, effo
 @dataclass(frozen=True)
 class Restart:
     t: float                # s, sample at which the estimator restarted
-    reason: str             # start, rpm, model, time_jump, settings, integration_error
+    reason: str             # start, rpm, model, time_jump, overload, settings, integration_error
     rpm: float
     settle_until: float     # s, end of settling
 
@@ -698,6 +716,11 @@ class AnalysisCore:
         self._segment: _Segment | None = None
         self._pending_reason = "start"
         self._last_t: float | None = None
+        self._step: float | None = None            # s, step between the last two samples
+        self._uniform_steps = 0                    # consecutive steps equal to the one before
+        self._spacing: float | None = None         # s, the stream's uniform spacing, once seen
+        self._carried: _Segment | None = None      # the segment an overload gap interrupted
+        self._gap_events: list[Event] = []         # losses seen by _check_time, for the caller
         self._last_sample: ModalSample | None = None
         self._jump_candidate: float | None = None
         self._angle: float | None = None           # unwrapped spindle angle of the last sample
@@ -736,6 +759,16 @@ class AnalysisCore:
             return [self._drop("modal_state", err.reason, err.detail, t)]
         return self._accept_modal(sample)
 
+    def shed(self, source: str, count: int, detail: str) -> list[Event]:
+        """``count`` messages of ``source`` the node dropped on purpose to catch up (counted as
+        ``<source>.overload``); shed modal states restart the estimate at the next sample."""
+        if count <= 0:
+            return []
+        self.dropped[f"{source}.overload"] += count - 1
+        if source == "modal_state":
+            self._overload_gap()
+        return [self._drop(source, "overload", detail)]
+
     def reject(self, source: str, reason: str, detail: str) -> list[Event]:
         """Count a message that could not even be read (e.g. malformed bytes on ``source``)."""
         return [self._drop(source, reason, detail)]
@@ -765,7 +798,7 @@ class AnalysisCore:
         problem = self._check_time(sample.t)
         if problem is not None:
             return [problem]
-        events: list[Event] = []
+        events, self._gap_events = self._gap_events, []
         seg = self._segment
         if seg is None or not _same_speed(sample.spindle_speed, seg.speed):
             if seg is not None:
@@ -952,6 +985,8 @@ class AnalysisCore:
     # --- internals ------------------------------------------------------------------------
     def _drop(self, source: str, reason: str, detail: str, t=None) -> SampleDropped:
         self.dropped[f"{source}.{reason}"] += 1
+        if source == "modal_state" and reason not in GAP_REASONS:
+            self._step = self._spacing = None   # a sample was there: the next step is no loss
         t = float(t) if isinstance(t, (int, float)) and math.isfinite(t) else None
         return SampleDropped(source, reason, detail, t)
 
@@ -972,29 +1007,65 @@ class AnalysisCore:
                 self._jump_candidate = t      # a new time line if the next sample continues it
             return self._drop("modal_state", "out_of_order", f"t = {t!r} s after {last!r} s", t)
         if t - last > jump:
-            self._time_jump()
+            if self._pending_reason != "overload" or self._segment is not None:
+                self._time_jump()           # (after a shed backlog, the gap is that backlog)
+            return None
+        if self._spacing is not None and t - last > GAP_SPACING_RATIO * self._spacing:
+            self._lost_before(t)
+            return None
+        # A spacing is known once UNIFORM_STEPS steps of one segment agree: a stream on a uniform
+        # grid (the simulator's); an irregular one (integrator steps) is never checked for losses.
+        step = t - last if self._segment is not None else None
+        same = step is not None and self._step is not None and abs(step - self._step) <= UNIFORM_REL_TOL * step
+        self._uniform_steps = self._uniform_steps + 1 if same else 0
+        self._step = step
+        self._spacing = step if self._uniform_steps >= UNIFORM_STEPS - 1 else None
         return None
 
+    def _lost_before(self, t: float) -> None:
+        """Samples were lost before ``t``: counted (the spacing says how many), and the sample
+        at ``t`` opens a new segment; the event is returned with that sample's events."""
+        last = self._last_t
+        missing = max(1, round((t - last) / self._spacing) - 1)
+        self.dropped["modal_state.lost"] += missing - 1
+        self._gap_events.append(self._drop("modal_state", "lost", f"{missing} sample(s) missing between "
+                                           f"t = {last!r} s and {t!r} s", t))
+        self._overload_gap()
+
+    def _overload_gap(self) -> None:
+        """Samples are missing: the next sample starts a new segment at the same operating point."""
+        if self._segment is not None:
+            self._carried = self._segment
+        self._segment, self._pending_reason = None, "overload"
+        self._angle, self._spacing, self._step = None, None, None
+        self._phases.clear()
+
     def _time_jump(self) -> None:
-        self._segment, self._pending_reason = None, "time_jump"
+        self._segment, self._pending_reason, self._carried = None, "time_jump", None
         self._last_t, self._angle, self._last_lateral_t = None, None, None
+        self._spacing, self._step = None, None
         self._phases.clear()
 
     def _start_segment(self, s: ModalSample) -> Restart:
         settings = self.settings
         rpm = s.rpm
         period = 60.0 / rpm
-        flow = DrillstringTangentFlow(self._system, rpm)
-        estimator = StreamingLyapunov(flow, interval=settings.interval_revolutions * period, k=1,
-                                      settle_time=settings.settling_revolutions * period,
-                                      history_capacity=HISTORY_CAPACITY,
-                                      convergence_tol=settings.convergence_tol)
-        settle_until = s.t + settings.settling_revolutions * period
         reason, self._pending_reason = self._pending_reason, "rpm"
+        carried, self._carried = self._carried, None
+        if reason == "overload" and carried is not None and not _same_speed(carried.speed, s.spindle_speed):
+            reason = "rpm"      # the rpm changed while samples were missing: a new operating point
+        settle_until = s.t + settings.settling_revolutions * period
         # A new operating point is forecast; a time jump or new settings are the same point.
         forecast = self._forecasting() and reason in FORECAST_REASONS
-        self._segment = _Segment(rpm, s.spindle_speed, s.t, settle_until, estimator,
-                                 forecast_due=s.t + settings.rpm_steady_s if forecast else None)
+        forecast_due = s.t + settings.rpm_steady_s if forecast else None
+        if reason == "overload" and carried is not None:
+            # the same operating point: the simulator's orbit went on settling meanwhile
+            settle_until, forecast_due = max(s.t, carried.settle_until), carried.forecast_due
+        flow = DrillstringTangentFlow(self._system, rpm)
+        estimator = StreamingLyapunov(flow, interval=settings.interval_revolutions * period, k=1,
+                                      settle_time=settle_until - s.t, history_capacity=HISTORY_CAPACITY,
+                                      convergence_tol=settings.convergence_tol)
+        self._segment = _Segment(rpm, s.spindle_speed, s.t, settle_until, estimator, forecast_due=forecast_due)
         self.restarts[reason] += 1
         self.flag.restart()
         self._new_poincare_buffers()
