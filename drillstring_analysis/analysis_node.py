@@ -32,6 +32,7 @@ from __future__ import annotations
 
 import math
 import sys
+import time
 
 from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import PointStamped
@@ -70,9 +71,12 @@ class AnalysisNode(Node):
         self.specs = analysis_specs()
         p = ros_support.declare_parameters(self, self.specs.values())
         self.core = live.AnalysisCore(settings_from(p), forecaster=p["forecast_worker"])
-        self.max_lag_s = p["max_lag_s"]
+        self.max_lag_s, self.max_backlog_s = p["max_lag_s"], p["max_backlog_s"]
+        self.watchdog = live.StallWatchdog(p["stall_timeout_s"])
+        self.stall: live.Stall | None = None
         self.clock_t: float | None = None
-        latched, stream = ros_support.LATCHED_QOS, ros_support.RELIABLE_STREAM_QOS
+        self._catch_up = False      # a loss was seen: the reader's history overflowed, jump to the newest
+        latched = ros_support.LATCHED_QOS
         self.pub_chaotic = self.create_publisher(Bool, "/drillstring/chaotic", latched)
         self.pub_lyapunov = self.create_publisher(Float64, "/drillstring/max_lyapunov", STREAM_QOS)
         self.pub_forecast_chaotic = self.create_publisher(Bool, "/drillstring/forecast_chaotic", latched)
@@ -81,19 +85,17 @@ class AnalysisNode(Node):
         self.pub_diagnostics = self.create_publisher(DiagnosticArray, "/diagnostics", 10)
         self.source = p["source"]
         self.measured = None if self.source == "model" else self._wire_measured(p)
-        self.lateral_sub = None
+        self.modal_sub = self.lateral_sub = None
         # JointState streams arrive as CDR bytes, read with numpy (rclpy's conversion of a
         # 23-name message costs more than analysing the sample)
         self._decoders = {"modal_state": JointStateDecoder(), "lateral_state": JointStateDecoder()}
         if self.source != "measured":
             self.create_subscription(String, "/drillstring/model", self._on_model, latched)
-            ros_support.create_batched_subscription(self, JointState, "/drillstring/modal_state",
-                                                    self._on_modal, stream, raw=True)
-            self._follow_section_source()
+            self._subscribe_streams()
             self.create_timer(FORECAST_POLL_PERIOD_S, lambda: self._publish(self.core.poll()))
             self.get_logger().info(f"waiting for /drillstring/model; forecast worker: {p['forecast_worker']}")
         self.advice = self._wire_advice(p) if p["advice"] and self.source != "measured" else None
-        self.create_subscription(Clock, "/clock", self._on_clock, 10)
+        self.create_subscription(Clock, "/clock", self._on_clock, ros_support.NEWEST_ONLY_QOS)
         self.add_on_set_parameters_callback(self._validate)
         self.add_post_set_parameters_callback(self._apply)
         self.create_timer(p["diagnostics_period_s"], self._publish_diagnostics)
@@ -143,7 +145,21 @@ class AnalysisNode(Node):
         names = {q.name for q in params}
         if "max_lag_s" in names:
             self.max_lag_s = self.get_parameter("max_lag_s").value
+        if "max_backlog_s" in names:
+            self.max_backlog_s = self.get_parameter("max_backlog_s").value
+        if "stall_timeout_s" in names:
+            self.watchdog.timeout_s = self.get_parameter("stall_timeout_s").value
         self._publish(self.core.configure(self._settings_with([])))
+        self._follow_section_source()
+
+    def _subscribe_streams(self) -> None:
+        """(Re-)create the stream subscriptions (best effort: see ros_support.BEST_EFFORT_STREAM_QOS)."""
+        for sub in (self.modal_sub, self.lateral_sub):
+            if sub is not None:
+                self.destroy_subscription(sub)
+        self.modal_sub = self.lateral_sub = None
+        self.modal_sub = ros_support.create_batched_subscription(
+            self, JointState, "/drillstring/modal_state", self._on_modal, ros_support.BEST_EFFORT_STREAM_QOS, raw=True)
         self._follow_section_source()
 
     def _follow_section_source(self) -> None:
@@ -151,7 +167,7 @@ class AnalysisNode(Node):
         wanted = self.source != "measured" and self.core.settings.section_source == "lateral"
         if wanted and self.lateral_sub is None:
             self.lateral_sub = ros_support.create_batched_subscription(
-                self, JointState, "/drillstring/lateral_state", self._on_lateral, ros_support.RELIABLE_STREAM_QOS,
+                self, JointState, "/drillstring/lateral_state", self._on_lateral, ros_support.BEST_EFFORT_STREAM_QOS,
                 raw=True)
         elif not wanted and self.lateral_sub is not None:
             self.destroy_subscription(self.lateral_sub)
@@ -173,12 +189,39 @@ class AnalysisNode(Node):
             return None
 
     def _on_modal(self, data: bytes) -> None:
+        if self._catch_up or self._behind_s() > self.max_backlog_s:
+            data = self._shed_backlog(data)
         msg = self._decode("modal_state", data)
         if msg is not None:
             t = live.stamp_seconds(msg.sec, msg.nanosec)
             self._publish(self.core.feed_modal_state(t, msg.name, msg.position, msg.velocity))
 
+    def _behind_s(self) -> float:
+        """How far the analysed samples are behind /clock [s simulated] (0 before both are known)."""
+        analysed = self.core.analysed_time
+        return 0.0 if self.clock_t is None or analysed is None else self.clock_t - analysed
+
+    def _shed_backlog(self, data: bytes) -> bytes:
+        """Load shedding: every modal and lateral state waiting is taken and dropped but the
+        newest modal state, which is returned (the estimate restarts there, reason overload)."""
+        behind, self._catch_up = self._behind_s(), False
+        count, newest = ros_support.take_all_waiting(self.modal_sub)
+        if newest is None:
+            return data                 # nothing newer waits: the lag is elsewhere
+        detail = f"{behind:.1f} s behind the simulation: skipped to the newest sample"
+        events = self.core.shed("modal_state", count, detail)
+        if self.lateral_sub is not None:
+            events += self.core.shed("lateral_state", ros_support.take_all_waiting(self.lateral_sub)[0], detail)
+        self._publish(events)
+        return newest
+
     def _on_lateral(self, data: bytes) -> None:
+        if self._behind_s() > self.max_lag_s + 0.5 * self.max_backlog_s:
+            # thinning first: the section's stream is shed before the estimate's
+            count = 1 + ros_support.take_all_waiting(self.lateral_sub)[0]
+            self._publish(self.core.shed("lateral_state", count, f"{self._behind_s():.1f} s behind the "
+                                         "simulation: the Poincare section's samples are shed first"))
+            return
         msg = self._decode("lateral_state", data)
         if msg is not None:
             t = live.stamp_seconds(msg.sec, msg.nanosec)
@@ -251,6 +294,7 @@ class AnalysisNode(Node):
                 log.info(f"t = {e.t:.2f} s, {e.rpm:.2f} rpm: estimate restarted ({e.reason}), "
                          f"settling until t = {e.settle_until:.1f} s")
             elif isinstance(e, live.SampleDropped):
+                self._catch_up = self._catch_up or (e.source == "modal_state" and e.reason == "lost")
                 log.warning(f"skipped {e.source} message ({e.reason}: {e.detail}); "
                             f"{sum(self.core.dropped.values())} skipped so far",
                             throttle_duration_sec=DROP_LOG_PERIOD_S)
@@ -260,6 +304,8 @@ class AnalysisNode(Node):
         lag = None if self.clock_t is None or analysed is None else max(0.0, self.clock_t - analysed)
         snap = self.core.diagnostics(lag_s=lag, max_lag_s=self.max_lag_s)
         level, message, values = snap.level, snap.message, dict(snap.values, source="model")
+        if self.source != "measured":
+            level, message, values = self._watch(level, message, values)
         if self.source == "measured":
             level, message, values = self.measured.diagnostics()
         elif self.source == "both":
@@ -268,6 +314,25 @@ class AnalysisNode(Node):
             values = dict(values, safe_rpm_bands=self.advice.text())
         status = ros_support.diagnostic_status(NODE_NAME, TASK, level, message, values)
         self.pub_diagnostics.publish(ros_support.diagnostic_array(self.get_clock().now().to_msg(), status))
+
+
+    def _watch(self, level, message: str, values: dict):
+        """The watchdog: during a stall the status is ERROR with the reason, and the node tries
+        to recover by re-creating its subscriptions (then every stall_timeout_s while it lasts)."""
+        now = time.monotonic()
+        stall = self.watchdog.check(self.core.analysed_time, self.clock_t, now)
+        if stall is None:
+            if self.stall is not None:
+                self.get_logger().info(f"analysing again after {self.stall.text()}")
+        else:
+            if self.stall is None:
+                self.get_logger().error(stall.text())
+            if self.watchdog.recovery_due(now):
+                self.get_logger().warning("re-creating the stream subscriptions")
+                self._subscribe_streams()
+            level, message = live.ERROR, f"{stall.text()}; {message}"
+        self.stall = stall
+        return level, message, dict(values, stalled=stall is not None, stall_recoveries=self.watchdog.recoveries)
 
 
 def main(args=None) -> int:

@@ -69,6 +69,12 @@ NODE_SPECS = (
                   read_only=True, read_only_reason="the timer is created at start"),
     ParameterSpec("max_lag_s", 1.0, "lag behind the simulation (last /clock minus last analysed "
                   "sample) reported as falling behind", "s", 0.0, 1.0e6),
+    ParameterSpec("max_backlog_s", 30.0, "simulated time the analysis may fall behind /clock: beyond "
+                  "it the waiting samples are shed (counted as overload) and the estimate restarts "
+                  "at the newest one", "s", 0.1, 1.0e5),
+    ParameterSpec("stall_timeout_s", 5.0, "wall time without an analysed sample, while /clock "
+                  "advances, after which /diagnostics goes ERROR and the node re-creates its "
+                  "subscriptions", "s", 0.5, 3600.0),
 )
 
 

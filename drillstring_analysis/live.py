@@ -664,6 +664,53 @@ def stop_process(process, requests, results, grace_s: float, timeout_s: float, k
         q.close()
 
 
+# --- the watchdog -----------------------------------------------------------------------------
+
+@dataclass(frozen=True)
+class Stall:
+    """No sample analysed for ``idle_s`` [s wall] while the simulated clock advanced ``advanced_s`` [s]."""
+
+    idle_s: float
+    advanced_s: float
+
+    def text(self) -> str:
+        return (f"no samples analysed for {self.idle_s:.1f} s while the simulator advanced "
+                f"{self.advanced_s:.1f} s")
+
+
+class StallWatchdog:
+    """Whether the analysis stands still while the simulation goes on: :meth:`check` with the
+    analysed time and the clock [s simulated] and a wall time [s] gives a :class:`Stall` once
+    ``timeout_s`` of wall time passed without a newly analysed sample while the clock advanced
+    (a paused or stopped simulator is no stall). :meth:`recovery_due` says when to try to
+    recover: at the stall, then every ``timeout_s`` while it lasts."""
+
+    def __init__(self, timeout_s: float):
+        self.timeout_s = float(timeout_s)
+        self.recoveries = 0
+        self._analysed: float | None = None
+        self._since: float | None = None        # s wall, when the analysed time last moved
+        self._clock_then: float | None = None   # s simulated, the clock at that moment
+        self._recovered_at: float | None = None
+
+    def check(self, analysed_t: float | None, clock_t: float | None, now: float) -> Stall | None:
+        if self._since is None or analysed_t != self._analysed:
+            self._analysed, self._since, self._clock_then, self._recovered_at = analysed_t, now, clock_t, None
+            return None
+        if self._clock_then is None:
+            self._clock_then = clock_t
+        idle = now - self._since
+        advanced = 0.0 if clock_t is None or self._clock_then is None else clock_t - self._clock_then
+        return Stall(idle, advanced) if idle >= self.timeout_s and advanced > 0.0 else None
+
+    def recovery_due(self, now: float) -> bool:
+        """True (and counted) when a recovery should be tried now; call it only during a stall."""
+        if self._recovered_at is not None and now - self._recovered_at < self.timeout_s:
+            return False
+        self._recovered_at, self.recoveries = now, self.recoveries + 1
+        return True
+
+
 # --- the core ---------------------------------------------------------------------------------
 
 @dataclass
@@ -683,6 +730,8 @@ class _Segment:
     stderr: float = math.nan                           # 1/s
     ci_at: int = 0                                     # intervals done at its evaluation
     last_fed: float = -math.inf                        # s, time of the last sample the estimator took
+    settle_from: float | None = None                   # s, where the settling began (an overload
+                                                       # restart keeps it); None: t_start
 
     def refresh_interval(self) -> tuple[float, float]:
         """Evaluate lambda's interval now (once per interval count at most)."""
@@ -942,7 +991,8 @@ class AnalysisCore:
         lam = self.max_lyapunov
         message = regime
         if regime == "settling" and seg is not None and self._last_t is not None:
-            message = f"settling: {self._last_t - seg.t_start:.1f} of {seg.settle_until - seg.t_start:.1f} s"
+            since = seg.t_start if seg.settle_from is None else seg.settle_from
+            message = f"settling: {self._last_t - since:.1f} of {seg.settle_until - since:.1f} s"
         elif regime == "waiting":
             message = "waiting for the model and modal states"
         elif lam is not None:
@@ -1066,6 +1116,8 @@ class AnalysisCore:
                                       settle_time=settle_until - s.t, history_capacity=HISTORY_CAPACITY,
                                       convergence_tol=settings.convergence_tol)
         self._segment = _Segment(rpm, s.spindle_speed, s.t, settle_until, estimator, forecast_due=forecast_due)
+        if reason == "overload" and carried is not None:
+            self._segment.settle_from = carried.t_start if carried.settle_from is None else carried.settle_from
         self.restarts[reason] += 1
         self.flag.restart()
         self._new_poincare_buffers()

@@ -60,6 +60,19 @@ LATCHED_QOS = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
 #: block the publisher instead, stalling the simulator behind its slowest reader.
 RELIABLE_STREAM_QOS = QoSProfile(depth=10000, reliability=ReliabilityPolicy.RELIABLE,
                                  durability=DurabilityPolicy.VOLATILE)
+#: What the analysis subscribes the streams with: best effort, the newest 10,000 samples (50 s
+#: at 200 samples/s). A reliable reader in the writer's own process (Fast DDS 2.14 intra-process
+#: delivery, every node of ``bringup``) whose history filled stopped receiving for good:
+#: ``bench/stall_repro.py`` (README, "Networking / DDS"). A best-effort reader cannot be stalled
+#: by the protocol and costs the writer nothing (no acknowledgements, no retransmissions, no
+#: sample held for it); what it cannot carry the middleware overwrites (the oldest first) and
+#: the analysis sheds on purpose before that (``max_backlog_s``), both counted.
+BEST_EFFORT_STREAM_QOS = QoSProfile(depth=10000, reliability=ReliabilityPolicy.BEST_EFFORT,
+                                    durability=DurabilityPolicy.VOLATILE)
+#: /clock for a reader that only needs the newest time (best effort: never stalls, costs the
+#: simulator nothing).
+NEWEST_ONLY_QOS = QoSProfile(depth=1, reliability=ReliabilityPolicy.BEST_EFFORT,
+                             durability=DurabilityPolicy.VOLATILE)
 
 OK, WARN, ERROR = DiagnosticStatus.OK, DiagnosticStatus.WARN, DiagnosticStatus.ERROR
 
@@ -228,17 +241,35 @@ def create_batched_subscription(node: Node, msg_type, topic: str, callback: Call
     def on_message(msg) -> None:
         callback(msg)
         for _ in range(max_batch - 1):
-            try:
-                with sub.handle:
-                    taken = sub.handle.take_message(sub.msg_type, sub.raw)
-            except InvalidHandle:       # destroyed meanwhile (shutdown)
-                return
+            taken = take_waiting(sub)
             if taken is None:
                 return
-            callback(taken[0])
+            callback(taken)
 
     sub = node.create_subscription(msg_type, topic, on_message, qos, raw=raw)
     return sub
+
+
+def take_waiting(sub):
+    """The oldest message waiting on ``sub`` (taken from the middleware, outside the executor),
+    or None when there is none or the subscription was destroyed meanwhile (shutdown)."""
+    try:
+        with sub.handle:
+            taken = sub.handle.take_message(sub.msg_type, sub.raw)
+    except InvalidHandle:
+        return None
+    return None if taken is None else taken[0]
+
+
+def take_all_waiting(sub, limit: int = 1_000_000) -> tuple[int, Any]:
+    """Take every message waiting on ``sub`` (at most ``limit``): (how many, the newest or None)."""
+    count, newest = 0, None
+    while count < limit:
+        taken = take_waiting(sub)
+        if taken is None:
+            break
+        count, newest = count + 1, taken
+    return count, newest
 
 
 # --------------------------------------------------------------------------- main()
