@@ -2,7 +2,7 @@
 
 * :func:`write_udp_only_profile`: a Fast DDS profile with one UDPv4 transport on 127.0.0.1,
   the default socket buffers and no shared memory (what two machines on a rig network use).
-* :class:`LiveMonitor`: a node in its own context recording ``/diagnostics`` (both nodes),
+* :class:`LiveMonitor`: a :class:`ros_helpers.Probe` recording ``/diagnostics`` (both nodes),
   ``/drillstring/max_lyapunov`` and ``/drillstring/forecast_lyapunov`` with their wall
   times, and setting parameters with ``AsyncParameterClient`` (``ros2 param set``).
 * :func:`run_live`: start an executable (``bringup`` or the nodes), apply a schedule of
@@ -16,20 +16,17 @@ import signal
 import subprocess
 import sys
 import tempfile
-import threading
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Sequence
 
-import rclpy
 from diagnostic_msgs.msg import DiagnosticArray
-from rclpy.executors import SingleThreadedExecutor
 from rclpy.parameter import Parameter
-from rclpy.parameter_client import AsyncParameterClient
 from std_msgs.msg import Float64
 
 from drillstring_sim.ros_support import LATCHED_QOS
+from ros_helpers import Probe
 
 REPO = Path(__file__).resolve().parent.parent
 ANALYSIS_STATUS = "drillstring_analysis: lateral vibration"
@@ -100,32 +97,16 @@ def number(values: dict | None, key: str) -> float:
         return math.nan
 
 
-class LiveMonitor:
+class LiveMonitor(Probe):
     """What an operator sees of the live system, recorded with monotonic wall times [s]."""
 
     def __init__(self, name: str = "live_monitor"):
-        self.context = rclpy.context.Context()
-        rclpy.init(context=self.context, args=[])
-        self.node = rclpy.create_node(name, context=self.context)
+        super().__init__(name)
         self.analysis: list[tuple[float, dict]] = []
         self.sim: list[tuple[float, dict]] = []
-        self.lyapunov: list[tuple[float, float]] = []
-        self.forecasts: list[tuple[float, float]] = []
+        self.lyapunov = self.collect("/drillstring/max_lyapunov", Float64, 100, stamped=True)
+        self.forecasts = self.collect("/drillstring/forecast_lyapunov", Float64, LATCHED_QOS, stamped=True)
         self.node.create_subscription(DiagnosticArray, "/diagnostics", self._on_diagnostics, 50)
-        self.node.create_subscription(Float64, "/drillstring/max_lyapunov",
-                                      lambda m: self.lyapunov.append((time.monotonic(), m.data)), 100)
-        self.node.create_subscription(Float64, "/drillstring/forecast_lyapunov",
-                                      lambda m: self.forecasts.append((time.monotonic(), m.data)), LATCHED_QOS)
-        self.executor = SingleThreadedExecutor(context=self.context)
-        self.executor.add_node(self.node)
-        self.thread = threading.Thread(target=self._spin, daemon=True)
-        self.thread.start()
-
-    def _spin(self) -> None:
-        try:
-            self.executor.spin()
-        except Exception:  # noqa: BLE001  (the context shut down under the spin)
-            pass
 
     def _on_diagnostics(self, msg: DiagnosticArray) -> None:
         now = time.monotonic()
@@ -134,26 +115,13 @@ class LiveMonitor:
             if values is not None:
                 log.append((now, values))
 
-    def set_parameters(self, node_name: str, values: dict, timeout_s: float = 20.0) -> bool:
-        """``ros2 param set`` through rclpy; True when every value was accepted."""
-        client = AsyncParameterClient(self.node, node_name)
-        if not client.wait_for_services(timeout_sec=timeout_s):
+    def try_set(self, node_name: str, values: dict) -> bool:
+        """``ros2 param set`` of ``values``; True when every one was accepted."""
+        try:
+            results = self.set_parameters(node_name, [Parameter(k, value=v) for k, v in values.items()], 20.0)
+        except AssertionError:          # the node's services not found or no answer
             return False
-        future = client.set_parameters([Parameter(k, value=v) for k, v in values.items()])
-        deadline = time.monotonic() + timeout_s
-        while not future.done() and time.monotonic() < deadline:
-            time.sleep(0.05)
-        return future.done() and all(r.successful for r in future.result().results)
-
-    def analysed_times(self) -> list[tuple[float, float]]:
-        """(wall time, analysed_time_s) of every analysis status that had one."""
-        rows = [(w, number(v, "analysed_time_s")) for w, v in list(self.analysis)]
-        return [(w, t) for w, t in rows if math.isfinite(t)]
-
-    def close(self) -> None:
-        self.executor.shutdown(timeout_sec=1.0)
-        self.node.destroy_node()
-        rclpy.try_shutdown(context=self.context)
+        return all(r.successful for r in results)
 
 
 @dataclass
@@ -204,11 +172,11 @@ def run_live(argv: Sequence[str], seconds: float, schedule: Sequence[tuple[float
         while time.monotonic() - t0 < seconds and proc.poll() is None:
             if pending and time.monotonic() - t0 >= pending[0][0]:
                 at, node, values = pending.pop(0)
-                run.changes.append((time.monotonic() - t0, values, monitor.set_parameters(node, values)))
+                run.changes.append((time.monotonic() - t0, values, monitor.try_set(node, values)))
             time.sleep(0.1)
         for src, dst in ((monitor.analysis, run.analysis), (monitor.sim, run.sim),
                          (monitor.lyapunov, run.lyapunov), (monitor.forecasts, run.forecasts)):
-            dst.extend((w - t0, v) for w, v in list(src))
+            dst.extend((w - t0, v if isinstance(v, dict) else getattr(v, "data", v)) for w, v in list(src))
     finally:
         monitor.close()
         if proc.poll() is None:
