@@ -17,6 +17,11 @@ node alone keeps pace, and the two nodes under load over DDS.
    the analysis node's drop counters), CPU per node, latency from the probe's reception of
    the state that closes a lambda interval to its reception of that lambda (p50/p99).
 4. ``rates``: the same at other sample rates, 20 s each, for the highest rate with bounded lag.
+5. ``reproduce``: issue 17's two runs (bringup, rpm 45 -> 55, factor 20 under the project's
+   profile and factor 10 under a UDP-only one, 90 s each): analysed time, lag, shed and lost
+   samples every 5 s. ``capacity``: bringup with and without the recorder and the separate
+   processes, under both profiles, at factors 10, 20, 50 (30 s each). ``recovery``: factor 50
+   for 25 s, then 1: how soon the lag is back under 1 s.
 
 The machine is shared (2 cores, other jobs running): figures vary run to run; the ratios in
 (1) are the robust part.
@@ -401,9 +406,119 @@ def rates(factor: float = 5.0) -> None:
     print(f"  highest modal-state rate with bounded lag: {best} messages/s")
 
 
+# --------------------------------------------------------------------------- 5. the live system under load
+def live_argv(kind: str, factor: float, extra: tuple[str, ...] = ()) -> tuple[list[str], list[list[str]]]:
+    """(main command, other commands) of ``kind``: "bringup" (recorder on, to a temporary
+    file), "bringup-norec" or "nodes" (sim_node and analysis_node as separate processes)."""
+    import live_monitor
+    sim = ("rpm:=55.0", f"real_time_factor:={factor}")
+    if kind == "nodes":
+        return (live_monitor.bringup_command(*extra, module="drillstring_analysis.analysis_node"),
+                [live_monitor.bringup_command(*sim, module="drillstring_sim.sim_node")])
+    output = tempfile.NamedTemporaryFile(prefix="bench-", suffix=".mcap", delete=False).name
+    record = ("record:=true", f"output:={output}") if kind == "bringup" else ("record:=false",)
+    return live_monitor.bringup_command(*sim, *record, *extra), []
+
+
+def profile_env(profile: str) -> dict:
+    import live_monitor
+    if profile == "project":
+        return live_monitor.environment()
+    return live_monitor.environment(live_monitor.write_udp_only_profile(tempfile.mkdtemp(prefix="bench-dds-")))
+
+
+def run_row(run, w: float, values: dict) -> str:
+    from live_monitor import number
+    return (f"  {w:6.1f} s  analysed {number(values, 'analysed_time_s'):8.1f} s  lag {number(values, 'lag_s'):6.1f} s  "
+            f"shed {values.get('dropped_modal_state.overload', '0'):>6s}  lost {values.get('dropped_modal_state.lost', '0'):>5s}"
+            f"  {values.get('_message', '')[:60]}")
+
+
+def summary(run) -> dict:
+    """The figures of a run: lags, drops, lambdas, the longest standstill of the analysed time."""
+    from live_monitor import number
+    half = [v for w, v in run.analysis if w >= run.analysis[-1][0] / 2] if run.analysis else []
+    lags = [number(v, "lag_s") for v in half]
+    first = half[0] if half else {}
+    last = run.analysis[-1][1] if run.analysis else {}
+    shed = lambda v: number(v, "dropped_modal_state.overload") if "dropped_modal_state.overload" in v else 0.0  # noqa: E731
+    lost = lambda v: number(v, "dropped_modal_state.lost") if "dropped_modal_state.lost" in v else 0.0  # noqa: E731
+    sim = run.sim[-1][1] if run.sim else {}
+    return {"max_lag_2nd_half": max([x for x in lags if math.isfinite(x)], default=math.nan),
+            "last_lag": number(last, "lag_s"), "shed_2nd_half": shed(last) - shed(first), "shed": shed(last),
+            "lost": lost(last), "lambdas": len(run.lyapunov), "standstill": run.longest_standstill(),
+            "achieved": number(sim, "achieved_factor"), "regime": last.get("regime", "?"),
+            "exit": run.exit_s, "returncode": run.returncode}
+
+
+def capacity(seconds: float = 30.0, factors=(10.0, 20.0, 50.0)) -> None:
+    """Each configuration and profile at each factor (55 rpm, 20 settling revolutions): the lag,
+    the shed and lost modal states, the lambdas received; "keeps up" = nothing shed in the
+    second half and a lag under 5 s there."""
+    import live_monitor
+    print(f"\n[capacity] 200 samples/s, rpm 55, settling 20 rev, {seconds:g} s per point")
+    print(f"  {'configuration':22s} {'profile':8s} {'factor':>6s} {'achieved':>8s} {'lag max':>8s} "
+          f"{'shed':>7s} {'lost':>6s} {'lambdas':>7s} {'standstill':>10s}  verdict")
+    for kind in ("bringup", "bringup-norec", "nodes"):
+        for profile in ("project", "udp"):
+            for factor in factors:
+                argv, also = live_argv(kind, factor, ("settling_revolutions:=20.0",))
+                run = live_monitor.run_live(argv, seconds, env=profile_env(profile), also=also)
+                f = summary(run)
+                keeps_up = f["shed_2nd_half"] == 0 and f["max_lag_2nd_half"] < 5.0
+                print(f"  {kind:22s} {profile:8s} {factor:6g} {f['achieved']:8.2f} {f['max_lag_2nd_half']:8.1f} "
+                      f"{f['shed']:7.0f} {f['lost']:6.0f} {f['lambdas']:7d} {f['standstill']:9.1f}s  "
+                      f"{'keeps up' if keeps_up else 'sheds'}", flush=True)
+
+
+def reproduce(seconds: float = 90.0) -> None:
+    """The issue's two runs: bringup defaults (recorder on), rpm 45, real_time_factor 20, rpm
+    55 after 10 s, the project's profile; the same at factor 10 under a UDP-only profile."""
+    import live_monitor
+    for profile, factor in (("project", 20.0), ("udp", 10.0)):
+        argv = live_monitor.bringup_command("rpm:=45.0", f"real_time_factor:={factor}", "output:=" +
+                                            tempfile.NamedTemporaryFile(suffix=".mcap", delete=False).name)
+        run = live_monitor.run_live(argv, seconds, [(10.0, "drillstring_sim", {"rpm": 55.0})], env=profile_env(profile))
+        print(f"\n[reproduce] bringup, {profile} profile, factor {factor:g}, rpm 45 -> 55 at 10 s, {seconds:g} s")
+        shown = -math.inf
+        for w, v in run.analysis:
+            if w - shown >= 5.0:
+                print(run_row(run, w, v))
+                shown = w
+        f = summary(run)
+        forecasts = ", ".join(f"{lam:+.3f} at {w:.0f} s" for w, lam in run.forecasts)
+        recorded = [(w, live_monitor.number(v, "messages")) for w, v in run.recorder]
+        published = live_monitor.number(run.sim[-1][1], "samples_published") if run.sim else math.nan
+        if recorded:
+            print(f"  recorder: {recorded[-1][1]:.0f} messages written by {recorded[-1][0]:.0f} s "
+                  f"(the sim published {published:.0f} samples x 2 streams)")
+        print(f"  longest standstill of the analysed time {f['standstill']:.1f} s; modal states shed "
+              f"{f['shed']:.0f}, lost {f['lost']:.0f}; {f['lambdas']} lambdas; forecasts {forecasts}; "
+              f"SIGINT -> exit {f['returncode']} in {f['exit']:.2f} s", flush=True)
+
+
+def recovery(factor: float = 50.0, overload_s: float = 25.0, after_s: float = 20.0) -> None:
+    """bringup (recorder on) at ``factor`` (shedding), then real_time_factor 1: seconds from the
+    change to the first status with the lag under max_lag_s and nothing shed since."""
+    import live_monitor
+    from live_monitor import number
+    argv, _ = live_argv("bringup", factor, ("settling_revolutions:=20.0",))
+    run = live_monitor.run_live(argv, overload_s + after_s, [(overload_s, "drillstring_sim", {"real_time_factor": 1.0})],
+                                env=profile_env("project"))
+    changed = run.changes[0][0] if run.changes else math.nan
+    shed_at_change = max((number(v, "dropped_modal_state.overload") for w, v in run.analysis
+                          if w <= changed and "dropped_modal_state.overload" in v), default=0.0)
+    recovered = [w - changed for w, v in run.analysis if w > changed and number(v, "lag_s") <= 1.0]
+    print(f"\n[recovery] bringup at factor {factor:g} for {overload_s:g} s, then factor 1 (at {changed:.1f} s)")
+    for w, v in run.analysis[::3]:
+        print(run_row(run, w, v))
+    print(f"  shed before the change {shed_at_change:.0f}; lag under 1 s {recovered[0] if recovered else math.nan:.1f} s "
+          f"after the change", flush=True)
+
+
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--only", choices=("breakdown", "pace", "load", "rates"))
+    parser.add_argument("--only", choices=("breakdown", "pace", "load", "rates", "capacity", "reproduce", "recovery"))
     parser.add_argument("--seconds", type=float, default=60.0)
     args = parser.parse_args()
     print(f"bench/nodes.py: ROS_DOMAIN_ID={os.environ.get('ROS_DOMAIN_ID')}, "
@@ -416,6 +531,12 @@ def main() -> int:
         report_load(load(1000.0, 5.0, args.seconds))
     if args.only in (None, "rates"):
         rates()
+    if args.only in (None, "reproduce"):
+        reproduce()
+    if args.only in (None, "capacity"):
+        capacity()
+    if args.only in (None, "recovery"):
+        recovery()
     return 0
 
 

@@ -9,7 +9,7 @@ nothing received while the publisher still publishes.
 
     python bench/stall_repro.py --processes 1 --seconds 60
     python bench/stall_repro.py --processes 2 --profile udp --take plain --qos reliable
-    python bench/stall_repro.py --qos newest      # the QoS the fix chose (best effort, depth 100)
+    python bench/stall_repro.py --qos newest      # the analysis's QoS since (best effort, depth 10,000)
 
 ``--profile project`` keeps the caller's Fast DDS profile (tools/env.sh); ``udp`` writes a
 UDP-only loopback profile (default socket buffers, no shared memory) to a temporary file.

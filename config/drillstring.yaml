@@ -75,6 +75,8 @@ drillstring_analysis:
     forecast_worker: process  # where the forecast runs: a worker process (the kernels hold the GIL), a thread, or none, read-only
     diagnostics_period_s: 1.0  # period of /diagnostics [s], read-only
     max_lag_s: 1.0  # lag behind the simulation (last /clock minus last analysed sample) reported as falling behind [s]
+    max_backlog_s: 30.0  # simulated time the analysis may fall behind /clock: beyond it the waiting samples are shed (counted as overload) and the estimate restarts at the newest one [s]
+    stall_timeout_s: 5.0  # wall time without an analysed sample, while /clock advances, after which /diagnostics goes ERROR and the node re-creates its subscriptions [s]
     source: model  # what the verdict comes from: the model's tangent-space lambda, a measured signal (data path), or both with their agreement in /diagnostics, read-only
     measured_topic: /drillstring/lateral_state  # topic of the measured signal, read-only
     measured_type: sensor_msgs/JointState  # message type of measured_topic, read-only

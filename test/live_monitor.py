@@ -31,6 +31,7 @@ from ros_helpers import Probe
 REPO = Path(__file__).resolve().parent.parent
 ANALYSIS_STATUS = "drillstring_analysis: lateral vibration"
 SIM_STATUS = "drillstring_sim: simulation"
+RECORDER_STATUS = "drillstring_recorder: recording"
 
 UDP_ONLY_PROFILE = """<?xml version="1.0" encoding="UTF-8" ?>
 <!-- UDPv4 on 127.0.0.1 only, default socket buffers, no shared memory (written by the test) -->
@@ -104,13 +105,14 @@ class LiveMonitor(Probe):
         super().__init__(name)
         self.analysis: list[tuple[float, dict]] = []
         self.sim: list[tuple[float, dict]] = []
+        self.recorder: list[tuple[float, dict]] = []
         self.lyapunov = self.collect("/drillstring/max_lyapunov", Float64, 100, stamped=True)
         self.forecasts = self.collect("/drillstring/forecast_lyapunov", Float64, LATCHED_QOS, stamped=True)
         self.node.create_subscription(DiagnosticArray, "/diagnostics", self._on_diagnostics, 50)
 
     def _on_diagnostics(self, msg: DiagnosticArray) -> None:
         now = time.monotonic()
-        for name, log in ((ANALYSIS_STATUS, self.analysis), (SIM_STATUS, self.sim)):
+        for name, log in ((ANALYSIS_STATUS, self.analysis), (SIM_STATUS, self.sim), (RECORDER_STATUS, self.recorder)):
             values = status_values(msg, name)
             if values is not None:
                 log.append((now, values))
@@ -128,6 +130,7 @@ class LiveMonitor(Probe):
 class LiveRun:
     analysis: list = field(default_factory=list)     # (wall s from start, values)
     sim: list = field(default_factory=list)
+    recorder: list = field(default_factory=list)
     lyapunov: list = field(default_factory=list)     # (wall s from start, lambda)
     forecasts: list = field(default_factory=list)
     changes: list = field(default_factory=list)      # (wall s, {name: value}, accepted)
@@ -154,13 +157,15 @@ class LiveRun:
 
 
 def run_live(argv: Sequence[str], seconds: float, schedule: Sequence[tuple[float, str, dict]] = (),
-             env: dict | None = None, start_timeout_s: float = 60.0) -> LiveRun:
-    """Start ``argv`` (a python -m command line), wait for the analysis's first status (at most
-    ``start_timeout_s``), then watch for ``seconds`` applying ``schedule`` ((wall s after that
-    first status, node name, {parameter: value})), and end it with SIGINT."""
+             env: dict | None = None, start_timeout_s: float = 60.0, also: Sequence[Sequence[str]] = ()) -> LiveRun:
+    """Start ``argv`` (a python -m command line; and each of ``also``, ended after it), wait for
+    the analysis's first status (at most ``start_timeout_s``), then watch for ``seconds``
+    applying ``schedule`` ((wall s after that first status, node name, {parameter: value})),
+    and end it with SIGINT (the exit time is that of ``argv``)."""
     log = tempfile.NamedTemporaryFile(prefix="live-run-", suffix=".log", delete=False)
-    proc = subprocess.Popen(list(argv), stdout=log, stderr=subprocess.STDOUT, cwd=REPO,
-                            env=env if env is not None else dict(os.environ))
+    env = env if env is not None else dict(os.environ)
+    proc = subprocess.Popen(list(argv), stdout=log, stderr=subprocess.STDOUT, cwd=REPO, env=env)
+    others = [subprocess.Popen(list(a), stdout=log, stderr=subprocess.STDOUT, cwd=REPO, env=env) for a in also]
     monitor = LiveMonitor()
     run = LiveRun(log=log.name)
     try:
@@ -174,7 +179,7 @@ def run_live(argv: Sequence[str], seconds: float, schedule: Sequence[tuple[float
                 at, node, values = pending.pop(0)
                 run.changes.append((time.monotonic() - t0, values, monitor.try_set(node, values)))
             time.sleep(0.1)
-        for src, dst in ((monitor.analysis, run.analysis), (monitor.sim, run.sim),
+        for src, dst in ((monitor.analysis, run.analysis), (monitor.sim, run.sim), (monitor.recorder, run.recorder),
                          (monitor.lyapunov, run.lyapunov), (monitor.forecasts, run.forecasts)):
             dst.extend((w - t0, v if isinstance(v, dict) else getattr(v, "data", v)) for w, v in list(src))
     finally:
@@ -189,12 +194,18 @@ def run_live(argv: Sequence[str], seconds: float, schedule: Sequence[tuple[float
                 proc.wait()
             run.exit_s = time.monotonic() - sent
         run.returncode = proc.returncode
+        for other in others:
+            other.send_signal(signal.SIGINT)
+            try:
+                other.wait(10)
+            except subprocess.TimeoutExpired:
+                other.kill()
     return run
 
 
-def bringup_command(*parameters: str) -> list[str]:
-    """``python -m drillstring_sim.bringup --ros-args -p a:=b ...``"""
-    argv = [sys.executable, "-m", "drillstring_sim.bringup", "--ros-args"]
+def bringup_command(*parameters: str, module: str = "drillstring_sim.bringup") -> list[str]:
+    """``python -m drillstring_sim.bringup --ros-args -p a:=b ...`` (or another ``module``)."""
+    argv = [sys.executable, "-m", module, "--ros-args"]
     for p in parameters:
         argv += ["-p", p]
     return argv
