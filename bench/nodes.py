@@ -55,6 +55,7 @@ from rclpy.serialization import deserialize_message  # noqa: E402
 from sensor_msgs.msg import JointState  # noqa: E402
 
 from drillstring_sim.ros_support import RELIABLE_STREAM_QOS  # noqa: E402
+from live_monitor import number, status_values  # noqa: E402
 
 BENCH_LAMBDA_TOPIC = "/bench/lyapunov_stamped"
 TICKS = os.sysconf("SC_CLK_TCK")
@@ -71,23 +72,6 @@ def stamp_of(cdr: bytes) -> float:
     """header.stamp of a serialised JointState [s]: after the 4-byte CDR encapsulation."""
     sec, nanosec = struct.unpack_from("<iI", cdr, 4)
     return sec + nanosec * 1e-9
-
-
-def status_values(msg: DiagnosticArray, name: str) -> dict | None:
-    for status in msg.status:
-        if status.name == name:
-            values = {kv.key: kv.value for kv in status.values}
-            values["_level"] = status.level[0] if isinstance(status.level, bytes) else status.level
-            values["_message"] = status.message
-            return values
-    return None
-
-
-def number(values: dict | None, key: str) -> float:
-    try:
-        return float(values[key])
-    except (TypeError, KeyError, ValueError):
-        return math.nan
 
 
 def start(argv: list[str]) -> tuple[subprocess.Popen, str]:
@@ -428,7 +412,6 @@ def profile_env(profile: str) -> dict:
 
 
 def run_row(run, w: float, values: dict) -> str:
-    from live_monitor import number
     return (f"  {w:6.1f} s  analysed {number(values, 'analysed_time_s'):8.1f} s  lag {number(values, 'lag_s'):6.1f} s  "
             f"shed {values.get('dropped_modal_state.overload', '0'):>6s}  lost {values.get('dropped_modal_state.lost', '0'):>5s}"
             f"  {values.get('_message', '')[:60]}")
@@ -436,7 +419,6 @@ def run_row(run, w: float, values: dict) -> str:
 
 def summary(run) -> dict:
     """The figures of a run: lags, drops, lambdas, the longest standstill of the analysed time."""
-    from live_monitor import number
     half = [v for w, v in run.analysis if w >= run.analysis[-1][0] / 2] if run.analysis else []
     lags = [number(v, "lag_s") for v in half]
     first = half[0] if half else {}
@@ -501,7 +483,6 @@ def recovery(factor: float = 50.0, overload_s: float = 25.0, after_s: float = 20
     """bringup (recorder on) at ``factor`` (shedding), then real_time_factor 1: seconds from the
     change to the first status with the lag under max_lag_s and nothing shed since."""
     import live_monitor
-    from live_monitor import number
     argv, _ = live_argv("bringup", factor, ("settling_revolutions:=20.0",))
     run = live_monitor.run_live(argv, overload_s + after_s, [(overload_s, "drillstring_sim", {"real_time_factor": 1.0})],
                                 env=profile_env("project"))

@@ -28,42 +28,11 @@ from pathlib import Path
 
 REPO = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(REPO))
+sys.path.insert(0, str(REPO / "test"))
 
-UDP_ONLY_PROFILE = """<?xml version="1.0" encoding="UTF-8" ?>
-<dds xmlns="http://www.eprosima.com/XMLSchemas/fastRTPS_Profiles">
-  <profiles>
-    <transport_descriptors>
-      <transport_descriptor>
-        <transport_id>udp_loopback_only</transport_id>
-        <type>UDPv4</type>
-        <interfaceWhiteList><address>127.0.0.1</address></interfaceWhiteList>
-      </transport_descriptor>
-    </transport_descriptors>
-    <participant profile_name="udp_loopback_only" is_default_profile="true">
-      <rtps>
-        <useBuiltinTransports>false</useBuiltinTransports>
-        <userTransports><transport_id>udp_loopback_only</transport_id></userTransports>
-        <builtin>
-          <metatrafficUnicastLocatorList>
-            <locator><udpv4><address>127.0.0.1</address></udpv4></locator>
-          </metatrafficUnicastLocatorList>
-          <initialPeersList>
-            <locator><udpv4><address>127.0.0.1</address></udpv4></locator>
-          </initialPeersList>
-        </builtin>
-      </rtps>
-    </participant>
-  </profiles>
-</dds>
-"""
+from live_monitor import write_udp_only_profile  # noqa: E402
+
 TOPIC = "/repro/stream"
-
-
-def write_udp_profile(directory: str) -> str:
-    path = os.path.join(directory, "fastdds_udp_only.xml")
-    with open(path, "w") as f:
-        f.write(UDP_ONLY_PROFILE)
-    return path
 
 
 def use_profile(path: str) -> None:
@@ -186,7 +155,7 @@ def main() -> int:
         return run_publisher_process(args)
     tmp = tempfile.mkdtemp(prefix="stall_repro_")
     if args.profile == "udp":
-        use_profile(write_udp_profile(tmp))
+        use_profile(str(write_udp_only_profile(tmp)))
     import rclpy
     rclpy.init()
     sub_node, stats = make_subscriber(qos_of(args.qos, args.depth), args.take, args.cost_us * 1e-6, args.probe)
