@@ -160,6 +160,8 @@ class SimulationCore:
     def set_real_time_factor(self, factor: float) -> None:
         self.real_time_factor = _positive("real_time_factor", factor)
         self._anchor = None         # the next tick re-anchors the target at the current time
+        self._target_t = self.t     # and the debt of the old pace is forgiven (at factor 50 it is up
+                                    # to 25 s ahead: a change to 1 would stand the clock still that long)
         self._history.clear()
 
     def set_sample_rate(self, rate_hz: float) -> None:

@@ -126,3 +126,17 @@ def test_the_watchdog_needs_the_clock_to_advance():
     assert dog.recoveries == 2
     assert dog.check(10.5, 31.0, now=8.0) is None            # analysing again
     assert dog.check(10.5, 40.0, now=9.0) is None            # within the timeout
+
+
+def test_a_slower_pace_starts_from_the_current_time(cfg):
+    """The simulator behind at factor 50, then set to 1: it goes on at real time from where it
+    is (the old pace's debt, up to 0.5 s x 50 = 25 s, is forgiven, not worked off first)."""
+    from drillstring_sim.sim_core import SimulationCore
+    core = SimulationCore(cfg, rpm=RPM, sample_rate_hz=RATE_HZ, real_time_factor=50.0)
+    core.tick(0.0)
+    core.tick(1.0, budget_s=0.0)                # behind: little computed
+    core.set_real_time_factor(1.0)
+    t_change = core.t
+    core.tick(1.0)
+    core.tick(1.5)
+    assert core.t == pytest.approx(t_change + 0.5, abs=1.5 / RATE_HZ)
