@@ -501,6 +501,7 @@ def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--only", choices=("breakdown", "pace", "load", "rates", "capacity", "reproduce", "recovery"))
     parser.add_argument("--seconds", type=float, default=60.0)
+    parser.add_argument("--factors", type=float, nargs="+", default=[10.0, 20.0, 50.0], help="capacity: factors")
     args = parser.parse_args()
     print(f"bench/nodes.py: ROS_DOMAIN_ID={os.environ.get('ROS_DOMAIN_ID')}, "
           f"{os.cpu_count()} CPUs, load average {os.getloadavg()[0]:.1f} (shared machine)")
@@ -515,7 +516,7 @@ def main() -> int:
     if args.only in (None, "reproduce"):
         reproduce()
     if args.only in (None, "capacity"):
-        capacity()
+        capacity(factors=args.factors)
     if args.only in (None, "recovery"):
         recovery()
     return 0

@@ -4,7 +4,7 @@ A thin adapter around :class:`drillstring_analysis.live.AnalysisCore`: messages 
 arrays for the core, the core's events become messages.
 
 Subscribes ``/drillstring/model`` (std_msgs/String, transient-local), ``/drillstring/modal_state``
-and ``/drillstring/lateral_state`` (sensor_msgs/JointState, reliable) and ``/clock`` (for the lag).
+and ``/drillstring/lateral_state`` (sensor_msgs/JointState, best effort) and ``/clock`` (for the lag).
 Publishes ``/drillstring/chaotic`` and ``/drillstring/forecast_chaotic`` (std_msgs/Bool,
 transient-local), ``/drillstring/max_lyapunov`` (std_msgs/Float64 [1/s], every interval),
 ``/drillstring/forecast_lyapunov`` (std_msgs/Float64 [1/s], transient-local),
@@ -25,6 +25,11 @@ channels), a ``window_s`` sliding window and every ``update_period_s`` the data-
 (chaotic -> true, regular or noise -> false, undetermined: unchanged), ``/drillstring/max_lyapunov``
 and ``/diagnostics`` (``source`` = measured).  ``source:=both`` keeps the model on the topics and
 adds the measured figures and their ``agreement`` to ``/diagnostics``.
+
+Under load (README, "Under load"): the streams are read best effort; beyond ``max_backlog_s`` of lag
+behind /clock the waiting samples are shed (counted as ``overload``; the lateral ones first) and the
+estimate restarts at the newest; a watchdog (``stall_timeout_s``) reports a stall as ERROR on
+/diagnostics and re-creates the stream subscriptions.
 
 Run: ``ros2 run drillstring_vibration analysis_node`` or ``python -m drillstring_analysis.analysis_node``.
 """
