@@ -436,7 +436,7 @@ def summary(run) -> dict:
 def capacity(seconds: float = 30.0, factors=(10.0, 20.0, 50.0)) -> None:
     """Each configuration and profile at each factor (55 rpm, 20 settling revolutions): the lag,
     the shed and lost modal states, the lambdas received; "keeps up" = nothing shed in the
-    second half and a lag under 5 s there."""
+    second half and a lag under 5 s there; "sheds" = samples shed in the second half."""
     import live_monitor
     print(f"\n[capacity] 200 samples/s, rpm 55, settling 20 rev, {seconds:g} s per point")
     print(f"  {'configuration':22s} {'profile':8s} {'factor':>6s} {'achieved':>8s} {'lag max':>8s} "
@@ -447,10 +447,11 @@ def capacity(seconds: float = 30.0, factors=(10.0, 20.0, 50.0)) -> None:
                 argv, also = live_argv(kind, factor, ("settling_revolutions:=20.0",))
                 run = live_monitor.run_live(argv, seconds, env=profile_env(profile), also=also)
                 f = summary(run)
-                keeps_up = f["shed_2nd_half"] == 0 and f["max_lag_2nd_half"] < 5.0
+                verdict = ("sheds" if f["shed_2nd_half"] else
+                           "keeps up" if f["max_lag_2nd_half"] < 5.0 else "behind, not shedding")
                 print(f"  {kind:22s} {profile:8s} {factor:6g} {f['achieved']:8.2f} {f['max_lag_2nd_half']:8.1f} "
                       f"{f['shed']:7.0f} {f['lost']:6.0f} {f['lambdas']:7d} {f['standstill']:9.1f}s  "
-                      f"{'keeps up' if keeps_up else 'sheds'}", flush=True)
+                      f"{verdict}", flush=True)
 
 
 def reproduce(seconds: float = 90.0) -> None:
