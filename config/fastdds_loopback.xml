@@ -53,6 +53,20 @@
         <builtin>
           <discovery_config>
             <discoveryProtocol>SIMPLE</discoveryProtocol>
+            <!-- A fresh participant (ros2 param get with no daemon, a test probe) finds the
+                 nodes sooner: 10 initial announcements 20 ms apart (default 5 x 100 ms), and
+                 every participant re-announces itself every 0.5 s (default 3 s), so one that
+                 missed the newcomer's announcements answers within 0.5 s instead of ~3 s.
+                 bench/discovery.py, 12 lookups against bringup: found within 2 s 4 of 12
+                 with the defaults, 12 of 12 (at most 0.81 s) with these. -->
+            <initialAnnouncements>
+              <count>10</count>
+              <period><nanosec>20000000</nanosec></period>
+            </initialAnnouncements>
+            <leaseAnnouncement>
+              <sec>0</sec>
+              <nanosec>500000000</nanosec>
+            </leaseAnnouncement>
           </discovery_config>
           <metatrafficUnicastLocatorList>
             <locator>
