@@ -32,7 +32,6 @@ import argparse
 import gc
 import math
 import os
-import signal
 import struct
 import subprocess
 import sys
@@ -55,7 +54,7 @@ from rclpy.serialization import deserialize_message  # noqa: E402
 from sensor_msgs.msg import JointState  # noqa: E402
 
 from drillstring_sim.ros_support import RELIABLE_STREAM_QOS  # noqa: E402
-from live_monitor import number, status_values  # noqa: E402
+from live_monitor import interrupt, number, status_values  # noqa: E402
 
 BENCH_LAMBDA_TOPIC = "/bench/lyapunov_stamped"
 TICKS = os.sysconf("SC_CLK_TCK")
@@ -80,13 +79,7 @@ def start(argv: list[str]) -> tuple[subprocess.Popen, str]:
 
 
 def stop(proc: subprocess.Popen) -> int:
-    if proc.poll() is None:
-        proc.send_signal(signal.SIGINT)
-        try:
-            proc.wait(10)
-        except subprocess.TimeoutExpired:
-            proc.kill()
-            proc.wait()
+    interrupt(proc)
     return proc.returncode
 
 

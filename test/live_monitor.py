@@ -184,23 +184,25 @@ def run_live(argv: Sequence[str], seconds: float, schedule: Sequence[tuple[float
             dst.extend((w - t0, v if isinstance(v, dict) else getattr(v, "data", v)) for w, v in list(src))
     finally:
         monitor.close()
-        if proc.poll() is None:
-            sent = time.monotonic()
-            proc.send_signal(signal.SIGINT)
-            try:
-                proc.wait(10)
-            except subprocess.TimeoutExpired:
-                proc.kill()
-                proc.wait()
-            run.exit_s = time.monotonic() - sent
+        run.exit_s = interrupt(proc)
         run.returncode = proc.returncode
         for other in others:
-            other.send_signal(signal.SIGINT)
-            try:
-                other.wait(10)
-            except subprocess.TimeoutExpired:
-                other.kill()
+            interrupt(other)
     return run
+
+
+def interrupt(proc: subprocess.Popen) -> float:
+    """SIGINT (SIGKILL after 10 s); the seconds it took to exit (NaN if it had exited already)."""
+    if proc.poll() is not None:
+        return math.nan
+    sent = time.monotonic()
+    proc.send_signal(signal.SIGINT)
+    try:
+        proc.wait(10)
+    except subprocess.TimeoutExpired:
+        proc.kill()
+        proc.wait()
+    return time.monotonic() - sent
 
 
 def bringup_command(*parameters: str, module: str = "drillstring_sim.bringup") -> list[str]:
