@@ -1,7 +1,16 @@
 """Benchmarks and the drill-string agreement check of the data path (drillstring_analysis.data_chaos).
 
-    python bench/data_chaos.py                 # speed: 50,000 samples, ratios against baselines
+    python bench/data_chaos.py                 # labelled benchmark: confusion matrix and lambda table
+    python bench/data_chaos.py --speed         # speed: 50,000 samples, ratios against baselines
     python bench/data_chaos.py --sweep         # Fig. 4.9d sweep: data verdict vs model lambda
+
+Labelled benchmark: every series of data_chaos.reference_series (the literature source of each
+lambda is given there) at several lengths (10 to 1000 mean periods at 40 samples per period) and
+sampling rates (10 to 400 samples per period at 200 periods); maps at 100 to 10,000 iterations.
+Printed: the confusion matrix (label x verdict), the lambda error of every chaotic series called
+chaotic, the "limit cycle" detail of the regular ones, the verdicts by length and rate, and the
+issue's three cases (an 18 s stick-slip record at 1 kHz, its 4 s window, Rossler at 60 samples
+per period).
 
 Speed: the full analysis (Cao, Rosenstein, Kantz, 0-1 test, 19 IAAFT surrogates) of a 50,000
 sample Lorenz x series (dt 0.01 s) and of white noise (the worst case for KD-trees), timed
@@ -161,10 +170,113 @@ def sweep(args) -> None:
           f"model sweep {t_model:.0f} s, data {t_data:.0f} s wall")
 
 
+#: (periods, samples per period) of every flow, regular signal and noise process; maps: iterations.
+FLOW_CASES = ((10, 40), (50, 40), (200, 40), (1000, 40), (200, 10), (200, 100), (200, 400))
+MAP_CASES = ((100, 1), (500, 1), (2000, 1), (10000, 1))
+#: Chaotic series this long (periods, or iterations / 10 for maps) count towards the 90 % target.
+TARGET_PERIODS = 50
+LAMBDA_TOL = 0.15
+VERDICTS = ("chaotic", "regular", "noise", "undetermined")
+
+
+def _bench_case(job):
+    name, periods, rate, seed = job
+    from drillstring_analysis.data_chaos import reference_series
+    series = reference_series.BY_NAME[name]
+    x, dt = series.make(periods, rate, seed)
+    t0 = time.process_time()
+    r = analyse(x, dt)
+    return name, periods, rate, r.summary(), time.process_time() - t0
+
+
+def _counts_at_target(label, periods, is_map) -> bool:
+    return (periods >= 10 * TARGET_PERIODS) if is_map else periods >= TARGET_PERIODS
+
+
+def labelled(args) -> None:
+    from drillstring_analysis.data_chaos import reference_series
+    jobs = [(s.name, p, r, args.seed) for s in reference_series.CATALOGUE
+            for p, r in (MAP_CASES if s.is_map else FLOW_CASES)]
+    t0 = time.perf_counter()
+    with ProcessPoolExecutor(args.workers) as pool:
+        results = list(pool.map(_bench_case, jobs))
+    wall = time.perf_counter() - t0
+    cpu = sum(r[4] for r in results)
+    confusion = {label: dict.fromkeys(VERDICTS, 0) for label in ("chaotic", "regular", "noise")}
+    target = {"n": 0, "chaotic": 0}
+    lam_rows, regular_rows, grid, failures = [], [], {}, []
+    for name, periods, rate, s, _ in results:
+        series = reference_series.BY_NAME[name]
+        verdict = s["verdict"]
+        confusion[series.label][verdict] += 1
+        grid.setdefault(name, []).append(verdict[0].upper() if verdict != "undetermined" else "u")
+        if series.label != "chaotic" and verdict == "chaotic":
+            failures.append(f"FALSE ALARM {name} {periods}x{rate}: " + "; ".join(s["reasons"]))
+        if series.label == "chaotic" and _counts_at_target(series.label, periods, series.is_map):
+            target["n"] += 1
+            target["chaotic"] += verdict == "chaotic"
+            if verdict != "chaotic":
+                failures.append(f"missed {name} {periods}x{rate} ({verdict}): " + "; ".join(s["reasons"]))
+        if series.label == "chaotic" and verdict == "chaotic" and series.lambda_max:
+            err = s["max_lyapunov"] / series.lambda_max - 1
+            lam_rows.append((name, periods, rate, s["max_lyapunov"], series.lambda_max, err))
+            if abs(err) > LAMBDA_TOL:
+                failures.append(f"lambda off {name} {periods}x{rate}: {s['max_lyapunov']:.4f} vs {series.lambda_max}")
+        cycle = s.get("limit_cycle")
+        if series.label == "regular" and verdict == "regular" and cycle:
+            regular_rows.append((name, periods, rate, cycle))
+    print(f"labelled benchmark: {len(results)} series ({len(reference_series.CATALOGUE)} systems), seed {args.seed}, "
+          f"{cpu:.0f} s CPU, {wall:.0f} s wall on {args.workers} worker(s)")
+    print("\nconfusion matrix (rows: label, columns: verdict)")
+    print(f"{'':10s}" + "".join(f"{v:>14s}" for v in VERDICTS))
+    for label, row in confusion.items():
+        print(f"{label:10s}" + "".join(f"{row[v]:14d}" for v in VERDICTS))
+    alarms = confusion["regular"]["chaotic"] + confusion["noise"]["chaotic"]
+    share = 100 * target["chaotic"] / max(1, target["n"])
+    print(f"false alarms (regular or noise called chaotic): {alarms} (target 0)")
+    print(f"chaotic series called chaotic at >= {TARGET_PERIODS} periods (maps: >= {10 * TARGET_PERIODS} iterations): "
+          f"{target['chaotic']}/{target['n']} = {share:.0f} % (target >= 90 %)")
+    print("\nlambda of every chaotic series called chaotic (per time unit or per iteration)")
+    print(f"{'system':14s}{'periods':>8s}{'rate':>6s}{'lambda':>10s}{'literature':>12s}{'error':>8s}")
+    for name, periods, rate, lam, ref, err in lam_rows:
+        print(f"{name:14s}{periods:8d}{rate:6d}{lam:10.4f}{ref:12.4f}{100 * err:+7.1f}%")
+    worst = max((abs(r[5]) for r in lam_rows), default=float("nan"))
+    print(f"largest |error|: {100 * worst:.1f} % (target <= {100 * LAMBDA_TOL:.0f} %)")
+    print("\nlimit cycles (regular verdicts): period, amplitude, cycle-to-cycle variation")
+    for name, periods, rate, c in regular_rows:
+        print(f"{name:14s}{periods:8d}{rate:6d}  period {c['period_s']:.4g}, amplitude {c['amplitude']:.4g}, "
+              f"variation {c['variation_percent']:.2f} %")
+    print("\nverdict per case (C chaotic, R regular, N noise, u undetermined)")
+    print("  flows etc. (periods x rate): " + "  ".join(f"{p}x{r}" for p, r in FLOW_CASES))
+    print("  maps (iterations): " + "  ".join(str(p) for p, _ in MAP_CASES))
+    for name, marks in grid.items():
+        print(f"  {name:14s} " + " ".join(marks))
+    if failures:
+        print("\nmisses:\n  " + "\n  ".join(failures))
+    issue_cases()
+
+
+def issue_cases() -> None:
+    """The three signals of the issue: an 18 s stick-slip record at 1 kHz, its 4 s window, Rossler
+    with 20,000 samples at 60 samples per mean period."""
+    from drillstring_analysis.data_chaos import reference_series as rs
+    rpm, dt = rs.stick_slip()
+    x, dtr = rs.rossler(20000 / 60, 60)
+    print("\nthe issue's cases")
+    for label, series, step in (("stick-slip 18 s at 1 kHz", rpm, dt), ("stick-slip, 4 s window", rpm[-4000:], dt),
+                                ("Rossler, 20,000 samples at 60 per period", x, dtr)):
+        s = analyse(series, step).summary()
+        print(f"  {label}: {s['verdict']}, lambda {s['max_lyapunov']:+.4f} 1/time unit, K {s['zero_one_K']}, "
+              f"limit cycle {s.get('limit_cycle')}")
+        print("    " + "\n    ".join(s["reasons"]))
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--samples", type=int, default=50_000)
+    parser.add_argument("--speed", action="store_true", help="time the analysis instead")
     parser.add_argument("--sweep", action="store_true", help="run the Fig. 4.9d agreement sweep instead")
+    parser.add_argument("--seed", type=int, default=0, help="seed of the labelled series")
     parser.add_argument("--rpm", default="40:60:0.4")
     parser.add_argument("--revolutions", type=float, default=600.0)
     parser.add_argument("--snr-db", type=float, default=30.0)
@@ -172,8 +284,10 @@ def main() -> None:
     args = parser.parse_args()
     if args.sweep:
         sweep(args)
-    else:
+    elif args.speed:
         speed(args.samples)
+    else:
+        labelled(args)
 
 
 if __name__ == "__main__":

@@ -8,7 +8,7 @@ import numpy as np
 from scipy import signal
 from scipy.spatial import cKDTree
 
-from . import divergence, embedding, surrogates, zero_one
+from . import cycles, divergence, embedding, surrogates, zero_one
 
 #: lambda * T_mean (nats per mean period) below this is "no exponential divergence" (regular).
 LAMBDA_REGULAR = 0.05
@@ -21,6 +21,10 @@ K_CHAOTIC = 0.5
 K_REGULAR = 0.3
 #: Filter transients trimmed after decimation, in periods of the cut-off frequency.
 EDGE_PERIODS = 4
+#: Fewer samples than this (as given) are too short for any verdict.
+MIN_SAMPLES = 500
+#: Fewer mean periods than this are too short for a verdict (the benchmark's smallest trusted length).
+MIN_PERIODS = 20
 
 
 @dataclass(frozen=True)
@@ -32,7 +36,7 @@ class DataChaosSettings:
     max_points: int = 20000            # embedding stages use the latest this many analysis samples
     max_dimension: int = 10            # Cao: largest total dimension tried (all channels)
     n_ref: int = 1000                  # reference points of Cao / Rosenstein / Kantz
-    horizon_periods: float = 12.0      # divergence followed this many median periods (weak chaos,
+    horizon_periods: float = 40.0      # divergence followed this many median periods (weak chaos,
                                        # lambda T ~ 0.1, needs ~40 to grow from noise to attractor size)
     kantz_radii: tuple[float, ...] = (0.5, 1.0, 2.0)   # x the median nearest-neighbour distance
     n_surrogates: int = 19
@@ -68,9 +72,14 @@ class DataChaosResult:
     curves: list = field(default_factory=list)               # DivergenceCurve
     zero_one: zero_one.ZeroOneResult | None = None
 
+    @property
+    def regime(self) -> str:
+        """The verdict with the regular one's detail: "limit cycle" when the cycles repeat."""
+        return self.details.get("regime", self.verdict)
+
     def summary(self) -> dict:
         out = {k: getattr(self, k) for k in ("max_lyapunov", "delay_s", "embedding_dimension", "zero_one_K",
-                                              "surrogate_rank", "verdict", "reasons")}
+                                              "surrogate_rank", "verdict", "regime", "reasons")}
         out["max_lyapunov_range"] = list(self.max_lyapunov_range)
         out.update(self.details)
         out["curves"] = [c.brief() for c in self.curves]
@@ -113,19 +122,26 @@ def decimate(x: np.ndarray, dt: float, band_step: float, step: int) -> tuple[np.
 
 
 def analyse(series, dt: float, settings: DataChaosSettings = DataChaosSettings()) -> DataChaosResult:
-    """lambda_max (Rosenstein and Kantz), the 0-1 test, the surrogate test and the verdict of a
-    series ``(n,)`` or ``(n, channels)`` sampled every ``dt`` seconds."""
+    """lambda_max (Rosenstein and Kantz), the 0-1 test, the surrogate test, the cycle statistics
+    and the verdict of a series ``(n,)`` or ``(n, channels)`` sampled every ``dt`` seconds.  A
+    series too short or too coarse for a verdict gives "undetermined" with the reason."""
     wall0 = time.perf_counter()
     if not (np.isfinite(dt) and dt > 0):
         raise ValueError(f"dt: must be a positive sample interval in seconds, got {dt!r}")
-    raw = embedding.as_channels(series)
-    if len(raw) < 500:
-        raise ValueError(f"series: need at least 500 samples, got {len(raw)}")
+    given = np.asarray(series, dtype=float)
+    raw = embedding.as_channels(given)
+    scale = float(np.std(given.reshape(len(given), -1)[:, 0]))
+    if len(raw) < MIN_SAMPLES:
+        return _too_short(f"too short: {len(raw)} samples, a verdict needs >= {MIN_SAMPLES}", {"n_samples": len(raw)})
     f_mean = median_frequency(raw[:, 0], dt)
+    short = _length_check(len(raw), f_mean * dt)
+    if short:
+        return _too_short(short, {"n_samples": len(raw), "mean_period_s": 1.0 / f_mean})
     band_step = 1.0 / (f_mean * dt * settings.samples_per_period)
     step = int(max(1, min(band_step, len(raw) / settings.min_points)))
-    x, dta = decimate(raw, dt, band_step, step)
-    x = embedding.as_channels(x[-settings.max_points:])
+    xd, dta = decimate(raw, dt, band_step, step)
+    cyc = cycles.cycle_statistics(xd[:, 0])
+    x = embedding.as_channels(xd[-settings.max_points:])
     period = 1.0 / (f_mean * dta)                              # mean period [analysis samples]
     delays = tuple(embedding.first_minimum_delay(x[:, c], int(4 * period) + 10)[0] for c in range(x.shape[1]))
     theiler = int(min(max(max(delays), round(period)), len(x) // 20))
@@ -137,22 +153,53 @@ def analyse(series, dt: float, settings: DataChaosSettings = DataChaosSettings()
     sur = surrogates.surrogate_test(x[:, 0], delays[0], min(m, 6), max(1, delays[0]), settings.n_surrogates,
                                     settings.seed, settings.surrogate_length)
     phi, zstep = zero_one.band_limited(raw[:, 0], dt, f_mean, settings.zero_one_samples_per_period)
-    zo = zero_one.zero_one_test(phi[:settings.zero_one_max_points], seed=settings.seed, step=zstep)
+    phi = phi[:settings.zero_one_max_points]
+    zo = zero_one.zero_one_test(phi, seed=settings.seed, step=zstep) if len(phi) >= zero_one.MIN_POINTS else None
+    k = zo.k if zo else float("nan")
     t_mean = 1.0 / f_mean
-    verdict, reasons = decide(lam * t_mean, lam_range[0] * t_mean, region, cao, sur, zo.k)
+    verdict, reasons = decide(Evidence(lam * t_mean, lam_range[0] * t_mean, region, cao, sur, k, cyc, len(phi)))
     details = {"mean_period_s": t_mean, "analysis_dt_s": dta, "delays_s": [d * dta for d in delays],
                "channels": x.shape[1], "dimension_per_channel": m, "theiler_s": theiler * dta,
                "cao_e1": cao.e1.tolist(), "cao_e2": cao.e2.tolist(), "cao_e2_deviation": cao.e2_deviation,
                "cao_stochastic": cao.stochastic, "scaling_region": region,
                "prediction_error": sur.error, "surrogate_errors": sur.surrogate_errors.tolist(),
-               "prediction_gain": sur.gain, "zero_one_step": zstep, "zero_one_points": zo.n_points,
+               "prediction_gain": sur.gain, "zero_one_step": zstep, "zero_one_points": len(phi),
+               "cycles": None if cyc is None else cyc.brief(dta, scale),
+               "regime": "limit cycle" if verdict == "regular" and cyc is not None and cyc.limit_cycle else verdict,
                "n_samples": len(raw), "wall_time_s": time.perf_counter() - wall0}
-    return DataChaosResult(lam, lam_range, delays[0] * dta, m * x.shape[1], zo.k, sur.rank, verdict, reasons,
+    if details["regime"] == "limit cycle":
+        details["limit_cycle"] = details["cycles"]
+    return DataChaosResult(lam, lam_range, delays[0] * dta, m * x.shape[1], k, sur.rank, verdict, reasons,
                            details, curves, zo)
 
 
+def _length_check(n: int, periods_per_sample: float) -> str | None:
+    """The reason a series of ``n`` samples at ``1 / periods_per_sample`` samples per mean period
+    is too short for a verdict (None if it is not)."""
+    periods = n * periods_per_sample
+    if periods < MIN_PERIODS:
+        return f"too short: {periods:.1f} mean periods, a verdict needs >= {MIN_PERIODS}"
+    return None
+
+
+def _too_short(reason: str, details: dict) -> DataChaosResult:
+    nan = float("nan")
+    return DataChaosResult(nan, (nan, nan), nan, 0, nan, -1, "undetermined", [reason],
+                           dict(details, regime="undetermined"))
+
+
 def _divergence_curves(x, dt, delays, m, theiler, horizon, settings) -> list:
-    curves, rng = [], np.random.default_rng(settings.seed)
+    """Rosenstein at m - 1, m, m + 1 and Kantz at m, over ``horizon`` samples -- or, when the
+    curve at m saturates within an eighth of it (strong chaos on the median period's scale,
+    e.g. Chua's circuit, whose median period is its lobe switching), over four times its
+    saturation time, so the rise is resolved by the curve's points."""
+    rng = np.random.default_rng(settings.seed)
+    y = embedding.embed(x, delays, m)
+    t, s = divergence.rosenstein(y, dt, theiler, horizon, settings.n_ref)
+    t_sat = divergence.saturation_time(t, s)
+    if t_sat < t[-1] / 8:
+        horizon = max(20, int(4 * t_sat / dt))
+    curves = []
     for dim in sorted({max(2, m - 1), m, m + 1}):
         y = embedding.embed(x, delays, dim)
         size = divergence.log_typical_distance(y, rng)
@@ -168,37 +215,70 @@ def _divergence_curves(x, dt, delays, m, theiler, horizon, settings) -> list:
 
 
 def _combine_slopes(curves, m) -> tuple[float, tuple[float, float], bool]:
-    """lambda = median slope of the Rosenstein curves (the embedding dimensions), the range is
+    """lambda = the slope of the curve whose scaling region spans the most e-folds (the
+    smallest initial separation with a clean linear part: the small-neighbourhood limit Kantz &
+    Schreiber, "Nonlinear Time Series Analysis", 2004, Sec. 5.3, recommend; the median over
+    the embedding dimensions was 20-25 % low on Rossler and Lozi in the benchmark), the range is
     min..max over every curve (dimensions and Kantz radii); only curves with a scaling region
     count, unless none has one.  ``region``: at least half of all the curves (dimensions and
     radii) have one -- a single curve's fit is too fragile a vote for weak chaos."""
-    usable = [c for c in curves if c.has_region and np.isfinite(c.slope)] or \
-             [c for c in curves if np.isfinite(c.slope)]
-    if not usable:
+    usable = [c for c in curves if c.has_region and np.isfinite(c.slope)]
+    slopes = [c.slope for c in usable] or [c.slope for c in curves if np.isfinite(c.slope)]
+    if not slopes:
         return float("nan"), (float("nan"), float("nan")), False
-    slopes = [c.slope for c in usable]
-    point = [c.slope for c in usable if c.method == "rosenstein"] or slopes
+    if usable:
+        lam = max(usable, key=lambda c: c.slope * (c.region[1] - c.region[0])).slope
+    else:
+        lam = float(np.median([c.slope for c in curves if c.method == "rosenstein" and np.isfinite(c.slope)] or slopes))
     region = 2 * sum(c.has_region for c in curves) >= len(curves)
-    return float(np.median(point)), (float(np.min(slopes)), float(np.max(slopes))), region
+    return float(lam), (float(np.min(slopes)), float(np.max(slopes))), region
 
 
-def decide(lam_per_period: float, lam_low_per_period: float, region: bool, cao: embedding.CaoResult,
-           sur: surrogates.SurrogateResult, k: float) -> tuple[str, list[str]]:
+@dataclass(frozen=True)
+class Evidence:
+    """What the verdict is decided from (lambda per mean period: nats per cycle)."""
+
+    lam_per_period: float
+    lam_low_per_period: float
+    region: bool                                  # scaling regions in at least half the curves
+    cao: embedding.CaoResult
+    sur: surrogates.SurrogateResult
+    k: float                                      # 0-1 test (NaN: too few decimated samples)
+    cycles: cycles.CycleStatistics | None
+    zero_one_points: int
+
+
+def decide(e: Evidence) -> tuple[str, list[str]]:
     """The verdict (see the package docstring for the rule) and the reasons behind it."""
+    sur, cao, cyc = e.sur, e.cao, e.cycles
     deterministic = sur.significant and sur.gain >= GAIN_MIN
+    limit_cycle = cyc is not None and cyc.limit_cycle
     reasons = [f"surrogates: data predicted better than {len(sur.surrogate_errors) - sur.rank} of "
                f"{len(sur.surrogate_errors)}, gain {sur.gain:.2f} -> "
                + ("nonlinear determinism" if deterministic else "consistent with linear noise"),
                f"Cao: max |E2 - 1| = {cao.e2_deviation:.2f} -> " + ("stochastic" if cao.stochastic else "deterministic"),
-               f"lambda_max x median period = {lam_per_period:.3f}"
-               + (" over a scaling region" if region else " (no scaling region)"),
-               f"0-1 test K = {k:.2f}"]
-    if lam_per_period < LAMBDA_REGULAR and k < K_REGULAR:
+               f"lambda_max x median period = {e.lam_per_period:.3f}"
+               + (" over a scaling region" if e.region else " (no scaling region)"),
+               f"0-1 test K = {e.k:.2f}" if np.isfinite(e.k) else
+               f"0-1 test not run: {e.zero_one_points} decimated samples (needs >= {zero_one.MIN_POINTS})",
+               _cycle_reason(cyc)]
+    k_regular = e.k < K_REGULAR if np.isfinite(e.k) else True
+    if limit_cycle or (e.lam_per_period < LAMBDA_REGULAR and k_regular):
         return "regular", reasons
-    if not sur.significant and (cao.stochastic or not region):
+    if not sur.significant and (cao.stochastic or not e.region):
         return "noise", reasons
-    positive = region and lam_low_per_period > 0 and lam_per_period >= LAMBDA_CHAOTIC
-    votes = sum([deterministic, not cao.stochastic, positive, k > K_CHAOTIC])
+    positive = e.region and e.lam_low_per_period > 0 and e.lam_per_period >= LAMBDA_CHAOTIC
+    wander = cyc is None or cyc.variation > cycles.LIMIT_CYCLE_VARIATION
+    votes = sum([deterministic, not cao.stochastic, positive, e.k > K_CHAOTIC, wander])
     if deterministic and positive and votes >= 3:
         return "chaotic", reasons
     return "undetermined", reasons
+
+
+def _cycle_reason(cyc: cycles.CycleStatistics | None) -> str:
+    if cyc is None:
+        return f"cycles: fewer than {cycles.MIN_CYCLES} mean crossings"
+    what = "one limit cycle under noise" if cyc.limit_cycle else \
+        ("deterministic return map" if cyc.return_map_error < cycles.RETURN_MAP_DETERMINISTIC else "cycles wander")
+    return (f"cycles: {cyc.n_cycles}, cycle-to-cycle variation {cyc.variation:.1f} % (period {cyc.period_variation:.1f} %, "
+            f"amplitude {cyc.amplitude_variation:.1f} %), return-map error {cyc.return_map_error:.2f} -> {what}")

@@ -158,9 +158,22 @@ def _window_fits(t, s, a, b):
 
 
 def log_typical_distance(y: np.ndarray, rng: np.random.Generator, pairs: int = 2000) -> float:
-    """ln of the mean distance between random pairs of delay vectors (the attractor's size)."""
+    """The mean ln distance between random pairs of delay vectors: the attractor's size in the
+    units of the curves (a mean of logs, where they saturate; the log of the mean distance lies
+    0.3-0.5 nats higher)."""
     i, j = rng.integers(0, len(y), (2, pairs))
-    return float(np.log(np.mean(np.linalg.norm(y[i] - y[j], axis=1))))
+    d = np.linalg.norm(y[i] - y[j], axis=1)
+    return float(np.mean(np.log(d[d > 0]))) if np.any(d > 0) else 0.0
+
+
+def saturation_time(t: np.ndarray, s: np.ndarray, share: float = 0.9) -> float:
+    """The first time [s] at which the curve has covered ``share`` of its total rise."""
+    good = np.isfinite(s)
+    t, s = t[good], s[good]
+    if len(s) < 2:
+        return float("inf")
+    level = s[0] + share * (np.max(s) - s[0])
+    return float(t[np.argmax(s >= level)])
 
 
 def fitted(method: str, dimension: int, radius: float | None, t: np.ndarray, s: np.ndarray,

@@ -24,6 +24,11 @@ def plot_result(result, path: str) -> None:
              title=f"divergence: lambda_max = {result.max_lyapunov:.3f} 1/s")
     ax_d.legend(fontsize=7)
     zo = result.zero_one
+    if zo is None:                                  # too few decimated samples for the 0-1 test
+        ax_pq.set(title="0-1 test not run")
+        ax_k.set(title=f"verdict: {result.verdict}")
+        _save(fig, path)
+        return
     ax_pq.plot(zo.p, zo.q, lw=0.5)
     ax_pq.set(xlabel="p(n) [signal units]", ylabel="q(n) [signal units]",
               title=f"0-1 test (p, q), {zo.n_points} samples, step {zo.step}")
@@ -31,6 +36,11 @@ def plot_result(result, path: str) -> None:
     ax_k.axhline(zo.k, color="k", lw=1, label=f"median K = {zo.k:.3f}")
     ax_k.set(xlabel="c [rad]", ylabel="K_c [-]", ylim=(-1.05, 1.05), title=f"verdict: {result.verdict}")
     ax_k.legend()
+    _save(fig, path)
+
+
+def _save(fig, path: str) -> None:
+    import matplotlib.pyplot as plt
     fig.tight_layout()
     os.makedirs(os.path.dirname(os.path.abspath(path)), exist_ok=True)
     fig.savefig(path, dpi=100)

@@ -88,10 +88,10 @@ def ueda(cycles=200, samples_per_period=40, seed=0):
     return _flow(rhs, [2.5, 0.0, 0.0], UEDA_PERIOD, cycles, samples_per_period, seed, 300.0)
 
 
-LORENZ_PERIOD = 0.76     # mean period of x (the median frequency of its spectrum), time units
-ROSSLER_PERIOD = 6.07
-CHUA_PERIOD = 2.9
-UEDA_PERIOD = 2 * np.pi
+LORENZ_PERIOD = 2.10     # the median period (half the power below its frequency) of x, time units
+ROSSLER_PERIOD = 5.86
+CHUA_PERIOD = 14.8
+UEDA_PERIOD = 6.25
 
 
 @numba.njit(cache=True)

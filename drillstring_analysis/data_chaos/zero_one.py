@@ -19,6 +19,8 @@ from scipy import signal
 
 SAMPLES_PER_PERIOD = 6.0
 N_FREQUENCIES = 100
+#: Fewer decimated samples give no K.
+MIN_POINTS = 100
 
 
 @dataclass
@@ -49,8 +51,8 @@ def zero_one_test(phi: np.ndarray, seed: int = 0, n_c: int = N_FREQUENCIES, step
     """Modified K_c (oscillatory term removed) for ``n_c`` random c, median K."""
     phi = np.asarray(phi, dtype=float)
     n = len(phi)
-    if n < 100:
-        raise ValueError(f"series: the 0-1 test needs >= 100 decimated samples, got {n}")
+    if n < MIN_POINTS:
+        raise ValueError(f"series: the 0-1 test needs >= {MIN_POINTS} decimated samples, got {n}")
     c = np.random.default_rng(seed).uniform(np.pi / 5, 4 * np.pi / 5, n_c)
     j = np.arange(1, n + 1)
     z = np.cumsum(phi[None, :] * np.exp(1j * np.outer(c, j)), axis=1)      # p + i q, (n_c, N)
