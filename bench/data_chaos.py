@@ -179,14 +179,23 @@ LAMBDA_TOL = 0.15
 VERDICTS = ("chaotic", "regular", "noise", "undetermined")
 
 
-def _bench_case(job):
-    name, periods, rate, seed = job
+def _bench_system(job):
+    """Every case of one system: the longest series at the common rate is made once and its
+    latest part analysed for the shorter lengths (a record cut short, not a new run)."""
+    name, seed = job
     from drillstring_analysis.data_chaos import reference_series
     series = reference_series.BY_NAME[name]
-    x, dt = series.make(periods, rate, seed)
-    t0 = time.process_time()
-    r = analyse(x, dt)
-    return name, periods, rate, r.summary(), time.process_time() - t0
+    cases = MAP_CASES if series.is_map else FLOW_CASES
+    rate0 = cases[0][1]
+    longest = max(p for p, r in cases if r == rate0)
+    x0, dt0 = series.make(longest, rate0, seed)
+    out = []
+    for periods, rate in cases:
+        x, dt = (x0[len(x0) - int(round(periods * rate)):], dt0) if rate == rate0 else series.make(periods, rate, seed)
+        t0 = time.process_time()
+        r = analyse(x, dt)
+        out.append((name, periods, rate, r.summary(), time.process_time() - t0))
+    return out
 
 
 def _counts_at_target(label, periods, is_map) -> bool:
@@ -195,11 +204,10 @@ def _counts_at_target(label, periods, is_map) -> bool:
 
 def labelled(args) -> None:
     from drillstring_analysis.data_chaos import reference_series
-    jobs = [(s.name, p, r, args.seed) for s in reference_series.CATALOGUE
-            for p, r in (MAP_CASES if s.is_map else FLOW_CASES)]
+    jobs = [(s.name, args.seed) for s in reference_series.CATALOGUE]
     t0 = time.perf_counter()
     with ProcessPoolExecutor(args.workers) as pool:
-        results = list(pool.map(_bench_case, jobs))
+        results = [case for system in pool.map(_bench_system, jobs) for case in system]
     wall = time.perf_counter() - t0
     cpu = sum(r[4] for r in results)
     confusion = {label: dict.fromkeys(VERDICTS, 0) for label in ("chaotic", "regular", "noise")}
@@ -225,8 +233,8 @@ def labelled(args) -> None:
         cycle = s.get("limit_cycle")
         if series.label == "regular" and verdict == "regular" and cycle:
             regular_rows.append((name, periods, rate, cycle))
-    print(f"labelled benchmark: {len(results)} series ({len(reference_series.CATALOGUE)} systems), seed {args.seed}, "
-          f"{cpu:.0f} s CPU, {wall:.0f} s wall on {args.workers} worker(s)")
+    print(f"labelled benchmark: {len(results)} series ({len(reference_series.CATALOGUE)} systems), seed {args.seed}: "
+          f"analyses {cpu:.0f} s CPU, all {wall:.0f} s wall on {args.workers} worker(s)")
     print("\nconfusion matrix (rows: label, columns: verdict)")
     print(f"{'':10s}" + "".join(f"{v:>14s}" for v in VERDICTS))
     for label, row in confusion.items():
@@ -266,9 +274,17 @@ def issue_cases() -> None:
     for label, series, step in (("stick-slip 18 s at 1 kHz", rpm, dt), ("stick-slip, 4 s window", rpm[-4000:], dt),
                                 ("Rossler, 20,000 samples at 60 per period", x, dtr)):
         s = analyse(series, step).summary()
-        print(f"  {label}: {s['verdict']}, lambda {s['max_lyapunov']:+.4f} 1/time unit, K {s['zero_one_K']}, "
-              f"limit cycle {s.get('limit_cycle')}")
+        print(f"  {label}: {s['regime']}, lambda {_fmt(s['max_lyapunov'], '+.4f')} 1/time unit, "
+              f"K {_fmt(s['zero_one_K'], '.2f')}")
+        cycle = s.get("limit_cycle")
+        if cycle:
+            print(f"    limit cycle: period {cycle['period_s']:.4g} s ({1 / cycle['period_s']:.3f} Hz), amplitude "
+                  f"{cycle['amplitude']:.4g}, cycle-to-cycle variation {cycle['variation_percent']:.2f} %")
         print("    " + "\n    ".join(s["reasons"]))
+
+
+def _fmt(value, spec: str) -> str:
+    return "n/a" if value is None else format(value, spec)
 
 
 def main() -> None:

@@ -80,6 +80,24 @@ def test_npz_with_dt(tmp_path, capsys, series):
     check_henon(json.loads(out))
 
 
+def test_stick_slip_csv_limit_cycle_and_a_short_window(tmp_path, capsys):
+    """The rig record (1 kHz bit speed): a limit cycle with its period in the JSON; a 4 s window
+    of it: exit 0, "undetermined" and why (an error exit is for unreadable input only)."""
+    from drillstring_analysis.data_chaos import reference_series
+    rpm, dt = reference_series.stick_slip(seed=2)
+    path = tmp_path / "rig.csv"
+    np.savetxt(path, rpm[:, None], delimiter=",", header="bit_rpm", comments="")
+    code, out, _ = run(capsys, "--csv", str(path), "--column", "bit_rpm", "--dt", str(dt), "--json")
+    summary = json.loads(out)
+    assert code == 0 and summary["verdict"] == "regular" and summary["regime"] == "limit cycle"
+    assert 1 / summary["limit_cycle"]["period_s"] == pytest.approx(2.6, rel=0.02)
+    short = tmp_path / "window.csv"
+    np.savetxt(short, rpm[-4000:, None], delimiter=",", header="bit_rpm", comments="")
+    code, out, err = run(capsys, "--csv", str(short), "--column", "bit_rpm", "--dt", str(dt))
+    assert code == 0 and err == ""
+    assert out.startswith("verdict: undetermined") and "too short: 10." in out
+
+
 def _write_mcap(path, series):
     from mcap_ros2.writer import Writer
     with open(path, "wb") as handle:

@@ -21,6 +21,11 @@ def test_window_slides_and_verdicts_follow_the_signal():
     first = core.update()
     assert first.verdict == "regular" and abs(first.max_lyapunov) < 0.09
     assert first.span_s == pytest.approx(59.99, abs=0.02)
+    level, message, values = core.diagnostics()        # the regime detail reaches /diagnostics
+    assert level == 0 and values["regime"] == "limit cycle" and message.startswith("measured: limit cycle, period 1.01 s")
+    assert float(values["limit_cycle_period_s"]) == pytest.approx(1.0137, rel=0.01)
+    assert float(values["limit_cycle_amplitude"]) == pytest.approx(2.29, rel=0.03)
+    assert float(values["limit_cycle_variation_percent"]) < 1.0        # no noise, no jitter
     lor = lorenz_x(6001, dt)
     feed_all(core, lor[1:], dt, 60.0)                   # the window now holds Lorenz only
     assert core.span_s <= 60.0
@@ -29,7 +34,8 @@ def test_window_slides_and_verdicts_follow_the_signal():
     # live settings on a 60 s window: a coarser estimate than the batch targets (10 % on 100 s)
     assert second.max_lyapunov == pytest.approx(0.906, rel=0.25)
     kv = second.key_values()
-    assert kv["source"] == "measured" and kv["verdict"] == "chaotic"
+    assert kv["source"] == "measured" and kv["verdict"] == "chaotic" and kv["regime"] == "chaotic"
+    assert "limit_cycle_period_s" not in kv
     assert second.cpu_time_s < 1.0                     # the target (0.3 s) is shown by the bench
 
 
@@ -52,6 +58,27 @@ def test_jittered_delivery_is_resampled():
     values, dt = core.window()
     assert dt == pytest.approx(1.0, abs=0.01) and len(values) == pytest.approx(3000, abs=2)
     assert core.update().verdict == "chaotic"
+
+
+def test_stick_slip_window_reports_the_limit_cycle_and_no_nan():
+    """The rig's bit speed at 1 kHz: a 4 s window is too short (undetermined, "n/a" figures, no
+    NaN), the full 18 s a limit cycle at 2.6 Hz, on /diagnostics through diagnostics()."""
+    from drillstring_analysis.data_chaos import reference_series
+    rpm, dt = reference_series.stick_slip(seed=4)
+    core = MeasuredChaosCore(MeasuredSettings(window_s=20.0, min_window_s=3.9))
+    feed_all(core, rpm[:4000], dt)
+    early = core.update()
+    assert early.verdict == "undetermined" and "too short" in early.reasons[0]
+    values = core.diagnostics()[2]
+    assert values["max_lyapunov_1_s"] == "n/a" and not any("nan" in v for v in values.values())
+    feed_all(core, rpm[4000:], dt, 4000 * dt)
+    v = core.update()
+    assert v.verdict == "regular" and v.regime == "limit cycle", v.reasons
+    level, message, values = core.diagnostics()
+    assert level == 0 and "limit cycle" in message
+    assert 1 / float(values["limit_cycle_period_s"]) == pytest.approx(2.6, rel=0.02)
+    assert float(values["limit_cycle_amplitude"]) == pytest.approx(197, rel=0.06)
+    assert float(values["limit_cycle_variation_percent"]) < 5
 
 
 def test_settings_are_validated():

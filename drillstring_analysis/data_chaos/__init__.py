@@ -18,31 +18,40 @@ Steps (numpy/scipy only; modules in brackets):
    coordinates each [embedding].
 4. lambda_max: Rosenstein's curve at m - 1, m, m + 1 and Kantz's at m for 0.5, 1 and 2 times the
    mean nearest-neighbour distance, neighbours on a KD-tree outside a Theiler window of one
-   median period; the linear scaling region of each curve is found automatically.  lambda is
-   the median Rosenstein slope, ``max_lyapunov_range`` the min..max over all curves with a
-   scaling region [divergence].
+   median period, followed 40 median periods (or four times the saturation time when the
+   curve saturates sooner); the linear scaling region of each curve is found automatically.
+   lambda is the slope of the curve whose region spans the most e-folds (the small-neighbourhood
+   limit), ``max_lyapunov_range`` the min..max over all curves with a scaling region [divergence].
 5. The 0-1 test (modified K_c, median over 100 random c) on the signal band-limited and
-   decimated to 6 samples per median period [zero_one].
+   decimated to 6 samples per median period; below 100 decimated samples it is not run [zero_one].
 6. Surrogate test: the nonlinear prediction error of the data against 19 IAAFT surrogates;
    rank = how many surrogates predict at least as well (0: p = 0.05), gain = 1 - e / median(e_s)
    [surrogates].
+7. Cycles: cut at upward mean crossings of the analysis series; period, peak-to-peak amplitude,
+   their cycle-to-cycle variation and the return map of successive amplitudes [cycles].
 
 The verdict (:func:`analysis.decide`).  No single statistic decides: coloured noise has a
-positive fixed-window lambda and K ~ 1, a phase-coherent attractor can give a small K, and a
-surrogate test alone misfires on some noise series.  With lambda measured per median period
-T (nats per cycle):
+positive fixed-window lambda and K ~ 1, a phase-coherent attractor can give a small K, a noisy
+limit cycle beats linear surrogates and its divergence curve rises (noise decorrelating around
+the cycle), and a surrogate test alone misfires on some noise series.  With lambda measured per
+median period T (nats per cycle):
 
-* ``regular``: lambda T < 0.05 (no exponential divergence) and K < 0.3 (bounded p, q) -- noise
-  has K ~ 1, and Cao's E2 is no guard here: a periodic orbit under sensor noise looks
-  stochastic at the scale of its nearest neighbours;
+* ``undetermined`` at once for fewer than 500 samples or 20 median periods ("too short: ...");
+* ``regular``, regime ``limit cycle``: the cycles repeat -- cycle-to-cycle variation of period
+  and amplitude <= 7.5 % and no deterministic structure in the amplitudes' return map (decided
+  by the cycles, whatever the divergence curves say); the detail gives the period, the
+  amplitude and the variation;
+* ``regular`` otherwise: lambda T < 0.05 (no exponential divergence) and K < 0.3 (bounded p, q;
+  or the 0-1 test not run);
 * ``noise``: at least one surrogate predicts as well as the data (rank > 0) and Cao's E2 is
   flat or the divergence curve has no scaling region (data beating every surrogate, even by a
   small gain, are never called noise: that is heavy noise on a deterministic signal, or the
   5 % chance of a noise series -- both "undetermined");
 * ``chaotic``: nonlinear determinism (rank 0 and gain >= 0.1) and a positive exponent (a scaling
   region in at least half of the divergence curves, lambda T >= 0.1 and the whole range > 0),
-  and at least three of the four
-  indicators (determinism, Cao deterministic, positive exponent, K > 0.5) agree;
+  and at least three of the five indicators (determinism, Cao deterministic, positive exponent,
+  K > 0.5, cycles that wander) agree -- the 0-1 test votes but never vetoes (it is unreliable
+  on phase-coherent and oversampled flows);
 * ``undetermined`` otherwise, e.g. determinism without a clean scaling region (heavy noise on a
   chaotic signal) -- ``reasons`` lists every indicator so an operator sees why.
 """

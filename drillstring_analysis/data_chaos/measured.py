@@ -65,6 +65,8 @@ class MeasuredVerdict:
     samples: int
     span_s: float
     cpu_time_s: float
+    regime: str = ""                          # the verdict, or "limit cycle" for a repeating regular one
+    limit_cycle: dict | None = None           # period_s, amplitude, variation_percent (a limit cycle)
 
     @property
     def chaotic(self) -> bool:
@@ -73,12 +75,22 @@ class MeasuredVerdict:
     def key_values(self) -> dict[str, str]:
         """Diagnostics key values (strings), ``source`` = measured."""
         low, high = self.max_lyapunov_range
-        return {"source": "measured", "verdict": self.verdict,
-                "max_lyapunov_1_s": f"{self.max_lyapunov:+.4f}",
-                "max_lyapunov_range_1_s": f"[{low:+.4f}, {high:+.4f}]",
-                "zero_one_K": f"{self.zero_one_K:.3f}", "surrogate_rank": str(self.surrogate_rank),
-                "window_s": f"{self.span_s:.1f}", "window_samples": str(self.samples),
-                "update_cpu_s": f"{self.cpu_time_s:.3f}", "reasons": "; ".join(self.reasons)}
+        values = {"source": "measured", "verdict": self.verdict, "regime": self.regime or self.verdict,
+                  "max_lyapunov_1_s": _text(self.max_lyapunov, "+.4f"),
+                  "max_lyapunov_range_1_s": f"[{_text(low, '+.4f')}, {_text(high, '+.4f')}]",
+                  "zero_one_K": _text(self.zero_one_K, ".3f"), "surrogate_rank": str(self.surrogate_rank),
+                  "window_s": f"{self.span_s:.1f}", "window_samples": str(self.samples),
+                  "update_cpu_s": f"{self.cpu_time_s:.3f}", "reasons": "; ".join(self.reasons)}
+        if self.limit_cycle:
+            values.update({"limit_cycle_period_s": f"{self.limit_cycle['period_s']:.4g}",
+                           "limit_cycle_amplitude": f"{self.limit_cycle['amplitude']:.4g}",
+                           "limit_cycle_variation_percent": f"{self.limit_cycle['variation_percent']:.2f}"})
+        return values
+
+
+def _text(value: float, fmt: str) -> str:
+    """A figure for /diagnostics: "n/a" where there is none (never "nan")."""
+    return format(value, fmt) if math.isfinite(value) else "n/a"
 
 
 class MeasuredChaosCore:
@@ -154,7 +166,7 @@ class MeasuredChaosCore:
             return None
         verdict = MeasuredVerdict(self.samples[-1][0], r.verdict, r.max_lyapunov, r.max_lyapunov_range,
                                   r.zero_one_K, r.surrogate_rank, tuple(r.reasons), len(values),
-                                  self.span_s, time.process_time() - cpu0)
+                                  self.span_s, time.process_time() - cpu0, r.regime, r.details.get("limit_cycle"))
         self.last = verdict
         self._flag = FLAG.get(verdict.verdict, self._flag)
         return verdict
@@ -174,7 +186,10 @@ class MeasuredChaosCore:
             values = {"source": "measured", "verdict": "waiting", "window_s": f"{self.span_s:.1f}"}
         else:
             level = {"chaotic": ERROR, "regular": OK}.get(v.verdict, WARN)
-            message = f"measured: {v.verdict}, max Lyapunov exponent {v.max_lyapunov:+.3f} 1/s, K = {v.zero_one_K:.2f}"
+            message = f"measured: {v.regime or v.verdict}" + (
+                f", period {v.limit_cycle['period_s']:.3g} s, cycle-to-cycle variation "
+                f"{v.limit_cycle['variation_percent']:.1f} %" if v.limit_cycle else
+                f", max Lyapunov exponent {_text(v.max_lyapunov, '+.3f')} 1/s, K = {_text(v.zero_one_K, '.2f')}")
             values = v.key_values()
         values["samples_dropped"] = str(sum(self.dropped.values()))
         values.update({f"dropped_measured.{k}": str(n) for k, n in sorted(self.dropped.items())})
