@@ -16,8 +16,10 @@ Literature lambda_max (natural log, per time unit or per iteration):
   mean divergence: Lorenz -(sigma + 1 + beta), Ueda -0.05, Henon ln b, Lozi ln b, Ikeda 2 ln u);
 * logistic map r = 4: ln 2 (exact: conjugate to the tent map, e.g. Ott, "Chaos in Dynamical
   Systems", 2nd ed. 2002, Sec. 2.3);
-* Mackey-Glass (0.2, 0.1, n 10, delay 17): 0.0071 per time unit (Farmer, Physica D 4 (1982) 366,
-  Table 1, converted from bits: 0.0103 bits per unit time? -- see MACKEY_GLASS_LAMBDA).
+* Mackey-Glass (0.2, 0.1, n 10, delay 17): no lambda is scored -- the published values for this
+  delay differ by half (about 0.006 to 0.009 per time unit, e.g. Farmer, Physica D 4 (1982) 366;
+  the delay system is infinite-dimensional and each value depends on its discretisation); it
+  counts in the confusion matrix only (Farmer: chaotic for delays above ~16.8).
 
 The stick-slip record stands in for a lab rig's bit speed: a torsional pendulum driven at a
 constant top speed through a torsional spring, with the velocity-weakening bit friction of
