@@ -227,7 +227,9 @@ def labelled(args) -> None:
                 failures.append(f"missed {name} {periods}x{rate} ({verdict}): " + "; ".join(s["reasons"]))
         if series.label == "chaotic" and verdict == "chaotic" and series.lambda_max:
             err = s["max_lyapunov"] / series.lambda_max - 1
-            lam_rows.append((name, periods, rate, s["max_lyapunov"], series.lambda_max, err))
+            low, high = s["max_lyapunov_range"]
+            lam_rows.append((name, periods, rate, s["max_lyapunov"], series.lambda_max, err,
+                             low <= series.lambda_max <= high))
             if abs(err) > LAMBDA_TOL:
                 failures.append(f"lambda off {name} {periods}x{rate}: {s['max_lyapunov']:.4f} vs {series.lambda_max}")
         cycle = s.get("limit_cycle")
@@ -245,11 +247,13 @@ def labelled(args) -> None:
     print(f"chaotic series called chaotic at >= {TARGET_PERIODS} periods (maps: >= {10 * TARGET_PERIODS} iterations): "
           f"{target['chaotic']}/{target['n']} = {share:.0f} % (target >= 90 %)")
     print("\nlambda of every chaotic series called chaotic (per time unit or per iteration)")
-    print(f"{'system':14s}{'periods':>8s}{'rate':>6s}{'lambda':>10s}{'literature':>12s}{'error':>8s}")
-    for name, periods, rate, lam, ref, err in lam_rows:
-        print(f"{name:14s}{periods:8d}{rate:6d}{lam:10.4f}{ref:12.4f}{100 * err:+7.1f}%")
+    print(f"{'system':14s}{'periods':>8s}{'rate':>6s}{'lambda':>10s}{'literature':>12s}{'error':>8s}  in range")
+    for name, periods, rate, lam, ref, err, inside in lam_rows:
+        print(f"{name:14s}{periods:8d}{rate:6d}{lam:10.4f}{ref:12.4f}{100 * err:+7.1f}%  {'yes' if inside else 'no'}")
     worst = max((abs(r[5]) for r in lam_rows), default=float("nan"))
-    print(f"largest |error|: {100 * worst:.1f} % (target <= {100 * LAMBDA_TOL:.0f} %)")
+    within = sum(abs(r[5]) <= LAMBDA_TOL for r in lam_rows)
+    print(f"largest |error|: {100 * worst:.1f} % (target <= {100 * LAMBDA_TOL:.0f} %); within {100 * LAMBDA_TOL:.0f} %: "
+          f"{within}/{len(lam_rows)}; literature value inside the reported range: {sum(r[6] for r in lam_rows)}/{len(lam_rows)}")
     print("\nlimit cycles (regular verdicts): period, amplitude, cycle-to-cycle variation")
     for name, periods, rate, c in regular_rows:
         print(f"{name:14s}{periods:8d}{rate:6d}  period {c['period_s']:.4g}, amplitude {c['amplitude']:.4g}, "
