@@ -66,26 +66,26 @@ def upward_crossings(x: np.ndarray, hysteresis: float = HYSTERESIS) -> np.ndarra
         return np.empty(0)
     s = state[armed]
     rises = armed[1:][(s[1:] == 1) & (s[:-1] == -1)]     # first sample above +band after a below
-    out = []
-    for i in rises:
-        j = i
-        while j > 0 and x[j - 1] > 0:                     # back to the zero crossing
-            j -= 1
-        if j == 0:
-            continue
-        out.append(j - 1 + (-x[j - 1]) / (x[j] - x[j - 1]))
-    return np.array(out)
+    below = np.flatnonzero(x <= 0)
+    j = below[np.searchsorted(below, rises) - 1]          # the last sample <= 0 before each rise
+    return j + (-x[j]) / (x[j + 1] - x[j])                 # the zero crossing, interpolated
 
 
 def return_map_error(a: np.ndarray) -> float:
     """Leave-one-out nearest-neighbour prediction of a_{n+1} from a_n, rms error over std(a):
-    ~1.4 for independent scatter, well below 1 for a deterministic map."""
+    ~1.4 for independent scatter, well below 1 for a deterministic map.  In one dimension the
+    nearest neighbour is next in sorted order: O(n log n), no n x n matrix."""
     if len(a) < MIN_CYCLES or np.std(a) == 0:
         return float("nan")
     x, y = a[:-1], a[1:]
-    d = np.abs(x[:, None] - x[None, :])
-    np.fill_diagonal(d, np.inf)
-    pred = y[np.argmin(d, axis=1)]
+    order = np.argsort(x, kind="stable")
+    xs = x[order]
+    gap_left = np.r_[np.inf, np.diff(xs)]
+    gap_right = np.r_[np.diff(xs), np.inf]
+    rank = np.arange(len(xs))
+    nearest = order[np.where(gap_left <= gap_right, rank - 1, rank + 1)]
+    pred = np.empty_like(y)
+    pred[order] = y[nearest]
     return float(np.sqrt(np.mean((pred - y) ** 2)) / np.std(a))
 
 
