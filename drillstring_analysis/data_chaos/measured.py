@@ -6,7 +6,7 @@ out-of-order samples are counted and skipped), ``feed_message(msg, now_s)`` does
 paths (``data``, ``linear_acceleration.x``, ``position[0]``, a JointState name); ``update()``
 every ``update_period_s`` analyses
 the last ``window_s`` seconds with :data:`LIVE_SETTINGS` (a smaller analysis than the batch
-default, about 0.15 s of CPU for a 120 s window at 200 Hz) and returns a
+default, about 0.2 s of CPU for a 120 s window at 200 Hz, 2 channels) and returns a
 :class:`MeasuredVerdict`, or None while the window is shorter than ``min_window_s``.
 """
 from __future__ import annotations

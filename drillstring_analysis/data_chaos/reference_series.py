@@ -1,10 +1,11 @@
 """Labelled series for the data path's benchmark and tests: chaotic systems with published
 lambda_max, regular signals (periodic, quasi-periodic, noisy limit cycles) and noise processes.
 
-Every generator is ``make(cycles, samples_per_period, seed) -> (x, dt)``: ``cycles`` mean periods
-of the signal sampled ``samples_per_period`` times each (maps: one sample per iteration, ``cycles``
-counts iterations / PERIOD_OF_MAPS; noise: "period" is a nominal 1 s), ``dt`` in the system's time
-unit (seconds for the stick-slip record).  ``seed`` moves the initial condition (chaotic systems,
+Every generator is ``make(cycles, samples_per_period, seed) -> (x, dt)``: ``cycles`` median
+periods of the signal (the period of the frequency below which half its power lies, as the
+analysis measures it) sampled ``samples_per_period`` times each (maps: ``cycles`` iterations, one
+sample each; noise: "period" is a nominal 1 s), ``dt`` in the system's time unit (seconds for
+the stick-slip record).  ``seed`` moves the initial condition (chaotic systems,
 at the 1e-3 level after a transient: a different trajectory on the same attractor) and the noise.
 
 Literature lambda_max (natural log, per time unit or per iteration):
@@ -36,10 +37,6 @@ import numba
 import numpy as np
 from scipy import signal
 from scipy.integrate import solve_ivp
-
-#: Iterations of a map counted as one "cycle" (so lengths in cycles are comparable to flows).
-PERIOD_OF_MAPS = 1.0
-
 
 @dataclass(frozen=True)
 class LabelledSeries:
