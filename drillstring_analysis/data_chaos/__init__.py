@@ -55,6 +55,6 @@ median period T (nats per cycle):
 * ``undetermined`` otherwise, e.g. determinism without a clean scaling region (heavy noise on a
   chaotic signal) -- ``reasons`` lists every indicator so an operator sees why.
 """
-from .analysis import DataChaosResult, DataChaosSettings, analyse, decide
+from .analysis import DataChaosResult, DataChaosSettings, Evidence, analyse, decide
 
-__all__ = ["DataChaosResult", "DataChaosSettings", "analyse", "decide"]
+__all__ = ["DataChaosResult", "DataChaosSettings", "Evidence", "analyse", "decide"]
