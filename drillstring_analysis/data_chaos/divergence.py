@@ -27,8 +27,11 @@ LINEAR_TOL = 0.03
 MIN_RISE_NATS = 1.0
 #: Separations (of unit-variance channels) below this are round-off, read as this value.
 SEPARATION_FLOOR = 1e-9
-#: A curve staying this many nats below the attractor's size is bounded (regular) divergence.
-BOUNDED_NATS = 1.0
+#: A curve staying this many nats below the attractor's size is bounded (regular) divergence.  A
+#: phase-coherent chaotic flow saturates below the size too (the phase of neighbours hardly
+#: diffuses over the horizon): Rossler 0.5-1.1 nats below; noisy limit cycles 1.3-1.7, the
+#: quasi-periodic signal 2-4 (bench/data_chaos.py series, seeds 0-1).
+BOUNDED_NATS = 1.25
 #: Points of the curve on which candidate windows start and end.
 WINDOW_GRID = 80
 #: Windows end below the saturation plateau: this share of the curve's total rise under its maximum.
