@@ -27,8 +27,11 @@ LINEAR_TOL = 0.03
 MIN_RISE_NATS = 1.0
 #: Separations (of unit-variance channels) below this are round-off, read as this value.
 SEPARATION_FLOOR = 1e-9
-#: A curve staying this many nats below the attractor's size is bounded (regular) divergence.
-BOUNDED_NATS = 1.0
+#: A curve staying this many nats below the attractor's size is bounded (regular) divergence.  A
+#: phase-coherent chaotic flow saturates below the size too (the phase of neighbours hardly
+#: diffuses over the horizon): Rossler 0.5-1.1 nats below; noisy limit cycles 1.3-1.7, the
+#: quasi-periodic signal 2-4 (bench/data_chaos.py series, seeds 0-1).
+BOUNDED_NATS = 1.25
 #: Points of the curve on which candidate windows start and end.
 WINDOW_GRID = 80
 #: Windows end below the saturation plateau: this share of the curve's total rise under its maximum.
@@ -158,9 +161,22 @@ def _window_fits(t, s, a, b):
 
 
 def log_typical_distance(y: np.ndarray, rng: np.random.Generator, pairs: int = 2000) -> float:
-    """ln of the mean distance between random pairs of delay vectors (the attractor's size)."""
+    """The mean ln distance between random pairs of delay vectors: the attractor's size in the
+    units of the curves (a mean of logs, where they saturate; the log of the mean distance lies
+    0.3-0.5 nats higher)."""
     i, j = rng.integers(0, len(y), (2, pairs))
-    return float(np.log(np.mean(np.linalg.norm(y[i] - y[j], axis=1))))
+    d = np.linalg.norm(y[i] - y[j], axis=1)
+    return float(np.mean(np.log(d[d > 0]))) if np.any(d > 0) else 0.0
+
+
+def saturation_time(t: np.ndarray, s: np.ndarray, share: float = 0.9) -> float:
+    """The first time [s] at which the curve has covered ``share`` of its total rise."""
+    good = np.isfinite(s)
+    t, s = t[good], s[good]
+    if len(s) < 2:
+        return float("inf")
+    level = s[0] + share * (np.max(s) - s[0])
+    return float(t[np.argmax(s >= level)])
 
 
 def fitted(method: str, dimension: int, radius: float | None, t: np.ndarray, s: np.ndarray,
