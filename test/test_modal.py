@@ -435,9 +435,14 @@ def test_lateral_pairs_exactly_degenerate_and_pure():
     # the x3 modes are mapped from x2 (theta2 = -du3/dx1), not solved: check that each is an
     # eigenvector of the assembled x1-x3 block itself, K phi = omega^2 M phi
     mass, stiffness = free_matrices(fe)
+    norm_k, norm_m = np.linalg.norm(stiffness, 2), np.linalg.norm(mass, 2)
     for mode in x3:
-        residual = stiffness @ mode.shape - mode.omega ** 2 * (mass @ mode.shape)
-        assert np.linalg.norm(residual) <= 1e-9 * np.linalg.norm(stiffness @ mode.shape) + 1e-9
+        residual = np.linalg.norm(stiffness @ mode.shape - mode.omega ** 2 * (mass @ mode.shape))
+        # A backward-stable eigensolver leaves a residual of order n u (||K|| + w^2 ||M||) ||phi||
+        # (||K|| ~ 1.3e10 N/m: cond(K) ~ 3e17 makes ||K phi|| of the low modes no scale);
+        # measured up to 0.5 u (...).  A wrong mapping leaves ~||K phi|| (>= 66 N for the flexible modes).
+        bound = len(mode.shape) * np.finfo(float).eps * (norm_k + mode.omega ** 2 * norm_m) * np.linalg.norm(mode.shape)
+        assert residual <= bound
     i2, i3 = fe.free_dofs_of((U2, THETA3)), fe.free_dofs_of((U3, THETA2))
     for a, b in zip(x2, x3):
         assert np.all(np.delete(a.shape, i2) == 0.0) and np.all(np.delete(b.shape, i3) == 0.0)
