@@ -6,6 +6,7 @@ import json
 
 import pytest
 
+from drillstring_sim import forces
 from drillstring_sim.config import (
     DRAG_LAW_CHOICES, FRICTION_VELOCITY_CHOICES, GRAVITY_TENSION_CHOICES,
     SHEAR_COEFFICIENT_CHOICES, ModelConfig, apply_overrides, coerce_field, field_names,
@@ -44,16 +45,14 @@ def test_defaults_equal_table_3_1(name, value):
     assert type(getattr(ModelConfig(), name)) is field_type(name)
 
 
-def test_default_switches_and_choices():
-    cfg = ModelConfig()
-    assert (cfg.imbalance, cfg.drag, cfg.friction, cfg.contact) == (True, True, True, True)
-    assert cfg.gravity == 9.81
-    assert cfg.poisson_ratio == 0.3
-    assert cfg.gravity_tension == "element_top"
-    assert cfg.shear_coefficient == "cowper"
-    assert cfg.drag_law == "velocity_squared"
-    assert cfg.friction_velocity == "whirl"
-    assert not cfg.has_drillpipe
+def test_default_model_has_every_force_of_section_2_2_at_table_3_1_values():
+    # The force parameters the kernels see: imbalance m_e e0, drag c_f, the wall's k_b and mu
+    # (Table 3.1), the drag law -c_f |v| v and friction signed by the whirl speed (thesis §2.2).
+    p = forces.force_parameters(ModelConfig())
+    assert p[forces.P_IMBALANCE] == pytest.approx(6587.0 * 0.0127, rel=5e-4)
+    assert p[forces.P_DRAG] == pytest.approx(1500.0 * 1.0 * 0.2286 * 23.0 / 2.0, rel=1e-12)
+    assert p[forces.P_WELL_STIFFNESS] == 1.0e8 and p[forces.P_FRICTION] == 0.2
+    assert p[forces.P_DRAG_PRINTED] == 0.0 and p[forces.P_FRICTION_SLIP] == 0.0
 
 
 def test_derived_quantities_against_independent_values():

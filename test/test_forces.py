@@ -76,11 +76,14 @@ def test_printed_drag_law_is_minus_cf_times_radius_times_velocity():
 
 
 def test_midspan_force_is_imbalance_plus_drag():
-    state = (0.02, 0.01, -0.3, 0.2)
+    # Table 3.1 by hand: m_e e0 = 6587 kg x 0.0127 m along theta, -c_f |v| v against the velocity.
+    ux, uy, vx, vy = 0.02, 0.01, -0.3, 0.2
     theta = 1.1
-    ex, ey = forces.imbalance_force(theta, OMEGA_40_RPM, P)
-    dx, dy = forces.drag_force(*state, P)
-    assert forces.midspan_force(*state, theta, OMEGA_40_RPM, P) == pytest.approx((ex + dx, ey + dy), rel=1e-14)
+    amplitude = 6587.0 * 0.0127 * OMEGA_40_RPM ** 2
+    speed = math.hypot(vx, vy)
+    expected = (amplitude * math.cos(theta) - TABLE_3_1_FLUID_DAMPING * speed * vx,
+                amplitude * math.sin(theta) - TABLE_3_1_FLUID_DAMPING * speed * vy)
+    assert forces.midspan_force(ux, uy, vx, vy, theta, OMEGA_40_RPM, P) == pytest.approx(expected, rel=1e-12)
 
 
 # --- stabilizer: damper, contact, friction -------------------------------------------------------
@@ -135,17 +138,33 @@ def friction_state(whirl_speed, angle=0.4, penetration=1e-4, radial_speed=0.05):
     return r * c, r * s, radial_speed * c - v_t * s, radial_speed * s + v_t * c
 
 
-@pytest.mark.parametrize("whirl_speed", [4.0, -4.0, 0.02, -0.03])
-def test_whirl_friction_is_mu_fn_tangential_against_the_whirl(whirl_speed):
+def whirl_friction(whirl_speed):
+    """(tangential, radial) wall force [N] at 1e-4 m penetration (F_n = 1e4 N) whirling at whirl_speed."""
     ux, uy, vx, vy = friction_state(whirl_speed)
-    normal = 1.0e8 * 1e-4
     fx, fy = contact_force(ux, uy, vx, vy, OMEGA_40_RPM, P)
-    expected = -0.2 * normal * math.tanh(whirl_speed / CFG.friction_whirl_scale)
-    assert tangential(ux, uy, fx, fy) == pytest.approx(expected, rel=1e-9)
-    assert radial(ux, uy, fx, fy) == pytest.approx(-normal, rel=1e-9)
-    if abs(whirl_speed) > 1.0:      # saturated: |F_t| = mu F_n, sign opposite to the whirl
-        assert abs(tangential(ux, uy, fx, fy)) == pytest.approx(0.2 * normal, rel=1e-12)
-        assert math.copysign(1.0, tangential(ux, uy, fx, fy)) == -math.copysign(1.0, whirl_speed)
+    return tangential(ux, uy, fx, fy), radial(ux, uy, fx, fy)
+
+
+@pytest.mark.parametrize("whirl_speed", [4.0, -4.0, 25.0])
+def test_whirl_friction_saturates_at_mu_fn_against_the_whirl(whirl_speed):
+    # |q| >= 80 q_s: the regularised sign is 1 to within 1e-69.
+    normal = 1.0e8 * 1e-4
+    f_t, f_r = whirl_friction(whirl_speed)
+    assert f_r == pytest.approx(-normal, rel=1e-9)
+    assert f_t == pytest.approx(-math.copysign(0.2 * normal, whirl_speed), rel=1e-12)
+
+
+def test_whirl_friction_is_a_smooth_odd_sign_with_slope_mu_fn_over_the_scale():
+    # Near zero whirl the friction is linear, -mu F_n q / q_s (tanh x = x - x^3/3: 3e-5 relative
+    # at q = q_s / 100); halfway to saturation at q = q_s artanh(1/2); odd and increasing in |q|.
+    normal, scale = 1.0e8 * 1e-4, CFG.friction_whirl_scale
+    small = 0.01 * scale
+    assert whirl_friction(small)[0] == pytest.approx(-0.2 * normal * 0.01, rel=1e-4)
+    assert whirl_friction(scale * math.atanh(0.5))[0] == pytest.approx(-0.1 * normal, rel=1e-9)
+    speeds = np.array([0.02, 0.03, 0.05, 0.1, 0.3])
+    f_t = np.array([whirl_friction(w)[0] for w in speeds])
+    assert np.all(np.diff(f_t) < 0) and np.all(f_t > -0.2 * normal)
+    np.testing.assert_allclose([whirl_friction(-w)[0] for w in speeds], -f_t, rtol=1e-12)
 
 
 @pytest.mark.parametrize("whirl_speed", [4.0, 0.5, -4.0, -25.0])
