@@ -57,7 +57,9 @@ def test_abandon_from_another_thread_while_the_cluster_starts(delay_s):
     thread.join(10.0)
     assert took < 1.0
     assert not thread.is_alive(), "start() did not end"
-    assert all(isinstance(err, EngineAbandoned) for err in raised), raised   # or it had finished
+    assert [type(err) for err in raised] in ([EngineAbandoned], []), raised   # [] if start() had finished
+    if delay_s < 1.0:        # two worker processes take over a second to spawn: start() was cut short
+        assert raised
     assert engine.client is None and engine.cluster is None
     deadline = time.monotonic() + 2.0
     while _spawned_children() and time.monotonic() < deadline:

@@ -80,9 +80,12 @@ def test_replay_reproduces_the_live_lambda_and_flags(live_run):
     assert max(abs(h.max_lyapunov - lam) for h, lam in zip(tail[:n], live_tail[:n])) <= 1e-9
     tail_transitions = [e for e in result.transitions if e.t >= rpm_change.t]
     assert [e.chaotic for e in tail_transitions] == live_flags[len(live_flags) - len(tail_transitions):]
-    if abs(result.history[0].max_lyapunov - live_lams[0]) <= 1e-9:   # same first sample
+    head = result.history[:len(result.history) - len(tail)]
+    if abs(head[0].max_lyapunov - live_lams[0]) <= 1e-9:   # the recording has the node's first sample
         assert abs(len(result.history) - len(live_lams)) <= 2
         assert max(abs(h.max_lyapunov - lam) for h, lam in zip(result.history, live_lams)) <= 1e-9
+    else:   # the recorder subscribed later: its first segment is shorter, never different otherwise
+        assert len(head) < start
     for e in result.transitions:   # at simulated times after the settling of their segment
         seg = max((r for r in result.restarts if r.t <= e.t), key=lambda r: r.t)
         assert e.t >= seg.settle_until and e.rpm == seg.rpm

@@ -159,7 +159,7 @@ def test_non_finite_state_is_held_and_reported():
     corrupted[0] = math.nan                       # fault injection: a corrupted state
     core._stepper.set_state(corrupted, flags=core._stepper.flags.copy())
     samples = core.run_until(2.0)
-    assert len(samples) == 0 and np.all(np.isfinite(samples.z))
+    assert len(samples) == 0                     # nothing published from the corrupted state
     status = core.status()
     assert status.fault and "finite" in status.fault and not status.behind
     np.testing.assert_array_equal(core.state, good)
