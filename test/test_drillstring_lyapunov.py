@@ -17,11 +17,10 @@ from drillstring_sim import forces, integrator
 from drillstring_sim.config import ModelConfig
 from drillstring_sim.dynamics import ModalSystem, modal_jacobian, modal_rhs
 
+import orbits
+
 RPM_CHAOTIC = 55.0
 RPM_PERIODIC = 45.0
-#: Revolutions from rest to the 55-rpm attractor for the shorter studies below (the thesis
-#: settles 2000; 300 is far past the transient, and the start only has to be on the attractor).
-SHORT_SETTLE_REVOLUTIONS = 300.0
 
 
 def interval_s(rpm: float, revolutions: float = 0.1) -> float:
@@ -34,11 +33,10 @@ def system() -> ModalSystem:
     return ModalSystem.from_config(ModelConfig())
 
 
-@pytest.fixture(scope="module")
-def settled_55(system) -> integrator.IntegratorState:
-    """The default model on its 55-rpm (chaotic) attractor."""
-    return integrator.simulate(system, RPM_CHAOTIC, revolutions=SHORT_SETTLE_REVOLUTIONS,
-                               sampling="none").final
+@pytest.fixture
+def settled_55() -> integrator.IntegratorState:
+    """The default model on its 55-rpm (chaotic) attractor (shared by the session)."""
+    return orbits.settled(RPM_CHAOTIC)
 
 
 # --- Jacobians ---------------------------------------------------------------------------------
@@ -248,7 +246,7 @@ def test_orthonormality_record_at_55_rpm(point_55, system):
 def test_full_spectrum_sum_equals_time_average_of_trace(system):
     # All 2N = 20 exponents at 45 rpm: sum lambda_i = (1/T) ln det = (1/T) int tr J dt (Liouville).
     rpm = RPM_PERIODIC
-    start = integrator.simulate(system, rpm, revolutions=SHORT_SETTLE_REVOLUTIONS, sampling="none").final
+    start = orbits.settled(rpm)
     flow = DrillstringTangentFlow(system, rpm)
     flow.record_steps = True
     x0 = flow.pack(start)
@@ -267,7 +265,8 @@ def test_full_spectrum_sum_equals_time_average_of_trace(system):
     linear_trace = -float(np.sum(system.damping))         # -sum 2 zeta omega = -265.5 1/s
     # The point forces (dampers, drag, friction) add a few per cent, so the check sees them.
     assert abs(mean_trace - linear_trace) > 0.01 * abs(linear_trace)
-    # Measured: sum = -271.788, mean trace = -271.786 1/s (relative 8e-6); the brief asked 2 %.
+    # Measured: sum = -271.788, mean trace = -271.786 1/s (relative 8e-6): 1e-4 leaves room for
+    # the trapezoid's error over steps with contact switches.
     assert res.exponents.sum() == pytest.approx(mean_trace, rel=1e-4)
     assert np.max(res.orthonormality_error) < 1e-12
 
@@ -292,15 +291,19 @@ def test_kernel_corrects_flags_of_the_sample_where_contact_switches_before_a_ste
     assert buffer.flags[:buffer.count].max() == 0
 
 
-def test_stream_with_three_vectors_across_an_rpm_change_reproduces_the_batch(system, settled_55):
+@pytest.mark.chaotic
+@pytest.mark.parametrize("start", range(orbits.N_STARTS))
+def test_stream_with_three_vectors_across_an_rpm_change_reproduces_the_batch(system, settled_55, start):
     """k = 3 and the spindle going from 55 to 50 rpm after 20 intervals: the streaming estimator,
     fed every accepted step of the batch and told the new rpm when the batch changed it, gives
-    the batch's three exponents (measured agreement ~1e-12 relative)."""
+    the batch's three exponents (measured agreement ~1e-12 relative; the tolerance is that of
+    orbits.assert_stream_equals_batch, for the same reasons)."""
     interval, k, switch = interval_s(RPM_CHAOTIC), 3, 20
+    state = orbits.perturbed_starts(settled_55)[start]
     flow = DrillstringTangentFlow(system, RPM_CHAOTIC)
     flow.record_steps = True
-    x = x0 = flow.pack(settled_55)
-    t0 = t = settled_55.t
+    x = x0 = flow.pack(state)
+    t0 = t = state.t
     acc = LyapunovAccumulator(k, t0)
     Q = np.eye(system.tangent_size)[:, :k]
     for m in range(1, 41):
@@ -319,35 +322,36 @@ def test_stream_with_three_vectors_across_an_rpm_change_reproduces_the_batch(sys
             stream_flow.set_rpm(50.0)
         assert stream.feed(tb, xb)
     assert stream.intervals_done == acc.intervals_done == 40
-    np.testing.assert_allclose(stream.exponents, acc.exponents, rtol=1e-7)
+    np.testing.assert_allclose(stream.exponents, acc.exponents, rtol=orbits.STREAM_VS_BATCH_RTOL)
     assert not np.allclose(acc.exponents[0], acc.history[switch - 1][0], rtol=1e-3)   # the rpm mattered
 
 
-@pytest.fixture(scope="module")
-def batch_and_steps_55(system, settled_55):
+def batch_and_steps(system, state, n_intervals=100):
+    """A batch lambda_1 run at 55 rpm from ``state`` and every step it accepted."""
     flow = DrillstringTangentFlow(system, RPM_CHAOTIC)
     flow.record_steps = True
-    x0 = flow.pack(settled_55)
-    batch = lyapunov_spectrum(flow, x0, t0=settled_55.t, n_intervals=100,
+    x0 = flow.pack(state)
+    batch = lyapunov_spectrum(flow, x0, t0=state.t, n_intervals=n_intervals,
                               interval=interval_s(RPM_CHAOTIC), k=1)
     return batch, x0, np.concatenate(flow.recorded_t), np.vstack(flow.recorded_z)
 
 
-def test_stream_fed_every_step_reproduces_the_batch(system, settled_55, batch_and_steps_55):
-    batch, x0, times, states = batch_and_steps_55
+@pytest.fixture(scope="module")
+def batch_and_steps_55(system):
+    return batch_and_steps(system, orbits.settled(RPM_CHAOTIC))
+
+
+@pytest.mark.chaotic
+@pytest.mark.parametrize("start", range(orbits.N_STARTS))
+def test_stream_fed_every_step_reproduces_the_batch(system, settled_55, start):
+    state = orbits.perturbed_starts(settled_55)[start]
+    batch, x0, times, states = batch_and_steps(system, state)
     stream = StreamingLyapunov(DrillstringTangentFlow(system, RPM_CHAOTIC),
                                interval=interval_s(RPM_CHAOTIC), k=1)
-    assert stream.feed(settled_55.t, x0)
+    assert stream.feed(state.t, x0)
     assert all(stream.feed(t, x) for t, x in zip(times, states))
     assert stream.rejected_count == 0 and stream.intervals_done == 100
-    rel = abs(stream.exponents[0] - batch.exponents[0]) / abs(batch.exponents[0])
-    history_rel = np.max(np.abs(stream.history[:, 0] - batch.history[:, 0])) / abs(batch.exponents[0])
-    # The issue asked for 1e-6.  Before the kernel fix (flags of the sample at which a contact
-    # flag switched before the next step were stale) this was ~1e-3 after 100 intervals;
-    # measured now 4.6e-11 (4.5e-10 after 500 intervals), the remaining difference being the
-    # rounding of dt = t[k] - t[k-1] against the batch's own step.
-    assert rel < 1e-9
-    assert history_rel < 1e-7
+    orbits.assert_stream_equals_batch(stream.history[:, 0], batch)
     np.testing.assert_allclose(stream.history_t, batch.history_t, rtol=0, atol=1e-9)
 
 
@@ -366,7 +370,8 @@ def test_stream_fed_at_50_hz_tracks_the_exponent_of_its_trajectory(system, settl
                                sampling="rate", sample_rate_hz=50.0)
     steps = integrator.simulate(system, RPM_CHAOTIC, duration_s=span, state=settled_55.copy(),
                                 sampling="steps")
-    np.testing.assert_array_equal(rate.final.z, steps.final.z)      # one and the same trajectory
+    # Sampling only reads the accepted steps (same code, same inputs, one process): exact.
+    np.testing.assert_array_equal(rate.final.z, steps.final.z)
     assert len(steps.t) < 65536                                      # one kernel call
 
     def streamed(run):

@@ -20,10 +20,11 @@ from drillstring_sim import integrator
 from drillstring_sim.config import ModelConfig
 from drillstring_sim.dynamics import ModalSystem
 
+import orbits
+from orbits import assert_stream_equals_batch
+
 RPM_CHAOTIC = 55.0
 RPM_PERIODIC = 45.0
-#: Revolutions from rest to the attractor for these tests (the start only has to be on it).
-SHORT_SETTLE_REVOLUTIONS = 300.0
 
 
 @pytest.fixture(scope="module")
@@ -37,7 +38,9 @@ def system(cfg) -> ModalSystem:
 
 
 def settled(system, rpm: float) -> integrator.IntegratorState:
-    return integrator.simulate(system, rpm, revolutions=SHORT_SETTLE_REVOLUTIONS, sampling="none").final
+    """The default model on its attractor at ``rpm`` (settled once per session)."""
+    assert system.cfg == ModelConfig()
+    return orbits.settled(rpm)
 
 
 def joint_state(system: ModalSystem, x: np.ndarray, omega: float) -> tuple[np.ndarray, np.ndarray]:
@@ -84,13 +87,15 @@ def assert_all_finite(events) -> None:
 
 # --- the live estimate against the library's batch estimate ------------------------------------
 
-def test_core_fed_every_step_reproduces_the_batch_lyapunov_exponent(cfg, system):
-    start = settled(system, RPM_CHAOTIC)
+@pytest.mark.chaotic
+@pytest.mark.parametrize("start", range(orbits.N_STARTS))
+def test_core_fed_every_step_reproduces_the_batch_lyapunov_exponent(cfg, system, start):
+    state = orbits.perturbed_starts(orbits.settled(RPM_CHAOTIC))[start]
     flow = DrillstringTangentFlow(system, RPM_CHAOTIC)
     flow.record_steps = True
-    x0 = flow.pack(start)
+    x0 = flow.pack(state)
     interval = 0.1 * 60.0 / RPM_CHAOTIC
-    batch = lyapunov_spectrum(flow, x0, t0=start.t, n_intervals=100, interval=interval, k=1)
+    batch = lyapunov_spectrum(flow, x0, t0=state.t, n_intervals=100, interval=interval, k=1)
     times, states = np.concatenate(flow.recorded_t), np.vstack(flow.recorded_z)
 
     # every accepted step as a sample (some < 1 ms apart): no thinning
@@ -99,15 +104,13 @@ def test_core_fed_every_step_reproduces_the_batch_lyapunov_exponent(cfg, system)
     names = live.modal_names(system.n_modes)
     omega = integrator.rpm_to_rad_s(RPM_CHAOTIC)
     events = []
-    for t, x in zip(np.concatenate([[start.t], times]), np.vstack([x0, states])):
+    for t, x in zip(np.concatenate([[state.t], times]), np.vstack([x0, states])):
         events += core.feed_modal_state(t, names, *joint_state(system, x, omega))
     intervals = of_type(events, live.LyapunovInterval)
     assert sum(core.dropped.values()) == 0
     assert len(intervals) == 100
     lam = np.array([e.max_lyapunov for e in intervals])
-    # Measured 4.6e-11 relative after 100 intervals (StreamingLyapunov alone: the same).
-    assert abs(lam[-1] - batch.exponents[0]) < 1e-9 * abs(batch.exponents[0])
-    assert np.max(np.abs(lam - batch.history[:, 0])) < 1e-7 * abs(batch.exponents[0])
+    assert_stream_equals_batch(lam, batch)
     np.testing.assert_allclose([e.t for e in intervals], batch.history_t, rtol=0, atol=1e-9)
     assert [e.intervals for e in intervals] == list(range(1, 101))
 
@@ -127,6 +130,7 @@ def test_a_fast_stream_is_thinned_to_the_estimator_rate(cfg, system):
         events = feed_run(core, system, every, lateral=False)
         lam[stride] = [e.max_lyapunov for e in of_type(events, live.LyapunovInterval)]
         assert sum(core.dropped.values()) == 0
+    # The same samples reach the estimator through both streams: exact by construction.
     assert len(lam[1]) > 300 and lam[1] == lam[5]
     run.states[3, 0] = np.nan           # a sample the estimator skips
     core = live.AnalysisCore(settings, forecaster="none")
@@ -178,14 +182,17 @@ def test_chaos_flag_waits_for_the_interval_to_exclude_zero():
     assert flag.update(-0.2, 8, lambda: (-0.3, -0.1)) and flag.value is False and not flag.blocked
 
 
-def test_flag_does_not_set_while_the_interval_contains_zero(cfg, system):
+@pytest.mark.chaotic
+@pytest.mark.parametrize("start", range(orbits.N_STARTS))
+def test_flag_does_not_set_while_the_interval_contains_zero(cfg, system, start):
     """55 rpm from the attractor with a short settling and hold: lambda is above the threshold
     from the first intervals, but the flag waits for the interval's lower bound to pass 0."""
     settings = live.LiveSettings(settling_revolutions=1.0, judge_after_intervals=0, flag_hold_intervals=5,
                                  forecast=False)
     core = live.AnalysisCore(settings)
     core.set_model(cfg.to_json())
-    run = integrator.simulate(system, RPM_CHAOTIC, duration_s=15.0, state=settled(system, RPM_CHAOTIC),
+    state = orbits.perturbed_starts(settled(system, RPM_CHAOTIC))[start]
+    run = integrator.simulate(system, RPM_CHAOTIC, duration_s=15.0, state=state,
                               sampling="rate", sample_rate_hz=200.0)
     events = feed_run(core, system, run, lateral=False)
     assert_all_finite(events)
@@ -376,19 +383,22 @@ def test_time_jumps_restart_and_a_single_stale_sample_does_not(cfg, system):
 
 # --- forecast ----------------------------------------------------------------------------------
 
-@pytest.mark.parametrize("rpm, chaotic", [(RPM_PERIODIC, False), (RPM_CHAOTIC, True)])
-def test_sync_forecast_gives_the_thesis_regime(cfg, system, rpm, chaotic):
+@pytest.mark.chaotic
+@pytest.mark.parametrize("rpm, chaotic, start", [(RPM_PERIODIC, False, 0)]
+                         + [(RPM_CHAOTIC, True, i) for i in range(orbits.N_STARTS)])
+def test_sync_forecast_gives_the_thesis_regime(cfg, system, rpm, chaotic, start):
     core = live.AnalysisCore(live.LiveSettings(rpm_steady_s=0.0))
     core.set_model(cfg.to_json())
     names = live.modal_names(system.n_modes)
     x = np.concatenate([system.initial_state(), [0.0, 0.0]])
+    x[0] = start * orbits.PERTURBATION * cfg.clearance      # starts 1e-9 of the clearance apart
     events = core.feed_modal_state(0.0, names, *joint_state(system, x, integrator.rpm_to_rad_s(rpm)))
     requested = of_type(events, live.ForecastRequested)
     [result] = of_type(events, live.ForecastResult)
     assert requested[0].request_id == result.request_id and result.rpm == pytest.approx(rpm)
-    # Thesis (Fig. 4.4): negative at 45 rpm, positive at 55 rpm. Measured here -0.4655 and +0.541 1/s;
-    # the finite-time value at 55 rpm moves with the orbit's last bits (+0.344 with the earlier
-    # fast-math kernels, +0.08 .. +0.35 over Tables 4.3-4.5), so only its band is checked.
+    # Thesis (Fig. 4.4) states the sign: negative at 45 rpm, positive at 55 rpm.  The finite-time
+    # value at 55 rpm is a property of the one orbit (measured +0.54 here, +0.38 on an EPYC,
+    # +0.08 .. +0.35 over Tables 4.3-4.5), so every start is held only to a band around it.
     assert result.chaotic is chaotic
     assert (result.max_lyapunov < -0.3) if not chaotic else (0.1 < result.max_lyapunov < 1.0)
     assert result.regime == ("period-1" if not chaotic else "chaotic")

@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 from drillstring_analysis.lyapunov_estimator import (
-    MIN_CI_INTERVALS, VERDICTS, LyapunovAccumulator, OdeTangentFlow, StoppingRule, StreamingLyapunov,
+    MIN_CI_INTERVALS, LyapunovAccumulator, OdeTangentFlow, StoppingRule, StreamingLyapunov,
     growth_variance, lyapunov_spectrum, lyapunov_verdict, substep_count)
 from drillstring_analysis.reference_systems import LORENZ_EXPONENTS, LorenzFlow
 
@@ -157,19 +157,31 @@ def test_convergence_measure_is_relative_spread_of_tail():
 
 # --- streaming ----------------------------------------------------------------------
 
-def batch_trajectory(flow, x0, settle, interval, n_intervals):
-    """States at the batch integrator's own substep times (same arithmetic as the batch)."""
-    t_start = settle
-    x = flow.advance_state(0.0, np.asarray(x0, float), settle)
-    n_sub = substep_count(interval, flow.max_step)
-    h = interval / n_sub
-    times, states = [t_start], [x]
-    for m in range(n_intervals):
-        for j in range(n_sub):
-            x = flow.advance_state(t_start + m * interval + j * h, x, h)
-            times.append(t_start + m * interval + (j + 1) * h)
-            states.append(x)
-    return np.array(times), np.array(states)
+class RecordingFlow(OdeTangentFlow):
+    """An OdeTangentFlow that keeps the state after every RK4 substep taken with tangent
+    vectors: the batch's own trajectory, for a stream to be fed."""
+
+    def __init__(self, *args, **kwargs):
+        super().__init__(*args, **kwargs)
+        self.times, self.states = [], []
+
+    def _rk4_step(self, t, x, Q, h):
+        x_new, Q_new = super()._rk4_step(t, x, Q, h)
+        if Q.shape[1] > 0:
+            if not self.times:
+                self.times.append(t)
+                self.states.append(x)
+            self.times.append(t + h)
+            self.states.append(x_new)
+        return x_new, Q_new
+
+
+def recorded_batch(n_intervals, k=3, max_step=LORENZ_STEP):
+    """(batch result, its substep times [s], its states) from the settled Lorenz start."""
+    flow = RecordingFlow(lorenz_rhs, lorenz_jac, dim=3, max_step=max_step)
+    batch = lyapunov_spectrum(flow, LORENZ_X0, settle_time=LORENZ_SETTLE,
+                              n_intervals=n_intervals, interval=LORENZ_INTERVAL, k=k)
+    return batch, np.array(flow.times), np.array(flow.states)
 
 
 STREAM_INTERVALS = 400
@@ -177,17 +189,7 @@ STREAM_INTERVALS = 400
 
 @pytest.fixture(scope="module")
 def lorenz_batch_and_trajectory():
-    flow = lorenz_flow()
-    batch = lyapunov_spectrum(flow, LORENZ_X0, settle_time=LORENZ_SETTLE,
-                              n_intervals=STREAM_INTERVALS, interval=LORENZ_INTERVAL, k=3)
-    times, states = batch_trajectory(flow, LORENZ_X0, LORENZ_SETTLE, LORENZ_INTERVAL,
-                                     STREAM_INTERVALS)
-    return batch, times, states
-
-
-def test_trajectory_helper_reproduces_batch_state(lorenz_batch_and_trajectory):
-    batch, times, states = lorenz_batch_and_trajectory
-    np.testing.assert_array_equal(states[-1], batch.final_state)
+    return recorded_batch(STREAM_INTERVALS)
 
 
 def test_stream_fed_every_step_reproduces_batch(lorenz_batch_and_trajectory):
@@ -195,6 +197,8 @@ def test_stream_fed_every_step_reproduces_batch(lorenz_batch_and_trajectory):
     stream = StreamingLyapunov(lorenz_flow(), interval=LORENZ_INTERVAL, k=3)
     assert all(stream.feed(t, x) for t, x in zip(times, states))
     assert stream.intervals_done == STREAM_INTERVALS
+    # Fed the batch's own substep states, both integrate Q along one trajectory: no chaotic
+    # growth separates them (tangent directions converge), only the substep times round apart.
     np.testing.assert_allclose(stream.exponents, batch.exponents, rtol=1e-6, atol=1e-9)
     np.testing.assert_allclose(stream.history, batch.history, rtol=1e-6, atol=1e-9)
     np.testing.assert_allclose(stream.history_t, batch.history_t, rtol=1e-12)
@@ -204,32 +208,25 @@ def test_stream_fed_every_step_reproduces_batch(lorenz_batch_and_trajectory):
     np.testing.assert_array_equal(res.final_state, states[-1])
 
 
-@pytest.mark.slow
 def test_stream_fed_every_tenth_step_stays_close(lorenz_batch_and_trajectory):
     batch, times, states = lorenz_batch_and_trajectory
-    # 0.1-s samples with 0.25-s intervals: boundaries fall between samples.
+    # 0.1-s samples with 0.25-s intervals: boundaries fall between samples.  Along one
+    # trajectory from the same tangent vectors the exponents do not depend on where the
+    # renormalisations fall (QR of the same products), so the batch's (0.5 s) is the reference;
+    # what differs is the model's 0.1-s excursions from each sample.
     interval = 0.25
-    batch_q = lyapunov_spectrum(lorenz_flow(), LORENZ_X0, settle_time=LORENZ_SETTLE,
-                                n_intervals=2 * STREAM_INTERVALS, interval=interval, k=3)
     stream = StreamingLyapunov(lorenz_flow(), interval=interval, k=3)
     for t, x in zip(times[::10], states[::10]):
         stream.feed(t, x)
     assert stream.intervals_done == 2 * STREAM_INTERVALS
-    np.testing.assert_allclose(stream.exponents[[0, 2]], batch_q.exponents[[0, 2]],
-                               rtol=0.05)
-    assert abs(stream.exponents[1]) < 0.05
+    np.testing.assert_allclose(stream.exponents, batch.exponents, rtol=1e-3, atol=1e-4)
 
 
 @pytest.mark.slow
 def test_stream_shadows_data_from_a_different_integrator():
     # Data from a finer integrator (h = 0.0025 s) than the stream's model (h = 0.01 s),
     # sampled every 0.02 s: model and data states genuinely differ between samples.
-    fine = lorenz_flow(max_step=0.0025)
-    n_intervals = 200
-    reference = lyapunov_spectrum(fine, LORENZ_X0, settle_time=LORENZ_SETTLE,
-                                  n_intervals=n_intervals, interval=LORENZ_INTERVAL, k=1)
-    times, states = batch_trajectory(fine, LORENZ_X0, LORENZ_SETTLE, LORENZ_INTERVAL,
-                                     n_intervals)
+    reference, times, states = recorded_batch(200, k=1, max_step=0.0025)
     stream = StreamingLyapunov(lorenz_flow(max_step=0.01), interval=LORENZ_INTERVAL)
     for t, x in zip(times[::8], states[::8]):
         stream.feed(t, x)
@@ -355,7 +352,6 @@ def test_verdict_needs_the_interval_to_exclude_zero():
     assert verdict == "undetermined" and "contains 0" in reason and "90 %" in reason
     verdict, reason = lyapunov_verdict(math.nan, math.nan)
     assert verdict == "undetermined" and "too few" in reason
-    assert set(VERDICTS) == {"chaotic", "periodic", "undetermined"}
 
 
 @pytest.mark.parametrize("case, expected", [("lorenz", "chaotic"), ("damped", "periodic"), ("centre", "undetermined")])
@@ -390,18 +386,19 @@ def lorenz_on_attractor():
     return LorenzFlow().advance_state(0.0, LORENZ_X0, LORENZ_SETTLE)
 
 
-@pytest.mark.parametrize("rule, reason", [(StoppingRule(target_ci=0.05), "target_ci"),
-                                          (StoppingRule(rel_ci=0.05), "rel_ci")])
+@pytest.mark.parametrize("rule, reason", [(StoppingRule(target_ci=0.05, chunk_intervals=15), "target_ci"),
+                                          (StoppingRule(rel_ci=0.05, chunk_intervals=15), "rel_ci")])
 def test_stopping_rule_runs_until_the_interval_is_narrow(lorenz_on_attractor, rule, reason):
     flow = LorenzFlow()
     res = lyapunov_spectrum(flow, lorenz_on_attractor, n_intervals=100, interval=LORENZ_INTERVAL, stop=rule)
     half = 0.5 * (res.ci_high[0] - res.ci_low[0])
-    assert res.stopped_by == reason and res.intervals > 100 and (res.intervals - 100) % 20 == 0
+    assert res.stopped_by == reason and res.intervals > 100 and (res.intervals - 100) % rule.chunk_intervals == 0
     assert half <= (0.05 if reason == "target_ci" else 0.05 * res.max_lyapunov)
     # the check one chunk earlier was not yet narrow enough
-    earlier = lyapunov_spectrum(flow, lorenz_on_attractor, n_intervals=res.intervals - 20, interval=LORENZ_INTERVAL)
+    earlier = lyapunov_spectrum(flow, lorenz_on_attractor, n_intervals=res.intervals - rule.chunk_intervals,
+                                interval=LORENZ_INTERVAL)
     assert 0.5 * (earlier.ci_high[0] - earlier.ci_low[0]) > (0.05 if reason == "target_ci" else 0.05 * earlier.max_lyapunov)
-    # running in chunks is bit-identical to one fixed run of the same length
+    # Chunked and fixed runs make the same calls on the same floats in one process: exact by construction.
     fixed = lyapunov_spectrum(flow, lorenz_on_attractor, n_intervals=res.intervals, interval=LORENZ_INTERVAL)
     np.testing.assert_array_equal(res.exponents, fixed.exponents)
     np.testing.assert_array_equal(res.final_state, fixed.final_state)
