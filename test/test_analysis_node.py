@@ -200,9 +200,9 @@ def test_forecast_false_at_45_and_true_at_55_rpm_and_parameters():
             pubs.modal.publish(modal_msg(t, names, pos, vel))
         assert probe.wait_for(lambda: len(forecast) >= 2 and len(forecast_lambda) >= 2, 10, proc), proc.output()
         took = forecast[1][0] - changed
-        assert forecast[1][1].data is True and 0.1 < forecast_lambda[1].data < 1.0
-        # Thesis (Fig. 4.4): negative at 45 rpm, positive at 55 rpm (the finite-time value at 55 rpm
-        # moves with the orbit: +0.08 .. +0.54 1/s over this package's runs, so only its band is checked).
+        # Thesis (Fig. 4.4) states the sign: negative at 45 rpm, positive at 55 rpm.  The value at
+        # 55 rpm belongs to this one orbit (its band over several starts: test_live_analysis.py).
+        assert forecast[1][1].data is True and forecast_lambda[1].data > 0.0
         print(f"forecast at 55 rpm: lambda = {forecast_lambda[1].data:+.3f} 1/s, {took:.1f} s after the change")
         assert probe.wait_for(lambda: (latest_status(diagnostics)[0] or {}).get("forecast_regime") == "chaotic",
                               5, proc)

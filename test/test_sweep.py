@@ -32,7 +32,8 @@ GRID = sweep.Grid(ModelConfig(), (44.0, 52.0, 56.0), (("friction_coefficient", (
 
 
 def assert_same_points(a, b):
-    """Two {id: PointResult} maps are equal bit for bit (everything but the wall time)."""
+    """Two {id: PointResult} maps are equal bit for bit (everything but the wall time): exact by
+    construction, the same strict-IEEE kernels on the same inputs on one host, whichever process."""
     assert a.keys() == b.keys()
     for k in a:
         for name in ("exponents", "history_t", "history", "orthonormality_error", "poincare", "final_state"):
