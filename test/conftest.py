@@ -4,7 +4,9 @@ Runs at import time (before any test module is imported, so before rclpy is load
 
 * ROS_DOMAIN_ID: a fresh random domain for every test session, so concurrent or
   leftover nodes never talk to the tests.  To pin one explicitly, set
-  DRILLSTRING_TEST_DOMAIN_ID (e.g. ``DRILLSTRING_TEST_DOMAIN_ID=42 make test``).
+  DRILLSTRING_TEST_DOMAIN_ID (e.g. ``DRILLSTRING_TEST_DOMAIN_ID=42 make test``).  Under
+  pytest-xdist every worker process is a session of its own: worker gwN takes the
+  controller's domain + 1 + N (wrapped into 1..100), so no two workers share one.
 * DDS stays on this machine: RMW_IMPLEMENTATION=rmw_fastrtps_cpp and the Fast DDS
   profile variables point at config/fastdds_loopback.xml (unless the caller chose
   another profile via DRILLSTRING_DDS_PROFILE, as tools/env.sh does).
@@ -23,23 +25,39 @@ from pathlib import Path
 REPO_ROOT = Path(__file__).resolve().parent.parent
 LOOPBACK_PROFILE = REPO_ROOT / 'config' / 'fastdds_loopback.xml'
 
+#: Domain ids the test sessions draw from.
+DOMAIN_IDS = range(1, 101)
+
 
 def _fresh_domain_id(avoid):
     rng = random.SystemRandom()
     while True:
-        candidate = rng.randint(1, 100)
+        candidate = rng.choice(DOMAIN_IDS)
         if str(candidate) != avoid:
             return candidate
+
+
+def _worker_domain_id(controller: int, worker: str) -> int:
+    """The domain of xdist worker ``gwN``: the next ones after the controller's, wrapped."""
+    offset = 1 + int(worker.removeprefix('gw'))
+    return DOMAIN_IDS.start + (controller - DOMAIN_IDS.start + offset) % len(DOMAIN_IDS)
+
+
+def _session_domain_id(env) -> int:
+    explicit = env.get('DRILLSTRING_TEST_DOMAIN_ID', '').strip()
+    worker = env.get('PYTEST_XDIST_WORKER')
+    controller = env.get('DRILLSTRING_TEST_CONTROLLER_DOMAIN_ID')
+    if worker and controller:   # the controller's conftest already chose (or pinned) it
+        return _worker_domain_id(int(controller), worker)
+    domain = int(explicit) if explicit else _fresh_domain_id(avoid=env.get('ROS_DOMAIN_ID'))
+    env['DRILLSTRING_TEST_CONTROLLER_DOMAIN_ID'] = str(domain)
+    return domain
 
 
 def _setup_environment():
     env = os.environ
 
-    explicit = env.get('DRILLSTRING_TEST_DOMAIN_ID', '').strip()
-    if explicit:
-        env['ROS_DOMAIN_ID'] = explicit
-    else:
-        env['ROS_DOMAIN_ID'] = str(_fresh_domain_id(avoid=env.get('ROS_DOMAIN_ID')))
+    env['ROS_DOMAIN_ID'] = str(_session_domain_id(env))
 
     env['RMW_IMPLEMENTATION'] = 'rmw_fastrtps_cpp'
 
