@@ -73,3 +73,14 @@ def assert_stream_equals_batch(stream_history: np.ndarray, batch) -> None:
     scale = abs(batch.exponents[0])
     assert abs(stream_history[-1] - batch.exponents[0]) < STREAM_VS_BATCH_RTOL * scale
     assert np.max(np.abs(stream_history - batch.history[:len(stream_history), 0])) < STREAM_VS_BATCH_RTOL * scale
+
+
+def rest_starts(system: ModalSystem, n: int = N_STARTS, eps: float = PERTURBATION) -> list[np.ndarray]:
+    """Modal states at rest but for the first coordinate, i eps (the coordinates are O(1) on the
+    55 rpm attractor, ~1.8 at most): starts from rest that differ at the eps level."""
+    starts = []
+    for i in range(n):
+        z = system.initial_state()
+        z[0] = i * eps
+        starts.append(z)
+    return starts

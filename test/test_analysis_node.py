@@ -27,6 +27,9 @@ from drillstring_sim.ros_support import LATCHED_QOS, RELIABLE_STREAM_QOS
 from drillstring_sim.sim_node import stamp
 from ros_helpers import Probe, start, stop
 
+#: Every test here starts node processes over DDS (seconds each): the full tier.
+pytestmark = pytest.mark.slow
+
 NODE = "drillstring_analysis"
 STATUS = "drillstring_analysis: lateral vibration"
 NODE_ARGS = ["-m", "drillstring_analysis.analysis_node", "--ros-args"]

@@ -201,8 +201,15 @@ def point_45():
 
 
 @pytest.fixture(scope="module")
-def point_55():
-    return analyse_point(ModelConfig(), RPM_CHAOTIC, THESIS_SETTINGS)
+def points_55(system):
+    """The thesis's 55 rpm point from three starts at rest 1e-9 apart."""
+    return [analyse_point(ModelConfig(), RPM_CHAOTIC, THESIS_SETTINGS, state=integrator.new_state(system, z),
+                          system=system) for z in orbits.rest_starts(system)]
+
+
+@pytest.fixture(scope="module")
+def point_55(points_55):
+    return points_55[0]
 
 
 @pytest.mark.slow
@@ -219,14 +226,18 @@ def test_45_rpm_is_period_one_with_negative_exponent(point_45):
 
 
 @pytest.mark.slow
-def test_55_rpm_is_chaotic_with_broad_spectrum(point_45, point_55):
-    # Measured (bench/thesis_checks.py --part points): lambda_max = +0.541 1/s,
-    # Poincare spread 0.49, breadth 0.21 vs 3.7e-6 at 45 rpm.
-    assert point_55.max_lyapunov > 0.1
-    assert point_55.regime == "chaotic"
-    assert point_55.poincare_spread > 0.1
+@pytest.mark.chaotic
+@pytest.mark.parametrize("start", range(orbits.N_STARTS))
+def test_55_rpm_is_chaotic_with_broad_spectrum(point_45, points_55, start):
+    # Thesis (Fig. 4.4, 4.16) states the sign and the broad spectrum.  Measured (bench/thesis_checks.py
+    # --part points, from rest): lambda_max = +0.541 1/s, Poincare spread 0.49, breadth 0.21 vs
+    # 3.7e-6 at 45 rpm; lambda's own 95 % interval must exclude 0 for every start.
+    point = points_55[start]
+    assert point.max_lyapunov > 0.1 and point.max_lyapunov_ci[0] > 0.0
+    assert point.regime == "chaotic"
+    assert point.poincare_spread > 0.1
     breadth_45 = point_45.spectrum["breadth"]
-    breadth_55 = point_55.spectrum["breadth"]
+    breadth_55 = point.spectrum["breadth"]
     assert breadth_55 > 0.05
     assert breadth_55 > 10.0 * breadth_45
 

@@ -219,22 +219,29 @@ def test_flag_does_not_set_while_the_interval_contains_zero(cfg, system, start):
 
 
 @pytest.fixture(scope="module")
-def rpm_change_run(cfg, system):
-    """45 rpm on its attractor, then a step to 55 rpm; 200-Hz samples into a sync core."""
+def rpm_change_runs(cfg, system):
+    """45 rpm on its attractor, then a step to 55 rpm; 200-Hz samples into a sync core.  The
+    55 rpm segment from three starts 1e-9 apart (the 45 rpm orbit is stable and shared)."""
     settings = live.LiveSettings(settling_revolutions=20.0, forecast=False)
-    core = live.AnalysisCore(settings)
-    core.set_model(cfg.to_json())
     first = integrator.simulate(system, RPM_PERIODIC, duration_s=60.0, state=settled(system, RPM_PERIODIC),
                                 sampling="rate", sample_rate_hz=200.0)
-    second = integrator.simulate(system, RPM_CHAOTIC, duration_s=100.0, state=first.final.copy(),
-                                 sampling="rate", sample_rate_hz=200.0)
-    second_t0 = second.t[second.t > first.t[-1]][0]
-    events = feed_run(core, system, first) + feed_run(core, system, second, after=first.t[-1])
-    return core, settings, events, second_t0
+    runs = []
+    for start in orbits.perturbed_starts(first.final):
+        core = live.AnalysisCore(settings)
+        core.set_model(cfg.to_json())
+        second = integrator.simulate(system, RPM_CHAOTIC, duration_s=100.0, state=start,
+                                     sampling="rate", sample_rate_hz=200.0)
+        second_t0 = second.t[second.t > first.t[-1]][0]
+        events = feed_run(core, system, first) + feed_run(core, system, second, after=first.t[-1])
+        runs.append((core, settings, events, second_t0))
+    return runs
 
 
-def test_settling_then_flag_false_at_45_and_true_at_55_rpm(rpm_change_run):
-    core, settings, events, t_change = rpm_change_run
+@pytest.mark.slow
+@pytest.mark.chaotic
+@pytest.mark.parametrize("start", range(orbits.N_STARTS))
+def test_settling_then_flag_false_at_45_and_true_at_55_rpm(rpm_change_runs, start):
+    core, settings, events, t_change = rpm_change_runs[start]
     assert_all_finite(events)
     restarts = of_type(events, live.Restart)
     assert [r.reason for r in restarts] == ["start", "rpm"]
@@ -272,8 +279,10 @@ def test_settling_then_flag_false_at_45_and_true_at_55_rpm(rpm_change_run):
     assert snap.values["samples_dropped"] == "0"
 
 
-def test_live_events_are_deterministic(cfg, system, rpm_change_run):
-    _, settings, events, _ = rpm_change_run
+@pytest.mark.slow
+def test_live_events_are_deterministic(cfg, system, rpm_change_runs):
+    """The same samples into a new core give the same events: exact by construction (one process)."""
+    _, settings, events, _ = rpm_change_runs[0]
     core = live.AnalysisCore(settings)
     core.set_model(cfg.to_json())
     start = settled(system, RPM_PERIODIC)
@@ -390,8 +399,7 @@ def test_sync_forecast_gives_the_thesis_regime(cfg, system, rpm, chaotic, start)
     core = live.AnalysisCore(live.LiveSettings(rpm_steady_s=0.0))
     core.set_model(cfg.to_json())
     names = live.modal_names(system.n_modes)
-    x = np.concatenate([system.initial_state(), [0.0, 0.0]])
-    x[0] = start * orbits.PERTURBATION * cfg.clearance      # starts 1e-9 of the clearance apart
+    x = np.concatenate([orbits.rest_starts(system)[start], [0.0, 0.0]])
     events = core.feed_modal_state(0.0, names, *joint_state(system, x, integrator.rpm_to_rad_s(rpm)))
     requested = of_type(events, live.ForecastRequested)
     [result] = of_type(events, live.ForecastResult)

@@ -18,6 +18,9 @@ from sensor_msgs.msg import JointState  # noqa: E402
 from std_msgs.msg import Float64, String  # noqa: E402
 
 from ros_helpers import Probe, start, stop  # noqa: E402
+
+#: Every test here starts node processes over DDS (seconds each): the full tier.
+pytestmark = pytest.mark.slow
 from test_mcap_io import small_filesystem  # noqa: E402
 
 LATCHED = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL)

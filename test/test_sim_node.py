@@ -12,6 +12,9 @@ from drillstring_sim.config import ModelConfig
 from drillstring_sim.ros_support import LATCHED_QOS, RELIABLE_STREAM_QOS
 from ros_helpers import Probe, start
 
+#: Every test here starts node processes over DDS (seconds each): the full tier.
+pytestmark = pytest.mark.slow
+
 NODE = "drillstring_sim"
 RAD_S_PER_RPM = 2 * math.pi / 60
 
