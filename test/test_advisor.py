@@ -39,6 +39,7 @@ def test_scan_grid_and_operator_text():
     assert advisor.RpmAdvice(55.0, [], [{"rpm": 40.0}, {"rpm": 70.0}]).text() == "none"
 
 
+@pytest.mark.slow   # a Dask cluster / worker process
 def test_advice_from_the_engine(tmp_path):
     cfg = ModelConfig()
     with Engine(workers=0) as engine:
@@ -57,6 +58,7 @@ def test_advice_from_the_engine(tmp_path):
     assert again.points == advice.points and again.wall_time_s < advice.wall_time_s
 
 
+@pytest.mark.slow   # a Dask cluster / worker process
 def test_a_set_cancel_event_stops_the_advice(tmp_path):
     cancel = threading.Event()
     timer = threading.Timer(0.3, cancel.set)
@@ -78,6 +80,7 @@ def _wait(condition, timeout_s):
     return condition()
 
 
+@pytest.mark.slow   # a Dask cluster / worker process
 def test_the_worker_supersedes_a_running_advice_and_publishes_only_the_newest():
     old, new = ModelConfig(), ModelConfig(friction_coefficient=0.1)
     worker = advisor.AdviceWorker(lambda: Engine(workers=0), SMALL, half_width=3.0, step=1.0)
@@ -114,6 +117,7 @@ def _descendants(pid: int) -> set[int]:
     return found
 
 
+@pytest.mark.slow   # a Dask cluster / worker process
 def test_the_advice_process_gives_the_in_process_numbers_and_dies_with_its_cluster_on_close():
     """The node's advisor: worker, client and a one-worker LocalCluster in a child process of its own
     session.  A newer model supersedes the first request; the advice equals a serial in-process

@@ -138,6 +138,7 @@ def assert_thesis_picture(values, lam, regimes, onset):
     assert onset == ((50.0 if lam[1] > 0 else 55.0), True)
 
 
+@pytest.mark.slow   # real sweep points (600 settling revolutions each) / a subprocess
 def test_small_sweep_signs_and_onset(serial_sweep):
     # Reduced settings (600 settling revolutions, 100 intervals) keep the thesis picture:
     # measured lambda = -0.407, +0.600, +0.512 1/s here; period-1, chaotic, chaotic.
@@ -159,6 +160,7 @@ def test_process_pool_gives_identical_results(serial_sweep):
     assert parallel.onset() == serial_sweep.onset()
 
 
+@pytest.mark.slow   # real sweep points (600 settling revolutions each) / a subprocess
 def test_any_executor_runs_the_independent_points(serial_sweep):
     # A thread pool stands in for an external engine (e.g. a Dask client's executor).
     from concurrent.futures import ThreadPoolExecutor
@@ -207,6 +209,7 @@ def test_continuation_down_runs_in_decreasing_order():
 SMALL_CLI = ["--settle-revolutions", "500", "--intervals", "200", "--poincare-revolutions", "100"]
 
 
+@pytest.mark.slow   # real sweep points (600 settling revolutions each) / a subprocess
 def test_bifurcation_cli_json_output_and_plot(tmp_path, capsys):
     npz, csv, png = tmp_path / "sweep.npz", tmp_path / "sweep.csv", tmp_path / "sweep.png"
     argv = ["--rpm", "45,50,55", *SMALL_CLI, "--workers", "2", "--json", "--quiet",
@@ -265,6 +268,7 @@ def test_progress_bar_draws_on_a_terminal_and_counts_points(monkeypatch):
     assert quiet.getvalue() == ""
 
 
+@pytest.mark.slow   # real sweep points (600 settling revolutions each) / a subprocess
 def test_param_sweep_end_to_end_reaches_the_model(capsys, tmp_path):
     # Sweeping the clearance at 55 rpm: at 12.7 mm the stabilizers are in contact nearly all the
     # time, at 50.8 mm (twice the 25.4 mm default) almost never -- the field reached the model.
@@ -302,6 +306,7 @@ def test_bifurcation_cli_bad_input_exits_2_with_one_line(argv, needle, capsys, t
     assert needle in err
 
 
+@pytest.mark.slow   # real sweep points (600 settling revolutions each) / a subprocess
 def test_bifurcation_executable_exit_status_in_a_subprocess():
     proc = subprocess.run([sys.executable, "-m", "drillstring_analysis.bifurcation_cli", "--rpm", "50:40:1"],
                           cwd=ROOT, capture_output=True, text=True, timeout=120)

@@ -10,6 +10,9 @@ import pytest
 
 from drillstring_analysis.engine import Engine, EngineAbandoned
 
+#: Every test here starts a Dask LocalCluster (worker processes): the full tier.
+pytestmark = pytest.mark.slow
+
 
 def _priority(_=None):
     return os.nice(0), os.sched_getscheduler(0)

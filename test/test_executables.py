@@ -38,6 +38,7 @@ def test_installed(exe):
     assert path.stat().st_mode & stat.S_IXUSR
 
 
+@pytest.mark.slow   # node processes over DDS
 @needs_install
 @pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM], ids=["SIGINT", "SIGTERM"])
 @pytest.mark.parametrize("exe", EXECUTABLES)
@@ -76,6 +77,7 @@ def wait_until_recorded(probe: Probe, proc, messages: int = 100, timeout: float 
     assert probe.wait_for(written, timeout, proc), "the recorder wrote nothing"
 
 
+@pytest.mark.slow   # node processes over DDS
 @needs_install
 def test_bringup_records_by_default_and_not_with_record_false(tmp_path):
     """As `ros2 run drillstring_vibration bringup` in a fresh directory: runs/<start>.mcap,
@@ -145,6 +147,7 @@ def test_every_parameter_in_yaml_at_its_default():
 RCLPY_OWN = {"use_sim_time", "start_type_description_service"}
 
 
+@pytest.mark.slow   # node processes over DDS
 def test_bringup_takes_the_params_file_and_declares_exactly_its_parameters():
     """The running nodes' parameter lists (as `ros2 param list` gets them) equal the file's,
     and a value from the file reaches the node."""

@@ -112,6 +112,7 @@ def compare_with_dop853(system, state):
 FROM_REST_RTOL = 3e-7
 
 
+@pytest.mark.slow   # scipy DOP853 over the full model: 5-15 s
 def test_matches_dop853_from_rest_through_the_first_impacts():
     """From rest the stabilizers hit the wall 18 times before they settle into rolling contact.
 
@@ -132,6 +133,7 @@ def test_matches_dop853_from_rest_through_the_first_impacts():
     assert max(deviation.values()) < 1e-6
 
 
+@pytest.mark.slow   # scipy DOP853 over the full model: 5-15 s
 def test_matches_dop853_in_rolling_contact_default_config():
     """After 50 revolutions both stabilizers roll on the wall (3.6e-5 m deep), no impacts.
 
@@ -349,6 +351,7 @@ def stabilizer_penetrations(system, states) -> np.ndarray:
                             for s in ("upper", "lower")]) - system.cfg.clearance
 
 
+@pytest.mark.slow   # scipy DOP853 over the full model: 5-15 s
 def test_friction_acts_in_rolling_contact_as_an_independent_force_law_says():
     """In rolling contact at 40 rpm (forward whirl at Omega, far beyond the tanh scale) the wall
     friction is mu_b k_b (r - s0) against the whirl.  Over one revolution from the rolling state the
@@ -377,6 +380,7 @@ def test_friction_acts_in_rolling_contact_as_an_independent_force_law_says():
 
 
 # --- 5. thesis Fig. 4.2: reduced vs full model ----------------------------------------------------
+@pytest.mark.slow   # scipy DOP853 over the full model: 5-15 s
 def test_fig_4_2_reduced_model_matches_the_full_physical_model():
     """20 revolutions (30 s) at 40 rpm from rest, amplitudes over the last 4 revolutions.
 

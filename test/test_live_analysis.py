@@ -115,6 +115,7 @@ def test_core_fed_every_step_reproduces_the_batch_lyapunov_exponent(cfg, system,
     assert [e.intervals for e in intervals] == list(range(1, 101))
 
 
+@pytest.mark.slow   # forecasts / minutes of samples through the core
 def test_a_fast_stream_is_thinned_to_the_estimator_rate(cfg, system):
     """A 1000 Hz stream with estimator_rate_hz 200: the estimator shadows every fifth sample,
     so lambda equals that of the 200 Hz stream of the same samples exactly, and the skipped
@@ -395,6 +396,7 @@ def test_time_jumps_restart_and_a_single_stale_sample_does_not(cfg, system):
 @pytest.mark.chaotic
 @pytest.mark.parametrize("rpm, chaotic, start", [(RPM_PERIODIC, False, 0)]
                          + [(RPM_CHAOTIC, True, i) for i in range(orbits.N_STARTS)])
+@pytest.mark.slow   # forecasts / minutes of samples through the core
 def test_sync_forecast_gives_the_thesis_regime(cfg, system, rpm, chaotic, start):
     core = live.AnalysisCore(live.LiveSettings(rpm_steady_s=0.0))
     core.set_model(cfg.to_json())
@@ -418,6 +420,7 @@ def test_sync_forecast_gives_the_thesis_regime(cfg, system, rpm, chaotic, start)
     assert core.diagnostics().values["forecast_lyapunov_ci"] == f"[{low:.6f}, {high:.6f}]"
 
 
+@pytest.mark.slow   # forecasts / minutes of samples through the core
 def test_process_forecast_does_not_block_and_newest_request_wins(cfg, system):
     forecaster = live.Forecaster("process")
     try:
@@ -490,6 +493,7 @@ def test_settings_change_restarts_only_for_estimator_settings(cfg, system):
         live.LiveSettings(flag_hold_intervals=2.5)
 
 
+@pytest.mark.slow   # forecasts / minutes of samples through the core
 def test_section_from_the_modal_state_equals_the_section_from_the_lateral_state(cfg, system):
     run = integrator.simulate(system, RPM_CHAOTIC, duration_s=30.0, state=settled(system, RPM_CHAOTIC),
                               sampling="rate", sample_rate_hz=200.0)

@@ -17,6 +17,9 @@ from std_msgs.msg import Bool, Float64, String  # noqa: E402
 
 from ros_helpers import REPO_ROOT, Probe, start, stop  # noqa: E402
 
+#: Live runs over DDS, executables in subprocesses, a Lorenz recording: seconds to a minute each, the full tier.
+pytestmark = pytest.mark.slow
+
 # A short live run: settling and judging scaled down so both verdicts come within seconds.
 ANALYSIS = {'settling_revolutions': 10.0, 'judge_after_intervals': 20, 'flag_hold_intervals': 10,
             'forecast': False}

@@ -56,6 +56,7 @@ def _listening_addresses():
     return {c.laddr.ip for p in procs for c in p.net_connections(kind="tcp") if c.status == psutil.CONN_LISTEN}
 
 
+@pytest.mark.slow   # sweeps of real points / worker processes
 def test_local_cluster_equals_serial_bit_for_bit(serial_grid):
     import urllib.error
     import urllib.request
@@ -70,6 +71,7 @@ def test_local_cluster_equals_serial_bit_for_bit(serial_grid):
     assert_same_points(parallel.results, serial_grid.results)
 
 
+@pytest.mark.slow   # sweeps of real points / worker processes
 def test_continuation_on_the_engine_equals_bifurcations_serial_loop():
     grid = sweep.Grid(ModelConfig(), (44.0, 52.0, 56.0), (("clearance", (0.0254, 0.0508)),), SMALL, "up")
     with Engine(workers=2) as engine:
@@ -80,6 +82,7 @@ def test_continuation_on_the_engine_equals_bifurcations_serial_loop():
         assert_same_points({i: result.results[(j, i)] for i in range(3)}, dict(enumerate(reference)))
 
 
+@pytest.mark.slow   # sweeps of real points / worker processes
 def test_bifurcation_independent_sweep_runs_on_the_engine(serial_grid):
     spec = bifurcation.SweepSpec(ModelConfig(friction_coefficient=0.1), "rpm", GRID.rpms, settings=SMALL)
     on_engine = bifurcation.run_sweep(spec, workers=2)
@@ -126,6 +129,7 @@ def _engine_on(address) -> Engine:
     return engine
 
 
+@pytest.mark.slow   # sweeps of real points / worker processes
 def test_separate_scheduler_and_two_workers_equal_serial(external_cluster, serial_grid):
     address, _ = external_cluster
     with _engine_on(address) as engine:
@@ -135,6 +139,7 @@ def test_separate_scheduler_and_two_workers_equal_serial(external_cluster, seria
     assert_same_points(result.results, serial_grid.results)
 
 
+@pytest.mark.slow   # sweeps of real points / worker processes
 def test_bifurcation_cli_on_a_separate_scheduler_equals_its_serial_run(external_cluster, capsys):
     """`bifurcation --scheduler` runs the same points through the same engine: the JSON summary
     equals the serial run's (--workers 1, in this process) but for the wall time."""
@@ -151,6 +156,7 @@ def test_bifurcation_cli_on_a_separate_scheduler_equals_its_serial_run(external_
     assert [p["regime"] != "chaotic" for p in summaries[0]["points"]] == [True, False]   # 44 periodic, 56 chaotic
 
 
+@pytest.mark.slow   # sweeps of real points / worker processes
 def test_a_worker_killed_mid_sweep_loses_no_point(external_cluster, serial_grid):
     address, workers = external_cluster
     killed = []
@@ -173,6 +179,7 @@ def test_a_worker_killed_mid_sweep_loses_no_point(external_cluster, serial_grid)
 
 
 # --- cache, resume, Ctrl-C --------------------------------------------------------------------------------
+@pytest.mark.slow   # sweeps of real points / worker processes
 def test_rerun_reads_every_point_from_the_cache_and_a_changed_setting_misses(tmp_path, serial_grid):
     cache = sweep.PointCache(tmp_path)
     with Engine(workers=0) as engine:
@@ -194,6 +201,7 @@ def test_rerun_reads_every_point_from_the_cache_and_a_changed_setting_misses(tmp
                               cache).cached == {(0, 0), (1, 0)}
 
 
+@pytest.mark.slow   # sweeps of real points / worker processes
 def test_continuation_resumes_along_the_chain(tmp_path):
     grid = sweep.Grid(ModelConfig(), (44.0, 52.0, 56.0), (), SMALL, "up")
     cache = sweep.PointCache(tmp_path)
@@ -207,6 +215,7 @@ def test_continuation_resumes_along_the_chain(tmp_path):
     assert_same_points({k: full.results[k] for k in head.results}, head.results)
 
 
+@pytest.mark.slow   # sweeps of real points / worker processes
 def test_interrupt_keeps_finished_points_and_the_rerun_resumes(tmp_path):
     def interrupt_after_two(result, pid, point):
         if len(result.results) == 2:
@@ -222,6 +231,7 @@ def test_interrupt_keeps_finished_points_and_the_rerun_resumes(tmp_path):
     assert resumed.cached == set(partial.results) and resumed.complete
 
 
+@pytest.mark.slow   # sweeps of real points / worker processes
 @pytest.mark.parametrize("signum", [signal.SIGINT, signal.SIGTERM])
 def test_sigint_or_sigterm_to_the_executable_keeps_points_and_exits_130(tmp_path, signum):
     args = [sys.executable, "-m", "drillstring_analysis.sweep", "--rpm", "44:56:1", "--workers", "0",
@@ -239,6 +249,7 @@ def test_sigint_or_sigterm_to_the_executable_keeps_points_and_exits_130(tmp_path
 
 
 # --- the executable ---------------------------------------------------------------------------------------
+@pytest.mark.slow   # sweeps of real points / worker processes
 def test_json_schema_tables_and_plots(tmp_path, capsys):
     out = tmp_path / "out"
     code = sweep.main(["--rpm", "44,52,56", "--grid", "friction_coefficient=0.1,0.3", "--grid", "clearance=0.0254",
