@@ -66,8 +66,9 @@ def assert_stream_equals_batch(stream_history: np.ndarray, batch) -> None:
     does not separate them (the tangent directions converge); what differs is the rounding of
     dt = t[k] - t[k-1] against the batch's own step and what the step controller makes of it,
     local errors that add up linearly.  Measured at 55 rpm over 100 intervals: up to 3e-10
-    (final) and 2e-9 (history) relative on three starts here, 1.6e-6 (final) on an EPYC with
-    OPENBLAS_CORETYPE=Haswell.  The stale-flag bug this guards against gave 1e-3; lambda's own
+    (final) and 7e-9 (history) relative on three starts, with OPENBLAS_CORETYPE unset and
+    Haswell (two different orbits).  The stale-flag bug this guards against gave 1e-3, a core
+    that thinned two event steps 2 us apart 1.6e-6 (final) and 1e-2 (history); lambda's own
     95 % half-width after 100 intervals is ~0.5 1/s.
     """
     scale = abs(batch.exponents[0])

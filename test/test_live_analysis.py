@@ -98,8 +98,10 @@ def test_core_fed_every_step_reproduces_the_batch_lyapunov_exponent(cfg, system,
     batch = lyapunov_spectrum(flow, x0, t0=state.t, n_intervals=100, interval=interval, k=1)
     times, states = np.concatenate(flow.recorded_t), np.vstack(flow.recorded_z)
 
-    # every accepted step as a sample (some < 1 ms apart): no thinning
-    core = live.AnalysisCore(live.LiveSettings(settling_revolutions=0.0, forecast=False, estimator_rate_hz=1e5))
+    # every accepted step as a sample: the estimator rate above the closest pair (steps that
+    # locate a contact event can be 2 us apart), so none is thinned
+    rate_hz = 10.0 / np.min(np.diff(np.concatenate([[state.t], times])))
+    core = live.AnalysisCore(live.LiveSettings(settling_revolutions=0.0, forecast=False, estimator_rate_hz=rate_hz))
     core.set_model(cfg.to_json())
     names = live.modal_names(system.n_modes)
     omega = integrator.rpm_to_rad_s(RPM_CHAOTIC)
