@@ -20,10 +20,11 @@ from drillstring_sim import integrator
 from drillstring_sim.config import ModelConfig
 from drillstring_sim.dynamics import ModalSystem
 
+import orbits
+from orbits import assert_stream_equals_batch
+
 RPM_CHAOTIC = 55.0
 RPM_PERIODIC = 45.0
-#: Revolutions from rest to the attractor for these tests (the start only has to be on it).
-SHORT_SETTLE_REVOLUTIONS = 300.0
 
 
 @pytest.fixture(scope="module")
@@ -37,7 +38,9 @@ def system(cfg) -> ModalSystem:
 
 
 def settled(system, rpm: float) -> integrator.IntegratorState:
-    return integrator.simulate(system, rpm, revolutions=SHORT_SETTLE_REVOLUTIONS, sampling="none").final
+    """The default model on its attractor at ``rpm`` (settled once per session)."""
+    assert system.cfg == ModelConfig()
+    return orbits.settled(rpm)
 
 
 def joint_state(system: ModalSystem, x: np.ndarray, omega: float) -> tuple[np.ndarray, np.ndarray]:
@@ -84,34 +87,37 @@ def assert_all_finite(events) -> None:
 
 # --- the live estimate against the library's batch estimate ------------------------------------
 
-def test_core_fed_every_step_reproduces_the_batch_lyapunov_exponent(cfg, system):
-    start = settled(system, RPM_CHAOTIC)
+@pytest.mark.chaotic
+@pytest.mark.parametrize("start", range(orbits.N_STARTS))
+def test_core_fed_every_step_reproduces_the_batch_lyapunov_exponent(cfg, system, start):
+    state = orbits.perturbed_starts(orbits.settled(RPM_CHAOTIC))[start]
     flow = DrillstringTangentFlow(system, RPM_CHAOTIC)
     flow.record_steps = True
-    x0 = flow.pack(start)
+    x0 = flow.pack(state)
     interval = 0.1 * 60.0 / RPM_CHAOTIC
-    batch = lyapunov_spectrum(flow, x0, t0=start.t, n_intervals=100, interval=interval, k=1)
+    batch = lyapunov_spectrum(flow, x0, t0=state.t, n_intervals=100, interval=interval, k=1)
     times, states = np.concatenate(flow.recorded_t), np.vstack(flow.recorded_z)
 
-    # every accepted step as a sample (some < 1 ms apart): no thinning
-    core = live.AnalysisCore(live.LiveSettings(settling_revolutions=0.0, forecast=False, estimator_rate_hz=1e5))
+    # every accepted step as a sample: the estimator rate above the closest pair (steps that
+    # locate a contact event can be 2 us apart), so none is thinned
+    rate_hz = 10.0 / np.min(np.diff(np.concatenate([[state.t], times])))
+    core = live.AnalysisCore(live.LiveSettings(settling_revolutions=0.0, forecast=False, estimator_rate_hz=rate_hz))
     core.set_model(cfg.to_json())
     names = live.modal_names(system.n_modes)
     omega = integrator.rpm_to_rad_s(RPM_CHAOTIC)
     events = []
-    for t, x in zip(np.concatenate([[start.t], times]), np.vstack([x0, states])):
+    for t, x in zip(np.concatenate([[state.t], times]), np.vstack([x0, states])):
         events += core.feed_modal_state(t, names, *joint_state(system, x, omega))
     intervals = of_type(events, live.LyapunovInterval)
     assert sum(core.dropped.values()) == 0
     assert len(intervals) == 100
     lam = np.array([e.max_lyapunov for e in intervals])
-    # Measured 4.6e-11 relative after 100 intervals (StreamingLyapunov alone: the same).
-    assert abs(lam[-1] - batch.exponents[0]) < 1e-9 * abs(batch.exponents[0])
-    assert np.max(np.abs(lam - batch.history[:, 0])) < 1e-7 * abs(batch.exponents[0])
+    assert_stream_equals_batch(lam, batch)
     np.testing.assert_allclose([e.t for e in intervals], batch.history_t, rtol=0, atol=1e-9)
     assert [e.intervals for e in intervals] == list(range(1, 101))
 
 
+@pytest.mark.slow   # forecasts / minutes of samples through the core
 def test_a_fast_stream_is_thinned_to_the_estimator_rate(cfg, system):
     """A 1000 Hz stream with estimator_rate_hz 200: the estimator shadows every fifth sample,
     so lambda equals that of the 200 Hz stream of the same samples exactly, and the skipped
@@ -127,6 +133,7 @@ def test_a_fast_stream_is_thinned_to_the_estimator_rate(cfg, system):
         events = feed_run(core, system, every, lateral=False)
         lam[stride] = [e.max_lyapunov for e in of_type(events, live.LyapunovInterval)]
         assert sum(core.dropped.values()) == 0
+    # The same samples reach the estimator through both streams: exact by construction.
     assert len(lam[1]) > 300 and lam[1] == lam[5]
     run.states[3, 0] = np.nan           # a sample the estimator skips
     core = live.AnalysisCore(settings, forecaster="none")
@@ -178,14 +185,17 @@ def test_chaos_flag_waits_for_the_interval_to_exclude_zero():
     assert flag.update(-0.2, 8, lambda: (-0.3, -0.1)) and flag.value is False and not flag.blocked
 
 
-def test_flag_does_not_set_while_the_interval_contains_zero(cfg, system):
+@pytest.mark.chaotic
+@pytest.mark.parametrize("start", range(orbits.N_STARTS))
+def test_flag_does_not_set_while_the_interval_contains_zero(cfg, system, start):
     """55 rpm from the attractor with a short settling and hold: lambda is above the threshold
     from the first intervals, but the flag waits for the interval's lower bound to pass 0."""
     settings = live.LiveSettings(settling_revolutions=1.0, judge_after_intervals=0, flag_hold_intervals=5,
                                  forecast=False)
     core = live.AnalysisCore(settings)
     core.set_model(cfg.to_json())
-    run = integrator.simulate(system, RPM_CHAOTIC, duration_s=15.0, state=settled(system, RPM_CHAOTIC),
+    state = orbits.perturbed_starts(settled(system, RPM_CHAOTIC))[start]
+    run = integrator.simulate(system, RPM_CHAOTIC, duration_s=15.0, state=state,
                               sampling="rate", sample_rate_hz=200.0)
     events = feed_run(core, system, run, lateral=False)
     assert_all_finite(events)
@@ -212,22 +222,29 @@ def test_flag_does_not_set_while_the_interval_contains_zero(cfg, system):
 
 
 @pytest.fixture(scope="module")
-def rpm_change_run(cfg, system):
-    """45 rpm on its attractor, then a step to 55 rpm; 200-Hz samples into a sync core."""
+def rpm_change_runs(cfg, system):
+    """45 rpm on its attractor, then a step to 55 rpm; 200-Hz samples into a sync core.  The
+    55 rpm segment from three starts 1e-9 apart (the 45 rpm orbit is stable and shared)."""
     settings = live.LiveSettings(settling_revolutions=20.0, forecast=False)
-    core = live.AnalysisCore(settings)
-    core.set_model(cfg.to_json())
     first = integrator.simulate(system, RPM_PERIODIC, duration_s=60.0, state=settled(system, RPM_PERIODIC),
                                 sampling="rate", sample_rate_hz=200.0)
-    second = integrator.simulate(system, RPM_CHAOTIC, duration_s=100.0, state=first.final.copy(),
-                                 sampling="rate", sample_rate_hz=200.0)
-    second_t0 = second.t[second.t > first.t[-1]][0]
-    events = feed_run(core, system, first) + feed_run(core, system, second, after=first.t[-1])
-    return core, settings, events, second_t0
+    runs = []
+    for start in orbits.perturbed_starts(first.final):
+        core = live.AnalysisCore(settings)
+        core.set_model(cfg.to_json())
+        second = integrator.simulate(system, RPM_CHAOTIC, duration_s=100.0, state=start,
+                                     sampling="rate", sample_rate_hz=200.0)
+        second_t0 = second.t[second.t > first.t[-1]][0]
+        events = feed_run(core, system, first) + feed_run(core, system, second, after=first.t[-1])
+        runs.append((core, settings, events, second_t0))
+    return runs
 
 
-def test_settling_then_flag_false_at_45_and_true_at_55_rpm(rpm_change_run):
-    core, settings, events, t_change = rpm_change_run
+@pytest.mark.slow
+@pytest.mark.chaotic
+@pytest.mark.parametrize("start", range(orbits.N_STARTS))
+def test_settling_then_flag_false_at_45_and_true_at_55_rpm(rpm_change_runs, start):
+    core, settings, events, t_change = rpm_change_runs[start]
     assert_all_finite(events)
     restarts = of_type(events, live.Restart)
     assert [r.reason for r in restarts] == ["start", "rpm"]
@@ -265,8 +282,10 @@ def test_settling_then_flag_false_at_45_and_true_at_55_rpm(rpm_change_run):
     assert snap.values["samples_dropped"] == "0"
 
 
-def test_live_events_are_deterministic(cfg, system, rpm_change_run):
-    _, settings, events, _ = rpm_change_run
+@pytest.mark.slow
+def test_live_events_are_deterministic(cfg, system, rpm_change_runs):
+    """The same samples into a new core give the same events: exact by construction (one process)."""
+    _, settings, events, _ = rpm_change_runs[0]
     core = live.AnalysisCore(settings)
     core.set_model(cfg.to_json())
     start = settled(system, RPM_PERIODIC)
@@ -376,30 +395,38 @@ def test_time_jumps_restart_and_a_single_stale_sample_does_not(cfg, system):
 
 # --- forecast ----------------------------------------------------------------------------------
 
-@pytest.mark.parametrize("rpm, chaotic", [(RPM_PERIODIC, False), (RPM_CHAOTIC, True)])
-def test_sync_forecast_gives_the_thesis_regime(cfg, system, rpm, chaotic):
+@pytest.mark.chaotic
+@pytest.mark.parametrize("rpm, chaotic, start", [(RPM_PERIODIC, False, 0)]
+                         + [(RPM_CHAOTIC, True, i) for i in range(orbits.N_STARTS)])
+@pytest.mark.slow   # forecasts / minutes of samples through the core
+def test_sync_forecast_gives_the_thesis_regime(cfg, system, rpm, chaotic, start):
     core = live.AnalysisCore(live.LiveSettings(rpm_steady_s=0.0))
     core.set_model(cfg.to_json())
     names = live.modal_names(system.n_modes)
-    x = np.concatenate([system.initial_state(), [0.0, 0.0]])
+    x = np.concatenate([orbits.rest_starts(system)[start], [0.0, 0.0]])
     events = core.feed_modal_state(0.0, names, *joint_state(system, x, integrator.rpm_to_rad_s(rpm)))
     requested = of_type(events, live.ForecastRequested)
     [result] = of_type(events, live.ForecastResult)
     assert requested[0].request_id == result.request_id and result.rpm == pytest.approx(rpm)
-    # Thesis (Fig. 4.4): negative at 45 rpm, positive at 55 rpm. Measured here -0.4655 and +0.541 1/s;
-    # the finite-time value at 55 rpm moves with the orbit's last bits (+0.344 with the earlier
-    # fast-math kernels, +0.08 .. +0.35 over Tables 4.3-4.5), so only its band is checked.
+    # Thesis (Fig. 4.4) states the sign: negative at 45 rpm, positive at 55 rpm.  The finite-time
+    # value at 55 rpm is a property of the one orbit (measured +0.54 here, +0.38 on an EPYC,
+    # +0.08 .. +0.35 over Tables 4.3-4.5), so every start is held only to a band around it.
     assert result.chaotic is chaotic
     assert (result.max_lyapunov < -0.3) if not chaotic else (0.1 < result.max_lyapunov < 1.0)
     assert result.regime == ("period-1" if not chaotic else "chaotic")
     assert core.diagnostics().values["forecast_regime"] == result.regime
-    # The batch interval (500 intervals) excludes zero on the forecast's side.
+    # The batch interval (500 intervals) holds lambda.  At 45 rpm (a stable orbit) it lies below 0;
+    # at 55 rpm it never lies below 0, but it need not exclude 0 for every orbit: 500 intervals
+    # of lambda ~ 0.2 .. 0.5 1/s with a half-width ~0.2 1/s (measured [-0.03, +0.42] for one start
+    # with OPENBLAS_CORETYPE=Haswell), so the verdict is chaotic or undetermined.
     low, high = result.max_lyapunov_ci_low, result.max_lyapunov_ci_high
-    assert low < result.max_lyapunov < high and (low > 0.0 if chaotic else high < 0.0)
-    assert result.lyapunov_verdict == ("chaotic" if chaotic else "periodic") and result.ci_level == 0.95
+    assert low < result.max_lyapunov < high and (high > 0.0 if chaotic else high < 0.0)
+    assert result.lyapunov_verdict in (("chaotic", "undetermined") if chaotic else ("periodic",))
+    assert result.ci_level == 0.95
     assert core.diagnostics().values["forecast_lyapunov_ci"] == f"[{low:.6f}, {high:.6f}]"
 
 
+@pytest.mark.slow   # forecasts / minutes of samples through the core
 def test_process_forecast_does_not_block_and_newest_request_wins(cfg, system):
     forecaster = live.Forecaster("process")
     try:
@@ -472,6 +499,7 @@ def test_settings_change_restarts_only_for_estimator_settings(cfg, system):
         live.LiveSettings(flag_hold_intervals=2.5)
 
 
+@pytest.mark.slow   # forecasts / minutes of samples through the core
 def test_section_from_the_modal_state_equals_the_section_from_the_lateral_state(cfg, system):
     run = integrator.simulate(system, RPM_CHAOTIC, duration_s=30.0, state=settled(system, RPM_CHAOTIC),
                               sampling="rate", sample_rate_hz=200.0)

@@ -17,6 +17,9 @@ from std_msgs.msg import Bool, Float64, String  # noqa: E402
 
 from ros_helpers import REPO_ROOT, Probe, start, stop  # noqa: E402
 
+#: Live runs over DDS, executables in subprocesses, a Lorenz recording: seconds to a minute each, the full tier.
+pytestmark = pytest.mark.slow
+
 # A short live run: settling and judging scaled down so both verdicts come within seconds.
 ANALYSIS = {'settling_revolutions': 10.0, 'judge_after_intervals': 20, 'flag_hold_intervals': 10,
             'forecast': False}
@@ -80,9 +83,15 @@ def test_replay_reproduces_the_live_lambda_and_flags(live_run):
     assert max(abs(h.max_lyapunov - lam) for h, lam in zip(tail[:n], live_tail[:n])) <= 1e-9
     tail_transitions = [e for e in result.transitions if e.t >= rpm_change.t]
     assert [e.chaotic for e in tail_transitions] == live_flags[len(live_flags) - len(tail_transitions):]
-    if abs(result.history[0].max_lyapunov - live_lams[0]) <= 1e-9:   # same first sample
+    head = result.history[:len(result.history) - len(tail)]
+    if abs(head[0].max_lyapunov - live_lams[0]) <= 1e-9:   # the recording has the node's first sample
         assert abs(len(result.history) - len(live_lams)) <= 2
         assert max(abs(h.max_lyapunov - lam) for h, lam in zip(result.history, live_lams)) <= 1e-9
+    else:
+        # Recorder and node started on different samples (discovery order; measured 0 and 9
+        # intervals apart): two estimates from different starts, not comparable.  Both exist,
+        # and everything from the rpm change on is compared above.
+        assert head and start > 0
     for e in result.transitions:   # at simulated times after the settling of their segment
         seg = max((r for r in result.restarts if r.t <= e.t), key=lambda r: r.t)
         assert e.t >= seg.settle_until and e.rpm == seg.rpm
