@@ -344,6 +344,13 @@ def test_keyboard_interrupt_exits_130(module, monkeypatch, capsys):
     assert "Traceback" not in capsys.readouterr().err
 
 
+def _import_seconds(module: str) -> float:
+    """Wall time of a fresh interpreter importing ``module`` on this machine, at its current load."""
+    start = time.monotonic()
+    subprocess.run([sys.executable, "-c", f"import {module}"], cwd=ROOT, check=True, timeout=120)
+    return time.monotonic() - start
+
+
 @pytest.mark.slow
 @pytest.mark.parametrize("module, extra", [
     ("lyapunov", ["--rpm", "55", "--spectrum-revolutions", "0"]),
@@ -352,9 +359,12 @@ def test_sigint_ends_a_running_executable_with_130(module, extra):
     # A long tangent stage (Python loop over intervals) so SIGINT arrives mid-computation.
     argv = [sys.executable, "-m", f"drillstring_analysis.{module}", "--settle-revolutions", "50",
             "--intervals", "200000", "--poincare-revolutions", "10", *extra]
+    # The signal must reach the computation, not the imports (a KeyboardInterrupt there is
+    # Python's own traceback): wait for this machine's import time, measured now, plus 3 s.
+    startup_s = _import_seconds(f"drillstring_analysis.{module}")
     proc = subprocess.Popen(argv, cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     try:
-        time.sleep(5.0)
+        time.sleep(startup_s + 3.0)
         assert proc.poll() is None, proc.communicate()
         sent = time.monotonic()
         proc.send_signal(signal.SIGINT)

@@ -88,6 +88,7 @@ def test_ament_resource_marker_installed():
 
 @needs_install
 def test_get_package_share_directory_after_sourcing_overlay():
+    import ament_index_python  # noqa: F401  (a ROS 2 package: without ROS 2 the test skips)
     code = ('from ament_index_python.packages import get_package_share_directory as g; '
             f'print(g("{PACKAGE}"))')
     result = _in_overlay(f'"$PY" -c \'{code}\'')
