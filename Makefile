@@ -1,7 +1,7 @@
 # drillstring_vibration: one-command set-up, build, demo and tests.
 #
 #   make demo    # venv + build, then run $(DEMO_CMD)
-#   make test    # venv + build, then python -m pytest -q test (fresh ROS_DOMAIN_ID)
+#   make test    # venv + build, then python -m pytest -q test -n 2 (fresh ROS_DOMAIN_ID per worker)
 #   make clean   # remove build/ install/ log/ (make distclean also removes .venv)
 #
 # Everything is created on demand from requirements.txt (PyPI only) and is idempotent:
@@ -17,6 +17,8 @@ VENV        ?= .venv
 VENV_STAMP  := $(VENV)/.requirements.stamp
 BUILD_STAMP := install/.drillstring_build.stamp
 PYTEST_ARGS ?=
+# Both cores; loadscope keeps a module (and its module fixtures) on one worker. PYTEST_JOBS= runs serially.
+PYTEST_JOBS ?= -n 2 --dist loadscope
 COLCON_ARGS ?=
 
 # The demo's main job: the live system (bringup) at 8x real time, 45 -> 55 rpm through the
@@ -82,7 +84,7 @@ demo: $(BUILD_STAMP)
 # fresh one per session again unless DRILLSTRING_TEST_DOMAIN_ID is given.  The recipe's exit
 # status is pytest's.
 test: $(BUILD_STAMP)
-	@unset ROS_DOMAIN_ID; $(RUN_IN_ENV) && python -m pytest -q test $(PYTEST_ARGS)
+	@unset ROS_DOMAIN_ID; $(RUN_IN_ENV) && python -m pytest -q test $(PYTEST_JOBS) $(PYTEST_ARGS)
 
 clean:
 	rm -rf build install log
