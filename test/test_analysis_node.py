@@ -311,9 +311,14 @@ def test_forecast_worker_dies_with_a_node_killed_by_sigkill():
     """The worker process asks the kernel for SIGKILL at its parent's death (prctl), so a
     killed node leaves no forecast process behind."""
     with start(NODE_ARGS + ["-p", "rpm_steady_s:=0.0", "-p", "advice:=false"]) as proc, Probe() as probe:
+        diagnostics = probe.collect("/diagnostics", DiagnosticArray, 100)
         feed_the_default_model(probe, proc)
-        assert probe.wait_for(lambda: children(proc.pid), 20, proc), proc.output()
+        # A worker still importing when its parent dies exits only once its imports are done
+        # (it then sees the new parent); the kernel's signal is for a worker that runs.
+        assert probe.wait_for(lambda: (latest_status(diagnostics)[0] or {}).get("forecast_regime") == "running",
+                              20, proc), proc.output()
         workers = children(proc.pid)
+        assert workers
         proc.popen.kill()
         proc.popen.wait(5)
         deadline = time.monotonic() + 2.0

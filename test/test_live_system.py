@@ -56,7 +56,8 @@ def test_45_then_55_rpm_forecast_live_flag_and_recording(tmp_path):
         assert probe.wait_for(lambda: len(live) > n_live, WAIT_S, proc), \
             "live flag did not change at 55 rpm:\n" + proc.output()[-4000:]
         assert live[-1][1].data is True
-        print(f"forecast {forecast_delay:.1f} s after the change, live flag {live[-1][0] - changed:.1f} s after")
+        live_delay = live[-1][0] - changed
+        print(f"forecast {forecast_delay:.1f} s after the change, live flag {live_delay:.1f} s after")
         time.sleep(1.0)     # the last flag reaches the recorder
         rc, seconds = stop(proc, signal.SIGINT)
         assert rc == 0 and seconds < 2.0, proc.output()
@@ -70,4 +71,5 @@ def test_45_then_55_rpm_forecast_live_flag_and_recording(tmp_path):
     flags = [e.chaotic for e in replayed.transitions]
     assert flags[0] is False and flags[-1] is True, replayed.transitions
     assert [round(r.rpm) for r in replayed.restarts] == [45, 55]
-    assert forecast_delay < 10.0
+    # A forecast is worth having only before the live verdict (wall-clock latency is bench/nodes.py's).
+    assert forecast_delay < live_delay
