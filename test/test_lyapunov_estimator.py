@@ -11,6 +11,8 @@ from drillstring_analysis.lyapunov_estimator import (
     growth_variance, lyapunov_spectrum, lyapunov_verdict, substep_count)
 from drillstring_analysis.reference_systems import LORENZ_EXPONENTS, LorenzFlow
 
+from orbits import N_STARTS, PERTURBATION
+
 # Lorenz system, classical parameters.
 SIGMA, RHO, BETA = 10.0, 28.0, 8.0 / 3.0
 #: Published Lorenz spectrum (e.g. Sprott, "Chaos and Time-Series Analysis", 2003) [1/s].
@@ -354,11 +356,23 @@ def test_verdict_needs_the_interval_to_exclude_zero():
     assert verdict == "undetermined" and "too few" in reason
 
 
-@pytest.mark.parametrize("case, expected", [("lorenz", "chaotic"), ("damped", "periodic"), ("centre", "undetermined")])
-def test_result_verdict_and_interval(case, expected):
+@pytest.fixture(scope="module")
+def lorenz_on_attractor():
+    return LorenzFlow().advance_state(0.0, LORENZ_X0, LORENZ_SETTLE)
+
+
+@pytest.fixture(scope="module")
+def lorenz_starts(lorenz_on_attractor):
+    """The settled Lorenz state and copies scaled by 1 + i 1e-9: starts that differ at the 1e-9 level."""
+    return [lorenz_on_attractor * (1.0 + i * PERTURBATION) for i in range(N_STARTS)]
+
+
+@pytest.mark.parametrize("case, expected, start", [pytest.param("lorenz", "chaotic", i, marks=pytest.mark.chaotic)
+                                                    for i in range(N_STARTS)]
+                         + [("damped", "periodic", 0), ("centre", "undetermined", 0)])
+def test_result_verdict_and_interval(lorenz_starts, case, expected, start):
     if case == "lorenz":
-        res = lyapunov_spectrum(LorenzFlow(), LORENZ_X0, settle_time=LORENZ_SETTLE, n_intervals=200,
-                                interval=LORENZ_INTERVAL)
+        res = lyapunov_spectrum(LorenzFlow(), lorenz_starts[start], n_intervals=200, interval=LORENZ_INTERVAL)
     else:
         omega, zeta = 2.0, (0.1 if case == "damped" else 0.0)
         A = np.array([[0.0, 1.0], [-omega ** 2, -2 * zeta * omega]])
@@ -381,33 +395,32 @@ def test_too_short_a_run_has_no_interval():
     assert res.verdict == "undetermined" and "too few" in res.verdict_reason
 
 
-@pytest.fixture(scope="module")
-def lorenz_on_attractor():
-    return LorenzFlow().advance_state(0.0, LORENZ_X0, LORENZ_SETTLE)
-
-
+@pytest.mark.chaotic
+@pytest.mark.parametrize("start", range(N_STARTS))
 @pytest.mark.parametrize("rule, reason", [(StoppingRule(target_ci=0.05, chunk_intervals=15), "target_ci"),
                                           (StoppingRule(rel_ci=0.05, chunk_intervals=15), "rel_ci")])
-def test_stopping_rule_runs_until_the_interval_is_narrow(lorenz_on_attractor, rule, reason):
-    flow = LorenzFlow()
-    res = lyapunov_spectrum(flow, lorenz_on_attractor, n_intervals=100, interval=LORENZ_INTERVAL, stop=rule)
+def test_stopping_rule_runs_until_the_interval_is_narrow(lorenz_starts, rule, reason, start):
+    flow, x0 = LorenzFlow(), lorenz_starts[start]
+    res = lyapunov_spectrum(flow, x0, n_intervals=100, interval=LORENZ_INTERVAL, stop=rule)
     half = 0.5 * (res.ci_high[0] - res.ci_low[0])
     assert res.stopped_by == reason and res.intervals > 100 and (res.intervals - 100) % rule.chunk_intervals == 0
     assert half <= (0.05 if reason == "target_ci" else 0.05 * res.max_lyapunov)
     # the check one chunk earlier was not yet narrow enough
-    earlier = lyapunov_spectrum(flow, lorenz_on_attractor, n_intervals=res.intervals - rule.chunk_intervals,
+    earlier = lyapunov_spectrum(flow, x0, n_intervals=res.intervals - rule.chunk_intervals,
                                 interval=LORENZ_INTERVAL)
     assert 0.5 * (earlier.ci_high[0] - earlier.ci_low[0]) > (0.05 if reason == "target_ci" else 0.05 * earlier.max_lyapunov)
     # Chunked and fixed runs make the same calls on the same floats in one process: exact by construction.
-    fixed = lyapunov_spectrum(flow, lorenz_on_attractor, n_intervals=res.intervals, interval=LORENZ_INTERVAL)
+    fixed = lyapunov_spectrum(flow, x0, n_intervals=res.intervals, interval=LORENZ_INTERVAL)
     np.testing.assert_array_equal(res.exponents, fixed.exponents)
     np.testing.assert_array_equal(res.final_state, fixed.final_state)
     assert res.max_lyapunov_ci == fixed.max_lyapunov_ci
 
 
-def test_stopping_rule_limits(lorenz_on_attractor):
-    flow = LorenzFlow()
-    run = lambda rule, n=100: lyapunov_spectrum(flow, lorenz_on_attractor, n_intervals=n,  # noqa: E731
+@pytest.mark.chaotic
+@pytest.mark.parametrize("start", range(N_STARTS))
+def test_stopping_rule_limits(lorenz_starts, start):
+    flow, x0 = LorenzFlow(), lorenz_starts[start]
+    run = lambda rule, n=100: lyapunov_spectrum(flow, x0, n_intervals=n,  # noqa: E731
                                                 interval=LORENZ_INTERVAL, stop=rule)
     capped = run(StoppingRule(target_ci=1e-6, max_intervals=260))
     assert (capped.stopped_by, capped.intervals) == ("max_intervals", 260)

@@ -224,20 +224,16 @@ def test_publish_replays_onto_dds_with_the_recorded_qos(tmp_path):
 
 #: Lorenz x (chaotic, lambda 0.906 1/s) for 90 s, then a two-tone periodic signal for 95 s, at
 #: 100 Hz with 1 % sensor noise; an 85 s window judged every 45 s of sample time. (The 0-1 test
-#: wants about 17 median periods of Lorenz x: 60 s is not always enough.)
+#: wants about 17 median periods of Lorenz x: 60 s is not always enough.)  The Lorenz part is the
+#: shipped record (test/data/lorenz_xy.npz): an orbit integrated here would differ per machine.
 RIG_DT, RIG_CHAOTIC, RIG_PERIODIC, RIG_T0 = 0.01, 9000, 9500, 1.7e9
 RIG_SETTINGS = ['window_s=85', 'min_window_s=80', 'update_period_s=45']
 
 
 def _lorenz_then_periodic():
     import numpy as np
-    from scipy.integrate import solve_ivp
-
-    def lorenz(_, u):
-        x, y, z = u
-        return [10.0 * (y - x), x * (28.0 - z) - y, x * y - 8.0 / 3.0 * z]
-    t = np.arange(RIG_CHAOTIC + 2000) * RIG_DT
-    chaotic = solve_ivp(lorenz, (0, t[-1]), [1.0, 1.0, 1.0], t_eval=t, rtol=1e-9, atol=1e-9).y[0][2000:]
+    from test_data_chaos import lorenz_record
+    chaotic = lorenz_record(RIG_CHAOTIC)
     tp = np.arange(RIG_PERIODIC) * RIG_DT
     periodic = 8.0 * (np.sin(2 * np.pi * 1.3 * tp) + 0.3 * np.sin(2 * np.pi * 3.1 * tp))
     x = np.concatenate([chaotic, periodic])
