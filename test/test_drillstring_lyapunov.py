@@ -6,6 +6,8 @@ the comments next to the thresholds.
 """
 from __future__ import annotations
 
+import functools
+
 import numpy as np
 import pytest
 
@@ -244,9 +246,11 @@ def test_55_rpm_is_chaotic_with_broad_spectrum(point_45, points_55, start):
 
 
 @pytest.mark.slow
-def test_orthonormality_record_at_55_rpm(point_55, system):
+@pytest.mark.chaotic
+@pytest.mark.parametrize("start", range(orbits.N_STARTS))
+def test_orthonormality_record_at_55_rpm(points_55, system, start):
     flow = DrillstringTangentFlow(system, RPM_CHAOTIC)
-    res = lyapunov_spectrum(flow, point_55.final_state, t0=0.0, n_intervals=200,
+    res = lyapunov_spectrum(flow, points_55[start].final_state, t0=0.0, n_intervals=200,
                             interval=interval_s(RPM_CHAOTIC), k=4)
     assert len(res.orthonormality_error) == 200
     assert np.max(res.orthonormality_error) < 1e-12           # measured ~7e-16
@@ -350,14 +354,15 @@ def batch_and_steps(system, state, n_intervals=100):
 
 @pytest.fixture(scope="module")
 def batch_and_steps_55(system):
-    return batch_and_steps(system, orbits.settled(RPM_CHAOTIC))
+    """batch_and_steps from each of the perturbed 55 rpm starts, computed once per module."""
+    starts = orbits.perturbed_starts(orbits.settled(RPM_CHAOTIC))
+    return functools.lru_cache(maxsize=None)(lambda start: (starts[start], *batch_and_steps(system, starts[start])))
 
 
 @pytest.mark.chaotic
 @pytest.mark.parametrize("start", range(orbits.N_STARTS))
-def test_stream_fed_every_step_reproduces_the_batch(system, settled_55, start):
-    state = orbits.perturbed_starts(settled_55)[start]
-    batch, x0, times, states = batch_and_steps(system, state)
+def test_stream_fed_every_step_reproduces_the_batch(system, batch_and_steps_55, start):
+    state, batch, x0, times, states = batch_and_steps_55(start)
     stream = StreamingLyapunov(DrillstringTangentFlow(system, RPM_CHAOTIC),
                                interval=interval_s(RPM_CHAOTIC), k=1)
     assert stream.feed(state.t, x0)
@@ -368,19 +373,22 @@ def test_stream_fed_every_step_reproduces_the_batch(system, settled_55, start):
 
 
 @pytest.mark.slow
-def test_stream_fed_at_50_hz_tracks_the_exponent_of_its_trajectory(system, settled_55):
+@pytest.mark.chaotic
+@pytest.mark.parametrize("start", range(orbits.N_STARTS))
+def test_stream_fed_at_50_hz_tracks_the_exponent_of_its_trajectory(system, settled_55, start):
     # A 50-Hz record of a simulate() run (dense output, contact flags per sample) against the
     # same run fed every accepted step.  The latter reproduces the batch estimate along that
     # trajectory (previous test).  The batch from the same start is not the reference here:
     # its step sequence differs (each interval ends on a boundary), and on a chaotic attractor
     # the two trajectories separate completely within a few hundred intervals (state 45 % apart
     # after 500 intervals), and their finite-time exponents differ by 6-30 % at 200-1000 intervals.
+    state = orbits.perturbed_starts(settled_55)[start]
     n_intervals = 500
     interval = interval_s(RPM_CHAOTIC)
     span = n_intervals * interval + 0.05
-    rate = integrator.simulate(system, RPM_CHAOTIC, duration_s=span, state=settled_55.copy(),
+    rate = integrator.simulate(system, RPM_CHAOTIC, duration_s=span, state=state.copy(),
                                sampling="rate", sample_rate_hz=50.0)
-    steps = integrator.simulate(system, RPM_CHAOTIC, duration_s=span, state=settled_55.copy(),
+    steps = integrator.simulate(system, RPM_CHAOTIC, duration_s=span, state=state.copy(),
                                 sampling="steps")
     # Sampling only reads the accepted steps (same code, same inputs, one process): exact.
     np.testing.assert_array_equal(rate.final.z, steps.final.z)
@@ -388,7 +396,7 @@ def test_stream_fed_at_50_hz_tracks_the_exponent_of_its_trajectory(system, settl
 
     def streamed(run):
         stream = StreamingLyapunov(DrillstringTangentFlow(system, RPM_CHAOTIC), interval=interval, k=1)
-        stream.feed(settled_55.t, DrillstringTangentFlow(system, RPM_CHAOTIC).pack(settled_55))
+        stream.feed(state.t, DrillstringTangentFlow(system, RPM_CHAOTIC).pack(state))
         for t, z, f in zip(run.t, run.states, run.contact_flags):
             stream.feed(t, np.concatenate([z, f]))
         return stream
@@ -402,9 +410,12 @@ def test_stream_fed_at_50_hz_tracks_the_exponent_of_its_trajectory(system, settl
     assert abs(lam_50 - lam_steps) < 0.05 * abs(lam_steps)
 
 
-def test_stream_rejects_bad_samples_without_changing_the_estimate(system, settled_55, batch_and_steps_55):
-    _, x0, times, states = batch_and_steps_55
-    cut = np.searchsorted(times, settled_55.t + 10.5 * interval_s(RPM_CHAOTIC))
+@pytest.mark.chaotic
+@pytest.mark.parametrize("start", range(orbits.N_STARTS))
+def test_stream_rejects_bad_samples_without_changing_the_estimate(system, batch_and_steps_55, start):
+    # Clean and dirty streams get the same samples in one process: their equality is exact by construction.
+    state, _, x0, times, states = batch_and_steps_55(start)
+    cut = np.searchsorted(times, state.t + 10.5 * interval_s(RPM_CHAOTIC))
     times, states = times[:cut], states[:cut]
 
     def stream():
@@ -412,8 +423,8 @@ def test_stream_rejects_bad_samples_without_changing_the_estimate(system, settle
                                  interval=interval_s(RPM_CHAOTIC), k=1)
 
     clean, dirty = stream(), stream()
-    clean.feed(settled_55.t, x0)
-    dirty.feed(settled_55.t, x0)
+    clean.feed(state.t, x0)
+    dirty.feed(state.t, x0)
     bad_count = 0
     for i, (t, x) in enumerate(zip(times, states)):
         clean.feed(t, x)

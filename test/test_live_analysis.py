@@ -25,6 +25,8 @@ from orbits import assert_stream_equals_batch
 
 RPM_CHAOTIC = 55.0
 RPM_PERIODIC = 45.0
+#: Starts of a chaotic test in the quick tier: the first there, the others in the full suite.
+QUICK_STARTS = [0] + [pytest.param(i, marks=pytest.mark.slow) for i in range(1, orbits.N_STARTS)]
 
 
 @pytest.fixture(scope="module")
@@ -118,12 +120,14 @@ def test_core_fed_every_step_reproduces_the_batch_lyapunov_exponent(cfg, system,
 
 
 @pytest.mark.slow   # forecasts / minutes of samples through the core
-def test_a_fast_stream_is_thinned_to_the_estimator_rate(cfg, system):
+@pytest.mark.chaotic
+@pytest.mark.parametrize("start", range(orbits.N_STARTS))
+def test_a_fast_stream_is_thinned_to_the_estimator_rate(cfg, system, start):
     """A 1000 Hz stream with estimator_rate_hz 200: the estimator shadows every fifth sample,
     so lambda equals that of the 200 Hz stream of the same samples exactly, and the skipped
     samples are still checked (a NaN among them is counted)."""
-    run = integrator.simulate(system, RPM_CHAOTIC, revolutions=60, state=settled(system, RPM_CHAOTIC),
-                              sample_rate_hz=1000.0)
+    state = orbits.perturbed_starts(settled(system, RPM_CHAOTIC))[start]
+    run = integrator.simulate(system, RPM_CHAOTIC, revolutions=60, state=state, sample_rate_hz=1000.0)
     settings = live.LiveSettings(settling_revolutions=0.0, forecast=False, estimator_rate_hz=200.0)
     lam = {}
     for stride in (1, 5):
@@ -297,9 +301,11 @@ def test_live_events_are_deterministic(cfg, system, rpm_change_runs):
 
 # --- bad input -----------------------------------------------------------------------------------
 
-def test_bad_samples_are_counted_and_skipped_without_changing_the_estimate(cfg, system):
-    start = settled(system, RPM_CHAOTIC)
-    run = integrator.simulate(system, RPM_CHAOTIC, duration_s=15.0, state=start, sampling="rate",
+@pytest.mark.chaotic
+@pytest.mark.parametrize("start", QUICK_STARTS)
+def test_bad_samples_are_counted_and_skipped_without_changing_the_estimate(cfg, system, start):
+    state = orbits.perturbed_starts(settled(system, RPM_CHAOTIC))[start]
+    run = integrator.simulate(system, RPM_CHAOTIC, duration_s=15.0, state=state, sampling="rate",
                               sample_rate_hz=200.0)
     settings = live.LiveSettings(settling_revolutions=1.0, forecast=False)
     clean, dirty = live.AnalysisCore(settings), live.AnalysisCore(settings)
@@ -347,7 +353,7 @@ def test_bad_samples_are_counted_and_skipped_without_changing_the_estimate(cfg, 
     assert clean.dropped == {}
     strip = [e for e in dirty_events if not isinstance(e, live.SampleDropped)]
     assert len(of_type(clean_events, live.LyapunovInterval)) > 100
-    assert strip == clean_events                   # the same numbers, bit for bit
+    assert strip == clean_events   # bit for bit: both cores get the same samples in one process
     assert_all_finite(dirty_events)
     assert dirty.model == cfg
     assert int(dirty.diagnostics().values["samples_dropped"]) == sum(dirty.dropped.values())
@@ -500,9 +506,14 @@ def test_settings_change_restarts_only_for_estimator_settings(cfg, system):
 
 
 @pytest.mark.slow   # forecasts / minutes of samples through the core
-def test_section_from_the_modal_state_equals_the_section_from_the_lateral_state(cfg, system):
-    run = integrator.simulate(system, RPM_CHAOTIC, duration_s=30.0, state=settled(system, RPM_CHAOTIC),
-                              sampling="rate", sample_rate_hz=200.0)
+@pytest.mark.chaotic
+@pytest.mark.parametrize("start", range(orbits.N_STARTS))
+def test_section_from_the_modal_state_equals_the_section_from_the_lateral_state(cfg, system, start):
+    # Both sections come from one recorded run (the same samples): they differ only by the
+    # modal-to-lateral transform's rounding, not by the orbit's chaos.
+    state = orbits.perturbed_starts(settled(system, RPM_CHAOTIC))[start]
+    run = integrator.simulate(system, RPM_CHAOTIC, duration_s=30.0, state=state, sampling="rate",
+                              sample_rate_hz=200.0)
     sections = {}
     for source in live.SECTION_SOURCES:
         core = live.AnalysisCore(live.LiveSettings(settling_revolutions=1.0, forecast=False,
