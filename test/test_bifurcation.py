@@ -20,6 +20,8 @@ from drillstring_sim import integrator
 from drillstring_sim.config import ModelConfig
 from drillstring_sim.dynamics import ModalSystem
 
+import orbits
+
 ROOT = Path(__file__).resolve().parents[1]
 
 #: Reduced settings for real sweeps in tests (thesis: 2000 revolutions, 500 intervals).
@@ -138,12 +140,28 @@ def assert_thesis_picture(values, lam, regimes, onset):
     assert onset == ((50.0 if lam[1] > 0 else 55.0), True)
 
 
+@pytest.fixture(scope="module")
+def points_from_other_starts():
+    """The small sweep's points from the other starts at rest 1e-9 apart (orbits.rest_starts)."""
+    system = orbits.default_system()
+    return [[analyse_point(ModelConfig(), rpm, SMALL, state=integrator.new_state(system, z), system=system)
+             for rpm in SWEEP_RPM] for z in orbits.rest_starts(system)[1:]]
+
+
 @pytest.mark.slow   # real sweep points (600 settling revolutions each) / a subprocess
-def test_small_sweep_signs_and_onset(serial_sweep):
+@pytest.mark.chaotic
+@pytest.mark.parametrize("start", range(orbits.N_STARTS))
+def test_small_sweep_signs_and_onset(serial_sweep, points_from_other_starts, start):
     # Reduced settings (600 settling revolutions, 100 intervals) keep the thesis picture:
     # measured lambda = -0.407, +0.600, +0.512 1/s here; period-1, chaotic, chaotic.
-    assert_thesis_picture([p.rpm for p in serial_sweep.points], serial_sweep.max_lyapunov,
-                          [p.regime for p in serial_sweep.points], serial_sweep.onset())
+    # Start 0 is the sweep from rest itself, the others its points from rest + i 1e-9.
+    if start == 0:
+        points, onset = serial_sweep.points, serial_sweep.onset()
+    else:
+        points = points_from_other_starts[start - 1]
+        onset = find_onset(SWEEP_RPM, [p.max_lyapunov for p in points], [p.poincare_spread for p in points])
+    assert_thesis_picture([p.rpm for p in points], [p.max_lyapunov for p in points],
+                          [p.regime for p in points], onset)
 
 
 @pytest.mark.slow
