@@ -118,3 +118,21 @@ def _ros_importable() -> bool:
 
 if not _ros_importable():
     sys.meta_path.insert(0, _SkipWithoutRos())
+
+
+# --- the default model, built once per session ------------------------------------------------
+import pytest  # noqa: E402  (after the environment is set up)
+
+
+@pytest.fixture(scope="session")
+def cfg():
+    """The default configuration (thesis Table 3.1)."""
+    from drillstring_sim.config import ModelConfig
+    return ModelConfig()
+
+
+@pytest.fixture(scope="session")
+def system(cfg):
+    """The default model's modal system."""
+    from drillstring_sim.dynamics import ModalSystem
+    return ModalSystem.from_config(cfg)

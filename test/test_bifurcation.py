@@ -192,6 +192,7 @@ def test_any_executor_runs_the_independent_points(serial_sweep):
 
 
 @pytest.mark.slow
+@pytest.mark.chaotic
 def test_continuation_up_starts_each_point_from_the_previous_final_state(serial_sweep):
     up = run_sweep(SweepSpec(ModelConfig(), "rpm", SWEEP_RPM, settings=SMALL, start="up"))
     # The first point starts from rest as in the independent sweep: identical.
@@ -206,6 +207,11 @@ def test_continuation_up_starts_each_point_from_the_previous_final_state(serial_
     # (measured lambda = -0.23 1/s; from rest +0.60 here: coexisting attractors).
     assert up.points[1].max_lyapunov < 0.0
     assert up.points[1].regime == "period-1"
+    # 55 rpm continued from that orbit is chaotic (Fig. 4.9): from the sweep's start and two more
+    # 1e-9 apart, since which value one orbit's finite-time lambda takes is not portable.
+    from_50 = integrator.new_state(system, up.points[1].final_state[:system.state_size], 0.0)
+    for state in orbits.perturbed_starts(from_50)[1:]:
+        assert analyse_point(ModelConfig(), 55.0, SMALL, state=state, system=system).max_lyapunov > 0
     assert up.points[2].max_lyapunov > 0
 
 

@@ -29,16 +29,6 @@ RPM_PERIODIC = 45.0
 QUICK_STARTS = [0] + [pytest.param(i, marks=pytest.mark.slow) for i in range(1, orbits.N_STARTS)]
 
 
-@pytest.fixture(scope="module")
-def cfg() -> ModelConfig:
-    return ModelConfig()
-
-
-@pytest.fixture(scope="module")
-def system(cfg) -> ModalSystem:
-    return ModalSystem.from_config(cfg)
-
-
 def settled(system, rpm: float) -> integrator.IntegratorState:
     """The default model on its attractor at ``rpm`` (settled once per session)."""
     assert system.cfg == ModelConfig()

@@ -8,21 +8,9 @@ import pytest
 
 from drillstring_analysis import live
 from drillstring_sim import integrator
-from drillstring_sim.config import ModelConfig
-from drillstring_sim.dynamics import ModalSystem
 
 RPM = 55.0
 RATE_HZ = 200.0
-
-
-@pytest.fixture(scope="module")
-def cfg() -> ModelConfig:
-    return ModelConfig()
-
-
-@pytest.fixture(scope="module")
-def system(cfg) -> ModalSystem:
-    return ModalSystem.from_config(cfg)
 
 
 @pytest.fixture(scope="module")

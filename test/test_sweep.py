@@ -2,8 +2,9 @@
 killed mid-sweep, resume / cache invalidation, Ctrl-C, and the --json schema.
 
 Everything runs on 127.0.0.1 with small settings (100 settling revolutions, 40 intervals): at
-those the 44 rpm points are period-1 with lambda_max < 0 and the 56 rpm points chaotic, so the
-grids below have one onset line and one line without onset.  The reference is always a serial
+those the 44 rpm points are period-1 with lambda_max < 0 and the 56 rpm points chaotic from rest
+(which value one chaotic orbit takes is not asserted here: test_bifurcation checks the sign
+from several starts), so the grids below have one onset line and one line without onset.  The reference is always a serial
 run in this process (``Engine(workers=0)`` or bifurcation's own continuation loop).
 """
 import json
@@ -153,7 +154,9 @@ def test_bifurcation_cli_on_a_separate_scheduler_equals_its_serial_run(external_
         summary.pop("wall_time_s")
         summaries.append(summary)
     assert summaries[1] == summaries[0]
-    assert [p["regime"] != "chaotic" for p in summaries[0]["points"]] == [True, False]   # 44 periodic, 56 chaotic
+    # 44 rpm is periodic (a stable orbit: any machine); the 56 rpm sign from several starts is
+    # test_bifurcation's test_small_sweep_signs_and_onset.
+    assert summaries[0]["points"][0]["regime"] != "chaotic"
 
 
 @pytest.mark.slow   # sweeps of real points / worker processes
@@ -271,7 +274,7 @@ def test_json_schema_tables_and_plots(tmp_path, capsys):
         signs = [lam[(mu, r)] > 0 for r in (44.0, 52.0, 56.0)]
         expected = next((r for r, prev, now in zip((52.0, 56.0), signs, signs[1:]) if now and not prev), None)
         assert onset == expected
-    assert lam[(0.1, 44.0)] < 0 < lam[(0.1, 56.0)]
+    assert lam[(0.1, 44.0)] < 0      # periodic; the chaotic sign from several starts: test_bifurcation
     import pyarrow.parquet
     table = pyarrow.parquet.read_table(out / "points.parquet").to_pylist()
     assert [r["point_key"] for r in table] == [p["point_key"] for p in data["points"]]
