@@ -29,12 +29,16 @@ from functools import cached_property
 
 import numpy as np
 from numba import njit
-from threadpoolctl import threadpool_limits
+from threadpoolctl import ThreadpoolController
 
 from . import forces
 from .forces import JIT, JIT_INLINE
 from .config import ModelConfig, basis_changes
 from .modal import ModalModel
+
+#: The process's BLAS libraries, found once at import: the search walks every loaded library
+#: through a ctypes callback, which swallows a Ctrl-C that arrives meanwhile.
+BLAS = ThreadpoolController()
 
 N_STABILIZERS = 2
 #: Force points: midspan, upper stabilizer, lower stabilizer (index into ``maps``).
@@ -83,7 +87,7 @@ class ModalSystem:
         # One BLAS thread: a threaded LAPACK (OpenBLAS under numpy 1.26, as Ubuntu 24.04 ships)
         # splits the eigen-solution's sums by thread count, so the modes' last bits, and a
         # chaotic orbit after them, would depend on the threads a process has (a dask worker has 1).
-        with threadpool_limits(limits=1, user_api="blas"):
+        with BLAS.limit(limits=1, user_api="blas"):
             model = ModalModel(cfg)
             return cls(cfg=cfg, omega2=np.ascontiguousarray(model.omega ** 2),
                        damping=np.ascontiguousarray(model.modal_damping),
