@@ -4,6 +4,10 @@ A test that integrates chaotic motion must not depend on the last bits of one or
 CPU, BLAS kernel or numba build rounds differently and the orbit amplifies it).  Such a test
 runs from :func:`perturbed_starts` -- the settled state and copies of it scaled by 1 + i 1e-9 --
 asserts what must hold for every one of them, and carries ``@pytest.mark.chaotic``.
+
+Starts 1e-9 apart only separate after ln(1e9)/lambda ~ 40 s at 55 rpm: a shorter test sees one
+orbit segment three times.  A test that asserts a statistic of a short segment (when a flag sets,
+say) runs from :func:`attractor_starts` instead: points ATTRACTOR_SPACING_S apart along the orbit.
 """
 from __future__ import annotations
 
@@ -22,6 +26,9 @@ SETTLE_REVOLUTIONS = 300.0
 PERTURBATION = 1e-9
 #: Starts per chaotic test.
 N_STARTS = 3
+#: Time [s] between the starts of attractor_starts: ~20 e-folds at 55 rpm (lambda ~ 0.5 1/s), so
+#: the segments that follow them are unrelated.
+ATTRACTOR_SPACING_S = 37.0
 
 
 @functools.lru_cache(maxsize=None)
@@ -53,6 +60,21 @@ def perturbed_starts(state: integrator.IntegratorState, n: int = N_STARTS,
                      eps: float = PERTURBATION) -> list[integrator.IntegratorState]:
     """``state`` and ``n - 1`` copies scaled by 1 + i eps: starts that differ at the eps level."""
     return [perturbed(state, 1.0 + i * eps) for i in range(n)]
+
+
+@functools.lru_cache(maxsize=None)
+def _attractor_starts(rpm: float, n: int) -> tuple[integrator.IntegratorState, ...]:
+    starts = [_settled(rpm)]
+    for _ in range(n - 1):
+        starts.append(integrator.simulate(default_system(), rpm, duration_s=ATTRACTOR_SPACING_S,
+                                          state=starts[-1].copy(), sampling="none").final)
+    return tuple(starts)
+
+
+def attractor_starts(rpm: float, n: int = N_STARTS) -> list[integrator.IntegratorState]:
+    """The settled state at ``rpm`` and the states ATTRACTOR_SPACING_S, 2 ATTRACTOR_SPACING_S, ...
+    later on the same orbit (copies): starts on the attractor whose next minutes are unrelated."""
+    return [s.copy() for s in _attractor_starts(float(rpm), n)]
 
 
 #: Relative agreement of the streaming and batch estimates of lambda fed one trajectory.

@@ -188,8 +188,9 @@ def test_flag_does_not_set_while_the_interval_contains_zero(cfg, system, start):
                                  forecast=False)
     core = live.AnalysisCore(settings)
     core.set_model(cfg.to_json())
-    state = orbits.perturbed_starts(settled(system, RPM_CHAOTIC))[start]
-    run = integrator.simulate(system, RPM_CHAOTIC, duration_s=15.0, state=state,
+    # The flag's time is a statistic of the segment: unrelated segments, not starts 1e-9 apart.
+    state = orbits.attractor_starts(RPM_CHAOTIC)[start]
+    run = integrator.simulate(system, RPM_CHAOTIC, duration_s=30.0, state=state,
                               sampling="rate", sample_rate_hz=200.0)
     events = feed_run(core, system, run, lateral=False)
     assert_all_finite(events)
@@ -197,11 +198,13 @@ def test_flag_does_not_set_while_the_interval_contains_zero(cfg, system, start):
     [flip] = of_type(events, live.FlagTransition)
     before = [e for e in intervals if e.t < flip.t]
     held = [e for e in before[settings.flag_hold_intervals:] if e.max_lyapunov > settings.lyapunov_threshold]
-    # Measured: lambda ~ +0.6 .. +1.1 1/s from interval 13 on; the interval is undefined before
-    # 30 intervals and contains 0 at 30 .. 59 (e.g. [-0.44, +2.18] at 40); the flag sets at 60.
-    assert len(held) >= 25
+    # Measured on 8 segments (Python 3.11 / numpy 2 and 3.12 / numpy 1.26): the interval is
+    # undefined for the first 29 intervals (it needs 30), lambda ~ +0.3 .. +0.6 1/s is above the
+    # threshold from the hold on, and the flag sets at interval 31 .. 136 (3.4 .. 14.9 s).
+    assert len(held) >= 20
     assert all(e.regime == "undetermined" and e.chaotic is None for e in before)
-    straddling = [e for e in held if e.max_lyapunov_ci_low is not None and e.max_lyapunov_ci_low <= 0.0]
+    assert all(e.max_lyapunov_ci_low is None or e.max_lyapunov_ci_low <= 0.0 for e in held)
+    straddling = [e for e in held if e.max_lyapunov_ci_low is not None]
     assert straddling and all(e.max_lyapunov_ci_high > 0.0 for e in straddling)
     assert flip.chaotic and flip.max_lyapunov_ci_low > 0.0
     after = [e for e in intervals if e.t >= flip.t]
