@@ -23,7 +23,7 @@ COLCON_ARGS ?=
 
 # The demo's main job: the live system (bringup) at 8x real time, 45 -> 55 rpm through the
 # parameter service, one line per event; ends by itself in about two minutes.
-DEMO_CMD ?= python -m drillstring_sim.demo
+DEMO_CMD ?= python -m drillstring_analysis.ros.demo
 
 # Everything that ends up in install/ (new .py files are picked up by the wildcard/find).
 BUILD_INPUTS := package.xml setup.py setup.cfg resource/drillstring_vibration \
@@ -71,9 +71,9 @@ $(BUILD_STAMP): $(BUILD_INPUTS) $(VENV_STAMP)
 	@echo "build: colcon build"
 	@source $(VENV)/bin/activate && colcon build --base-paths . --build-base build --install-base install $(COLCON_ARGS)
 	@test -x install/drillstring_vibration/lib/drillstring_vibration/modes
-	@# One cached numba build per copy of the sources (see drillstring_analysis/compile_kernels.py).
-	@$(ENV_ACTIVATE) && python -m drillstring_analysis.compile_kernels
-	@$(RUN_IN_ENV) && cd / && python -m drillstring_analysis.compile_kernels
+	@# One cached numba build per copy of the sources (see drillstring_analysis/cli/compile_kernels.py).
+	@$(ENV_ACTIVATE) && python -m drillstring_analysis.cli.compile_kernels
+	@$(RUN_IN_ENV) && cd / && python -m drillstring_analysis.cli.compile_kernels
 	@touch $@
 
 demo: $(BUILD_STAMP)

@@ -1,14 +1,14 @@
 """ament_python packaging for drillstring_vibration (built with colcon)."""
 from glob import glob
 
-from setuptools import setup
+from setuptools import find_packages, setup
 
 package_name = 'drillstring_vibration'
 
 setup(
     name=package_name,
     version='0.1.0',
-    packages=['drillstring_sim', 'drillstring_sim.torsion', 'drillstring_analysis', 'drillstring_analysis.data_chaos'],
+    packages=find_packages(include=['drillstring_sim', 'drillstring_sim.*', 'drillstring_analysis', 'drillstring_analysis.*']),
     data_files=[
         ('share/ament_index/resource_index/packages', ['resource/' + package_name]),
         ('share/' + package_name, ['package.xml']),
@@ -25,18 +25,18 @@ setup(
     tests_require=['pytest'],
     entry_points={
         'console_scripts': [
-            'modes = drillstring_sim.modes:main',
-            'simulate = drillstring_sim.simulate:main',
-            'lyapunov = drillstring_analysis.lyapunov:main',
-            'bifurcation = drillstring_analysis.bifurcation_cli:main',
+            'modes = drillstring_sim.cli.modes:main',
+            'simulate = drillstring_sim.cli.simulate:main',
+            'lyapunov = drillstring_analysis.cli.lyapunov:main',
+            'bifurcation = drillstring_analysis.cli.bifurcation:main',
             'data_chaos = drillstring_analysis.data_chaos.cli:main',
-            'sim_node = drillstring_sim.sim_node:main',
-            'analysis_node = drillstring_analysis.analysis_node:main',
-            'bringup = drillstring_sim.bringup:main',
-            'mcap_recorder = drillstring_analysis.mcap_recorder:main',
-            'replay = drillstring_analysis.replay:main',
-            'sweep = drillstring_analysis.sweep:main',
-            'reproduce = drillstring_analysis.reproduce:main',
+            'sim_node = drillstring_sim.ros.sim_node:main',
+            'analysis_node = drillstring_analysis.ros.analysis_node:main',
+            'bringup = drillstring_analysis.ros.bringup:main',
+            'mcap_recorder = drillstring_analysis.ros.recorder_node:main',
+            'replay = drillstring_analysis.recording.replay:main',
+            'sweep = drillstring_analysis.studies.sweep:main',
+            'reproduce = drillstring_analysis.studies.reproduce:main',
         ],
     },
 )

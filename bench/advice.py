@@ -27,10 +27,10 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from drillstring_analysis.advisor import AdviceCancelled, advice_engine, advise_rpm  # noqa: E402
-from drillstring_analysis.engine import Engine, PointTask, analyse_task  # noqa: E402
-from drillstring_analysis.operating_point import AnalysisSettings  # noqa: E402
-from drillstring_sim.config import ModelConfig  # noqa: E402
+from drillstring_analysis.studies.advisor import AdviceCancelled, advice_engine, advise_rpm  # noqa: E402
+from drillstring_analysis.studies.engine import Engine, PointTask, analyse_task  # noqa: E402
+from drillstring_analysis.drillstring.operating_point import AnalysisSettings  # noqa: E402
+from drillstring_sim.model.config import ModelConfig  # noqa: E402
 
 RPM = 55.0
 

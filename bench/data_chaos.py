@@ -19,7 +19,7 @@ a Theiler window (the nolds-style distance matrix) on a subset, scaled to N by N
 KD-tree search on the same subset.  Peak memory of the analysis is measured with tracemalloc.
 
 Sweep: at every rpm of the Fig. 4.9d sweep (40-60 rpm step 0.4, drag and friction on) the
-model lambda_max comes from drillstring_analysis.bifurcation (tangent space, thesis defaults);
+model lambda_max comes from drillstring_analysis.studies.bifurcation (tangent space, thesis defaults);
 the data verdict from the midspan displacement (x, y) of a run from rest settled 2000
 revolutions, then sampled at 200 Hz for ``--revolutions`` with white sensor noise at ``--snr-db``.
 Agreement: data "chaotic" where lambda > 0, "regular" where lambda <= 0 (undetermined counts as
@@ -104,12 +104,12 @@ def live_update(window_s: float = 120.0, rate_hz: float = 200.0) -> None:
     """CPU time of one MeasuredChaosCore.update (source:=measured): the midspan (x, y) of the drill
     string at 55 rpm, 30 dB sensor noise, a full window."""
     from drillstring_analysis.data_chaos.measured import MeasuredChaosCore, MeasuredSettings
-    from drillstring_sim import integrator
-    from drillstring_sim.config import ModelConfig
-    from drillstring_sim.dynamics import ModalSystem
+    from drillstring_sim.integration import stepper
+    from drillstring_sim.model.config import ModelConfig
+    from drillstring_sim.dynamics.modal_system import ModalSystem
     system = ModalSystem.from_config(ModelConfig())
-    settle = integrator.simulate(system, 55.0, revolutions=2000, sampling="none")
-    run = integrator.simulate(system, 55.0, duration_s=window_s, state=settle.final, sampling="rate",
+    settle = stepper.simulate(system, 55.0, revolutions=2000, sampling="none")
+    run = stepper.simulate(system, 55.0, duration_s=window_s, state=settle.final, sampling="rate",
                               sample_rate_hz=rate_hz)
     xy = run.points["midspan_displacement"]
     xy = xy + np.random.default_rng(0).normal(size=xy.shape) * xy.std(axis=0) * 10 ** (-1.5)
@@ -126,12 +126,12 @@ def live_update(window_s: float = 120.0, rate_hz: float = 200.0) -> None:
 
 def _data_point(job):
     rpm, revolutions, snr_db, seed = job
-    from drillstring_sim import integrator
-    from drillstring_sim.config import ModelConfig
-    from drillstring_sim.dynamics import ModalSystem
+    from drillstring_sim.integration import stepper
+    from drillstring_sim.model.config import ModelConfig
+    from drillstring_sim.dynamics.modal_system import ModalSystem
     system = ModalSystem.from_config(ModelConfig())
-    settle = integrator.simulate(system, rpm, revolutions=2000, sampling="none")
-    run = integrator.simulate(system, rpm, revolutions=revolutions, state=settle.final,
+    settle = stepper.simulate(system, rpm, revolutions=2000, sampling="none")
+    run = stepper.simulate(system, rpm, revolutions=revolutions, state=settle.final,
                               sampling="rate", sample_rate_hz=200)
     xy = run.points["midspan_displacement"]
     rng = np.random.default_rng(seed)
@@ -141,8 +141,8 @@ def _data_point(job):
 
 
 def sweep(args) -> None:
-    from drillstring_sim.config import ModelConfig
-    from drillstring_analysis.bifurcation import SweepSpec, parse_range, run_sweep
+    from drillstring_sim.model.config import ModelConfig
+    from drillstring_analysis.studies.bifurcation import SweepSpec, parse_range, run_sweep
     rpms = parse_range(args.rpm)
     t0 = time.perf_counter()
     model = run_sweep(SweepSpec(ModelConfig(), "rpm", tuple(rpms)), workers=args.workers)

@@ -44,7 +44,7 @@ def main() -> int:
     env = dict(os.environ)
     if args.profile:
         env["FASTRTPS_DEFAULT_PROFILES_FILE"] = env["FASTDDS_DEFAULT_PROFILES_FILE"] = args.profile
-    nodes = subprocess.Popen([sys.executable, "-m", "drillstring_sim.bringup", "--ros-args", "-p", "record:=false",
+    nodes = subprocess.Popen([sys.executable, "-m", "drillstring_analysis.ros.bringup", "--ros-args", "-p", "record:=false",
                               "-p", "advice:=false"], cwd=REPO, env=env,
                              stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
     try:

@@ -1,7 +1,7 @@
 """Benchmark of the compiled modal integrator (not a test; prints a table and a verdict).
 
-    python bench/integrator.py                  # the full benchmark (~1-2 min)
-    python bench/integrator.py --revolutions 200 --scipy-revolutions 5   # quick
+    python bench/stepper.py                  # the full benchmark (~1-2 min)
+    python bench/stepper.py --revolutions 200 --scipy-revolutions 5   # quick
 
 Measured in one run:
 
@@ -39,9 +39,10 @@ from numba import njit
 
 import _common  # noqa: F401,E402  (puts this checkout on sys.path)
 
-from drillstring_sim import forces, integrator  # noqa: E402
-from drillstring_sim.config import ModelConfig  # noqa: E402
-from drillstring_sim.dynamics import ModalSystem, modal_rhs, rhs_row  # noqa: E402
+from drillstring_sim.dynamics import forces
+from drillstring_sim.integration import stepper  # noqa: E402
+from drillstring_sim.model.config import ModelConfig  # noqa: E402
+from drillstring_sim.dynamics.modal_system import ModalSystem, modal_rhs, rhs_row  # noqa: E402
 from rk4 import rk4_run  # noqa: E402
 
 TARGET_REAL_TIME_FACTOR = 1000.0
@@ -77,7 +78,7 @@ def parse_args(argv=None) -> argparse.Namespace:
 
 # --- the pure-numpy right-hand side (for solve_ivp) -------------------------------------------------
 class NumpyModalRhs:
-    """dz/dt of the modal model in plain numpy: the same force laws as drillstring_sim.forces,
+    """dz/dt of the modal model in plain numpy: the same force laws as drillstring_sim.dynamics.forces,
     contact read off the displacement (r > s0)."""
 
     def __init__(self, system: ModalSystem, omega: float):
@@ -149,8 +150,8 @@ def _rhs_loop(z, omega, flags, system, out, calls):
 
 def rhs_microseconds(system: ModalSystem, omega: float, calls: int) -> float:
     """Wall time of one compiled modal_rhs evaluation [us], in contact (the costly branch)."""
-    state = integrator.new_state(system)
-    integrator.simulate(system, 40.0, revolutions=SETTLE_REVOLUTIONS, state=state, sampling="none")
+    state = stepper.new_state(system)
+    stepper.simulate(system, 40.0, revolutions=SETTLE_REVOLUTIONS, state=state, sampling="none")
     z, out = state.z.copy(), np.zeros(system.state_size)
     args = (omega, state.flags.copy(), system.arrays, out)
     _rhs_loop(z, *args, 10)                 # compile
@@ -160,15 +161,15 @@ def rhs_microseconds(system: ModalSystem, omega: float, calls: int) -> float:
 
 
 def time_adaptive(system: ModalSystem, rpm: float, revolutions: float) -> dict:
-    integrator.simulate(system, rpm, revolutions=WARM_UP_REVOLUTIONS, sampling="none")     # warm-up
+    stepper.simulate(system, rpm, revolutions=WARM_UP_REVOLUTIONS, sampling="none")     # warm-up
     start = time.perf_counter()
-    result = integrator.simulate(system, rpm, revolutions=revolutions, sampling="none")
+    result = stepper.simulate(system, rpm, revolutions=revolutions, sampling="none")
     wall = time.perf_counter() - start
     return {"wall_s": wall, "sim_s": result.sim_time_s, **result.stats}
 
 
 def time_rk4(system: ModalSystem, rpm: float, revolutions: float, steps_per_revolution: int) -> dict:
-    omega = integrator.rpm_to_rad_s(rpm)
+    omega = stepper.rpm_to_rad_s(rpm)
     h = 2.0 * math.pi / omega / steps_per_revolution
     rk4_run(system, system.initial_state(), 0.0, 10, h, omega)                            # warm-up
     steps = int(round(revolutions * steps_per_revolution))
@@ -183,7 +184,7 @@ def tolerances(cfg: ModelConfig, rtol: float) -> ModelConfig:
 
 
 def time_scipy(system: ModalSystem, rpm: float, revolutions: float, rtol: float) -> dict:
-    omega = integrator.rpm_to_rad_s(rpm)
+    omega = stepper.rpm_to_rad_s(rpm)
     span = revolutions * 2.0 * math.pi / omega
     rhs = NumpyModalRhs(system, omega)
     start = time.perf_counter()
@@ -215,12 +216,12 @@ class AccuracyStudy:
 
     def __init__(self, cfg: ModelConfig, rpm: float, revolutions: int):
         self.cfg, self.rpm, self.revolutions = cfg, rpm, revolutions
-        self.omega = integrator.rpm_to_rad_s(rpm)
+        self.omega = stepper.rpm_to_rad_s(rpm)
         self.period = 2.0 * math.pi / self.omega
         self.system = ModalSystem.from_config(cfg)
         reference_system = ModalSystem.from_config(cfg.replace(rtol=REFERENCE_RTOL, atol=REFERENCE_ATOL))
-        self.settled = integrator.new_state(reference_system)
-        integrator.simulate(reference_system, rpm, revolutions=SETTLE_REVOLUTIONS, state=self.settled,
+        self.settled = stepper.new_state(reference_system)
+        stepper.simulate(reference_system, rpm, revolutions=SETTLE_REVOLUTIONS, state=self.settled,
                             sampling="none")
         reference = self._adaptive_points(reference_system)
         self.count = len(reference["midspan_displacement"])
@@ -231,7 +232,7 @@ class AccuracyStudy:
         state = self.settled.copy()
         state.h, state.stats = 0.0, np.zeros_like(self.settled.stats)
         rate = ACCURACY_SAMPLES_PER_REVOLUTION / self.period
-        result = integrator.simulate(system, self.rpm, revolutions=self.revolutions, state=state,
+        result = stepper.simulate(system, self.rpm, revolutions=self.revolutions, state=state,
                                      sampling="rate", sample_rate_hz=rate)
         return result.points
 
@@ -353,7 +354,7 @@ def main(argv=None) -> int:
     args = parse_args(argv)
     cfg = ModelConfig()
     system = ModalSystem.from_config(cfg)
-    omega = integrator.rpm_to_rad_s(args.rpm)
+    omega = stepper.rpm_to_rad_s(args.rpm)
     print(f"benchmark: default {cfg.modes}-mode model, timing at {args.rpm:g} rpm over {args.revolutions:g} "
           f"revolutions, accuracy at {args.accuracy_rpm:g} rpm")
     print(f"numpy RHS vs numba modal_rhs: max relative difference {numpy_rhs_agreement(system, omega):.1e}")

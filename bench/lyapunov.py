@@ -33,12 +33,12 @@ import numpy as np
 
 import _common  # noqa: F401,E402  (puts this checkout on sys.path)
 
-from drillstring_analysis.bifurcation import SweepSpec, default_workers, parse_range, run_sweep  # noqa: E402
-from drillstring_analysis.drillstring_flow import DrillstringTangentFlow  # noqa: E402
-from drillstring_analysis.operating_point import AnalysisSettings, analyse_point  # noqa: E402
-from drillstring_sim import integrator  # noqa: E402
-from drillstring_sim.config import ModelConfig  # noqa: E402
-from drillstring_sim.dynamics import ModalSystem, modal_jacobian, modal_rhs  # noqa: E402
+from drillstring_analysis.studies.bifurcation import SweepSpec, default_workers, parse_range, run_sweep  # noqa: E402
+from drillstring_analysis.drillstring.tangent_flow import DrillstringTangentFlow  # noqa: E402
+from drillstring_analysis.drillstring.operating_point import AnalysisSettings, analyse_point  # noqa: E402
+from drillstring_sim.integration import stepper  # noqa: E402
+from drillstring_sim.model.config import ModelConfig  # noqa: E402
+from drillstring_sim.dynamics.modal_system import ModalSystem, modal_jacobian, modal_rhs  # noqa: E402
 
 TARGET_POINT_S = 4.0
 TARGET_SWEEP_S = 60.0
@@ -66,9 +66,9 @@ def bench_point(rpm: float) -> dict:
     total = time.perf_counter() - t0
     # Breakdown: the settling run alone, then the tangent integration alone.
     t1 = time.perf_counter()
-    settle = integrator.simulate(system, rpm, revolutions=settings.settle_revolutions, sampling="revolution")
+    settle = stepper.simulate(system, rpm, revolutions=settings.settle_revolutions, sampling="revolution")
     t_settle = time.perf_counter() - t1
-    from drillstring_analysis.lyapunov_estimator import lyapunov_spectrum
+    from drillstring_analysis.chaos.lyapunov import lyapunov_spectrum
     flow = DrillstringTangentFlow(system, rpm)
     t2 = time.perf_counter()
     lyapunov_spectrum(flow, flow.pack(settle.final), t0=settle.final.t, n_intervals=settings.intervals,
@@ -109,7 +109,7 @@ class ScipyVariational:
 
     def __init__(self, system: ModalSystem, rpm: float):
         self.system = system
-        self.omega = integrator.rpm_to_rad_s(rpm)
+        self.omega = stepper.rpm_to_rad_s(rpm)
         self.flags = np.full(2, -1, dtype=np.int64)
         self.out = np.zeros(system.state_size)
         self.n_state = system.state_size
@@ -127,7 +127,7 @@ def bench_reference(rpm: float, revolutions: float, method: str, rtol: float, at
     import scipy.integrate
 
     system = ModalSystem.from_config(ModelConfig())
-    start = integrator.simulate(system, rpm, revolutions=300, sampling="none").final
+    start = stepper.simulate(system, rpm, revolutions=300, sampling="none").final
     span = revolutions * 60.0 / rpm
     eta0 = np.zeros((system.tangent_size, 1))
     eta0[:, 0] = 1.0 / math.sqrt(system.tangent_size)       # all directions, unit length

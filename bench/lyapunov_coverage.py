@@ -9,7 +9,7 @@ the long-run lambda_max (the reference); then many independent short runs -- eac
 different starting point on the attractor (points of one settled trajectory, a fixed time
 apart, far beyond the correlation time 1/lambda) and a random initial tangent vector -- each
 state a ``--level`` (95 %) interval from the library
-(:func:`drillstring_analysis.lyapunov_estimator.lyapunov_spectrum`).  The table gives, per
+(:func:`drillstring_analysis.chaos.lyapunov.lyapunov_spectrum`).  The table gives, per
 row, the fraction of intervals that contain the reference with its binomial 95 % range, and
 the calibration of the standard error: the spread of the short-run estimates across runs
 against the mean stated standard error (equal when the error bars are honest).
@@ -45,8 +45,8 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from drillstring_analysis.lyapunov_estimator import StoppingRule, TangentFlow, lyapunov_spectrum  # noqa: E402
-from drillstring_analysis.reference_systems import LorenzFlow  # noqa: E402
+from drillstring_analysis.chaos.lyapunov import StoppingRule, TangentFlow, lyapunov_spectrum  # noqa: E402
+from drillstring_analysis.chaos.reference_systems import LorenzFlow  # noqa: E402
 
 #: Lorenz: renormalisation interval [s], settling time [s], spacing of start points [s].
 LORENZ_INTERVAL_S, LORENZ_SETTLE_S, LORENZ_SPACING_S = 0.5, 50.0, 20.0
@@ -86,14 +86,14 @@ def lorenz_setup(count: int) -> tuple[TangentFlow, list[tuple[float, np.ndarray]
 
 
 def drillstring_setup(count: int) -> tuple[TangentFlow, list[tuple[float, np.ndarray]], float]:
-    from drillstring_analysis.drillstring_flow import DrillstringTangentFlow
-    from drillstring_sim import integrator
-    from drillstring_sim.config import ModelConfig
-    from drillstring_sim.dynamics import ModalSystem
+    from drillstring_analysis.drillstring.tangent_flow import DrillstringTangentFlow
+    from drillstring_sim.integration import stepper
+    from drillstring_sim.model.config import ModelConfig
+    from drillstring_sim.dynamics.modal_system import ModalSystem
 
     system = ModalSystem.from_config(ModelConfig())
     period = 60.0 / DRILL_RPM
-    settled = integrator.simulate(system, DRILL_RPM, revolutions=DRILL_SETTLE_REV, sampling="revolution")
+    settled = stepper.simulate(system, DRILL_RPM, revolutions=DRILL_SETTLE_REV, sampling="revolution")
     flow = DrillstringTangentFlow(system, DRILL_RPM)
     t, x = settled.final.t, flow.pack(settled.final)
     starts = []

@@ -53,7 +53,7 @@ from rclpy.parameter import Parameter  # noqa: E402
 from rclpy.serialization import deserialize_message  # noqa: E402
 from sensor_msgs.msg import JointState  # noqa: E402
 
-from drillstring_sim.ros_support import RELIABLE_STREAM_QOS  # noqa: E402
+from drillstring_sim.ros.support import RELIABLE_STREAM_QOS  # noqa: E402
 from live_monitor import interrupt, number, status_values  # noqa: E402
 
 BENCH_LAMBDA_TOPIC = "/bench/lyapunov_stamped"
@@ -146,7 +146,7 @@ class Probe:
 
 # --------------------------------------------------------------------------- 1. breakdown
 def breakdown(rate_hz: float = 1000.0, seconds: float = 4.0) -> None:
-    from drillstring_sim.sim_node import SimNode
+    from drillstring_sim.ros.sim_node import SimNode
 
     rclpy.init(args=[])
     node = SimNode(parameter_overrides=[Parameter("sample_rate_hz", value=rate_hz)])
@@ -190,7 +190,7 @@ def analysis_breakdown(model_json: str, blobs: list[bytes]) -> list[tuple[str, f
     except ImportError as err:
         print(f"  (analysis stages skipped: {err})")
         return []
-    from drillstring_sim.joint_state_cdr import JointStateDecoder
+    from drillstring_sim.ros.joint_state_cdr import JointStateDecoder
     core = AnalysisCore(LiveSettings(settling_revolutions=0.0, forecast=False), forecaster="none")
     core.set_model(model_json)
     decoder = JointStateDecoder()
@@ -209,7 +209,7 @@ def analysis_breakdown(model_json: str, blobs: list[bytes]) -> list[tuple[str, f
 # --------------------------------------------------------------------------- 2. pace
 def sim_reaches(factor: float, rate_hz: float = 200.0, seconds: float = 8.0) -> tuple[float, float]:
     """(achieved factor, CPU share of the sim node) at ``factor``."""
-    proc, log = start([sys.executable, "-m", "drillstring_sim.sim_node", "--ros-args",
+    proc, log = start([sys.executable, "-m", "drillstring_sim.ros.sim_node", "--ros-args",
                        "-p", f"real_time_factor:={factor}", "-p", f"sample_rate_hz:={rate_hz}"])
     probe = Probe(modal=False, lyapunov=False)
     try:
@@ -246,9 +246,9 @@ ANALYSIS_CHILD = """
 import sys, time, rclpy
 from geometry_msgs.msg import PointStamped
 from drillstring_analysis import live
-from drillstring_analysis.analysis_node import AnalysisNode
+from drillstring_analysis.ros.analysis_node import AnalysisNode
 from drillstring_sim import ros_support
-from drillstring_sim.sim_node import stamp
+from drillstring_sim.ros.sim_node import stamp
 
 class Instrumented(AnalysisNode):
     '''Publishes every lambda interval also stamped with its simulated time (bench only).'''
@@ -269,7 +269,7 @@ sys.exit(ros_support.spin_nodes(lambda: [Instrumented()]))
 
 
 def load(rate_hz: float, factor: float, seconds: float, report_every: float = 5.0) -> dict:
-    sim, sim_log = start([sys.executable, "-m", "drillstring_sim.sim_node", "--ros-args",
+    sim, sim_log = start([sys.executable, "-m", "drillstring_sim.ros.sim_node", "--ros-args",
                           "-p", f"real_time_factor:={factor}", "-p", f"sample_rate_hz:={rate_hz}"])
     analysis, analysis_log = start([sys.executable, "-c", ANALYSIS_CHILD, "--ros-args",
                                     "-p", "settling_revolutions:=20.0"])
@@ -390,8 +390,8 @@ def live_argv(kind: str, factor: float, extra: tuple[str, ...] = ()) -> tuple[li
     import live_monitor
     sim = ("rpm:=55.0", f"real_time_factor:={factor}")
     if kind == "nodes":
-        return (live_monitor.bringup_command(*extra, module="drillstring_analysis.analysis_node"),
-                [live_monitor.bringup_command(*sim, module="drillstring_sim.sim_node")])
+        return (live_monitor.bringup_command(*extra, module="drillstring_analysis.ros.analysis_node"),
+                [live_monitor.bringup_command(*sim, module="drillstring_sim.ros.sim_node")])
     output = tempfile.NamedTemporaryFile(prefix="bench-", suffix=".mcap", delete=False).name
     record = ("record:=true", f"output:={output}") if kind == "bringup" else ("record:=false",)
     return live_monitor.bringup_command(*sim, *record, *extra), []

@@ -122,7 +122,7 @@ def measure(subscriber_argv, args) -> dict:
 
 
 def recorded_counts(path) -> dict:
-    from drillstring_analysis.mcap_io import read_messages
+    from drillstring_analysis.recording.mcap_io import read_messages
     counts = {}
     for m in read_messages(path):
         counts[m.topic] = counts.get(m.topic, 0) + 1
@@ -159,7 +159,7 @@ def main(argv=None) -> int:
     report('baseline (raw subscriber, discards)', baseline, json.loads(baseline['stdout'].strip().splitlines()[-1]))
     with tempfile.TemporaryDirectory() as tmp:
         path = Path(tmp) / 'bench.mcap'
-        rec = measure([sys.executable, '-m', 'drillstring_analysis.mcap_recorder', '--ros-args',
+        rec = measure([sys.executable, '-m', 'drillstring_analysis.ros.recorder_node', '--ros-args',
                        '-p', f'output:={path}', '-p', f'compression:={args.compression}',
                        '-p', 'discovery_period_s:=0.2'], args)
         counts = recorded_counts(path)

@@ -10,8 +10,8 @@ from numba import njit
 
 import _common  # noqa: F401
 
-from drillstring_sim.dynamics import N_STABILIZERS, ModalSystem, modal_rhs  # noqa: E402
-from drillstring_sim.forces import JIT  # noqa: E402
+from drillstring_sim.dynamics.modal_system import N_STABILIZERS, ModalSystem, modal_rhs  # noqa: E402
+from drillstring_sim.dynamics.forces import JIT  # noqa: E402
 
 
 @njit(**JIT)

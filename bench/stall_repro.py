@@ -2,7 +2,7 @@
 
 A plain rclpy publisher sends JointState-sized raw CDR messages at ``--rate`` per second on a
 topic with the given QoS; a subscriber takes them like the analysis node does (the batched
-raw take of ``ros_support.create_batched_subscription``, or one message per executor round
+raw take of ``support.create_batched_subscription``, or one message per executor round
 with ``--take plain``) and spends ``--cost-us`` of CPU on each, so it is slower than the
 stream. Every second it prints what it received; a stall is ``--stall-s`` seconds with
 nothing received while the publisher still publishes.
@@ -41,12 +41,12 @@ def use_profile(path: str) -> None:
 
 
 def qos_of(name: str, depth: int | None = None):
-    from drillstring_sim import ros_support
+    from drillstring_sim.ros import support
     from rclpy.qos import QoSProfile, ReliabilityPolicy
     if name == "reliable":
         if depth:
             return QoSProfile(depth=depth, reliability=ReliabilityPolicy.RELIABLE)
-        return ros_support.RELIABLE_STREAM_QOS
+        return support.RELIABLE_STREAM_QOS
     if name == "newest":
         return QoSProfile(depth=depth or 10000, reliability=ReliabilityPolicy.BEST_EFFORT)
     raise ValueError(name)
@@ -76,7 +76,7 @@ def make_publisher(rate: float, qos, pub_qos_name: str):
 
 def make_subscriber(qos, take: str, cost_s: float, probe_enabled: bool):
     import rclpy
-    from drillstring_sim import ros_support
+    from drillstring_sim.ros import support
     from sensor_msgs.msg import JointState
     node = rclpy.create_node("repro_subscriber")
     stats = {"received": 0, "last_seq": -1, "gaps": 0, "lost": 0, "callbacks": 0}
@@ -92,7 +92,7 @@ def make_subscriber(qos, take: str, cost_s: float, probe_enabled: bool):
         while time.perf_counter() < end:
             pass
     if take == "batched":
-        sub = ros_support.create_batched_subscription(node, JointState, TOPIC, on_message, qos, raw=True)
+        sub = support.create_batched_subscription(node, JointState, TOPIC, on_message, qos, raw=True)
     else:
         sub = node.create_subscription(JointState, TOPIC, on_message, qos, raw=True)
     stats["probe_taken"] = 0

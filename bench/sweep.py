@@ -39,9 +39,9 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from drillstring_analysis.engine import Engine, PointTask, analyse_task  # noqa: E402
-from drillstring_analysis.operating_point import AnalysisSettings  # noqa: E402
-from drillstring_sim.config import ModelConfig  # noqa: E402
+from drillstring_analysis.studies.engine import Engine, PointTask, analyse_task  # noqa: E402
+from drillstring_analysis.drillstring.operating_point import AnalysisSettings  # noqa: E402
+from drillstring_sim.model.config import ModelConfig  # noqa: E402
 
 STUDY_POINTS = 10_000
 CLUSTER_CORES = 64

@@ -34,11 +34,11 @@ import numpy as np
 
 import _common  # noqa: F401,E402  (puts this checkout on sys.path)
 
-from drillstring_analysis import poincare  # noqa: E402
-from drillstring_analysis.bifurcation import SweepSpec, default_workers, parse_range, run_sweep  # noqa: E402
-from drillstring_analysis.engine import Engine  # noqa: E402
-from drillstring_analysis.operating_point import AnalysisSettings, analyse_point  # noqa: E402
-from drillstring_sim.config import ModelConfig, apply_overrides  # noqa: E402
+from drillstring_analysis.chaos import poincare  # noqa: E402
+from drillstring_analysis.studies.bifurcation import SweepSpec, default_workers, parse_range, run_sweep  # noqa: E402
+from drillstring_analysis.studies.engine import Engine  # noqa: E402
+from drillstring_analysis.drillstring.operating_point import AnalysisSettings, analyse_point  # noqa: E402
+from drillstring_sim.model.config import ModelConfig, apply_overrides  # noqa: E402
 
 PARTS = ("sweeps", "modes", "tables", "points")
 ONSET_TOLERANCE_RPM = 0.8

@@ -19,9 +19,9 @@ import time
 
 import _common  # noqa: F401
 
-from drillstring_sim.config import ModelConfig  # noqa: E402
-from drillstring_sim.dynamics import ModalSystem  # noqa: E402
-from drillstring_sim.integrator import Stepper  # noqa: E402
+from drillstring_sim.model.config import ModelConfig  # noqa: E402
+from drillstring_sim.dynamics.modal_system import ModalSystem  # noqa: E402
+from drillstring_sim.integration.stepper import Stepper  # noqa: E402
 
 RPM = 55.0
 

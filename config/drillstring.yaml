@@ -1,9 +1,9 @@
 # Every parameter of the live system at its default (node-name keyed, as --params-file expects).
 #   ros2 run drillstring_vibration bringup --ros-args --params-file config/drillstring.yaml
-#   python -m drillstring_sim.bringup --ros-args --params-file config/drillstring.yaml
+#   python -m drillstring_analysis.ros.bringup --ros-args --params-file config/drillstring.yaml
 # Units, ranges and which parameters are read-only at run time: `ros2 param describe`, or
-# drillstring_sim/sim_parameters.py, drillstring_analysis/analysis_parameters.py and
-# drillstring_analysis/mcap_recorder.py.
+# drillstring_sim/ros/sim_parameters.py, drillstring_analysis/ros/analysis_parameters.py and
+# drillstring_analysis/ros/recorder_node.py.
 # Read-only ones (the modal basis, the forecast worker, the recorder's) take effect at start only.
 # bringup's own switch for the recorder: `--ros-args -p record:=false` (launch: `record:=false`).
 drillstring_sim:

@@ -12,15 +12,15 @@ module (e.g. ``lyapunov_estimator``) does not load the compiled model.
 from drillstring_sim.lazy import lazy_exports
 
 _EXPORTS = {
-    "lyapunov_estimator": ("TangentFlow", "OdeTangentFlow", "LyapunovAccumulator", "LyapunovResult",
+    "chaos.lyapunov": ("TangentFlow", "OdeTangentFlow", "LyapunovAccumulator", "LyapunovResult",
                            "lyapunov_spectrum", "StreamingLyapunov", "StoppingRule", "growth_variance",
                            "lyapunov_verdict"),
-    "reference_systems": ("LorenzFlow",),
-    "poincare": ("PoincareBuffer", "PoincareClass", "classify_poincare"),
-    "spectrum": ("amplitude_spectrum", "dominant_peaks", "spectrum_summary"),
-    "drillstring_flow": ("DrillstringTangentFlow",),
-    "operating_point": ("AnalysisSettings", "PointResult", "analyse_point"),
-    "bifurcation": ("SweepSpec", "SweepResult", "PointJob", "Onset", "run_sweep", "find_onset",
+    "chaos.reference_systems": ("LorenzFlow",),
+    "chaos.poincare": ("PoincareBuffer", "PoincareClass", "classify_poincare"),
+    "chaos.spectrum": ("amplitude_spectrum", "dominant_peaks", "spectrum_summary"),
+    "drillstring.tangent_flow": ("DrillstringTangentFlow",),
+    "drillstring.operating_point": ("AnalysisSettings", "PointResult", "analyse_point"),
+    "studies.bifurcation": ("SweepSpec", "SweepResult", "PointJob", "Onset", "run_sweep", "find_onset",
                     "parse_range"),
 }
 __all__, __getattr__, __dir__ = lazy_exports(__name__, _EXPORTS)

@@ -12,11 +12,11 @@ configuration does not load the compiled kernels.
 from .lazy import lazy_exports
 
 _EXPORTS = {
-    "config": ("ModelConfig", "apply_overrides"),
-    "elements": ("TimoshenkoBeamElement",),
-    "assembly": ("FiniteElementModel",),
-    "modal": ("ModalAnalysis", "ModalModel"),
-    "dynamics": ("ModalSystem", "PhysicalSystem"),
-    "integrator": ("Stepper", "IntegrationError"),   # integrator.simulate: the name is the executable module
+    "model.config": ("ModelConfig", "apply_overrides"),
+    "model.elements": ("TimoshenkoBeamElement",),
+    "model.assembly": ("FiniteElementModel",),
+    "model.modal": ("ModalAnalysis", "ModalModel"),
+    "dynamics.modal_system": ("ModalSystem", "PhysicalSystem"),
+    "integration.stepper": ("Stepper", "IntegrationError"),
 }
 __all__, __getattr__, __dir__ = lazy_exports(__name__, _EXPORTS)

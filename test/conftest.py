@@ -127,12 +127,12 @@ import pytest  # noqa: E402  (after the environment is set up)
 @pytest.fixture(scope="session")
 def cfg():
     """The default configuration (thesis Table 3.1)."""
-    from drillstring_sim.config import ModelConfig
+    from drillstring_sim.model.config import ModelConfig
     return ModelConfig()
 
 
 @pytest.fixture(scope="session")
 def system(cfg):
     """The default model's modal system."""
-    from drillstring_sim.dynamics import ModalSystem
+    from drillstring_sim.dynamics.modal_system import ModalSystem
     return ModalSystem.from_config(cfg)

@@ -25,7 +25,7 @@ from diagnostic_msgs.msg import DiagnosticArray
 from rclpy.parameter import Parameter
 from std_msgs.msg import Float64
 
-from drillstring_sim.ros_support import LATCHED_QOS
+from drillstring_sim.ros.support import LATCHED_QOS
 from ros_helpers import Probe
 
 REPO = Path(__file__).resolve().parent.parent
@@ -205,8 +205,8 @@ def interrupt(proc: subprocess.Popen) -> float:
     return time.monotonic() - sent
 
 
-def bringup_command(*parameters: str, module: str = "drillstring_sim.bringup") -> list[str]:
-    """``python -m drillstring_sim.bringup --ros-args -p a:=b ...`` (or another ``module``)."""
+def bringup_command(*parameters: str, module: str = "drillstring_analysis.ros.bringup") -> list[str]:
+    """``python -m drillstring_analysis.ros.bringup --ros-args -p a:=b ...`` (or another ``module``)."""
     argv = [sys.executable, "-m", module, "--ros-args"]
     for p in parameters:
         argv += ["-p", p]

@@ -15,9 +15,9 @@ import functools
 
 import numpy as np
 
-from drillstring_sim import integrator
-from drillstring_sim.config import ModelConfig
-from drillstring_sim.dynamics import ModalSystem
+from drillstring_sim.integration import stepper
+from drillstring_sim.model.config import ModelConfig
+from drillstring_sim.dynamics.modal_system import ModalSystem
 
 #: Revolutions from rest to the attractor (the thesis settles 2000; 300 are far past the
 #: transient at 45 and 55 rpm, and these starts only have to lie on the attractor).
@@ -37,17 +37,17 @@ def default_system() -> ModalSystem:
 
 
 @functools.lru_cache(maxsize=None)
-def _settled(rpm: float) -> integrator.IntegratorState:
-    return integrator.simulate(default_system(), rpm, revolutions=SETTLE_REVOLUTIONS, sampling="none").final
+def _settled(rpm: float) -> stepper.IntegratorState:
+    return stepper.simulate(default_system(), rpm, revolutions=SETTLE_REVOLUTIONS, sampling="none").final
 
 
-def settled(rpm: float) -> integrator.IntegratorState:
+def settled(rpm: float) -> stepper.IntegratorState:
     """The default model after SETTLE_REVOLUTIONS from rest at ``rpm`` (a copy: callers may
     advance it)."""
     return _settled(float(rpm)).copy()
 
 
-def perturbed(state: integrator.IntegratorState, factor: float) -> integrator.IntegratorState:
+def perturbed(state: stepper.IntegratorState, factor: float) -> stepper.IntegratorState:
     """A copy of ``state`` with its modal coordinates and rates scaled by ``factor`` (spindle
     angle, time, contact flags and step size kept)."""
     out = state.copy()
@@ -56,22 +56,22 @@ def perturbed(state: integrator.IntegratorState, factor: float) -> integrator.In
     return out
 
 
-def perturbed_starts(state: integrator.IntegratorState, n: int = N_STARTS,
-                     eps: float = PERTURBATION) -> list[integrator.IntegratorState]:
+def perturbed_starts(state: stepper.IntegratorState, n: int = N_STARTS,
+                     eps: float = PERTURBATION) -> list[stepper.IntegratorState]:
     """``state`` and ``n - 1`` copies scaled by 1 + i eps: starts that differ at the eps level."""
     return [perturbed(state, 1.0 + i * eps) for i in range(n)]
 
 
 @functools.lru_cache(maxsize=None)
-def _attractor_starts(rpm: float, n: int) -> tuple[integrator.IntegratorState, ...]:
+def _attractor_starts(rpm: float, n: int) -> tuple[stepper.IntegratorState, ...]:
     starts = [_settled(rpm)]
     for _ in range(n - 1):
-        starts.append(integrator.simulate(default_system(), rpm, duration_s=ATTRACTOR_SPACING_S,
+        starts.append(stepper.simulate(default_system(), rpm, duration_s=ATTRACTOR_SPACING_S,
                                           state=starts[-1].copy(), sampling="none").final)
     return tuple(starts)
 
 
-def attractor_starts(rpm: float, n: int = N_STARTS) -> list[integrator.IntegratorState]:
+def attractor_starts(rpm: float, n: int = N_STARTS) -> list[stepper.IntegratorState]:
     """The settled state at ``rpm`` and the states ATTRACTOR_SPACING_S, 2 ATTRACTOR_SPACING_S, ...
     later on the same orbit (copies): starts on the attractor whose next minutes are unrelated."""
     return [s.copy() for s in _attractor_starts(float(rpm), n)]

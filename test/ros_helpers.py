@@ -10,7 +10,7 @@
 
 Usage::
 
-    with start(["-m", "drillstring_sim.sim_node", "--ros-args", "-p", "rpm:=50.0"]) as proc, \\
+    with start(["-m", "drillstring_sim.ros.sim_node", "--ros-args", "-p", "rpm:=50.0"]) as proc, \\
             Probe() as probe:
         states = probe.collect("/drillstring/modal_state", JointState)
         probe.wait_for(lambda: len(states) > 10, 20, proc)

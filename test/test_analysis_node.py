@@ -19,12 +19,12 @@ from std_msgs.msg import Bool, Float64, String
 from std_srvs.srv import Trigger
 
 from drillstring_analysis import live
-from drillstring_analysis.engine import config_hash
-from drillstring_sim import integrator
-from drillstring_sim.config import ModelConfig
-from drillstring_sim.dynamics import ModalSystem
-from drillstring_sim.ros_support import LATCHED_QOS, RELIABLE_STREAM_QOS
-from drillstring_sim.sim_node import stamp
+from drillstring_analysis.studies.engine import config_hash
+from drillstring_sim.integration import stepper
+from drillstring_sim.model.config import ModelConfig
+from drillstring_sim.dynamics.modal_system import ModalSystem
+from drillstring_sim.ros.support import LATCHED_QOS, RELIABLE_STREAM_QOS
+from drillstring_sim.ros.sim_node import stamp
 from ros_helpers import Probe, start, stop
 
 #: Every test here starts node processes over DDS (seconds each): the full tier.
@@ -32,7 +32,7 @@ pytestmark = pytest.mark.slow
 
 NODE = "drillstring_analysis"
 STATUS = "drillstring_analysis: lateral vibration"
-NODE_ARGS = ["-m", "drillstring_analysis.analysis_node", "--ros-args"]
+NODE_ARGS = ["-m", "drillstring_analysis.ros.analysis_node", "--ros-args"]
 
 
 def children(pid: int) -> set[int]:
@@ -82,9 +82,9 @@ def modal_record(rpm: float, duration_s: float, state=None):
     """(t, position, velocity) of a 200-Hz modal_state stream of the default model."""
     system = ModalSystem.from_config(ModelConfig())
     n = system.n_modes
-    run = integrator.simulate(system, rpm, duration_s=duration_s, state=state, sampling="rate",
+    run = stepper.simulate(system, rpm, duration_s=duration_s, state=state, sampling="rate",
                               sample_rate_hz=200.0)
-    omega = integrator.rpm_to_rad_s(rpm)
+    omega = stepper.rpm_to_rad_s(rpm)
     position = np.hstack([run.states[:, :n], run.states[:, 2 * n:], run.contact_flags])
     velocity = np.hstack([run.states[:, n:2 * n], np.full((len(run.t), 1), omega), np.zeros((len(run.t), 2))])
     return run, list(zip(run.t, position, velocity))

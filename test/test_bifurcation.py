@@ -1,4 +1,4 @@
-"""Bifurcation sweeps (``drillstring_analysis.bifurcation``) and the ``bifurcation`` and
+"""Bifurcation sweeps (``drillstring_analysis.studies.bifurcation``) and the ``bifurcation`` and
 ``lyapunov`` executables: ranges, onset detection, parallel determinism, continuation, CLI."""
 from __future__ import annotations
 
@@ -13,12 +13,12 @@ from types import SimpleNamespace
 import numpy as np
 import pytest
 
-from drillstring_analysis import bifurcation_cli, lyapunov
-from drillstring_analysis.bifurcation import SweepResult, SweepSpec, find_onset, parse_range, run_sweep
-from drillstring_analysis.operating_point import AnalysisSettings, analyse_point
-from drillstring_sim import integrator
-from drillstring_sim.config import ModelConfig
-from drillstring_sim.dynamics import ModalSystem
+from drillstring_analysis.cli import bifurcation as bifurcation_cli, lyapunov
+from drillstring_analysis.studies.bifurcation import SweepResult, SweepSpec, find_onset, parse_range, run_sweep
+from drillstring_analysis.drillstring.operating_point import AnalysisSettings, analyse_point
+from drillstring_sim.integration import stepper
+from drillstring_sim.model.config import ModelConfig
+from drillstring_sim.dynamics.modal_system import ModalSystem
 
 import orbits
 
@@ -144,7 +144,7 @@ def assert_thesis_picture(values, lam, regimes, onset):
 def points_from_other_starts():
     """The small sweep's points from the other starts at rest 1e-9 apart (orbits.rest_starts)."""
     system = orbits.default_system()
-    return [[analyse_point(ModelConfig(), rpm, SMALL, state=integrator.new_state(system, z), system=system)
+    return [[analyse_point(ModelConfig(), rpm, SMALL, state=stepper.new_state(system, z), system=system)
              for rpm in SWEEP_RPM] for z in orbits.rest_starts(system)[1:]]
 
 
@@ -199,7 +199,7 @@ def test_continuation_up_starts_each_point_from_the_previous_final_state(serial_
     np.testing.assert_array_equal(up.points[0].exponents, serial_sweep.points[0].exponents)
     # The second starts from the first's final state (flags re-derived, time reset to 0) ...
     system = ModalSystem.from_config(ModelConfig())
-    start = integrator.new_state(system, up.points[0].final_state[:system.state_size], 0.0)
+    start = stepper.new_state(system, up.points[0].final_state[:system.state_size], 0.0)
     again = analyse_point(ModelConfig(), 50.0, SMALL, state=start, system=system)
     np.testing.assert_array_equal(up.points[1].exponents, again.exponents)
     np.testing.assert_array_equal(up.points[1].poincare, again.poincare)
@@ -209,7 +209,7 @@ def test_continuation_up_starts_each_point_from_the_previous_final_state(serial_
     assert up.points[1].regime == "period-1"
     # 55 rpm continued from that orbit is chaotic (Fig. 4.9): from the sweep's start and two more
     # 1e-9 apart, since which value one orbit's finite-time lambda takes is not portable.
-    from_50 = integrator.new_state(system, up.points[1].final_state[:system.state_size], 0.0)
+    from_50 = stepper.new_state(system, up.points[1].final_state[:system.state_size], 0.0)
     for state in orbits.perturbed_starts(from_50)[1:]:
         assert analyse_point(ModelConfig(), 55.0, SMALL, state=state, system=system).max_lyapunov > 0
     assert up.points[2].max_lyapunov > 0
@@ -273,7 +273,7 @@ def test_bifurcation_cli_json_output_and_plot(tmp_path, capsys):
 
 def test_progress_bar_draws_on_a_terminal_and_counts_points(monkeypatch):
     import io
-    from drillstring_sim import cli
+    from drillstring_sim.cli import common
 
     class Terminal(io.StringIO):
         def isatty(self):
@@ -281,13 +281,13 @@ def test_progress_bar_draws_on_a_terminal_and_counts_points(monkeypatch):
 
     term = Terminal()
     monkeypatch.setattr(sys, "stderr", term)
-    with cli.progress_bar(3) as advance:
+    with common.progress_bar(3) as advance:
         for value in (45, 50, 55):
             advance(f"{value}: chaotic")
     assert "3/3" in term.getvalue() and "55: chaotic" in term.getvalue()
     quiet = Terminal()
     monkeypatch.setattr(sys, "stderr", quiet)
-    with cli.progress_bar(3, quiet=True) as advance:
+    with common.progress_bar(3, quiet=True) as advance:
         advance()
     assert quiet.getvalue() == ""
 
@@ -332,7 +332,7 @@ def test_bifurcation_cli_bad_input_exits_2_with_one_line(argv, needle, capsys, t
 
 @pytest.mark.slow   # real sweep points (600 settling revolutions each) / a subprocess
 def test_bifurcation_executable_exit_status_in_a_subprocess():
-    proc = subprocess.run([sys.executable, "-m", "drillstring_analysis.bifurcation_cli", "--rpm", "50:40:1"],
+    proc = subprocess.run([sys.executable, "-m", "drillstring_analysis.cli.bifurcation", "--rpm", "50:40:1"],
                           cwd=ROOT, capture_output=True, text=True, timeout=120)
     assert proc.returncode == 2
     assert proc.stdout == ""
@@ -359,7 +359,8 @@ def test_keyboard_interrupt_exits_130(module, monkeypatch, capsys):
     def interrupted(*args, **kwargs):
         raise KeyboardInterrupt
     # both executables reach the analysis through operating_point.analyse_point
-    from drillstring_analysis import bifurcation, operating_point
+    from drillstring_analysis.studies import bifurcation
+    from drillstring_analysis.drillstring import operating_point
     monkeypatch.setattr(operating_point, "analyse_point", interrupted)
     monkeypatch.setattr(lyapunov, "analyse_point", interrupted)
     monkeypatch.setattr(bifurcation, "analyse_point", interrupted)

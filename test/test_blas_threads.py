@@ -11,8 +11,8 @@ import sys
 from conftest import REPO_ROOT
 
 DIGEST = ("import hashlib, numpy as np\n"
-          "from drillstring_sim.config import ModelConfig\n"
-          "from drillstring_sim.dynamics import ModalSystem\n"
+          "from drillstring_sim.model.config import ModelConfig\n"
+          "from drillstring_sim.dynamics.modal_system import ModalSystem\n"
           "s = ModalSystem.from_config(ModelConfig())\n"
           "h = hashlib.sha1()\n"
           "for a in (s.omega2, s.damping, s.midspan_map, s.stabilizer_maps):\n"

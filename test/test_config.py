@@ -6,8 +6,8 @@ import json
 
 import pytest
 
-from drillstring_sim import forces
-from drillstring_sim.config import (
+from drillstring_sim.dynamics import forces
+from drillstring_sim.model.config import (
     DRAG_LAW_CHOICES, FRICTION_VELOCITY_CHOICES, GRAVITY_TENSION_CHOICES,
     SHEAR_COEFFICIENT_CHOICES, ModelConfig, apply_overrides, coerce_field, field_names,
     field_type, parse_bool)

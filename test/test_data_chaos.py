@@ -300,12 +300,12 @@ def test_summary_is_json_without_nan(lorenz_result):
 def midspan_record(rpm, revolutions=300.0, snr_db=30.0, seed=7):
     """Midspan displacement (x, y) [m] at 200 Hz after 2000 settling revolutions, with white
     sensor noise at ``snr_db``."""
-    from drillstring_sim import integrator
-    from drillstring_sim.config import ModelConfig
-    from drillstring_sim.dynamics import ModalSystem
+    from drillstring_sim.integration import stepper
+    from drillstring_sim.model.config import ModelConfig
+    from drillstring_sim.dynamics.modal_system import ModalSystem
     system = ModalSystem.from_config(ModelConfig())
-    settle = integrator.simulate(system, rpm, revolutions=2000, sampling="none")
-    run = integrator.simulate(system, rpm, revolutions=revolutions, state=settle.final,
+    settle = stepper.simulate(system, rpm, revolutions=2000, sampling="none")
+    run = stepper.simulate(system, rpm, revolutions=revolutions, state=settle.final,
                               sampling="rate", sample_rate_hz=200)
     return with_noise(run.points["midspan_displacement"], snr_db, seed)
 
@@ -313,8 +313,8 @@ def midspan_record(rpm, revolutions=300.0, snr_db=30.0, seed=7):
 @pytest.mark.slow
 @pytest.mark.parametrize("rpm, verdict", [(45.0, "regular"), (55.0, "chaotic")])
 def test_drill_string_midspan_agrees_with_tangent_space_lambda(rpm, verdict):
-    from drillstring_analysis.operating_point import analyse_point
-    from drillstring_sim.config import ModelConfig
+    from drillstring_analysis.drillstring.operating_point import analyse_point
+    from drillstring_sim.model.config import ModelConfig
     # the sign of the tangent-space lambda is the reference (45 rpm periodic, 55 rpm chaotic,
     # thesis Fig. 4.9d); its value at 55 rpm moves with the orbit's last bits, so only the sign is used
     model = analyse_point(ModelConfig(), rpm)

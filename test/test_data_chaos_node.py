@@ -13,7 +13,7 @@ from diagnostic_msgs.msg import DiagnosticArray
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Bool, Float64
 
-from drillstring_sim.ros_support import LATCHED_QOS, RELIABLE_STREAM_QOS
+from drillstring_sim.ros.support import LATCHED_QOS, RELIABLE_STREAM_QOS
 from ros_helpers import Probe, start, stop
 from test_data_chaos_cli import henon_x
 
@@ -35,7 +35,7 @@ def joint_msg(i, value):
 
 
 def node_args(source, *extra):
-    return ["-m", "drillstring_analysis.analysis_node", "--ros-args", "-p", f"source:={source}",
+    return ["-m", "drillstring_analysis.ros.analysis_node", "--ros-args", "-p", f"source:={source}",
             "-p", "measured_topic:=/rig/joints", "-p", "measured_type:=sensor_msgs/JointState",
             "-p", "measured_field:=accel_x", "-p", "window_s:=200.0", "-p", "min_window_s:=100.0",
             "-p", "update_period_s:=1.0", "-p", "diagnostics_period_s:=0.2", "-p", "forecast_worker:=none",

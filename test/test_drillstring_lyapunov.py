@@ -11,13 +11,14 @@ import functools
 import numpy as np
 import pytest
 
-from drillstring_analysis import poincare
-from drillstring_analysis.drillstring_flow import DrillstringTangentFlow
-from drillstring_analysis.lyapunov_estimator import LyapunovAccumulator, StreamingLyapunov, lyapunov_spectrum
-from drillstring_analysis.operating_point import AnalysisSettings, analyse_point
-from drillstring_sim import forces, integrator
-from drillstring_sim.config import ModelConfig
-from drillstring_sim.dynamics import ModalSystem, modal_jacobian, modal_rhs
+from drillstring_analysis.chaos import poincare
+from drillstring_analysis.drillstring.tangent_flow import DrillstringTangentFlow
+from drillstring_analysis.chaos.lyapunov import LyapunovAccumulator, StreamingLyapunov, lyapunov_spectrum
+from drillstring_analysis.drillstring.operating_point import AnalysisSettings, analyse_point
+from drillstring_sim.dynamics import forces
+from drillstring_sim.integration import stepper as integrator
+from drillstring_sim.model.config import ModelConfig
+from drillstring_sim.dynamics.modal_system import ModalSystem, modal_jacobian, modal_rhs
 
 import orbits
 

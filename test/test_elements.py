@@ -12,8 +12,8 @@ import math
 import numpy as np
 import pytest
 
-from drillstring_sim.config import ModelConfig
-from drillstring_sim.elements import (
+from drillstring_sim.model.config import ModelConfig
+from drillstring_sim.model.elements import (
     AXIAL_DOFS, PLANE_X2_DOFS, PLANE_X3_DOFS, TORSION_DOFS, TimoshenkoBeamElement,
     cowper_shear_coefficient)
 

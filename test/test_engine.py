@@ -8,7 +8,7 @@ import time
 
 import pytest
 
-from drillstring_analysis.engine import Engine, EngineAbandoned
+from drillstring_analysis.studies.engine import Engine, EngineAbandoned
 
 #: Every test here starts a Dask LocalCluster (worker processes): the full tier.
 pytestmark = pytest.mark.slow

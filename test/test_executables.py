@@ -13,7 +13,7 @@ import pytest
 import yaml
 from diagnostic_msgs.msg import DiagnosticArray
 
-from drillstring_analysis.mcap_io import ReadReport, read_messages
+from drillstring_analysis.recording.mcap_io import ReadReport, read_messages
 from ros_helpers import REPO_ROOT, Probe, start, stop
 
 PACKAGE = "drillstring_vibration"
@@ -128,19 +128,19 @@ def _yaml_parameters():
 
 
 def test_every_parameter_in_yaml_at_its_default():
-    from drillstring_analysis import mcap_recorder
-    from drillstring_analysis.analysis_parameters import analysis_specs
-    from drillstring_sim.sim_parameters import sim_specs
+    from drillstring_analysis.ros import recorder_node
+    from drillstring_analysis.ros.analysis_parameters import analysis_specs
+    from drillstring_sim.ros.sim_parameters import sim_specs
     values = _yaml_parameters()
-    recorder_specs = {spec.name: spec for spec in mcap_recorder.PARAMETERS}
+    recorder_specs = {spec.name: spec for spec in recorder_node.PARAMETERS}
     for node, specs in (("drillstring_sim", sim_specs()), ("drillstring_analysis", analysis_specs()),
-                        (mcap_recorder.NODE_NAME, recorder_specs)):
-        extra = {"topics"} if node == mcap_recorder.NODE_NAME else set()   # a string array, unset
+                        (recorder_node.NODE_NAME, recorder_specs)):
+        extra = {"topics"} if node == recorder_node.NODE_NAME else set()   # a string array, unset
         assert set(values[node]) == set(specs) | extra, node
         for name, spec in specs.items():
             got = values[node][name]
             assert got == spec.default and type(got) is type(spec.default), f"{node}.{name}"
-    assert values[mcap_recorder.NODE_NAME]["topics"] == []
+    assert values[recorder_node.NODE_NAME]["topics"] == []
 
 
 #: Parameters rclpy itself declares on every node.
@@ -158,7 +158,7 @@ def test_bringup_takes_the_params_file_and_declares_exactly_its_parameters():
     with tempfile.NamedTemporaryFile("w", suffix=".yaml", delete=False) as handle:
         handle.write(text)
     try:
-        with start(["-m", "drillstring_sim.bringup", "--ros-args", "--params-file", handle.name]) as proc, \
+        with start(["-m", "drillstring_analysis.ros.bringup", "--ros-args", "--params-file", handle.name]) as proc, \
                 Probe() as probe:
             for node, values in _yaml_parameters().items():
                 client = probe.parameters(node, timeout=60)

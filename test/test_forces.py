@@ -7,13 +7,14 @@ import math
 import numpy as np
 import pytest
 
-from drillstring_sim import forces, integrator
-from drillstring_sim.config import ModelConfig
-from drillstring_sim.dynamics import KernelSystem, ModalSystem, modal_jacobian, modal_rhs
+from drillstring_sim.dynamics import forces
+from drillstring_sim.integration import stepper
+from drillstring_sim.model.config import ModelConfig
+from drillstring_sim.dynamics.modal_system import KernelSystem, ModalSystem, modal_jacobian, modal_rhs
 
 CFG = ModelConfig()
 P = forces.force_parameters(CFG)
-OMEGA_40_RPM = integrator.rpm_to_rad_s(40.0)          # rad/s
+OMEGA_40_RPM = stepper.rpm_to_rad_s(40.0)          # rad/s
 #: c_f = rho_f C_d D_c L / 2 for Table 3.1 (1500 * 1 * 0.2286 * 23 / 2) [kg/m]
 TABLE_3_1_FLUID_DAMPING = 3943.35
 #: Central differences: step relative to each variable's scale, and the accepted error.
@@ -318,7 +319,7 @@ def onset_run(cfg):
     z = system.initial_state()
     z[ty] = ONSET_OFFSET_M / system.stabilizer_maps[0][1, ty]
     z[n + tx] = ONSET_SPEED_M_S / abs(system.stabilizer_maps[0][0, tx])
-    result = integrator.simulate(system, 40.0, duration_s=ONSET_SPAN_S, state=integrator.new_state(system, z),
+    result = stepper.simulate(system, 40.0, duration_s=ONSET_SPAN_S, state=stepper.new_state(system, z),
                                  sampling="rate", sample_rate_hz=5000.0)
     u = result.points["upper_stabilizer_displacement"]
     v = result.points["upper_stabilizer_velocity"]

@@ -1,4 +1,4 @@
-"""Verification of the compiled integrator (drillstring_sim.integrator).
+"""Verification of the compiled integrator (drillstring_sim.integration.stepper).
 
 Against an independent integrator (scipy DOP853), energy conservation through impacts, the
 closed-form linear harmonic response, step-halving convergence, the full physical model
@@ -14,10 +14,10 @@ import numpy as np
 import pytest
 import scipy.integrate
 
-from drillstring_sim import integrator
-from drillstring_sim.config import ModelConfig
-from drillstring_sim.dynamics import ModalSystem, PhysicalSystem, modal_rhs
-from drillstring_sim.modal import ModalModel
+from drillstring_sim.integration import stepper as integrator
+from drillstring_sim.model.config import ModelConfig
+from drillstring_sim.dynamics.modal_system import ModalSystem, PhysicalSystem, modal_rhs
+from drillstring_sim.model.modal import ModalModel
 
 RPM = 40.0
 OMEGA = integrator.rpm_to_rad_s(RPM)          # rad/s
@@ -312,7 +312,7 @@ def test_rolling_contact_penetration_matches_dop853_and_the_contact_force():
 
 class IndependentModalRhs:
     """The modal equations with the force laws written out again from the thesis (§2.2), in
-    numpy and without drillstring_sim.forces: imbalance m_e e0 Omega^2 (cos theta, sin theta),
+    numpy and without drillstring_sim.dynamics.forces: imbalance m_e e0 Omega^2 (cos theta, sin theta),
     drag -c_f |v| v at midspan, dampers -c_d v and, at a stabilizer in contact, the wall spring
     -k_b (r - s0) e_r and Coulomb friction -mu_b k_b (r - s0) tanh(w / q_s) e_t, with w the whirl
     speed and e_t = (-uy, ux) / r."""
@@ -531,8 +531,8 @@ def test_runs_are_deterministic():
 _FINGERPRINT = """
 import hashlib, json
 import numpy as np
-from drillstring_sim.config import ModelConfig
-from drillstring_analysis.operating_point import AnalysisSettings, analyse_point
+from drillstring_sim.model.config import ModelConfig
+from drillstring_analysis.drillstring.operating_point import AnalysisSettings, analyse_point
 r = analyse_point(ModelConfig(), 55.0, AnalysisSettings(settle_revolutions=200, intervals=50, poincare_revolutions=50))
 print(json.dumps([r.max_lyapunov, hashlib.sha1(np.asarray(r.final_state).tobytes()).hexdigest()]))
 """

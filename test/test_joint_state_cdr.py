@@ -5,7 +5,7 @@ import pytest
 from rclpy.serialization import deserialize_message, serialize_message
 from sensor_msgs.msg import JointState
 
-from drillstring_sim.joint_state_cdr import JointStateDecoder, JointStateEncoder
+from drillstring_sim.ros.joint_state_cdr import JointStateDecoder, JointStateEncoder
 
 CASES = [  # names, frame_id, (n position, n velocity, n effort)
     (["midspan_x", "midspan_y", "stabilizer_top_x"], "", (3, 3, 3)),

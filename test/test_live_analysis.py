@@ -14,11 +14,11 @@ import numpy as np
 import pytest
 
 from drillstring_analysis import live
-from drillstring_analysis.drillstring_flow import DrillstringTangentFlow
-from drillstring_analysis.lyapunov_estimator import lyapunov_spectrum
-from drillstring_sim import integrator
-from drillstring_sim.config import ModelConfig
-from drillstring_sim.dynamics import ModalSystem
+from drillstring_analysis.drillstring.tangent_flow import DrillstringTangentFlow
+from drillstring_analysis.chaos.lyapunov import lyapunov_spectrum
+from drillstring_sim.integration import stepper
+from drillstring_sim.model.config import ModelConfig
+from drillstring_sim.dynamics.modal_system import ModalSystem
 
 import orbits
 from orbits import assert_stream_equals_batch
@@ -29,7 +29,7 @@ RPM_PERIODIC = 45.0
 QUICK_STARTS = [0] + [pytest.param(i, marks=pytest.mark.slow) for i in range(1, orbits.N_STARTS)]
 
 
-def settled(system, rpm: float) -> integrator.IntegratorState:
+def settled(system, rpm: float) -> stepper.IntegratorState:
     """The default model on its attractor at ``rpm`` (settled once per session)."""
     assert system.cfg == ModelConfig()
     return orbits.settled(rpm)
@@ -50,12 +50,12 @@ def lateral_state(system: ModalSystem, z: np.ndarray) -> tuple[np.ndarray, np.nd
             np.concatenate([p[f"{k}_velocity"] for k in names]))
 
 
-def feed_run(core: live.AnalysisCore, system: ModalSystem, run: integrator.SimulationResult,
+def feed_run(core: live.AnalysisCore, system: ModalSystem, run: stepper.SimulationResult,
              lateral: bool = True, after: float = -math.inf) -> list:
     """Feed a simulate() record (states + contact flags) as modal (and lateral) messages,
     those after time ``after`` [s] (a continued run may repeat the previous run's last sample)."""
     names = live.modal_names(system.n_modes)
-    omega = integrator.rpm_to_rad_s(run.rpm)
+    omega = stepper.rpm_to_rad_s(run.rpm)
     events = []
     keep = run.t > after
     for t, z, f in zip(run.t[keep], run.states[keep], run.contact_flags[keep]):
@@ -96,7 +96,7 @@ def test_core_fed_every_step_reproduces_the_batch_lyapunov_exponent(cfg, system,
     core = live.AnalysisCore(live.LiveSettings(settling_revolutions=0.0, forecast=False, estimator_rate_hz=rate_hz))
     core.set_model(cfg.to_json())
     names = live.modal_names(system.n_modes)
-    omega = integrator.rpm_to_rad_s(RPM_CHAOTIC)
+    omega = stepper.rpm_to_rad_s(RPM_CHAOTIC)
     events = []
     for t, x in zip(np.concatenate([[state.t], times]), np.vstack([x0, states])):
         events += core.feed_modal_state(t, names, *joint_state(system, x, omega))
@@ -117,7 +117,7 @@ def test_a_fast_stream_is_thinned_to_the_estimator_rate(cfg, system, start):
     so lambda equals that of the 200 Hz stream of the same samples exactly, and the skipped
     samples are still checked (a NaN among them is counted)."""
     state = orbits.perturbed_starts(settled(system, RPM_CHAOTIC))[start]
-    run = integrator.simulate(system, RPM_CHAOTIC, revolutions=60, state=state, sample_rate_hz=1000.0)
+    run = stepper.simulate(system, RPM_CHAOTIC, revolutions=60, state=state, sample_rate_hz=1000.0)
     settings = live.LiveSettings(settling_revolutions=0.0, forecast=False, estimator_rate_hz=200.0)
     lam = {}
     for stride in (1, 5):
@@ -190,7 +190,7 @@ def test_flag_does_not_set_while_the_interval_contains_zero(cfg, system, start):
     core.set_model(cfg.to_json())
     # The flag's time is a statistic of the segment: unrelated segments, not starts 1e-9 apart.
     state = orbits.attractor_starts(RPM_CHAOTIC)[start]
-    run = integrator.simulate(system, RPM_CHAOTIC, duration_s=30.0, state=state,
+    run = stepper.simulate(system, RPM_CHAOTIC, duration_s=30.0, state=state,
                               sampling="rate", sample_rate_hz=200.0)
     events = feed_run(core, system, run, lateral=False)
     assert_all_finite(events)
@@ -223,13 +223,13 @@ def rpm_change_runs(cfg, system):
     """45 rpm on its attractor, then a step to 55 rpm; 200-Hz samples into a sync core.  The
     55 rpm segment from three starts 1e-9 apart (the 45 rpm orbit is stable and shared)."""
     settings = live.LiveSettings(settling_revolutions=20.0, forecast=False)
-    first = integrator.simulate(system, RPM_PERIODIC, duration_s=60.0, state=settled(system, RPM_PERIODIC),
+    first = stepper.simulate(system, RPM_PERIODIC, duration_s=60.0, state=settled(system, RPM_PERIODIC),
                                 sampling="rate", sample_rate_hz=200.0)
     runs = []
     for start in orbits.perturbed_starts(first.final):
         core = live.AnalysisCore(settings)
         core.set_model(cfg.to_json())
-        second = integrator.simulate(system, RPM_CHAOTIC, duration_s=100.0, state=start,
+        second = stepper.simulate(system, RPM_CHAOTIC, duration_s=100.0, state=start,
                                      sampling="rate", sample_rate_hz=200.0)
         second_t0 = second.t[second.t > first.t[-1]][0]
         events = feed_run(core, system, first) + feed_run(core, system, second, after=first.t[-1])
@@ -286,7 +286,7 @@ def test_live_events_are_deterministic(cfg, system, rpm_change_runs):
     core = live.AnalysisCore(settings)
     core.set_model(cfg.to_json())
     start = settled(system, RPM_PERIODIC)
-    run = integrator.simulate(system, RPM_PERIODIC, duration_s=60.0, state=start, sampling="rate",
+    run = stepper.simulate(system, RPM_PERIODIC, duration_s=60.0, state=start, sampling="rate",
                               sample_rate_hz=200.0)
     again = feed_run(core, system, run)
     assert again == events[:len(again)]
@@ -298,7 +298,7 @@ def test_live_events_are_deterministic(cfg, system, rpm_change_runs):
 @pytest.mark.parametrize("start", QUICK_STARTS)
 def test_bad_samples_are_counted_and_skipped_without_changing_the_estimate(cfg, system, start):
     state = orbits.perturbed_starts(settled(system, RPM_CHAOTIC))[start]
-    run = integrator.simulate(system, RPM_CHAOTIC, duration_s=15.0, state=state, sampling="rate",
+    run = stepper.simulate(system, RPM_CHAOTIC, duration_s=15.0, state=state, sampling="rate",
                               sample_rate_hz=200.0)
     settings = live.LiveSettings(settling_revolutions=1.0, forecast=False)
     clean, dirty = live.AnalysisCore(settings), live.AnalysisCore(settings)
@@ -306,7 +306,7 @@ def test_bad_samples_are_counted_and_skipped_without_changing_the_estimate(cfg, 
     for core in (clean, dirty):
         core.set_model(cfg.to_json())
     names = live.modal_names(system.n_modes)
-    omega = integrator.rpm_to_rad_s(RPM_CHAOTIC)
+    omega = stepper.rpm_to_rad_s(RPM_CHAOTIC)
     clean_events, dirty_events = [], []
     expected = {}
     for i, (t, z, f) in enumerate(zip(run.t, run.states, run.contact_flags)):
@@ -366,12 +366,12 @@ def test_names_in_another_order_are_mapped(cfg, system):
 
 
 def test_time_jumps_restart_and_a_single_stale_sample_does_not(cfg, system):
-    run = integrator.simulate(system, RPM_PERIODIC, duration_s=3.0, state=settled(system, RPM_PERIODIC),
+    run = stepper.simulate(system, RPM_PERIODIC, duration_s=3.0, state=settled(system, RPM_PERIODIC),
                               sampling="rate", sample_rate_hz=100.0)
     core = live.AnalysisCore(live.LiveSettings(forecast=False, time_jump_s=1.0))
     core.set_model(cfg.to_json())
     names = live.modal_names(system.n_modes)
-    omega = integrator.rpm_to_rad_s(RPM_PERIODIC)
+    omega = stepper.rpm_to_rad_s(RPM_PERIODIC)
     msgs = [(t, *joint_state(system, np.concatenate([z, f]), omega))
             for t, z, f in zip(run.t, run.states, run.contact_flags)]
     reasons = []
@@ -403,7 +403,7 @@ def test_sync_forecast_gives_the_thesis_regime(cfg, system, rpm, chaotic, start)
     core.set_model(cfg.to_json())
     names = live.modal_names(system.n_modes)
     x = np.concatenate([orbits.rest_starts(system)[start], [0.0, 0.0]])
-    events = core.feed_modal_state(0.0, names, *joint_state(system, x, integrator.rpm_to_rad_s(rpm)))
+    events = core.feed_modal_state(0.0, names, *joint_state(system, x, stepper.rpm_to_rad_s(rpm)))
     requested = of_type(events, live.ForecastRequested)
     [result] = of_type(events, live.ForecastResult)
     assert requested[0].request_id == result.request_id and result.rpm == pytest.approx(rpm)
@@ -437,7 +437,7 @@ def test_process_forecast_does_not_block_and_newest_request_wins(cfg, system):
         requested = []
         for i, rpm in enumerate([50.0, RPM_PERIODIC, RPM_CHAOTIC]):     # three changes in a row
             wall = time.perf_counter()
-            events = core.feed_modal_state(0.01 * i, names, *joint_state(system, x, integrator.rpm_to_rad_s(rpm)))
+            events = core.feed_modal_state(0.01 * i, names, *joint_state(system, x, stepper.rpm_to_rad_s(rpm)))
             slowest = max(slowest, time.perf_counter() - wall)
             requested += of_type(events, live.ForecastRequested)
         assert [r.rpm for r in requested] == pytest.approx([50.0, RPM_PERIODIC, RPM_CHAOTIC])
@@ -465,7 +465,7 @@ def test_a_ramp_restarts_at_every_speed_and_forecasts_once_it_is_steady(cfg, sys
     times = np.arange(0.0, 4.0, 0.01)
     rpm = np.clip(45.0 + 10.0 * (times - 1.0), 45.0, 55.0)      # 10 rpm/s from t = 1 s to 2 s
     for t, r in zip(times, rpm):
-        events += core.feed_modal_state(t, names, *joint_state(system, x, integrator.rpm_to_rad_s(r)))
+        events += core.feed_modal_state(t, names, *joint_state(system, x, stepper.rpm_to_rad_s(r)))
     restarts = of_type(events, live.Restart)
     assert restarts[0].reason == "start" and {r.reason for r in restarts[1:]} == {"rpm"}
     assert len(restarts) == 1 + np.count_nonzero(np.diff(rpm))
@@ -481,7 +481,7 @@ def test_settings_change_restarts_only_for_estimator_settings(cfg, system):
     core.set_model(cfg.to_json())
     names = live.modal_names(system.n_modes)
     x = np.concatenate([system.initial_state(), [0.0, 0.0]])
-    omega = integrator.rpm_to_rad_s(RPM_PERIODIC)
+    omega = stepper.rpm_to_rad_s(RPM_PERIODIC)
 
     def feed(t):
         return [e.reason for e in core.feed_modal_state(t, names, *joint_state(system, x, omega))
@@ -505,7 +505,7 @@ def test_section_from_the_modal_state_equals_the_section_from_the_lateral_state(
     # Both sections come from one recorded run (the same samples): they differ only by the
     # modal-to-lateral transform's rounding, not by the orbit's chaos.
     state = orbits.perturbed_starts(settled(system, RPM_CHAOTIC))[start]
-    run = integrator.simulate(system, RPM_CHAOTIC, duration_s=30.0, state=state, sampling="rate",
+    run = stepper.simulate(system, RPM_CHAOTIC, duration_s=30.0, state=state, sampling="rate",
                               sample_rate_hz=200.0)
     sections = {}
     for source in live.SECTION_SOURCES:

@@ -7,16 +7,16 @@ import numpy as np
 import pytest
 
 from drillstring_analysis import live
-from drillstring_sim import integrator
+from drillstring_sim.integration import stepper
 
 RPM = 55.0
 RATE_HZ = 200.0
 
 
 @pytest.fixture(scope="module")
-def run(system) -> integrator.SimulationResult:
+def run(system) -> stepper.SimulationResult:
     """6 revolutions at 55 rpm sampled at 200 Hz from rest: the simulator's uniform grid."""
-    return integrator.simulate(system, RPM, revolutions=6.0, sample_rate_hz=RATE_HZ)
+    return stepper.simulate(system, RPM, revolutions=6.0, sample_rate_hz=RATE_HZ)
 
 
 def settings(**changes) -> live.LiveSettings:
@@ -27,7 +27,7 @@ def settings(**changes) -> live.LiveSettings:
 
 def messages(system, run, rpm=RPM):
     """(t, names, position, velocity) of every sample, as the sim node publishes them."""
-    n, omega = system.n_modes, integrator.rpm_to_rad_s(rpm)
+    n, omega = system.n_modes, stepper.rpm_to_rad_s(rpm)
     names = live.modal_names(n)
     for t, z, f in zip(run.t, run.states, run.contact_flags):
         yield t, names, np.concatenate([z[:n], [z[2 * n]], f]), np.concatenate([z[n:2 * n], [omega], [0.0, 0.0]])
@@ -119,7 +119,7 @@ def test_the_watchdog_needs_the_clock_to_advance():
 def test_a_slower_pace_starts_from_the_current_time(cfg):
     """The simulator behind at factor 50, then set to 1: it goes on at real time from where it
     is (the old pace's debt, up to 0.5 s x 50 = 25 s, is forgiven, not worked off first)."""
-    from drillstring_sim.sim_core import SimulationCore
+    from drillstring_sim.realtime import SimulationCore
     core = SimulationCore(cfg, rpm=RPM, sample_rate_hz=RATE_HZ, real_time_factor=50.0)
     core.tick(0.0)
     core.tick(1.0, budget_s=0.0)                # behind: little computed

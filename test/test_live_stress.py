@@ -20,12 +20,12 @@ from std_msgs.msg import String
 
 import live_monitor
 from drillstring_analysis import live
-from drillstring_sim.config import ModelConfig
-from drillstring_sim.ros_support import LATCHED_QOS, RELIABLE_STREAM_QOS
-from drillstring_sim.sim_node import stamp
+from drillstring_sim.model.config import ModelConfig
+from drillstring_sim.ros.support import LATCHED_QOS, RELIABLE_STREAM_QOS
+from drillstring_sim.ros.sim_node import stamp
 from ros_helpers import Probe, start, stop
 
-NODE_ARGS = ["-m", "drillstring_analysis.analysis_node", "--ros-args", "-p", "advice:=false",
+NODE_ARGS = ["-m", "drillstring_analysis.ros.analysis_node", "--ros-args", "-p", "advice:=false",
              "-p", "forecast_worker:=none", "-p", "section_source:=modal", "-p", "settling_revolutions:=0.0",
              "-p", "diagnostics_period_s:=0.2", "-p", "stall_timeout_s:=1.0"]
 RATE_HZ = 200.0
@@ -34,10 +34,10 @@ RATE_HZ = 200.0
 def modal_stream(seconds: float):
     """(t, names, position, velocity) at 200 Hz, 55 rpm, from the default model's rest state."""
     from test_live_overload import messages     # the sim node's layout of a simulate() record
-    from drillstring_sim import integrator
-    from drillstring_sim.dynamics import ModalSystem
+    from drillstring_sim.integration import stepper
+    from drillstring_sim.dynamics.modal_system import ModalSystem
     system = ModalSystem.from_config(ModelConfig())
-    return list(messages(system, integrator.simulate(system, 55.0, duration_s=seconds, sample_rate_hz=RATE_HZ)))
+    return list(messages(system, stepper.simulate(system, 55.0, duration_s=seconds, sample_rate_hz=RATE_HZ)))
 
 
 def joint_state(t, names, position, velocity) -> JointState:

@@ -20,9 +20,9 @@ from rclpy.parameter import Parameter
 from rclpy.serialization import deserialize_message
 from std_msgs.msg import Bool, Float64
 
-from drillstring_analysis import replay
-from drillstring_analysis.mcap_io import ReadReport, read_messages
-from drillstring_sim.ros_support import LATCHED_QOS
+from drillstring_analysis.recording import replay
+from drillstring_analysis.recording.mcap_io import ReadReport, read_messages
+from drillstring_sim.ros.support import LATCHED_QOS
 from ros_helpers import Probe, start, stop
 
 FACTOR = 10.0
@@ -32,7 +32,7 @@ WAIT_S = 240.0
 @pytest.mark.slow
 def test_45_then_55_rpm_forecast_live_flag_and_recording(tmp_path):
     output = tmp_path / "demo.mcap"
-    with start(["-m", "drillstring_sim.bringup", "--ros-args", "-p", f"real_time_factor:={FACTOR}",
+    with start(["-m", "drillstring_analysis.ros.bringup", "--ros-args", "-p", f"real_time_factor:={FACTOR}",
                 "-p", "sample_rate_hz:=50.0", "-p", "rpm:=45", "-p", "settling_revolutions:=150.0",
                 "-p", f"output:={output}"]) as proc, \
             Probe() as probe:

@@ -1,4 +1,4 @@
-"""Tests of drillstring_analysis.lyapunov_estimator against closed forms and known values."""
+"""Tests of drillstring_analysis.chaos.lyapunov against closed forms and known values."""
 from __future__ import annotations
 
 import math
@@ -6,10 +6,10 @@ import math
 import numpy as np
 import pytest
 
-from drillstring_analysis.lyapunov_estimator import (
+from drillstring_analysis.chaos.lyapunov import (
     MIN_CI_INTERVALS, LyapunovAccumulator, OdeTangentFlow, StoppingRule, StreamingLyapunov,
     growth_variance, lyapunov_spectrum, lyapunov_verdict, substep_count)
-from drillstring_analysis.reference_systems import LORENZ_EXPONENTS, LorenzFlow
+from drillstring_analysis.chaos.reference_systems import LORENZ_EXPONENTS, LorenzFlow
 
 from orbits import N_STARTS, PERTURBATION
 

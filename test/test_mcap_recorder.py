@@ -8,7 +8,7 @@ import yaml
 from mcap.reader import make_reader
 from mcap_ros2.decoder import DecoderFactory
 
-from drillstring_analysis.mcap_io import ReadReport, read_messages
+from drillstring_analysis.recording.mcap_io import ReadReport, read_messages
 
 pytest.importorskip('rclpy')
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus  # noqa: E402
@@ -29,7 +29,7 @@ BEST_EFFORT = QoSProfile(depth=10, reliability=ReliabilityPolicy.BEST_EFFORT)
 
 
 def recorder(output, *params):
-    args = ['-m', 'drillstring_analysis.mcap_recorder', '--ros-args', '-p', f'output:={output}',
+    args = ['-m', 'drillstring_analysis.ros.recorder_node', '--ros-args', '-p', f'output:={output}',
             '-p', 'discovery_period_s:=0.2']
     for p in params:
         args += ['-p', p]
@@ -201,7 +201,7 @@ def test_a_signal_during_start_up_still_completes_the_file(tmp_path, monkeypatch
     import rclpy
     from rclpy.context import Context
     from rclpy.parameter import Parameter
-    from drillstring_analysis import mcap_recorder
+    from drillstring_analysis.ros import recorder_node as mcap_recorder
 
     def interrupted(self):
         raise KeyboardInterrupt

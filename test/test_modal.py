@@ -13,10 +13,10 @@ import pytest
 import scipy.integrate
 import scipy.linalg
 
-from drillstring_analysis.reproduce import TABLE_4_1  # rows = mode 1..10, columns = ELEMENT_COUNTS [Hz]
-from drillstring_sim.assembly import THETA1, THETA2, THETA3, U1, U2, U3, FiniteElementModel
-from drillstring_sim.config import ModelConfig
-from drillstring_sim.modal import ModalAnalysis, ModalModel, deflated_eigh, rayleigh_damping_ratio
+from drillstring_analysis.studies.reproduce import TABLE_4_1  # rows = mode 1..10, columns = ELEMENT_COUNTS [Hz]
+from drillstring_sim.model.assembly import THETA1, THETA2, THETA3, U1, U2, U3, FiniteElementModel
+from drillstring_sim.model.config import ModelConfig
+from drillstring_sim.model.modal import ModalAnalysis, ModalModel, deflated_eigh, rayleigh_damping_ratio
 
 ELEMENT_COUNTS = (4, 6, 8, 10, 12, 14)
 

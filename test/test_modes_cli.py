@@ -9,8 +9,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from drillstring_sim import modes as modes_cli
-from drillstring_sim.config import ModelConfig, field_names, field_type
+from drillstring_sim.cli import modes as modes_cli
+from drillstring_sim.model.config import ModelConfig, field_names, field_type
 
 #: repository root (test/conftest.py puts it on sys.path); the subprocess runs from it
 ROOT = Path(__file__).resolve().parents[1]
@@ -139,7 +139,7 @@ def _cli_value(name, value):
     if kind is int:
         return str(value + 2), value + 2
     if kind is str:
-        from drillstring_sim import config
+        from drillstring_sim.model import config
         choices = {"gravity_tension": config.GRAVITY_TENSION_CHOICES, "drag_law": config.DRAG_LAW_CHOICES,
                    "friction_velocity": config.FRICTION_VELOCITY_CHOICES,
                    "shear_coefficient": config.SHEAR_COEFFICIENT_CHOICES}[name]
@@ -168,7 +168,7 @@ def test_every_field_option_sets_the_field(capsys, name):
 
 
 def test_subprocess_json():
-    proc = subprocess.run([sys.executable, "-m", "drillstring_sim.modes", "--json"], cwd=ROOT,
+    proc = subprocess.run([sys.executable, "-m", "drillstring_sim.cli.modes", "--json"], cwd=ROOT,
                           capture_output=True, text=True, timeout=60)
     assert proc.returncode == 0, proc.stderr
     report = json.loads(proc.stdout)
@@ -178,7 +178,7 @@ def test_subprocess_json():
 
 
 def test_subprocess_error_exit_status():
-    proc = subprocess.run([sys.executable, "-m", "drillstring_sim.modes", "--set", "elements=0"], cwd=ROOT,
+    proc = subprocess.run([sys.executable, "-m", "drillstring_sim.cli.modes", "--set", "elements=0"], cwd=ROOT,
                           capture_output=True, text=True, timeout=60)
     assert proc.returncode == 2
     assert "elements" in proc.stderr and "Traceback" not in proc.stderr

@@ -1,4 +1,4 @@
-"""Tests of drillstring_analysis.poincare: section buffer and point-set classification."""
+"""Tests of drillstring_analysis.chaos.poincare: section buffer and point-set classification."""
 from __future__ import annotations
 
 import math
@@ -6,7 +6,7 @@ import math
 import numpy as np
 import pytest
 
-from drillstring_analysis.poincare import (
+from drillstring_analysis.chaos.poincare import (
     PoincareBuffer, classify_poincare, correlation_dimension, neighbour_divergence,
     shape_normalised)
 

@@ -7,8 +7,9 @@ import time
 
 import pytest
 
-from drillstring_analysis import live, replay
-from drillstring_analysis.mcap_io import BagWriter, qos_dict, read_messages
+from drillstring_analysis import live
+from drillstring_analysis.recording import replay
+from drillstring_analysis.recording.mcap_io import BagWriter, qos_dict, read_messages
 
 rclpy_serialization = pytest.importorskip('rclpy.serialization')
 from rclpy.parameter import Parameter  # noqa: E402
@@ -32,12 +33,12 @@ def live_run(tmp_path_factory):
     out = tmp_path_factory.mktemp('live') / 'live.mcap'
     analysis_args = [f'{k}:={str(v).lower() if isinstance(v, bool) else v}' for k, v in ANALYSIS.items()]
     with Probe('operator') as probe:
-        with start(['-m', 'drillstring_analysis.mcap_recorder', '--ros-args', '-p', f'output:={out}',
+        with start(['-m', 'drillstring_analysis.ros.recorder_node', '--ros-args', '-p', f'output:={out}',
                     '-p', 'discovery_period_s:=0.1']) as rec, \
-                start(['-m', 'drillstring_analysis.analysis_node', '--ros-args', '-p', 'forecast_worker:=none',
+                start(['-m', 'drillstring_analysis.ros.analysis_node', '--ros-args', '-p', 'forecast_worker:=none',
                        *sum((['-p', a] for a in analysis_args), [])]) as ana:
             probe.parameters('drillstring_analysis', timeout=30)
-            with start(['-m', 'drillstring_sim.sim_node', '--ros-args', '-p', f'real_time_factor:={RTF}',
+            with start(['-m', 'drillstring_sim.ros.sim_node', '--ros-args', '-p', f'real_time_factor:={RTF}',
                         '-p', 'rpm:=45.0']) as sim:
                 lams = probe.collect('/drillstring/max_lyapunov', Float64, 1000)
                 assert probe.wait_for(lambda: len(lams) > 150, 120, sim), ana.output()
@@ -120,7 +121,7 @@ def test_replay_matches_the_core_driven_directly(live_run):
 def test_cli_json_plot_csv_from_to_and_settings(live_run, tmp_path):
     out_json, png, tables = tmp_path / 'r.json', tmp_path / 'r.png', tmp_path / 'csv'
     settings = [f'{k}={str(v).lower() if isinstance(v, bool) else v}' for k, v in ANALYSIS.items()]
-    proc = subprocess.run([sys.executable, '-m', 'drillstring_analysis.replay', str(live_run), '--json', str(out_json),
+    proc = subprocess.run([sys.executable, '-m', 'drillstring_analysis.recording.replay', str(live_run), '--json', str(out_json),
                            '--plot', str(png), '--csv', str(tables), '--settings', *settings],
                           cwd=REPO_ROOT, capture_output=True, text=True, timeout=300)
     assert proc.returncode == 0, proc.stderr
@@ -161,15 +162,15 @@ def test_truncated_and_corrupt_files_are_analysed_as_far_as_readable(live_run, t
     assert not part.report.complete and any('footer' in p or 'truncated' in p for p in part.problems)
     assert 0 < len(part.history) < len(full.history)
     assert [h.max_lyapunov for h in part.history] == [h.max_lyapunov for h in full.history[:len(part.history)]]
-    proc = subprocess.run([sys.executable, '-m', 'drillstring_analysis.replay', str(cut), '--no-forecast'],
+    proc = subprocess.run([sys.executable, '-m', 'drillstring_analysis.recording.replay', str(cut), '--no-forecast'],
                           cwd=REPO_ROOT, capture_output=True, text=True, timeout=300)
     assert proc.returncode == 0 and 'warning:' in proc.stdout and 'file incomplete' in proc.stdout
     garbage = tmp_path / 'garbage.mcap'
     garbage.write_bytes(b'\x89MCAP0\r\n' + b'\x00' * 5)
-    proc = subprocess.run([sys.executable, '-m', 'drillstring_analysis.replay', str(garbage)],
+    proc = subprocess.run([sys.executable, '-m', 'drillstring_analysis.recording.replay', str(garbage)],
                           cwd=REPO_ROOT, capture_output=True, text=True, timeout=120)
     assert proc.returncode == 1 and 'nothing could be read' in proc.stderr
-    missing = subprocess.run([sys.executable, '-m', 'drillstring_analysis.replay', str(tmp_path / 'nope.mcap')],
+    missing = subprocess.run([sys.executable, '-m', 'drillstring_analysis.recording.replay', str(tmp_path / 'nope.mcap')],
                              cwd=REPO_ROOT, capture_output=True, text=True, timeout=120)
     assert missing.returncode == 2 and 'no such file' in missing.stderr
 
@@ -186,7 +187,7 @@ def test_file_without_drillstring_topics_and_rosbag2_style_writer(tmp_path):
         writer.finish()
     result = replay.replay(path)
     assert result.messages == {'/rig/hookload': 20} and result.history == []
-    proc = subprocess.run([sys.executable, '-m', 'drillstring_analysis.replay', str(path), '--csv', str(tmp_path / 't')],
+    proc = subprocess.run([sys.executable, '-m', 'drillstring_analysis.recording.replay', str(path), '--csv', str(tmp_path / 't')],
                           cwd=REPO_ROOT, capture_output=True, text=True, timeout=120)
     assert proc.returncode == 0 and 'nothing to analyse' in proc.stdout
     rows = (tmp_path / 't' / 'rig__hookload.csv').read_text().splitlines()
@@ -208,7 +209,7 @@ def test_publish_replays_onto_dds_with_the_recorded_qos(tmp_path):
     with Probe('listener') as probe:
         hook = probe.collect('/rig/hookload', Float64, QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE))
         clocks = probe.collect('/clock', Clock, 100)
-        with start(['-m', 'drillstring_analysis.replay', str(path), '--publish', '--rate', '1.0', '--delay', '3']) as proc:
+        with start(['-m', 'drillstring_analysis.recording.replay', str(path), '--publish', '--rate', '1.0', '--delay', '3']) as proc:
             t0 = time.monotonic()
             proc.popen.wait(30)
             elapsed = time.monotonic() - t0
@@ -262,7 +263,7 @@ def test_measured_replay_of_a_rig_recording_without_model(rig_recording, tmp_pat
     """The node's MeasuredChaosCore over the recording: chaotic on the Lorenz half, regular on the
     periodic half, at the node's update instants (every 45 s of sample time from the first sample)."""
     out, png = tmp_path / 'm.json', tmp_path / 'm.png'
-    proc = subprocess.run([sys.executable, '-m', 'drillstring_analysis.replay', str(rig_recording), '--source',
+    proc = subprocess.run([sys.executable, '-m', 'drillstring_analysis.recording.replay', str(rig_recording), '--source',
                            'measured', '--topic', '/rig/accel', '--field', 'data', '--json', str(out), '--plot', str(png),
                            '--settings', *RIG_SETTINGS], cwd=REPO_ROOT, capture_output=True, text=True, timeout=300)
     assert proc.returncode == 0, proc.stderr
@@ -303,7 +304,7 @@ def test_measured_replay_is_the_node_core_fed_directly(rig_recording):
 
 
 def test_measured_replay_without_the_topic_or_field(rig_recording, tmp_path):
-    run = lambda *a: subprocess.run([sys.executable, '-m', 'drillstring_analysis.replay', *a],  # noqa: E731
+    run = lambda *a: subprocess.run([sys.executable, '-m', 'drillstring_analysis.recording.replay', *a],  # noqa: E731
                                     cwd=REPO_ROOT, capture_output=True, text=True, timeout=300)
     proc = run(str(rig_recording), '--source', 'measured', '--topic', '/rig/none', '--field', 'data',
                '--to', str(RIG_T0 + 1))

@@ -1,4 +1,4 @@
-"""drillstring_sim.ros_support against rclpy 7.x itself: a node declared from a table, driven
+"""drillstring_sim.ros.support against rclpy 7.x itself: a node declared from a table, driven
 through its parameter services by an AsyncParameterClient (what `ros2 param set` calls)."""
 import math
 
@@ -9,8 +9,8 @@ from rclpy.executors import SingleThreadedExecutor
 from rclpy.parameter import Parameter
 import threading
 
-from drillstring_sim import ros_support
-from drillstring_sim.ros_support import ParameterSpec
+from drillstring_sim.ros import support as ros_support
+from drillstring_sim.ros.support import ParameterSpec
 from ros_helpers import Probe
 
 SPECS = (

@@ -6,10 +6,10 @@ import math
 import numpy as np
 import pytest
 
-from drillstring_sim import forces
-from drillstring_sim.config import ModelConfig
-from drillstring_sim.integrator import simulate
-from drillstring_sim.sim_core import LIVE_FIELDS, SimulationCore
+from drillstring_sim.dynamics import forces
+from drillstring_sim.model.config import ModelConfig
+from drillstring_sim.integration.stepper import simulate
+from drillstring_sim.realtime import LIVE_FIELDS, SimulationCore
 
 CFG = ModelConfig()
 

@@ -8,8 +8,8 @@ from rclpy.parameter import Parameter
 from sensor_msgs.msg import JointState
 from std_msgs.msg import String
 
-from drillstring_sim.config import ModelConfig
-from drillstring_sim.ros_support import LATCHED_QOS, RELIABLE_STREAM_QOS
+from drillstring_sim.model.config import ModelConfig
+from drillstring_sim.ros.support import LATCHED_QOS, RELIABLE_STREAM_QOS
 from ros_helpers import Probe, start
 
 #: Every test here starts node processes over DDS (seconds each): the full tier.
@@ -21,7 +21,7 @@ RAD_S_PER_RPM = 2 * math.pi / 60
 
 @pytest.fixture(scope="module")
 def sim():
-    with start(["-m", "drillstring_sim.sim_node", "--ros-args", "-p", "real_time_factor:=2.0",
+    with start(["-m", "drillstring_sim.ros.sim_node", "--ros-args", "-p", "real_time_factor:=2.0",
                 "-p", "rpm:=45"]) as proc, Probe() as probe:
         streams = {
             "modal": probe.collect("/drillstring/modal_state", JointState, RELIABLE_STREAM_QOS),
@@ -160,7 +160,7 @@ def test_foreign_parameter_not_rejected(sim):
                                           (["-p", "rpm:=[1,"], "rpm:=[1,"),       # YAML rcl cannot parse
                                           (["--params-file", "/nonexistent/p.yaml"], "/nonexistent/p.yaml")])
 def test_bad_start_parameter_exits_2_naming_it(args, needle):
-    with start(["-m", "drillstring_sim.sim_node", "--ros-args", *args]) as proc:
+    with start(["-m", "drillstring_sim.ros.sim_node", "--ros-args", *args]) as proc:
         rc = proc.popen.wait(60)
         assert rc == 2
         assert needle in proc.output() and "Traceback" not in proc.output()

@@ -9,8 +9,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from drillstring_sim import simulate as simulate_cli
-from drillstring_sim.config import ModelConfig
+from drillstring_sim.cli import simulate as simulate_cli
+from drillstring_sim.model.config import ModelConfig
 
 ROOT = Path(__file__).resolve().parents[1]
 PERIOD_40_RPM = 1.5                     # s
@@ -115,11 +115,11 @@ def test_bad_input_exits_2_with_one_line_naming_the_field(capsys, args, name):
 
 
 def test_subprocess_json_and_error():
-    proc = subprocess.run([sys.executable, "-m", "drillstring_sim.simulate", "--json", "--revolutions", "5"],
+    proc = subprocess.run([sys.executable, "-m", "drillstring_sim.cli.simulate", "--json", "--revolutions", "5"],
                           cwd=ROOT, capture_output=True, text=True, timeout=120)
     assert proc.returncode == 0, proc.stderr
     assert json.loads(proc.stdout)["sim_time_s"] == pytest.approx(5 * PERIOD_40_RPM)
-    proc = subprocess.run([sys.executable, "-m", "drillstring_sim.simulate", "--rpm", "nan"],
+    proc = subprocess.run([sys.executable, "-m", "drillstring_sim.cli.simulate", "--rpm", "nan"],
                           cwd=ROOT, capture_output=True, text=True, timeout=120)
     assert proc.returncode == 2 and proc.stderr.startswith("error: rpm") and "Traceback" not in proc.stderr
 

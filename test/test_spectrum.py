@@ -1,4 +1,4 @@
-"""Tests of drillstring_analysis.spectrum against sinusoids of known amplitude and frequency."""
+"""Tests of drillstring_analysis.chaos.spectrum against sinusoids of known amplitude and frequency."""
 from __future__ import annotations
 
 import json
@@ -7,7 +7,7 @@ import math
 import numpy as np
 import pytest
 
-from drillstring_analysis.spectrum import (
+from drillstring_analysis.chaos.spectrum import (
     amplitude_spectrum, dominant_peaks, spectral_breadth, spectrum_summary, window_gain)
 
 FS = 100.0            # Hz

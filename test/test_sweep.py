@@ -19,10 +19,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from drillstring_analysis import bifurcation, sweep
-from drillstring_analysis.engine import Engine, PointTask, analyse_task
-from drillstring_analysis.operating_point import AnalysisSettings
-from drillstring_sim.config import ModelConfig
+from drillstring_analysis.studies import bifurcation, sweep
+from drillstring_analysis.studies.engine import Engine, PointTask, analyse_task
+from drillstring_analysis.drillstring.operating_point import AnalysisSettings
+from drillstring_sim.model.config import ModelConfig
 
 SMALL = AnalysisSettings(settle_revolutions=100, intervals=40, poincare_revolutions=40,
                          spectrum_revolutions=10, spectrum_rate_hz=10.0)
@@ -144,7 +144,7 @@ def test_separate_scheduler_and_two_workers_equal_serial(external_cluster, seria
 def test_bifurcation_cli_on_a_separate_scheduler_equals_its_serial_run(external_cluster, capsys):
     """`bifurcation --scheduler` runs the same points through the same engine: the JSON summary
     equals the serial run's (--workers 1, in this process) but for the wall time."""
-    from drillstring_analysis import bifurcation_cli
+    from drillstring_analysis.cli import bifurcation as bifurcation_cli
     address, _ = external_cluster
     argv = ["--rpm", "44,56", *SMALL_ARGS[:6], "--json", "--quiet"]   # (bifurcation keeps no spectrum)
     summaries = []
@@ -237,7 +237,7 @@ def test_interrupt_keeps_finished_points_and_the_rerun_resumes(tmp_path):
 @pytest.mark.slow   # sweeps of real points / worker processes
 @pytest.mark.parametrize("signum", [signal.SIGINT, signal.SIGTERM])
 def test_sigint_or_sigterm_to_the_executable_keeps_points_and_exits_130(tmp_path, signum):
-    args = [sys.executable, "-m", "drillstring_analysis.sweep", "--rpm", "44:56:1", "--workers", "0",
+    args = [sys.executable, "-m", "drillstring_analysis.studies.sweep", "--rpm", "44:56:1", "--workers", "0",
             "--output", str(tmp_path / "out"), "--cache", str(tmp_path / "cache"), "--no-plots", *SMALL_ARGS]
     proc = subprocess.Popen(args, cwd=REPO_ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     deadline = time.monotonic() + 120
@@ -308,7 +308,7 @@ def test_task_key_covers_everything_the_result_depends_on():
 
 # --- reproduce ----------------------------------------------------------------------------------------------
 def test_reproduce_modal_tables_match_the_thesis():
-    from drillstring_analysis import reproduce
+    from drillstring_analysis.studies import reproduce
     _, err = reproduce.table_4_1(ModelConfig())
     assert err[9, 1] == pytest.approx(0.03, abs=1e-3)    # 6 elements, mode 10: the printed 56.3502 (see test_modal)
     err[9, 1] = 0.0
@@ -322,7 +322,7 @@ def test_reproduce_modal_tables_match_the_thesis():
 @pytest.mark.slow
 def test_reproduce_quick_writes_every_study(tmp_path):
     import re
-    from drillstring_analysis import reproduce
+    from drillstring_analysis.studies import reproduce
     assert reproduce.main(["--quick", "--quiet", "--workers", "2", "--output", str(tmp_path),
                            "--cache", str(tmp_path / "cache")]) == 0
     text = (tmp_path / "reproduction.md").read_text()

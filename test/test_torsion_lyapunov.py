@@ -18,7 +18,7 @@ import dataclasses
 import numpy as np
 import pytest
 
-from drillstring_analysis.lyapunov_estimator import lyapunov_spectrum
+from drillstring_analysis.chaos.lyapunov import lyapunov_spectrum
 from drillstring_sim.torsion.chain import SLIP_BACKWARD, SLIP_FORWARD, STUCK, nlc_2007_chain
 from drillstring_sim.torsion.hybrid import (ChainTangentFlow, flow_map_jacobian, integrate, saltation_matrix,
                                             smooth_cycle_from, stick_slip_cycle)

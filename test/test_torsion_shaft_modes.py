@@ -9,7 +9,7 @@ elements for 0.1 %: 60 give 0.05 %, and doubling the mesh quarters the error.
 import numpy as np
 import pytest
 
-from drillstring_sim.elements import TimoshenkoBeamElement
+from drillstring_sim.model.elements import TimoshenkoBeamElement
 from drillstring_sim.torsion.shaft_modes import closed_form_torsional_frequencies, fe_torsional_frequencies
 
 LENGTH_M = 1000.0

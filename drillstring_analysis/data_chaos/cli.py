@@ -16,7 +16,7 @@ from __future__ import annotations
 import argparse
 from typing import Sequence
 
-from drillstring_sim import cli
+from drillstring_sim.cli import common as cli
 
 from . import inputs
 from .analysis import DataChaosSettings, analyse

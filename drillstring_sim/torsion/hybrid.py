@@ -27,7 +27,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from scipy.integrate import solve_ivp
 
-from drillstring_analysis.lyapunov_estimator import TangentFlow
+from drillstring_analysis.chaos.lyapunov import TangentFlow
 
 from .chain import SLIP_BACKWARD, SLIP_FORWARD, SMOOTH, STUCK, TorsionalChain
 
@@ -226,7 +226,7 @@ def simulate(chain: TorsionalChain, x0: np.ndarray, t_end_s: float, sample_dt_s:
 
 
 class ChainTangentFlow(TangentFlow):
-    """The chain as a :class:`~drillstring_analysis.lyapunov_estimator.TangentFlow`: state
+    """The chain as a :class:`~drillstring_analysis.chaos.lyapunov.TangentFlow`: state
     and tangent vectors through every switch with its saltation matrix (or the smooth
     regularised law if ``smooth``).  The mode is recovered from the state at each call
     (:meth:`TorsionalChain.mode_of`), so the flow holds no hidden state."""

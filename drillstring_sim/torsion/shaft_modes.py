@@ -1,7 +1,7 @@
 """Torsional modes of a uniform shaft with end inertias: finite elements against the closed form.
 
 The FE side assembles only the torsion blocks (``TORSION_DOFS``) of the project's
-:class:`~drillstring_sim.elements.TimoshenkoBeamElement` (linear shape functions, consistent
+:class:`~drillstring_sim.model.elements.TimoshenkoBeamElement` (linear shape functions, consistent
 mass rho J l / 6 [[2, 1], [1, 2]], stiffness G J / l [[1, -1], [-1, 1]]), so it checks the
 torsional matrices the lateral model assembles too.
 
@@ -20,7 +20,7 @@ import numpy as np
 from scipy.linalg import eigh
 from scipy.optimize import brentq
 
-from drillstring_sim.elements import TORSION_DOFS, TimoshenkoBeamElement
+from drillstring_sim.model.elements import TORSION_DOFS, TimoshenkoBeamElement
 
 __all__ = ["fe_torsional_frequencies", "closed_form_torsional_frequencies"]
 

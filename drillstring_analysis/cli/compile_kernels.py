@@ -1,0 +1,46 @@
+"""Compile the numba kernels once and cache them, so that later processes start at once.
+
+A process that compiles the kernels itself spends about 20 s on it before its first step; every
+later process loads numba's cached object code in a second or two. ``make build`` runs this for
+the source tree and for the installed tree (numba caches next to each copy of the sources), so
+that tests, nodes and sweep workers never compile.  The numbers do not depend on it: the
+kernels use strict IEEE arithmetic (``forces.JIT``), so a fresh build and the cached one give
+the same bits (``test_integrator.py`` checks it).
+
+    python -m drillstring_analysis.cli.compile_kernels
+"""
+from __future__ import annotations
+
+import time
+
+from drillstring_sim.model.config import ModelConfig
+from drillstring_sim.dynamics.modal_system import ModalSystem
+from drillstring_sim.integration.stepper import simulate
+from drillstring_sim.realtime import SimulationCore
+
+from drillstring_analysis.drillstring.operating_point import AnalysisSettings, analyse_point
+
+#: Just enough of each path to compile it: settling, section, tangent vectors, spectrum.
+TINY = AnalysisSettings(settle_revolutions=3.0, intervals=3, poincare_revolutions=2,
+                        spectrum_revolutions=1.0)
+
+
+def compile_kernels(cfg: ModelConfig = ModelConfig()) -> None:
+    """Run every compiled path once: batch analysis, each sampling mode, the live simulator."""
+    analyse_point(cfg, 55.0, TINY)
+    system = ModalSystem.from_config(cfg)
+    for sampling in ("none", "steps", "rate", "revolution"):
+        simulate(system, 55.0, revolutions=1.0, sampling=sampling)
+    core = SimulationCore(cfg)
+    core.contact_forces(core.run_until(0.2))
+
+
+def main() -> int:
+    start = time.perf_counter()
+    compile_kernels()
+    print(f"compile_kernels: numba kernels cached in {time.perf_counter() - start:.1f} s")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -1,0 +1,240 @@
+"""The demo (``make demo``): the live system, 45 rpm then 55 rpm, as an operator sees it.
+
+Starts ``bringup`` (simulator and analysis in one process) at an accelerated real-time factor
+and 45 rpm, watches the analysis topics as a rig-monitoring client would, and once the live
+verdict at 45 rpm is in, changes the rpm to 55 through the parameter service exactly as
+``ros2 param set /drillstring_sim rpm 55.0`` does (an ``AsyncParameterClient``). One line per
+event, stamped with simulated time: rpm changes, forecasts, live flag transitions with the
+running lambda_max, regime changes, and the rpm advice (the periodic rpm bands around 45 rpm,
+computed in the background at the demo's coarser advice settings: 1 rpm steps, 1000 settling
+revolutions per point). Ends by itself once the live flag says chaotic at 55 rpm (the thesis:
+not chaotic at 45 rpm, chaotic at 55) and the advice is in, with status 0; status 1 if an
+expectation failed or the time limit passed.
+
+The run is recorded (bringup's recorder: every topic) to ``runs/<start, UTC>.mcap``; the demo
+prints the path and replays the file through the analysis (``drillstring_analysis.recording.replay``, no
+DDS) for a last line with the recorded flag transitions.
+
+Nothing is fast-forwarded: the simulation runs at ``--factor`` x real time all along, and the
+analysis settles for its full ``settling_revolutions`` after each change.
+
+    python -m drillstring_analysis.ros.demo [--factor 8] [--rate 50] [--timeout 170] [--output FILE.mcap]
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import signal
+import subprocess
+import sys
+import tempfile
+import time
+
+import rclpy
+from diagnostic_msgs.msg import DiagnosticArray
+from rclpy.executors import SingleThreadedExecutor
+from rclpy.parameter import Parameter
+from rclpy.parameter_client import AsyncParameterClient
+from rosgraph_msgs.msg import Clock
+from std_msgs.msg import Bool, Float64, String
+
+from drillstring_analysis.recording import replay
+from drillstring_analysis.ros.recorder_node import default_output
+
+from drillstring_sim.ros.support import LATCHED_QOS
+
+ANALYSIS_STATUS = "drillstring_analysis: lateral vibration"
+START_RPM, NEW_RPM = 45.0, 55.0
+#: The demo's advice: rpm +-15 at 1 rpm, 1000 settling revolutions per point (the node's
+#: default, 0.5 rpm and the thesis's 2000, takes about two minutes on two idle cores).
+ADVICE_ARGS = ("advice_step_rpm:=1.0", "advice_settle_revolutions:=1000.0")
+
+
+class Operator:
+    """Subscribes to what an operator watches and prints one line per event."""
+
+    def __init__(self, node):
+        self.node = node
+        self.t = 0.0
+        self.rpm = START_RPM
+        self.lyapunov = None
+        self.regime = None
+        self.live = {}          # rpm -> last live flag at that rpm
+        self.forecast = {}      # rpm -> forecast flag
+        self._forecast_pair = [None, None]      # (flag, lambda) of the forecast arriving
+        self.advice: dict | None = None         # the latest /drillstring/rpm_advice
+        node.create_subscription(Clock, "/clock", self._clock, 10)
+        node.create_subscription(Float64, "/drillstring/max_lyapunov", self._lyapunov, 100)
+        node.create_subscription(Bool, "/drillstring/chaotic", self._live_flag, LATCHED_QOS)
+        node.create_subscription(Float64, "/drillstring/forecast_lyapunov", self._forecast_value, LATCHED_QOS)
+        node.create_subscription(Bool, "/drillstring/forecast_chaotic", self._forecast_flag, LATCHED_QOS)
+        node.create_subscription(DiagnosticArray, "/diagnostics", self._diagnostics, 10)
+        node.create_subscription(String, "/drillstring/rpm_advice", self._advice, LATCHED_QOS)
+
+    def say(self, text: str) -> None:
+        print(f"t = {self.t:7.1f} s  rpm {self.rpm:5.1f}  {text}", flush=True)
+
+    def _clock(self, msg):
+        self.t = msg.clock.sec + msg.clock.nanosec * 1e-9
+
+    def _lyapunov(self, msg):
+        self.lyapunov = msg.data
+
+    def _lambda(self) -> str:
+        return "n/a" if self.lyapunov is None else f"{self.lyapunov:+.3f} 1/s"
+
+    def _live_flag(self, msg):
+        self.live[self.rpm] = msg.data
+        self.say(f"live flag   -> {'CHAOTIC' if msg.data else 'not chaotic'} "
+                 f"(running lambda_max {self._lambda()})")
+
+    def _forecast_value(self, msg):
+        self._forecast_pair[1] = msg.data
+        self._forecast_done()
+
+    def _forecast_flag(self, msg):
+        self._forecast_pair[0] = msg.data
+        self._forecast_done()
+
+    def _forecast_done(self):
+        """Print a forecast once both its flag and its lambda (two topics) have arrived."""
+        chaotic, value = self._forecast_pair
+        if chaotic is None or value is None:
+            return
+        self._forecast_pair = [None, None]
+        self.forecast[self.rpm] = chaotic
+        self.say(f"forecast    -> {'CHAOTIC' if chaotic else 'not chaotic'} (lambda_max {value:+.3f} 1/s)")
+
+    def _advice(self, msg):
+        self.advice = json.loads(msg.data)
+        low, high = self.advice["scan_rpm"]
+        self.say(f"rpm advice  -> periodic at {self.advice['safe_rpm_bands']} rpm (scan {low:g}-{high:g} rpm, "
+                 f"{len(self.advice['points'])} points, {self.advice['wall_time_s']:.0f} s)")
+
+    def _diagnostics(self, msg):
+        for status in msg.status:
+            if status.name == ANALYSIS_STATUS:
+                regime = {kv.key: kv.value for kv in status.values}.get("regime")
+                if regime and regime != self.regime:
+                    self.regime = regime
+                    self.say(f"regime      -> {regime} (running lambda_max {self._lambda()})")
+
+
+def start_bringup(factor: float, rate_hz: float, output: str, log_path: str) -> subprocess.Popen:
+    argv = [sys.executable, "-m", "drillstring_analysis.ros.bringup", "--ros-args",
+            "-p", f"real_time_factor:={factor}", "-p", f"sample_rate_hz:={rate_hz}",
+            "-p", f"rpm:={START_RPM}", "-p", f"output:={output}"]
+    for arg in ADVICE_ARGS:
+        argv += ["-p", arg]
+    log = open(log_path, "w", encoding="utf-8")  # noqa: SIM115  closed with the process
+    return subprocess.Popen(argv, stdout=log, stderr=subprocess.STDOUT)
+
+
+def run(args) -> int:
+    log_path = os.path.join(tempfile.gettempdir(), f"drillstring-demo-{os.getpid()}.log")
+    print(f"demo: bringup at {args.factor:g}x real time, {args.rate:g} samples/s, {START_RPM:g} rpm "
+          f"(node log: {log_path})", flush=True)
+    print(f"demo: recording every topic to {args.output}", flush=True)
+    bringup = start_bringup(args.factor, args.rate, args.output, log_path)
+    rclpy.init(args=[])
+    node = rclpy.create_node("drillstring_operator")
+    executor = SingleThreadedExecutor()
+    executor.add_node(node)
+    op = Operator(node)
+    deadline = time.monotonic() + args.timeout
+
+    def spin_until(condition) -> bool:
+        while time.monotonic() < deadline and bringup.poll() is None:
+            executor.spin_once(timeout_sec=0.05)
+            if condition():
+                return True
+        return False
+
+    try:
+        params = AsyncParameterClient(node, "drillstring_sim")
+        ok = spin_until(params.services_are_ready) and spin_until(lambda: START_RPM in op.live)
+        if ok:
+            print(f"$ ros2 param set /drillstring_sim rpm {NEW_RPM}", flush=True)
+            future = params.set_parameters([Parameter("rpm", value=NEW_RPM)])
+            ok = spin_until(future.done)
+            result = future.result().results[0] if ok else None
+            if result is not None and result.successful:
+                op.rpm = NEW_RPM
+                op.say("Set parameter successful")
+            else:
+                op.say(f"Setting parameter failed: {result.reason if result else 'no answer'}")
+                ok = False
+        ok = ok and spin_until(lambda: op.live.get(NEW_RPM) is True and NEW_RPM in op.forecast)
+        ok = ok and spin_until(lambda: op.advice is not None)
+    except KeyboardInterrupt:
+        ok = False
+    finally:
+        bringup.send_signal(signal.SIGINT)
+        try:
+            bringup.wait(10)
+        except subprocess.TimeoutExpired:
+            bringup.kill()
+        executor.shutdown(timeout_sec=1.0)
+        node.destroy_node()
+        rclpy.try_shutdown()
+    status = summarize(op, ok, log_path)
+    report_recording(args.output)
+    return status
+
+
+def summarize(op: Operator, ok: bool, log_path: str) -> int:
+    expected = {"forecast at 45 rpm": (op.forecast.get(START_RPM), False),
+                "forecast at 55 rpm": (op.forecast.get(NEW_RPM), True),
+                "live flag at 45 rpm": (op.live.get(START_RPM), False),
+                "live flag at 55 rpm": (op.live.get(NEW_RPM), True)}
+    good = ok
+    for what, (got, want) in expected.items():
+        text = "no verdict" if got is None else ("chaotic" if got else "not chaotic")
+        mark = "ok" if got is want else "UNEXPECTED"
+        good = good and got is want
+        print(f"demo: {what:20s} {text:12s} [{mark}]")
+    advice_ok = op.advice is not None and advised_periodic(op.advice, START_RPM) is True \
+        and advised_periodic(op.advice, NEW_RPM) is False
+    good = good and advice_ok
+    print(f"demo: {'rpm advice':20s} {op.advice['safe_rpm_bands'] if op.advice else 'none':12s} "
+          f"[{'ok' if advice_ok else 'UNEXPECTED'}: {START_RPM:g} rpm inside a band, {NEW_RPM:g} outside]")
+    print("demo: done: not chaotic at 45 rpm, chaotic at 55 rpm (thesis Fig. 4.9)" if good
+          else f"demo: FAILED (see {log_path})", flush=True)
+    return 0 if good else 1
+
+
+def advised_periodic(advice: dict, rpm: float) -> bool | None:
+    """Whether ``rpm`` lies in one of the advice's periodic bands (None: outside its scan)."""
+    low, high = advice["scan_rpm"]
+    if not low <= rpm <= high:
+        return None
+    return any(b["low_rpm"] <= rpm <= b["high_rpm"] for b in advice["bands"])
+
+
+def report_recording(path: str) -> None:
+    """The recorded file's path and what a replay of it says (the flag transitions)."""
+    if not os.path.isfile(path):
+        print(f"demo: no recording at {path} (see the node log)", flush=True)
+        return
+    result = replay.replay(path, forecaster="none")
+    flags = ", ".join(f"{'CHAOTIC' if e.chaotic else 'not chaotic'} at t = {e.t:.1f} s "
+                      f"(lambda_max {e.max_lyapunov:+.3f} 1/s)" for e in result.transitions) or "no flag"
+    print(f"demo: recorded {sum(result.messages.values())} messages on {len(result.messages)} topics "
+          f"to {path}" + ("" if result.report.complete else " (file incomplete)"), flush=True)
+    print(f"demo: replay of the file (python -m drillstring_analysis.recording.replay {path}): {flags}; "
+          f"analysed in {result.wall_time_s:.1f} s", flush=True)
+
+
+def main(argv=None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--factor", type=float, default=8.0, help="real_time_factor of the simulation")
+    parser.add_argument("--rate", type=float, default=50.0, help="sample_rate_hz of the simulation")
+    parser.add_argument("--timeout", type=float, default=170.0, help="wall-clock limit [s]")
+    parser.add_argument("--output", default=str(default_output(time.time())),
+                        help="MCAP file the run is recorded to (default: runs/<start, UTC>.mcap)")
+    return run(parser.parse_args(argv))
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,437 @@
+"""The rpm advisor: where around the current rpm is the motion periodic?
+
+    advice = advise_rpm(cfg, 55.0)                   # rpm 40..70 at 0.5, independent starts
+    advice.text()                                   # "<= 49.5, 61.0-70.0"
+    advice.to_dict()                                # bands, lambda and regime per point, model hash, time
+
+A plain library function on the sweep engine (:mod:`drillstring_analysis.studies.engine`), for the
+analysis node to run in the background: pass the node's engine (``Engine(scheduler=...)`` for
+a cluster) and a ``threading.Event`` that a newer model change sets; the advice then stops at
+the next finished point, cancelling what is still queued (:class:`AdviceCancelled`).  Points
+go through the sweep cache when one is given, so asking twice for the same model is instant.
+
+:class:`AdviceWorker` runs advices in a background thread of this process;
+:class:`AdviceProcess` (what the analysis node uses) runs that worker, its dask client and the
+embedded cluster in a child process of their own session, so the node's process holds no dask
+threads; stopping it takes milliseconds (the child kills its workers and exits; a child that
+does not answer gets one SIGKILL to its process group).
+"""
+from __future__ import annotations
+
+import json
+import logging
+import multiprocessing
+import multiprocessing.util
+import os
+import queue
+import signal
+import threading
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Callable
+
+import numpy as np
+
+from drillstring_sim.model.config import ModelConfig
+
+from .engine import Engine, config_hash, default_workers
+from drillstring_analysis.live import die_with_parent, stop_process
+from drillstring_analysis.drillstring.operating_point import AnalysisSettings
+from .sweep import Grid, PointCache, run_grid
+
+#: Scan around the current rpm: +- this [rev/min], in steps of ADVICE_STEP_RPM.
+ADVICE_HALF_WIDTH_RPM = 15.0
+ADVICE_STEP_RPM = 0.5
+
+
+class AdviceCancelled(Exception):
+    """A newer request (e.g. a model change) cancelled the advice."""
+
+
+@dataclass
+class RpmAdvice:
+    """Periodic rpm bands [rev/min] and the points behind them."""
+
+    rpm: float                                  # the rpm the scan is centred on
+    bands: list[tuple[float, float]]            # (low, high), inclusive grid values
+    points: list[dict] = field(default_factory=list)   # rpm, max_lyapunov [1/s], regime
+    config_hash: str = ""
+    computed_at: float = 0.0                    # Unix time [s]
+    wall_time_s: float = 0.0
+
+    @property
+    def scan(self) -> tuple[float, float]:
+        return (self.points[0]["rpm"], self.points[-1]["rpm"]) if self.points else (self.rpm, self.rpm)
+
+    def text(self) -> str:
+        """Bands as an operator reads them: '<= 49.5, 61.0-70.0' ('<=' / '>=' where a band
+        reaches the end of the scan; 'none' when nothing is periodic)."""
+        lo_end, hi_end = self.scan
+        parts = []
+        for lo, hi in self.bands:
+            if lo == lo_end and hi == hi_end:
+                parts.append(f"{lo:.1f}-{hi:.1f} (whole scan)")
+            elif lo == lo_end:
+                parts.append(f"<= {hi:.1f}")
+            elif hi == hi_end:
+                parts.append(f">= {lo:.1f}")
+            else:
+                parts.append(f"{lo:.1f}-{hi:.1f}")
+        return ", ".join(parts) or "none"
+
+    def to_dict(self) -> dict:
+        return {"rpm": self.rpm, "scan_rpm": list(self.scan),
+                "bands": [{"low_rpm": lo, "high_rpm": hi} for lo, hi in self.bands],
+                "safe_rpm_bands": self.text(), "points": self.points, "config_hash": self.config_hash,
+                "computed_at": self.computed_at, "wall_time_s": self.wall_time_s}
+
+    def to_json(self) -> str:
+        """The /drillstring/rpm_advice payload (a non-finite lambda becomes null: strict JSON)."""
+        data = self.to_dict()
+        data["points"] = [dict(p, max_lyapunov=p["max_lyapunov"] if np.isfinite(p["max_lyapunov"]) else None)
+                          for p in self.points]
+        return json.dumps(data, allow_nan=False)
+
+
+def is_periodic(max_lyapunov: float, regime: str) -> bool:
+    """Safe to run at: lambda_max <= 0 and the Poincare section not chaotic."""
+    return bool(np.isfinite(max_lyapunov) and max_lyapunov <= 0.0 and regime != "chaotic")
+
+
+def periodic_bands(rpms, periodic) -> list[tuple[float, float]]:
+    """Maximal runs of consecutive periodic grid values -> [(low, high)]."""
+    bands, start = [], None
+    for i, (rpm, ok) in enumerate(zip(rpms, periodic)):
+        if ok and start is None:
+            start = rpm
+        if start is not None and (not ok or i == len(rpms) - 1):
+            bands.append((start, rpm if ok else rpms[i - 1]))
+            start = None
+    return bands
+
+
+def advice_rpms(rpm: float, half_width: float = ADVICE_HALF_WIDTH_RPM, step: float = ADVICE_STEP_RPM
+                ) -> tuple[float, ...]:
+    """The scan: rpm +- half_width at ``step`` (on the step's grid), positive values only."""
+    lo = max(step, np.ceil((rpm - half_width) / step - 1e-9) * step)
+    hi = np.floor((rpm + half_width) / step + 1e-9) * step
+    return tuple(round(float(v), 9) for v in np.arange(lo, hi + step / 2, step))
+
+
+def advise_rpm(cfg: ModelConfig, rpm: float, engine: Engine | None = None,
+               settings: AnalysisSettings = AnalysisSettings(), half_width: float = ADVICE_HALF_WIDTH_RPM,
+               step: float = ADVICE_STEP_RPM, cache: PointCache | None = None,
+               cancel: threading.Event | None = None) -> RpmAdvice:
+    """Scan rpm +- ``half_width`` (independent starts from rest, ``settings`` per point) and
+    return the periodic bands.  ``engine`` defaults to a LocalCluster for this call; ``cancel``
+    set -> :class:`AdviceCancelled` at the next finished point."""
+    wall0 = time.perf_counter()
+    grid = Grid(cfg, advice_rpms(rpm, half_width, step), (), settings)
+
+    def check_cancel(result, pid, point):
+        if cancel is not None and cancel.is_set():
+            raise AdviceCancelled(f"advice around {rpm:g} rpm cancelled")
+
+    if cancel is not None and cancel.is_set():
+        raise AdviceCancelled(f"advice around {rpm:g} rpm cancelled")
+    own = engine is None
+    engine = Engine() if own else engine
+    try:
+        result = run_grid(grid, engine, cache, on_point=check_cancel)
+    finally:
+        if own:
+            engine.close()
+    if result.interrupted:
+        raise KeyboardInterrupt
+    if not result.complete:
+        raise RuntimeError(f"rpm advice: {len(result.errors)} point(s) failed: {result.errors}")
+    points = [result.results[(0, i)] for i in range(len(grid.rpms))]
+    return RpmAdvice(
+        rpm=float(rpm), bands=periodic_bands(grid.rpms, [is_periodic(p.max_lyapunov, p.regime) for p in points]),
+        points=[{"rpm": r, "max_lyapunov": p.max_lyapunov, "regime": p.regime} for r, p in zip(grid.rpms, points)],
+        config_hash=config_hash(cfg), computed_at=time.time(), wall_time_s=time.perf_counter() - wall0)
+
+
+#: OS niceness of the embedded advice workers: the live nodes (niceness 0) always come first.
+ADVICE_NICENESS = 19
+
+
+def advice_engine(scheduler: str = "", workers: int = 0) -> Engine:
+    """The advice's engine: ``tcp://...`` = that cluster; empty = an embedded LocalCluster of
+    ``workers`` processes (0: all cores) at niceness :data:`ADVICE_NICENESS`, so the advice
+    only uses the CPU time the live flag and the forecast leave idle."""
+    if scheduler:
+        return Engine(scheduler=scheduler)
+    return Engine(workers=workers or default_workers(), niceness=ADVICE_NICENESS)
+
+
+class _AdviceRequests:
+    """When to ask for advice and what diagnostics say, for both advisors: ``update(cfg, rpm)``
+    (cheap, for a timer) asks when the model changed or the rpm left the last scan; subclasses
+    implement ``submit`` (ask unconditionally) and keep ``latest``, ``error`` and ``busy``."""
+
+    half_width: float
+    step: float
+    latest: RpmAdvice | None
+    error: str | None
+    _asked: tuple[ModelConfig, tuple[float, float]] | None
+
+    def update(self, cfg: ModelConfig | None, rpm: float | None) -> bool:
+        """Submit when the model is new or ``rpm`` [rev/min] left the last scan."""
+        if cfg is None or rpm is None:
+            return False
+        if self._asked is not None and self._asked[0] == cfg and self._asked[1][0] <= rpm <= self._asked[1][1]:
+            return False
+        self.submit(cfg, rpm)
+        return True
+
+    def _note_asked(self, cfg: ModelConfig, rpm: float) -> None:
+        rpms = advice_rpms(rpm, self.half_width, self.step)
+        self._asked = (cfg, (rpms[0], rpms[-1]))
+
+    def text(self) -> str:
+        """The ``safe_rpm_bands`` diagnostics value."""
+        if self.latest is not None:
+            return self.latest.text()
+        return f"failed: {self.error}" if self.error else ("computing" if self.busy else "waiting for the model")
+
+
+class AdviceWorker(_AdviceRequests):
+    """Runs :func:`advise_rpm` in a background thread; the newest request wins.
+
+    ``update(cfg, rpm)`` (cheap, for a timer) asks for advice when the model changed or the rpm
+    left the last scan; ``submit(cfg, rpm)`` asks unconditionally (on request).  A request for
+    another model cancels the running advice; requests while one runs are queued, only the newest
+    kept.  ``poll()`` returns an advice finished since the last poll, never one a newer model
+    superseded.  The engine comes from ``engine_factory`` in the worker thread, on first use.
+    """
+
+    def __init__(self, engine_factory: Callable[[], Engine], settings: AnalysisSettings = AnalysisSettings(),
+                 half_width: float = ADVICE_HALF_WIDTH_RPM, step: float = ADVICE_STEP_RPM,
+                 cache: PointCache | None = None):
+        self.settings, self.half_width, self.step, self.cache = settings, half_width, step, cache
+        self._factory, self._engine = engine_factory, None
+        self._cond = threading.Condition()
+        self._pending: tuple[ModelConfig, float] | None = None
+        self._running: ModelConfig | None = None
+        self._cancel = threading.Event()
+        self._asked: tuple[ModelConfig, tuple[float, float]] | None = None   # model, scan
+        self._done: RpmAdvice | None = None
+        self._closed = False
+        self.latest: RpmAdvice | None = None
+        self.cancelled = 0                        # advices a newer model stopped
+        self.error: str | None = None             # why the last advice failed
+        self._thread = threading.Thread(target=self._serve, name="rpm-advice", daemon=True)
+        self._thread.start()
+
+    @property
+    def running(self) -> ModelConfig | None:
+        """The model an advice is being computed for."""
+        with self._cond:
+            return self._running
+
+    @property
+    def busy(self) -> bool:
+        with self._cond:
+            return self._running is not None or self._pending is not None
+
+    def submit(self, cfg: ModelConfig, rpm: float) -> None:
+        with self._cond:
+            if self._running is not None and self._running != cfg:
+                self._cancel.set()
+            self._pending = (cfg, float(rpm))
+            self._note_asked(cfg, rpm)
+            self._cond.notify()
+
+    def poll(self) -> RpmAdvice | None:
+        with self._cond:
+            done, self._done = self._done, None
+            return done
+
+    def close(self, timeout_s: float = 0.5) -> None:
+        """Stop now: cancel, kill the embedded cluster's workers (a remote cluster: close the
+        client), wait up to ``timeout_s`` [s] for the thread (a daemon)."""
+        with self._cond:
+            self._closed = True
+            self._cancel.set()
+            self._cond.notify()
+        with self._cond:
+            engine = self._engine
+        if engine is not None:
+            for name in ("distributed", "tornado.application"):   # closed connections are expected now
+                logging.getLogger(name).setLevel(logging.CRITICAL)
+            engine.abandon()            # kills busy workers, also a cluster still starting
+        self._thread.join(timeout_s)
+
+    def _engine_now(self) -> Engine:
+        """The engine, made on first use; under the lock, so close() sees it as soon as it exists."""
+        with self._cond:
+            if self._engine is None:
+                self._engine = self._factory()
+            return self._engine
+
+    def _next(self):
+        with self._cond:
+            while self._pending is None and not self._closed:
+                self._cond.wait()
+            if self._closed:
+                return None
+            (cfg, rpm), self._pending = self._pending, None
+            self._running, self._cancel = cfg, threading.Event()
+            return cfg, rpm, self._cancel
+
+    def _serve(self) -> None:
+        while (job := self._next()) is not None:
+            cfg, rpm, cancel = job
+            advice = None
+            try:
+                advice = advise_rpm(cfg, rpm, self._engine_now(), self.settings, self.half_width, self.step,
+                                    self.cache, cancel)
+                self.error = None
+            except AdviceCancelled:
+                self.cancelled += 1
+            except BaseException as err:   # noqa: BLE001 - reported in diagnostics, the node keeps running
+                if self._closed:            # the engine was abandoned under it (any error then)
+                    return
+                self.error = f"{type(err).__name__}: {err}"
+            with self._cond:
+                self._running = None
+                if advice is not None and not cancel.is_set():
+                    self._done = self.latest = advice
+
+
+# --- the advisor in a process of its own -----------------------------------------------------------
+#: How often the advice process reports a finished advice or a changed state [s].
+ADVICE_REPORT_PERIOD_S = 0.1
+
+
+@dataclass(frozen=True)
+class AdviceProcessSettings:
+    """What the advice process is started with (it cannot change afterwards)."""
+
+    scheduler: str = ""                         # tcp://HOST:8786, or "" for the embedded cluster
+    workers: int = 0                            # embedded cluster's processes (0: one per core)
+    settings: AnalysisSettings = AnalysisSettings()
+    half_width: float = ADVICE_HALF_WIDTH_RPM   # rev/min
+    step: float = ADVICE_STEP_RPM               # rev/min
+
+
+def _serve_advice(requests, reports, parent_pid: int, start: AdviceProcessSettings) -> None:
+    """Advice process body: an :class:`AdviceWorker` fed from ``requests`` ((seq, cfg, rpm);
+    None ends it), reporting ("advice", RpmAdvice) and ("state", seq, busy, error, cancelled)."""
+    os.setsid()                     # its own process group: one killpg stops it and its cluster
+    die_with_parent(parent_pid)
+    os.nice(ADVICE_NICENESS)        # the scheduler and client are background work too
+    worker = AdviceWorker(lambda: advice_engine(start.scheduler, start.workers), start.settings,
+                          start.half_width, start.step)
+    seq, state = 0, None
+    try:
+        while True:
+            try:
+                request = requests.get(timeout=ADVICE_REPORT_PERIOD_S)
+            except queue.Empty:
+                request = ()
+            if request is None:
+                _exit_now()
+            if request:
+                seq, cfg, rpm = request
+                worker.submit(cfg, rpm)
+            done = worker.poll()
+            if done is not None:
+                reports.put(("advice", done))
+            now = ("state", seq, worker.busy, worker.error, worker.cancelled)
+            if now != state:
+                reports.put(now)
+                state = now
+    except (EOFError, OSError, BrokenPipeError):
+        _exit_now()                 # the node is gone
+
+
+def _exit_now() -> None:
+    """End the advice process within milliseconds: SIGKILL its children (the embedded
+    cluster's workers, busy in a kernel), release its semaphores (multiprocessing's
+    finalizers: the nannies' queues and events, which the resource tracker would otherwise
+    report as leaked when the node exits), exit without waiting for dask's threads."""
+    for task in Path("/proc/self/task").glob("*"):
+        try:
+            children = (task / "children").read_text().split()
+        except OSError:
+            continue
+        for pid in children:
+            try:
+                os.kill(int(pid), signal.SIGKILL)
+            except OSError:
+                pass
+    multiprocessing.util._run_finalizers(0)
+    os._exit(0)
+
+
+def _kill_group(process) -> None:
+    """SIGKILL the advice process's group (once the child made it), else the child itself."""
+    for kill in (os.killpg, os.kill):
+        try:
+            kill(process.pid, signal.SIGKILL)
+        except OSError:
+            pass
+
+
+class AdviceProcess(_AdviceRequests):
+    """:class:`AdviceWorker` in a child process (spawned: never fork a process with DDS threads)
+    with its own session, polled by the node; same interface.  ``close()`` ends the advice's
+    client, scheduler and embedded workers at once, without running any dask shutdown code in
+    the node's process."""
+
+    def __init__(self, start: AdviceProcessSettings = AdviceProcessSettings()):
+        self.half_width, self.step = start.half_width, start.step
+        self.latest: RpmAdvice | None = None
+        self.error: str | None = None
+        self.cancelled = 0
+        self._asked = None
+        self._model_hash: str | None = None         # of the newest request: older advice is stale
+        self._sent = self._reported = 0             # request numbers sent / known to the child
+        self._child_busy = False
+        self._done: RpmAdvice | None = None
+        ctx = multiprocessing.get_context("spawn")
+        self._requests, self._reports = ctx.Queue(), ctx.Queue()
+        self._process = ctx.Process(target=_serve_advice, args=(self._requests, self._reports, os.getpid(), start),
+                                    name="drillstring-advice", daemon=False)   # (daemons cannot have children)
+        self._process.start()
+
+    @property
+    def pid(self) -> int | None:
+        return self._process.pid if self._process is not None else None
+
+    @property
+    def busy(self) -> bool:
+        return self._sent > self._reported or self._child_busy
+
+    def submit(self, cfg: ModelConfig, rpm: float) -> None:
+        self._sent += 1
+        self._model_hash = config_hash(cfg)
+        self._note_asked(cfg, rpm)
+        self._requests.put((self._sent, cfg, float(rpm)))
+
+    def poll(self) -> RpmAdvice | None:
+        """An advice finished since the last poll (of the newest model), or None."""
+        while True:
+            try:
+                report = self._reports.get_nowait()
+            except (queue.Empty, OSError, ValueError):
+                break
+            if report[0] == "advice":
+                if report[1].config_hash == self._model_hash:
+                    self._done = self.latest = report[1]
+            else:
+                _, self._reported, self._child_busy, self.error, self.cancelled = report
+        if self._process is not None and not self._process.is_alive() and self.error is None:
+            self.error = f"the advice process exited (code {self._process.exitcode})"
+        done, self._done = self._done, None
+        return done
+
+    def close(self, timeout_s: float = 0.3) -> None:
+        """Ask the advice process to end (it kills its workers and exits); after ``timeout_s``
+        [s] SIGKILL its process group (a child still starting, or stuck)."""
+        process, self._process = self._process, None
+        if process is not None:
+            stop_process(process, self._requests, self._reports, timeout_s, timeout_s, _kill_group)

@@ -1,0 +1,204 @@
+"""``sim_node``: the modal model in real-time steps on ROS 2 (node ``drillstring_sim``).
+
+A thin adapter around :class:`drillstring_sim.realtime.SimulationCore`: a wall-clock timer
+(``tick_rate_hz``) ticks the core and publishes every sample that fell due, stamped with
+simulated time:
+
+* ``/clock`` (rosgraph_msgs/Clock), each tick;
+* ``/drillstring/lateral_state`` (sensor_msgs/JointState): midspan and stabilizer x/y position
+  [m], velocity [m/s], effort = wellbore contact force [N] (0 at midspan);
+* ``/drillstring/modal_state`` (sensor_msgs/JointState): ``mode_1..mode_N`` (coordinate
+  [sqrt(kg) m], rate), ``spindle`` (angle [rad], speed [rad/s]), ``contact_top`` and
+  ``contact_bottom`` (position 0/1): the flow state the tangent-space estimator needs;
+* ``/drillstring/model`` (std_msgs/String, ModelConfig JSON, transient-local, reliable),
+  republished on every model change;
+* ``/diagnostics``: ``drillstring_sim: simulation``, OK / WARN (falling behind, with the
+  achieved factor) / ERROR (non-finite state held).
+
+Parameters: see :mod:`drillstring_sim.ros.sim_parameters` (``ros2 param describe`` shows unit,
+range and read-only flag). Run: ``ros2 run drillstring_vibration sim_node --ros-args -p rpm:=50.0``
+or ``python -m drillstring_sim.ros.sim_node``.
+"""
+from __future__ import annotations
+
+import math
+import sys
+import time
+
+import numpy as np
+from builtin_interfaces.msg import Time
+from rcl_interfaces.msg import SetParametersResult
+from rclpy.node import Node
+from rosgraph_msgs.msg import Clock
+from sensor_msgs.msg import JointState
+from std_msgs.msg import String
+from diagnostic_msgs.msg import DiagnosticArray
+
+from . import support
+from drillstring_sim.model.config import ModelConfig, field_names
+from drillstring_sim.integration.stepper import check_rpm
+from .joint_state_cdr import JointStateEncoder
+from drillstring_sim.realtime import Samples, SimulationCore
+from .sim_parameters import sim_specs
+
+NODE_NAME = "drillstring_sim"
+LATERAL_NAMES = ["midspan_x", "midspan_y", "stabilizer_top_x", "stabilizer_top_y",
+                 "stabilizer_bottom_x", "stabilizer_bottom_y"]
+#: Fraction of a tick period the core may compute for: the rest is left to publishing and
+#: the other callbacks of the executor.
+TICK_BUDGET_FRACTION = 0.7
+
+
+def split_stamp(t: float) -> tuple[int, int]:
+    """Simulated time [s] as (sec, nanosec)."""
+    sec = math.floor(t)
+    return int(sec), min(999_999_999, int(round((t - sec) * 1e9)))
+
+
+def split_stamps(t: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """:func:`split_stamp` of an array of times [s]."""
+    sec = np.floor(t)
+    return sec.astype(np.int64), np.minimum(999_999_999, np.rint((t - sec) * 1e9)).astype(np.int64)
+
+
+def stamp(t: float) -> Time:
+    """Simulated time [s] as a builtin_interfaces/Time."""
+    sec, nanosec = split_stamp(t)
+    return Time(sec=sec, nanosec=nanosec)
+
+
+class SimNode(Node):
+    def __init__(self, **kwargs):
+        super().__init__(NODE_NAME, **kwargs)
+        self.specs = sim_specs()
+        p = support.declare_parameters(self, self.specs.values())
+        cfg = ModelConfig.from_dict({name: p[name] for name in field_names()})
+        self.core = SimulationCore(cfg, p["rpm"], p["sample_rate_hz"], p["rpm_ramp_rate"],
+                                   p["real_time_factor"])
+        n = self.core.system.n_modes
+        self.modal_names = [f"mode_{i + 1}" for i in range(n)] + ["spindle", "contact_top", "contact_bottom"]
+        self._modal_cdr = JointStateEncoder(self.modal_names, n + 3, n + 3, 0)
+        self._lateral_cdr = JointStateEncoder(LATERAL_NAMES, 6, 6, 6)
+        self.clock_pub = self.create_publisher(Clock, "/clock", 10)
+        self.lateral_pub = self.create_publisher(JointState, "/drillstring/lateral_state",
+                                                 support.RELIABLE_STREAM_QOS)
+        self.modal_pub = self.create_publisher(JointState, "/drillstring/modal_state",
+                                               support.RELIABLE_STREAM_QOS)
+        self.model_pub = self.create_publisher(String, "/drillstring/model", support.LATCHED_QOS)
+        self.diag_pub = self.create_publisher(DiagnosticArray, "/diagnostics", 10)
+        self.add_on_set_parameters_callback(self._validate)
+        self.add_post_set_parameters_callback(self._apply)
+        self._reported_fault = None
+        self._publish_model()
+        self._tick_guarded = support.unless_shutting_down(self, self._tick)
+        self._timer = self.create_timer(1.0 / p["tick_rate_hz"], self._tick_guarded)
+        self.create_timer(1.0, support.unless_shutting_down(self, self._publish_diagnostics))
+        self.get_logger().info(f"simulating at {self.core.rpm:g} rpm, {self.core.real_time_factor:g}x "
+                               f"real time, {self.core.sample_rate_hz:g} samples/s")
+
+    # ------------------------------------------------------------------ parameters
+    def _model_changes(self, params) -> dict:
+        names = set(field_names())
+        return {q.name: q.value for q in params if q.name in names}
+
+    def _validate(self, params) -> SetParametersResult:
+        """Refuse the whole set (nothing is applied) when any owned value is refused."""
+        reason = support.check_values(self.specs, params)
+        if reason is None:
+            try:
+                for q in params:
+                    if q.name == "rpm":
+                        check_rpm(q.value)
+                changes = self._model_changes(params)
+                if changes:
+                    self.core.check_model(self.core.cfg.replace(**changes))
+            except ValueError as err:
+                reason = str(err)
+        return SetParametersResult(successful=reason is None, reason=reason or "")
+
+    def _apply(self, params) -> None:
+        """Called after a set succeeded: hand the new values to the core."""
+        values = {q.name: q.value for q in params}
+        changes = self._model_changes(params)
+        if changes:
+            self.core.set_model(self.core.cfg.replace(**changes))
+            self._publish_model()
+            self.get_logger().info(f"model changed: {changes}")
+        if "rpm_ramp_rate" in values:
+            self.core.set_rpm_ramp_rate(values["rpm_ramp_rate"])
+        if "rpm" in values:
+            self.core.set_rpm(values["rpm"])
+            self.get_logger().info(f"rpm -> {values['rpm']:g} at t = {self.core.t:.3f} s")
+        if "real_time_factor" in values:
+            self.core.set_real_time_factor(values["real_time_factor"])
+        if "sample_rate_hz" in values:
+            self.core.set_sample_rate(values["sample_rate_hz"])
+        if "tick_rate_hz" in values:
+            self._timer.cancel()
+            self.destroy_timer(self._timer)
+            self._timer = self.create_timer(1.0 / values["tick_rate_hz"], self._tick_guarded)
+
+    # ------------------------------------------------------------------ publishing
+    def _tick(self) -> None:
+        budget = TICK_BUDGET_FRACTION * self._timer.timer_period_ns * 1e-9
+        samples = self.core.tick(time.monotonic(), budget)
+        self._publish_samples(samples)
+        self.clock_pub.publish(Clock(clock=stamp(self.core.t)))
+        if self.core.fault and self.core.fault != self._reported_fault:
+            self.get_logger().error(f"holding the last good state: {self.core.fault}")
+            self._publish_diagnostics()
+        self._reported_fault = self.core.fault
+
+    def _publish_samples(self, samples: Samples) -> None:
+        for modal, lateral in zip(*self.messages(samples)):
+            self.modal_pub.publish(modal)
+            self.lateral_pub.publish(lateral)
+
+    def messages(self, samples: Samples) -> tuple[list[bytes], list[bytes]]:
+        """The modal_state and lateral_state messages of ``samples``, serialised (CDR bytes,
+        built for the whole tick at once: :mod:`drillstring_sim.ros.joint_state_cdr`)."""
+        k, n = len(samples), self.core.system.n_modes
+        if not k:
+            return [], []
+        z, pts, contact = samples.z, self.core.point_states(samples), self.core.contact_forces(samples)
+        zeros = np.zeros((k, 2))
+        sec, nanosec = split_stamps(samples.t)
+        modal = self._modal_cdr.encode(sec, nanosec, np.hstack([z[:, :n], z[:, 2 * n:], samples.flags]),
+                                       np.hstack([z[:, n:2 * n], samples.omega[:, None], zeros]), zeros[:, :0])
+        places = ("midspan", "upper_stabilizer", "lower_stabilizer")
+        lateral = self._lateral_cdr.encode(sec, nanosec, np.hstack([pts[f"{p}_displacement"] for p in places]),
+                                           np.hstack([pts[f"{p}_velocity"] for p in places]),
+                                           np.hstack([zeros, contact.reshape(k, 4)]))
+        return modal, lateral
+
+    def _publish_model(self) -> None:
+        self.model_pub.publish(String(data=self.core.cfg.to_json()))
+
+    def _publish_diagnostics(self) -> None:
+        s = self.core.status()
+        if s.fault:
+            level, message = support.ERROR, f"non-finite state, holding t = {s.t:.3f} s: {s.fault}"
+        elif s.behind:
+            level, message = support.WARN, (f"falling behind: {_factor_text(s.achieved_factor)} of "
+                                                f"{s.requested_factor:g}x real time")
+        else:
+            level, message = support.OK, f"running at {_factor_text(s.achieved_factor)} real time"
+        values = {"sim_time": s.t, "rpm": s.rpm, "target_rpm": s.target_rpm,
+                  "requested_factor": s.requested_factor, "achieved_factor": s.achieved_factor,
+                  "lag_s": s.lag_s, "samples_published": s.samples, "model_version": s.model_version,
+                  "sample_rate_hz": self.core.sample_rate_hz}
+        status = support.diagnostic_status(NODE_NAME, "simulation", level, message, values)
+        self.diag_pub.publish(support.diagnostic_array(self.get_clock().now().to_msg(), status))
+
+
+def _factor_text(factor: float) -> str:
+    """The achieved real-time factor, or "n/a" before a second of history."""
+    return f"{factor:.3g}x" if math.isfinite(factor) else support.NOT_AVAILABLE
+
+
+def main(args=None) -> int:
+    return support.spin_nodes(lambda: [SimNode()], args)
+
+
+if __name__ == "__main__":
+    sys.exit(main())
