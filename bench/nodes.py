@@ -53,6 +53,7 @@ from rclpy.parameter import Parameter  # noqa: E402
 from rclpy.serialization import deserialize_message  # noqa: E402
 from sensor_msgs.msg import JointState  # noqa: E402
 
+from drillstring_sim import interface
 from drillstring_sim.ros.support import RELIABLE_STREAM_QOS  # noqa: E402
 from live_monitor import interrupt, number, status_values  # noqa: E402
 
@@ -100,12 +101,12 @@ class Probe:
             # the slowest reader), with each sample's DDS source timestamp (its publication)
             self._capture = rclpy.create_node("bench_probe_capture", context=self.context,
                                               start_parameter_services=False, enable_rosout=False)
-            self._modal_sub = self._capture.create_subscription(JointState, "/drillstring/modal_state",
+            self._modal_sub = self._capture.create_subscription(JointState, interface.MODAL_STATE,
                                                                 lambda m: None, RELIABLE_STREAM_QOS, raw=True)
             self.node.create_timer(0.002, self._drain_modal)
         if lyapunov:
             self.node.create_subscription(PointStamped, BENCH_LAMBDA_TOPIC, self._on_lambda, 1000)
-        self.node.create_subscription(DiagnosticArray, "/diagnostics", self._on_diagnostics, 50)
+        self.node.create_subscription(DiagnosticArray, interface.DIAGNOSTICS, self._on_diagnostics, 50)
         self.executor = SingleThreadedExecutor(context=self.context)
         self.executor.add_node(self.node)
         gc.freeze()         # as the nodes do: the probe's own full collections are not the nodes' latency
@@ -186,7 +187,7 @@ def breakdown(rate_hz: float = 1000.0, seconds: float = 4.0) -> None:
 
 def analysis_breakdown(model_json: str, blobs: list[bytes]) -> list[tuple[str, float]]:
     try:
-        from drillstring_analysis.live import AnalysisCore, LiveSettings, stamp_seconds
+        from drillstring_analysis.live import AnalysisCore, LiveSettings
     except ImportError as err:
         print(f"  (analysis stages skipped: {err})")
         return []
@@ -199,7 +200,7 @@ def analysis_breakdown(model_json: str, blobs: list[bytes]) -> list[tuple[str, f
     t_decode = time.perf_counter() - t0
     t0 = time.perf_counter()
     for m in decoded:
-        core.feed_modal_state(stamp_seconds(m.sec, m.nanosec), m.name, m.position, m.velocity)
+        core.feed_modal_state(interface.stamp_seconds(m.sec, m.nanosec), m.name, m.position, m.velocity)
     t_feed = time.perf_counter() - t0
     core.close()
     return [("analysis: decode modal_state (numpy CDR)", t_decode),
@@ -248,7 +249,7 @@ from geometry_msgs.msg import PointStamped
 from drillstring_analysis import live
 from drillstring_analysis.ros.analysis_node import AnalysisNode
 from drillstring_sim import ros_support
-from drillstring_sim.ros.sim_node import stamp
+from drillstring_sim.ros.support import stamp
 
 class Instrumented(AnalysisNode):
     '''Publishes every lambda interval also stamped with its simulated time (bench only).'''

@@ -25,6 +25,7 @@ from diagnostic_msgs.msg import DiagnosticArray
 from rclpy.parameter import Parameter
 from std_msgs.msg import Float64
 
+from drillstring_sim import interface
 from drillstring_sim.ros.support import LATCHED_QOS
 from ros_helpers import Probe
 
@@ -106,9 +107,9 @@ class LiveMonitor(Probe):
         self.analysis: list[tuple[float, dict]] = []
         self.sim: list[tuple[float, dict]] = []
         self.recorder: list[tuple[float, dict]] = []
-        self.lyapunov = self.collect("/drillstring/max_lyapunov", Float64, 100, stamped=True)
-        self.forecasts = self.collect("/drillstring/forecast_lyapunov", Float64, LATCHED_QOS, stamped=True)
-        self.node.create_subscription(DiagnosticArray, "/diagnostics", self._on_diagnostics, 50)
+        self.lyapunov = self.collect(interface.MAX_LYAPUNOV, Float64, 100, stamped=True)
+        self.forecasts = self.collect(interface.FORECAST_LYAPUNOV, Float64, LATCHED_QOS, stamped=True)
+        self.node.create_subscription(DiagnosticArray, interface.DIAGNOSTICS, self._on_diagnostics, 50)
 
     def _on_diagnostics(self, msg: DiagnosticArray) -> None:
         now = time.monotonic()

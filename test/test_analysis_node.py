@@ -18,13 +18,14 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import Bool, Float64, String
 from std_srvs.srv import Trigger
 
+from drillstring_sim import interface
 from drillstring_analysis import live
 from drillstring_analysis.studies.engine import config_hash
 from drillstring_sim.integration import stepper
 from drillstring_sim.model.config import ModelConfig
 from drillstring_sim.dynamics.modal_system import ModalSystem
 from drillstring_sim.ros.support import LATCHED_QOS, RELIABLE_STREAM_QOS
-from drillstring_sim.ros.sim_node import stamp
+from drillstring_sim.ros.support import stamp
 from ros_helpers import Probe, start, stop
 
 #: Every test here starts node processes over DDS (seconds each): the full tier.
@@ -97,22 +98,22 @@ def latest_status(diagnostics):
 
 class Publishers:
     def __init__(self, probe: Probe):
-        self.model = probe.node.create_publisher(String, "/drillstring/model", LATCHED_QOS)
-        self.modal = probe.node.create_publisher(JointState, "/drillstring/modal_state", RELIABLE_STREAM_QOS)
-        self.lateral = probe.node.create_publisher(JointState, "/drillstring/lateral_state", RELIABLE_STREAM_QOS)
+        self.model = probe.node.create_publisher(String, interface.MODEL, LATCHED_QOS)
+        self.modal = probe.node.create_publisher(JointState, interface.MODAL_STATE, RELIABLE_STREAM_QOS)
+        self.lateral = probe.node.create_publisher(JointState, interface.LATERAL_STATE, RELIABLE_STREAM_QOS)
 
     def connected(self) -> bool:
         return all(p.get_subscription_count() > 0 for p in (self.model, self.modal, self.lateral))
 
 
 def test_malformed_and_out_of_order_messages_are_counted_and_skipped():
-    names = list(live.modal_names(ModelConfig().modes))
+    names = list(interface.modal_names(ModelConfig().modes))
     _, record = modal_record(45.0, 7.0)
     args = NODE_ARGS + ["-p", "advice:=false", "-p", "forecast_worker:=none", "-p", "settling_revolutions:=1.0",
                         "-p", "diagnostics_period_s:=0.2"]
     with start(args) as proc, Probe() as probe:
-        lyapunov = probe.collect("/drillstring/max_lyapunov", Float64, 1000)
-        diagnostics = probe.collect("/diagnostics", DiagnosticArray, 100)
+        lyapunov = probe.collect(interface.MAX_LYAPUNOV, Float64, 1000)
+        diagnostics = probe.collect(interface.DIAGNOSTICS, DiagnosticArray, 100)
         pubs = Publishers(probe)
         assert probe.wait_for(pubs.connected, 30, proc), proc.output()
         pubs.model.publish(String(data=ModelConfig().to_json()))
@@ -169,13 +170,13 @@ def test_malformed_and_out_of_order_messages_are_counted_and_skipped():
 
 
 def test_forecast_false_at_45_and_true_at_55_rpm_and_parameters():
-    names = list(live.modal_names(ModelConfig().modes))
+    names = list(interface.modal_names(ModelConfig().modes))
     run_45, record_45 = modal_record(45.0, 1.0)
     _, record_55 = modal_record(55.0, 1.0, state=run_45.final.copy())
     with start(NODE_ARGS + ["-p", "rpm_steady_s:=0.2", "-p", "advice:=false"]) as proc, Probe() as probe:
-        forecast = probe.collect("/drillstring/forecast_chaotic", Bool, LATCHED_QOS, stamped=True)
-        forecast_lambda = probe.collect("/drillstring/forecast_lyapunov", Float64, LATCHED_QOS)
-        diagnostics = probe.collect("/diagnostics", DiagnosticArray, 100)
+        forecast = probe.collect(interface.FORECAST_CHAOTIC, Bool, LATCHED_QOS, stamped=True)
+        forecast_lambda = probe.collect(interface.FORECAST_LYAPUNOV, Float64, LATCHED_QOS)
+        diagnostics = probe.collect(interface.DIAGNOSTICS, DiagnosticArray, 100)
         pubs = Publishers(probe)
         assert probe.wait_for(pubs.connected, 30, proc), proc.output()
         # Descriptors: units in the description, ranges, read-only flags.
@@ -224,8 +225,8 @@ def test_rpm_advice_topic_and_diagnostics_with_small_settings():
                         "-p", "advice_settle_revolutions:=100.0", "-p", "forecast_intervals:=40",
                         "-p", "diagnostics_period_s:=0.2"]
     with start(args) as proc, Probe() as probe:
-        advice = probe.collect("/drillstring/rpm_advice", String, LATCHED_QOS)
-        diagnostics = probe.collect("/diagnostics", DiagnosticArray, 100)
+        advice = probe.collect(interface.RPM_ADVICE, String, LATCHED_QOS)
+        diagnostics = probe.collect(interface.DIAGNOSTICS, DiagnosticArray, 100)
         feed_the_default_model(probe, proc, 45.0, 0.5)
         assert probe.wait_for(lambda: len(advice) >= 1, 120, proc), proc.output()
         data = json.loads(advice[0].data)
@@ -249,7 +250,7 @@ def test_rpm_advice_topic_and_diagnostics_with_small_settings():
 def feed_the_default_model(probe, proc, rpm: float = 55.0, duration_s: float = 0.2) -> None:
     """The model, then ``duration_s`` of its modal state at ``rpm`` (the node then forecasts
     and advises)."""
-    names = list(live.modal_names(ModelConfig().modes))
+    names = list(interface.modal_names(ModelConfig().modes))
     _, record = modal_record(rpm, duration_s)
     pubs = Publishers(probe)
     assert probe.wait_for(pubs.connected, 30, proc), proc.output()
@@ -280,7 +281,7 @@ def test_exits_within_2_s_with_status_0_during_an_advice(sig, phase):
     run at nice 19 and are killed)."""
     with start(NODE_ARGS + ["-p", "advice:=true", "-p", "forecast_worker:=none", "-p", "diagnostics_period_s:=0.05"]) as proc, \
             Probe() as probe:
-        diagnostics = probe.collect("/diagnostics", DiagnosticArray, 100)
+        diagnostics = probe.collect(interface.DIAGNOSTICS, DiagnosticArray, 100)
         feed_the_default_model(probe, proc)
         assert probe.wait_for(lambda: (latest_status(diagnostics)[0] or {}).get("safe_rpm_bands") == "computing",
                               20, proc), proc.output()
@@ -298,7 +299,7 @@ def test_exits_within_2_s_with_status_0_during_an_advice(sig, phase):
 @pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM], ids=["SIGINT", "SIGTERM"])
 def test_exits_within_2_s_with_status_0_while_a_forecast_runs(sig):
     with start(NODE_ARGS + ["-p", "rpm_steady_s:=0.0", "-p", "advice:=false"]) as proc, Probe() as probe:
-        diagnostics = probe.collect("/diagnostics", DiagnosticArray, 100)
+        diagnostics = probe.collect(interface.DIAGNOSTICS, DiagnosticArray, 100)
         feed_the_default_model(probe, proc)
         assert probe.wait_for(lambda: (latest_status(diagnostics)[0] or {}).get("forecast_regime") == "running",
                               20, proc), proc.output()
@@ -311,7 +312,7 @@ def test_forecast_worker_dies_with_a_node_killed_by_sigkill():
     """The worker process asks the kernel for SIGKILL at its parent's death (prctl), so a
     killed node leaves no forecast process behind."""
     with start(NODE_ARGS + ["-p", "rpm_steady_s:=0.0", "-p", "advice:=false"]) as proc, Probe() as probe:
-        diagnostics = probe.collect("/diagnostics", DiagnosticArray, 100)
+        diagnostics = probe.collect(interface.DIAGNOSTICS, DiagnosticArray, 100)
         feed_the_default_model(probe, proc)
         # A worker still importing when its parent dies exits only once its imports are done
         # (it then sees the new parent); the kernel's signal is for a worker that runs.

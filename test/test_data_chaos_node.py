@@ -13,6 +13,7 @@ from diagnostic_msgs.msg import DiagnosticArray
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Bool, Float64
 
+from drillstring_sim import interface
 from drillstring_sim.ros.support import LATCHED_QOS, RELIABLE_STREAM_QOS
 from ros_helpers import Probe, start, stop
 from test_data_chaos_cli import henon_x
@@ -45,9 +46,9 @@ def node_args(source, *extra):
 def test_measured_source_publishes_the_data_verdict():
     x = henon_x(800)
     with start(node_args("measured")) as proc, Probe() as probe:
-        chaotic = probe.collect("/drillstring/chaotic", Bool, LATCHED_QOS)
-        lyapunov = probe.collect("/drillstring/max_lyapunov", Float64, 100)
-        diagnostics = probe.collect("/diagnostics", DiagnosticArray, 100)
+        chaotic = probe.collect(interface.CHAOTIC, Bool, LATCHED_QOS)
+        lyapunov = probe.collect(interface.MAX_LYAPUNOV, Float64, 100)
+        diagnostics = probe.collect(interface.DIAGNOSTICS, DiagnosticArray, 100)
         pub = probe.node.create_publisher(JointState, "/rig/joints", RELIABLE_STREAM_QOS)
         assert probe.wait_for(lambda: pub.get_subscription_count() > 0, 30, proc), proc.output()
         assert probe.wait_for(lambda: (latest(diagnostics)[0] or {}).get("verdict") == "waiting", 10, proc)
@@ -80,7 +81,7 @@ def test_measured_source_publishes_the_data_verdict():
 
 def test_both_sources_report_agreement_in_diagnostics():
     with start(node_args("both")) as proc, Probe() as probe:
-        diagnostics = probe.collect("/diagnostics", DiagnosticArray, 100)
+        diagnostics = probe.collect(interface.DIAGNOSTICS, DiagnosticArray, 100)
         pub = probe.node.create_publisher(JointState, "/rig/joints", RELIABLE_STREAM_QOS)
         assert probe.wait_for(lambda: pub.get_subscription_count() > 0, 30, proc), proc.output()
         for i, v in enumerate(henon_x(800)):

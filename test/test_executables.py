@@ -13,6 +13,7 @@ import pytest
 import yaml
 from diagnostic_msgs.msg import DiagnosticArray
 
+from drillstring_sim import interface
 from drillstring_analysis.recording.mcap_io import ReadReport, read_messages
 from ros_helpers import REPO_ROOT, Probe, start, stop
 
@@ -69,7 +70,7 @@ def assert_complete_recording(path: Path, log: str = "") -> set:
 
 def wait_until_recorded(probe: Probe, proc, messages: int = 100, timeout: float = 60.0) -> None:
     """Until the recorder's /diagnostics report ``messages`` written."""
-    statuses = probe.collect("/diagnostics", DiagnosticArray, 100)
+    statuses = probe.collect(interface.DIAGNOSTICS, DiagnosticArray, 100)
 
     def written():
         return any(int({kv.key: kv.value for kv in s.values}.get("messages", 0)) >= messages
@@ -99,7 +100,7 @@ def test_bringup_records_by_default_and_not_with_record_false(tmp_path):
         if name == "default":
             assert [f.parent.name for f in files] == ["runs"], files
             topics = assert_complete_recording(files[0])
-            assert {"/drillstring/model", "/drillstring/modal_state", "/clock", "/diagnostics"} <= topics
+            assert {interface.MODEL, interface.MODAL_STATE, interface.CLOCK, interface.DIAGNOSTICS} <= topics
         else:
             assert files == [] and not (cwd / "runs").exists()
 

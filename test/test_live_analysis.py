@@ -13,6 +13,7 @@ from dataclasses import astuple, replace
 import numpy as np
 import pytest
 
+from drillstring_sim import interface
 from drillstring_analysis import live
 from drillstring_analysis.drillstring.tangent_flow import DrillstringTangentFlow
 from drillstring_analysis.chaos.lyapunov import lyapunov_spectrum
@@ -54,7 +55,7 @@ def feed_run(core: live.AnalysisCore, system: ModalSystem, run: stepper.Simulati
              lateral: bool = True, after: float = -math.inf) -> list:
     """Feed a simulate() record (states + contact flags) as modal (and lateral) messages,
     those after time ``after`` [s] (a continued run may repeat the previous run's last sample)."""
-    names = live.modal_names(system.n_modes)
+    names = interface.modal_names(system.n_modes)
     omega = stepper.rpm_to_rad_s(run.rpm)
     events = []
     keep = run.t > after
@@ -62,7 +63,7 @@ def feed_run(core: live.AnalysisCore, system: ModalSystem, run: stepper.Simulati
         position, velocity = joint_state(system, np.concatenate([z, f]), omega)
         events += core.feed_modal_state(t, names, position, velocity)
         if lateral:
-            events += core.feed_lateral_state(t, live.LATERAL_NAMES, *lateral_state(system, z))
+            events += core.feed_lateral_state(t, interface.LATERAL_NAMES, *lateral_state(system, z))
     return events
 
 
@@ -95,7 +96,7 @@ def test_core_fed_every_step_reproduces_the_batch_lyapunov_exponent(cfg, system,
     rate_hz = 10.0 / np.min(np.diff(np.concatenate([[state.t], times])))
     core = live.AnalysisCore(live.LiveSettings(settling_revolutions=0.0, forecast=False, estimator_rate_hz=rate_hz))
     core.set_model(cfg.to_json())
-    names = live.modal_names(system.n_modes)
+    names = interface.modal_names(system.n_modes)
     omega = stepper.rpm_to_rad_s(RPM_CHAOTIC)
     events = []
     for t, x in zip(np.concatenate([[state.t], times]), np.vstack([x0, states])):
@@ -305,7 +306,7 @@ def test_bad_samples_are_counted_and_skipped_without_changing_the_estimate(cfg, 
     assert dirty.feed_modal_state(0.0, ["mode_1"], [0.0], [0.0])[0].reason == "no_model"
     for core in (clean, dirty):
         core.set_model(cfg.to_json())
-    names = live.modal_names(system.n_modes)
+    names = interface.modal_names(system.n_modes)
     omega = stepper.rpm_to_rad_s(RPM_CHAOTIC)
     clean_events, dirty_events = [], []
     expected = {}
@@ -337,8 +338,8 @@ def test_bad_samples_are_counted_and_skipped_without_changing_the_estimate(cfg, 
         for text in ("not json", "[1, 2]", '{"clearance": -1.0}', '{"no_such_field": 1}', ""):
             assert [e.reason for e in dirty.set_model(text)] == ["invalid_model"]
             expected["invalid_model"] = expected.get("invalid_model", 0) + 1
-        for lateral in [(t, live.LATERAL_NAMES[::-1][:5], np.zeros(5), np.zeros(5), []),
-                        (t, live.LATERAL_NAMES, [np.nan] * 6, np.zeros(6), [])]:
+        for lateral in [(t, interface.LATERAL_NAMES[::-1][:5], np.zeros(5), np.zeros(5), []),
+                        (t, interface.LATERAL_NAMES, [np.nan] * 6, np.zeros(6), [])]:
             assert len(dirty.feed_lateral_state(*lateral)) == 1
     assert {k.split(".")[1]: v for k, v in dirty.dropped.items() if k.startswith(("modal", "model"))} \
         == {**expected, "no_model": 1}
@@ -355,7 +356,7 @@ def test_bad_samples_are_counted_and_skipped_without_changing_the_estimate(cfg, 
 def test_names_in_another_order_are_mapped(cfg, system):
     core = live.AnalysisCore(live.LiveSettings(forecast=False))
     core.set_model(cfg.to_json())
-    names = np.array(live.modal_names(system.n_modes))
+    names = np.array(interface.modal_names(system.n_modes))
     pos = np.arange(len(names), dtype=float)
     pos[-2:] = [1.0, 0.0]
     vel = np.ones(len(names))
@@ -370,7 +371,7 @@ def test_time_jumps_restart_and_a_single_stale_sample_does_not(cfg, system):
                               sampling="rate", sample_rate_hz=100.0)
     core = live.AnalysisCore(live.LiveSettings(forecast=False, time_jump_s=1.0))
     core.set_model(cfg.to_json())
-    names = live.modal_names(system.n_modes)
+    names = interface.modal_names(system.n_modes)
     omega = stepper.rpm_to_rad_s(RPM_PERIODIC)
     msgs = [(t, *joint_state(system, np.concatenate([z, f]), omega))
             for t, z, f in zip(run.t, run.states, run.contact_flags)]
@@ -401,7 +402,7 @@ def test_time_jumps_restart_and_a_single_stale_sample_does_not(cfg, system):
 def test_sync_forecast_gives_the_thesis_regime(cfg, system, rpm, chaotic, start):
     core = live.AnalysisCore(live.LiveSettings(rpm_steady_s=0.0))
     core.set_model(cfg.to_json())
-    names = live.modal_names(system.n_modes)
+    names = interface.modal_names(system.n_modes)
     x = np.concatenate([orbits.rest_starts(system)[start], [0.0, 0.0]])
     events = core.feed_modal_state(0.0, names, *joint_state(system, x, stepper.rpm_to_rad_s(rpm)))
     requested = of_type(events, live.ForecastRequested)
@@ -431,7 +432,7 @@ def test_process_forecast_does_not_block_and_newest_request_wins(cfg, system):
     try:
         core = live.AnalysisCore(live.LiveSettings(rpm_steady_s=0.0), forecaster=forecaster)
         core.set_model(cfg.to_json())
-        names = live.modal_names(system.n_modes)
+        names = interface.modal_names(system.n_modes)
         x = np.concatenate([system.initial_state(), [0.0, 0.0]])
         slowest = 0.0
         requested = []
@@ -459,7 +460,7 @@ def test_a_ramp_restarts_at_every_speed_and_forecasts_once_it_is_steady(cfg, sys
     settings = live.LiveSettings(rpm_steady_s=0.5, forecast_settling_revolutions=1.0, forecast_intervals=2)
     core = live.AnalysisCore(settings)
     core.set_model(cfg.to_json())
-    names = live.modal_names(system.n_modes)
+    names = interface.modal_names(system.n_modes)
     x = np.concatenate([system.initial_state(), [0.0, 0.0]])
     events = []
     times = np.arange(0.0, 4.0, 0.01)
@@ -479,7 +480,7 @@ def test_a_ramp_restarts_at_every_speed_and_forecasts_once_it_is_steady(cfg, sys
 def test_settings_change_restarts_only_for_estimator_settings(cfg, system):
     core = live.AnalysisCore(live.LiveSettings(forecast=False))
     core.set_model(cfg.to_json())
-    names = live.modal_names(system.n_modes)
+    names = interface.modal_names(system.n_modes)
     x = np.concatenate([system.initial_state(), [0.0, 0.0]])
     omega = stepper.rpm_to_rad_s(RPM_PERIODIC)
 

@@ -6,6 +6,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from drillstring_sim import interface
 from drillstring_analysis import live
 from drillstring_sim.integration import stepper
 
@@ -28,7 +29,7 @@ def settings(**changes) -> live.LiveSettings:
 def messages(system, run, rpm=RPM):
     """(t, names, position, velocity) of every sample, as the sim node publishes them."""
     n, omega = system.n_modes, stepper.rpm_to_rad_s(rpm)
-    names = live.modal_names(n)
+    names = interface.modal_names(n)
     for t, z, f in zip(run.t, run.states, run.contact_flags):
         yield t, names, np.concatenate([z[:n], [z[2 * n]], f]), np.concatenate([z[n:2 * n], [omega], [0.0, 0.0]])
 

@@ -19,10 +19,11 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import String
 
 import live_monitor
+from drillstring_sim import interface
 from drillstring_analysis import live
 from drillstring_sim.model.config import ModelConfig
 from drillstring_sim.ros.support import LATCHED_QOS, RELIABLE_STREAM_QOS
-from drillstring_sim.ros.sim_node import stamp
+from drillstring_sim.ros.support import stamp
 from ros_helpers import Probe, start, stop
 
 NODE_ARGS = ["-m", "drillstring_analysis.ros.analysis_node", "--ros-args", "-p", "advice:=false",
@@ -62,10 +63,10 @@ def test_the_watchdog_reports_a_stall_and_the_node_recovers_when_the_stream_resu
     re-created; then the stream resumes and the analysis goes on (no longer stalled)."""
     stream = modal_stream(8.0)
     with start(NODE_ARGS) as proc, Probe() as probe:
-        diagnostics = probe.collect("/diagnostics", DiagnosticArray, 100)
-        model = probe.node.create_publisher(String, "/drillstring/model", LATCHED_QOS)
-        modal = probe.node.create_publisher(JointState, "/drillstring/modal_state", RELIABLE_STREAM_QOS)
-        clock = probe.node.create_publisher(Clock, "/clock", 10)
+        diagnostics = probe.collect(interface.DIAGNOSTICS, DiagnosticArray, 100)
+        model = probe.node.create_publisher(String, interface.MODEL, LATCHED_QOS)
+        modal = probe.node.create_publisher(JointState, interface.MODAL_STATE, RELIABLE_STREAM_QOS)
+        clock = probe.node.create_publisher(Clock, interface.CLOCK, 10)
         assert probe.wait_for(lambda: modal.get_subscription_count() > 0 and model.get_subscription_count() > 0,
                               30, proc), proc.output()
         model.publish(String(data=ModelConfig().to_json()))

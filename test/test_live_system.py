@@ -20,6 +20,7 @@ from rclpy.parameter import Parameter
 from rclpy.serialization import deserialize_message
 from std_msgs.msg import Bool, Float64
 
+from drillstring_sim import interface
 from drillstring_analysis.recording import replay
 from drillstring_analysis.recording.mcap_io import ReadReport, read_messages
 from drillstring_sim.ros.support import LATCHED_QOS
@@ -36,9 +37,9 @@ def test_45_then_55_rpm_forecast_live_flag_and_recording(tmp_path):
                 "-p", "sample_rate_hz:=50.0", "-p", "rpm:=45", "-p", "settling_revolutions:=150.0",
                 "-p", f"output:={output}"]) as proc, \
             Probe() as probe:
-        live = probe.collect("/drillstring/chaotic", Bool, LATCHED_QOS, stamped=True)
-        forecast = probe.collect("/drillstring/forecast_chaotic", Bool, LATCHED_QOS, stamped=True)
-        probe.collect("/drillstring/max_lyapunov", Float64, 100)
+        live = probe.collect(interface.CHAOTIC, Bool, LATCHED_QOS, stamped=True)
+        forecast = probe.collect(interface.FORECAST_CHAOTIC, Bool, LATCHED_QOS, stamped=True)
+        probe.collect(interface.MAX_LYAPUNOV, Float64, 100)
         probe.parameters("drillstring_sim", timeout=60)
 
         assert probe.wait_for(lambda: forecast, 60, proc), "no forecast for 45 rpm"
@@ -64,7 +65,7 @@ def test_45_then_55_rpm_forecast_live_flag_and_recording(tmp_path):
 
     report = ReadReport()
     recorded = [deserialize_message(m.data, Bool).data for m in read_messages(output, report)
-                if m.topic == "/drillstring/chaotic"]
+                if m.topic == interface.CHAOTIC]
     assert report.complete, report.problems
     assert recorded[0] is False and recorded[-1] is True, recorded
     replayed = replay.replay(output, replay.parse_settings(["settling_revolutions=150.0"]), forecaster="none")

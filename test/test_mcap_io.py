@@ -14,6 +14,7 @@ from mcap.records import Message
 from mcap.stream_reader import StreamReader
 from mcap_ros2.decoder import DecoderFactory
 
+from drillstring_sim import interface
 from drillstring_analysis.recording import mcap_io
 from drillstring_analysis.recording.mcap_io import BagWriter, ReadReport, RecordingError, qos_dict, read_messages
 
@@ -47,11 +48,11 @@ class FakeClock:
 
 def write_sample(path, n=50, **kw):
     with BagWriter(path, **kw) as w:
-        w.add_topic('/drillstring/modal_state', 'sensor_msgs/msg/JointState', [RELIABLE_LATCHED], 'RIHS01_ab')
-        w.add_topic('/drillstring/model', 'std_msgs/msg/String', [RELIABLE_LATCHED])
-        w.write('/drillstring/model', rclpy_serialization.serialize_message(String(data='{"modes": 2}')), T0)
+        w.add_topic(interface.MODAL_STATE, 'sensor_msgs/msg/JointState', [RELIABLE_LATCHED], 'RIHS01_ab')
+        w.add_topic(interface.MODEL, 'std_msgs/msg/String', [RELIABLE_LATCHED])
+        w.write(interface.MODEL, rclpy_serialization.serialize_message(String(data='{"modes": 2}')), T0)
         for i in range(n):
-            w.write('/drillstring/modal_state', joint_state(i), T0 + (i + 1) * 1_000_000)
+            w.write(interface.MODAL_STATE, joint_state(i), T0 + (i + 1) * 1_000_000)
     return w
 
 
@@ -69,8 +70,8 @@ def test_independent_reader_decodes_every_message(tmp_path, compression):
     counts = {}
     for schema, channel, message, ros_msg in decoded:
         counts[channel.topic] = counts.get(channel.topic, 0) + 1
-    assert counts == {'/drillstring/model': 1, '/drillstring/modal_state': 50}
-    last = [d for d in decoded if d[1].topic == '/drillstring/modal_state'][-1]
+    assert counts == {interface.MODEL: 1, interface.MODAL_STATE: 50}
+    last = [d for d in decoded if d[1].topic == interface.MODAL_STATE][-1]
     assert list(last[3].position) == pytest.approx([0.049, -0.098])
     assert last[3].name == ['mode_1', 'mode_2']
     # publish time = header stamp (10 s + 49 * 5 ms), log time = receive time
@@ -101,7 +102,7 @@ def test_channel_and_bag_metadata_are_rosbag2_yaml(tmp_path):
     with open(path, 'rb') as f:
         reader = make_reader(f)
         channel = next(c for c in reader.get_summary().channels.values()
-                       if c.topic == '/drillstring/modal_state')
+                       if c.topic == interface.MODAL_STATE)
         records = [m for m in reader.iter_metadata() if m.name == 'rosbag2']
     qos = yaml.safe_load(channel.metadata['offered_qos_profiles'])
     assert qos[0]['reliability'] == 'reliable' and qos[0]['durability'] == 'transient_local'
@@ -115,8 +116,8 @@ def test_channel_and_bag_metadata_are_rosbag2_yaml(tmp_path):
     assert closed['starting_time'] == {'nanoseconds_since_epoch': T0}
     assert closed['duration'] == {'nanoseconds': 50 * 1_000_000}
     topics = {t['topic_metadata']['name']: t for t in closed['topics_with_message_count']}
-    assert topics['/drillstring/modal_state']['message_count'] == 50
-    meta = topics['/drillstring/modal_state']['topic_metadata']
+    assert topics[interface.MODAL_STATE]['message_count'] == 50
+    meta = topics[interface.MODAL_STATE]['topic_metadata']
     assert meta['type'] == 'sensor_msgs/msg/JointState' and meta['serialization_format'] == 'cdr'
     assert meta['offered_qos_profiles'][0]['durability'] == 'transient_local'
     assert meta['type_description_hash'] == 'RIHS01_ab'
@@ -128,10 +129,10 @@ def test_killed_writer_leaves_everything_up_to_the_last_flush(tmp_path):
     clock = FakeClock()
     path = tmp_path / 'live.mcap'
     w = BagWriter(path, flush_period_s=1.0, monotonic=clock)
-    w.add_topic('/drillstring/modal_state', 'sensor_msgs/msg/JointState', [RELIABLE_LATCHED])
+    w.add_topic(interface.MODAL_STATE, 'sensor_msgs/msg/JointState', [RELIABLE_LATCHED])
     for i in range(250):           # 2.5 s at 100 messages/s
         clock.t = i * 0.01
-        w.write('/drillstring/modal_state', joint_state(i), T0 + i * 10_000_000)
+        w.write(interface.MODAL_STATE, joint_state(i), T0 + i * 10_000_000)
     killed = tmp_path / 'killed.mcap'
     shutil.copy(path, killed)
     w.close()
@@ -170,11 +171,11 @@ def test_corrupt_chunk_is_skipped_and_the_rest_read(tmp_path):
     clock = FakeClock()
     path = tmp_path / 'c.mcap'
     w = BagWriter(path, flush_period_s=1.0, monotonic=clock)
-    w.add_topic('/drillstring/modal_state', 'sensor_msgs/msg/JointState', [])
+    w.add_topic(interface.MODAL_STATE, 'sensor_msgs/msg/JointState', [])
     offsets = []
     for i in range(300):
         clock.t = i * 0.01
-        w.write('/drillstring/modal_state', joint_state(i), T0 + i)
+        w.write(interface.MODAL_STATE, joint_state(i), T0 + i)
         offsets.append(os.path.getsize(path))
     w.close()
     data = bytearray(path.read_bytes())
@@ -199,7 +200,7 @@ def test_reads_a_file_from_the_independent_mcap_ros2_writer(tmp_path):
         schema = writer.register_msgdef('rosgraph_msgs/msg/Clock', 'builtin_interfaces/Time clock\n'
                                         + '=' * 80 + '\nMSG: builtin_interfaces/Time\nint32 sec\nuint32 nanosec\n')
         for i in range(5):
-            writer.write_message('/clock', schema, {'clock': {'sec': i, 'nanosec': 7}}, log_time=T0 + i)
+            writer.write_message(interface.CLOCK, schema, {'clock': {'sec': i, 'nanosec': 7}}, log_time=T0 + i)
         writer.finish()
     report = ReadReport()
     messages = list(read_messages(path, report))
@@ -253,13 +254,13 @@ def test_disk_full_raises_and_leaves_what_was_written_readable(tmp_path):
     path = tmp_path / 'full.mcap'
     w = BagWriter(path, flush_period_s=0.1, compression='none', monotonic=clock,
                   opener=lambda p, mode: io.BufferedWriter(FullDisk(p, 60_000), buffer_size=4096))
-    w.add_topic('/drillstring/modal_state', 'sensor_msgs/msg/JointState', [])
+    w.add_topic(interface.MODAL_STATE, 'sensor_msgs/msg/JointState', [])
     with pytest.raises(RecordingError, match='disk full'):
         for i in range(10_000):
             clock.t = i * 0.01
-            w.write('/drillstring/modal_state', joint_state(i), T0 + i)
+            w.write(interface.MODAL_STATE, joint_state(i), T0 + i)
     with pytest.raises(RecordingError):   # the writer stays failed
-        w.write('/drillstring/modal_state', joint_state(0), T0)
+        w.write(interface.MODAL_STATE, joint_state(0), T0)
     w.close()
     report = ReadReport()
     n = len(list(read_messages(path, report)))
@@ -284,11 +285,11 @@ def test_disk_full_on_a_real_small_filesystem(tmp_path):
     with small_filesystem(tmp_path / 'mnt', '256k') as mnt:
         clock = FakeClock()
         w = BagWriter(mnt / 'r.mcap', flush_period_s=0.05, compression='none', monotonic=clock)
-        w.add_topic('/drillstring/modal_state', 'sensor_msgs/msg/JointState', [])
+        w.add_topic(interface.MODAL_STATE, 'sensor_msgs/msg/JointState', [])
         with pytest.raises(RecordingError, match='disk full'):
             for i in range(100_000):
                 clock.t = i * 0.01
-                w.write('/drillstring/modal_state', joint_state(i), T0 + i)
+                w.write(interface.MODAL_STATE, joint_state(i), T0 + i)
         w.close()
         report = ReadReport()
         n = len(list(read_messages(mnt / 'r.mcap', report)))

@@ -8,6 +8,7 @@ import yaml
 from mcap.reader import make_reader
 from mcap_ros2.decoder import DecoderFactory
 
+from drillstring_sim import interface
 from drillstring_analysis.recording.mcap_io import ReadReport, read_messages
 
 pytest.importorskip('rclpy')
@@ -50,10 +51,10 @@ def wait_subscribed(probe, publishers, proc, timeout=20):
 def test_records_every_topic_and_every_message_decodes(tmp_path):
     out = tmp_path / 'run.mcap'
     with Probe('rig_monitor') as probe:
-        model = probe.node.create_publisher(String, '/drillstring/model', LATCHED)
+        model = probe.node.create_publisher(String, interface.MODEL, LATCHED)
         model.publish(String(data='{"modes": 4}'))   # before the recorder exists: latched
-        states = probe.node.create_publisher(JointState, '/drillstring/modal_state', RELIABLE)
-        clock = probe.node.create_publisher(Clock, '/clock', RELIABLE)
+        states = probe.node.create_publisher(JointState, interface.MODAL_STATE, RELIABLE)
+        clock = probe.node.create_publisher(Clock, interface.CLOCK, RELIABLE)
         hookload = probe.node.create_publisher(Float64, '/rig/hookload', BEST_EFFORT)
         with recorder(out) as proc:
             wait_subscribed(probe, [model, states, clock, hookload], proc)
@@ -79,23 +80,23 @@ def test_records_every_topic_and_every_message_decodes(tmp_path):
             counts[channel.topic] = counts.get(channel.topic, 0) + 1
             last[channel.topic] = (message, decoded)
     # the graph's own topics are there too
-    assert {'/rosout', '/parameter_events', '/diagnostics'} <= set(channels)
-    assert counts['/drillstring/model'] == 1 and last['/drillstring/model'][1].data == '{"modes": 4}'
-    assert counts['/drillstring/modal_state'] == 600 and counts['/clock'] == 600
+    assert {'/rosout', '/parameter_events', interface.DIAGNOSTICS} <= set(channels)
+    assert counts[interface.MODEL] == 1 and last[interface.MODEL][1].data == '{"modes": 4}'
+    assert counts[interface.MODAL_STATE] == 600 and counts[interface.CLOCK] == 600
     assert counts['/rig/hookload'] == 60   # best effort, but on loopback at 50 Hz
-    message, state = last['/drillstring/modal_state']
+    message, state = last[interface.MODAL_STATE]
     assert list(state.position) == pytest.approx([0.599, 59.9])
     assert message.publish_time == 102 * 10**9 + 199 * 5_000_000   # header stamp
-    qos = yaml.safe_load(channels['/drillstring/model'].metadata['offered_qos_profiles'])
+    qos = yaml.safe_load(channels[interface.MODEL].metadata['offered_qos_profiles'])
     assert [q['durability'] for q in qos] == ['transient_local']
     assert yaml.safe_load(channels['/rig/hookload'].metadata['offered_qos_profiles'])[0]['reliability'] \
         == 'best_effort'
-    assert channels['/drillstring/modal_state'].metadata['topic_type_hash'].startswith('RIHS01_')
+    assert channels[interface.MODAL_STATE].metadata['topic_type_hash'].startswith('RIHS01_')
     with open(out, 'rb') as f:   # the last rosbag2 record: rewritten at close
         record = [m for m in make_reader(f).iter_metadata() if m.name == 'rosbag2'][-1]
     metadata = yaml.safe_load(record.metadata['serialized_metadata'])
     per_topic = {t['topic_metadata']['name']: t['message_count'] for t in metadata['topics_with_message_count']}
-    assert per_topic['/drillstring/modal_state'] == 600 and metadata['message_count'] == sum(counts.values())
+    assert per_topic[interface.MODAL_STATE] == 600 and metadata['message_count'] == sum(counts.values())
 
 
 def test_chosen_topics_and_exclude_regex_sigterm(tmp_path):
@@ -123,7 +124,7 @@ def test_chosen_topics_and_exclude_regex_sigterm(tmp_path):
 def test_sigkill_leaves_a_file_readable_to_within_a_second(tmp_path):
     out = tmp_path / 'killed.mcap'
     with Probe('pub') as probe:
-        states = probe.node.create_publisher(JointState, '/drillstring/modal_state', RELIABLE)
+        states = probe.node.create_publisher(JointState, interface.MODAL_STATE, RELIABLE)
         with recorder(out, 'flush_period_s:=1.0') as proc:
             wait_subscribed(probe, [states], proc)
             sent = []
@@ -138,7 +139,7 @@ def test_sigkill_leaves_a_file_readable_to_within_a_second(tmp_path):
             killed_at = time.time_ns()
             proc.popen.wait(5)
     report = ReadReport()
-    messages = [m for m in read_messages(out, report) if m.topic == '/drillstring/modal_state']
+    messages = [m for m in read_messages(out, report) if m.topic == interface.MODAL_STATE]
     assert not report.complete and report.skipped_chunks == 0
     assert len(messages) > 200
     # a gap-free prefix of what was published, ending at most 1 s before the kill
@@ -150,7 +151,7 @@ def test_sigkill_leaves_a_file_readable_to_within_a_second(tmp_path):
 
 
 def _diagnostics_error(probe):
-    statuses = probe.collect('/diagnostics', DiagnosticArray)
+    statuses = probe.collect(interface.DIAGNOSTICS, DiagnosticArray)
 
     def errors():
         return [s for a in statuses for s in a.status
@@ -175,7 +176,7 @@ def test_disk_full_is_reported_exits_nonzero_and_the_file_stays_readable(tmp_pat
     with small_filesystem(tmp_path / 'small', '400k') as mnt:
         with Probe('monitor') as probe:
             errors = _diagnostics_error(probe)
-            states = probe.node.create_publisher(JointState, '/drillstring/modal_state', RELIABLE)
+            states = probe.node.create_publisher(JointState, interface.MODAL_STATE, RELIABLE)
             with recorder(mnt / 'run.mcap', 'compression:=none', 'flush_period_s:=0.2') as proc:
                 wait_subscribed(probe, [states], proc)
                 i = 0
@@ -191,7 +192,7 @@ def test_disk_full_is_reported_exits_nonzero_and_the_file_stays_readable(tmp_pat
             assert probe.wait_for(lambda: errors(), 5)
             assert 'disk full' in errors()[0].message
         report = ReadReport()
-        n = sum(1 for m in read_messages(mnt / 'run.mcap', report) if m.topic == '/drillstring/modal_state')
+        n = sum(1 for m in read_messages(mnt / 'run.mcap', report) if m.topic == interface.MODAL_STATE)
         assert n > 50 and not report.complete
 
 

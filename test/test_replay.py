@@ -7,6 +7,7 @@ import time
 
 import pytest
 
+from drillstring_sim import interface
 from drillstring_analysis import live
 from drillstring_analysis.recording import replay
 from drillstring_analysis.recording.mcap_io import BagWriter, qos_dict, read_messages
@@ -40,7 +41,7 @@ def live_run(tmp_path_factory):
             probe.parameters('drillstring_analysis', timeout=30)
             with start(['-m', 'drillstring_sim.ros.sim_node', '--ros-args', '-p', f'real_time_factor:={RTF}',
                         '-p', 'rpm:=45.0']) as sim:
-                lams = probe.collect('/drillstring/max_lyapunov', Float64, 1000)
+                lams = probe.collect(interface.MAX_LYAPUNOV, Float64, 1000)
                 assert probe.wait_for(lambda: len(lams) > 150, 120, sim), ana.output()
                 result = probe.set_parameters('drillstring_sim', [Parameter('rpm', value=55.0)])[0]
                 assert result.successful
@@ -69,8 +70,8 @@ def test_replay_reproduces_the_live_lambda_and_flags(live_run):
     """
     settings = replay.parse_settings([json.dumps(ANALYSIS)])
     result = replay.replay(live_run, settings, forecaster='none')
-    live_lams = [m.data for m in _decoded(live_run, '/drillstring/max_lyapunov', Float64)]
-    live_flags = [m.data for m in _decoded(live_run, '/drillstring/chaotic', Bool)]
+    live_lams = [m.data for m in _decoded(live_run, interface.MAX_LYAPUNOV, Float64)]
+    live_flags = [m.data for m in _decoded(live_run, interface.CHAOTIC, Bool)]
     assert [r.reason for r in result.restarts] == ['start', 'rpm']
     assert [round(r.rpm, 6) for r in result.restarts] == [45.0, 55.0]
     rpm_change = result.restarts[1]
@@ -98,7 +99,7 @@ def test_replay_reproduces_the_live_lambda_and_flags(live_run):
         assert e.t >= seg.settle_until and e.rpm == seg.rpm
     summary = result.summary()
     assert [s['rpm'] for s in summary['segments']] == pytest.approx([45.0, 55.0])
-    assert summary['messages']['/drillstring/modal_state'] > 1000
+    assert summary['messages'][interface.MODAL_STATE] > 1000
 
 
 def test_replay_matches_the_core_driven_directly(live_run):
@@ -132,7 +133,7 @@ def test_cli_json_plot_csv_from_to_and_settings(live_run, tmp_path):
     assert png.stat().st_size > 20_000
     modal = (tables / 'drillstring__modal_state.csv').read_text().splitlines()
     assert modal[0].split(',')[:4] == ['log_time_ns', 't', 'mode_1.position', 'mode_2.position']
-    assert len(modal) - 1 == data['messages']['/drillstring/modal_state']
+    assert len(modal) - 1 == data['messages'][interface.MODAL_STATE]
     assert (tables / 'replay_history.csv').exists()
     # --from/--to: only that simulated window; --settings changes the verdict's inputs
     t_mid = data['segments'][1]['t_start']
@@ -198,9 +199,9 @@ def test_publish_replays_onto_dds_with_the_recorded_qos(tmp_path):
     path = tmp_path / 'p.mcap'
     latched = qos_dict('unknown', 0, 'reliable', 'transient_local')
     with BagWriter(path) as w:
-        w.add_topic('/drillstring/model', 'std_msgs/msg/String', [latched])
+        w.add_topic(interface.MODEL, 'std_msgs/msg/String', [latched])
         w.add_topic('/rig/hookload', 'std_msgs/msg/Float64', [qos_dict('unknown', 0, 'reliable', 'volatile')])
-        w.write('/drillstring/model', rclpy_serialization.serialize_message(String(data='{}')), 10**9)
+        w.write(interface.MODEL, rclpy_serialization.serialize_message(String(data='{}')), 10**9)
         for i in range(40):
             w.write('/rig/hookload', rclpy_serialization.serialize_message(Float64(data=float(i))),
                     2 * 10**9 + i * 25_000_000)
@@ -208,7 +209,7 @@ def test_publish_replays_onto_dds_with_the_recorded_qos(tmp_path):
     from rclpy.qos import QoSProfile, ReliabilityPolicy
     with Probe('listener') as probe:
         hook = probe.collect('/rig/hookload', Float64, QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE))
-        clocks = probe.collect('/clock', Clock, 100)
+        clocks = probe.collect(interface.CLOCK, Clock, 100)
         with start(['-m', 'drillstring_analysis.recording.replay', str(path), '--publish', '--rate', '1.0', '--delay', '3']) as proc:
             t0 = time.monotonic()
             proc.popen.wait(30)
@@ -329,12 +330,12 @@ def test_both_sources_over_a_live_run_agree_per_segment(live_run):
     recorded midspan displacement (the node's default topic and fields) and their agreement."""
     settings = replay.parse_settings([json.dumps(ANALYSIS)])
     spec = replay.parse_measured(['window_s=30', 'min_window_s=25', 'update_period_s=5'])
-    assert (spec.topic, spec.fields) == ('/drillstring/lateral_state', ('midspan_x', 'midspan_y'))
+    assert (spec.topic, spec.fields) == (interface.LATERAL_STATE, ('midspan_x', 'midspan_y'))
     model = replay.replay(live_run, settings, forecaster='none')
     both = replay.replay(live_run, settings, forecaster='none', source='both', measured=spec)
     assert [h.max_lyapunov for h in both.history] == [h.max_lyapunov for h in model.history]
     verdicts = both.measured.verdicts
-    assert len(verdicts) >= 2 and both.measured.messages == model.messages['/drillstring/lateral_state']
+    assert len(verdicts) >= 2 and both.measured.messages == model.messages[interface.LATERAL_STATE]
     # one update_period_s of sample time apart (t: the newest sample in the window, 200 Hz)
     assert all(b.t - a.t >= 5.0 - 0.006 for a, b in zip(verdicts, verdicts[1:]))
     history = both.measured_history()

@@ -10,7 +10,7 @@ from rclpy.parameter import Parameter
 import threading
 
 from drillstring_sim.ros import support as ros_support
-from drillstring_sim.ros.support import ParameterSpec
+from drillstring_sim.parameters import ParameterSpec
 from ros_helpers import Probe
 
 SPECS = (
@@ -189,3 +189,27 @@ def test_batched_subscription_delivers_every_message_in_order():
         sub_node.destroy_node()
         rclpy.try_shutdown(context=context)
     assert got == list(range(500))
+
+
+def test_the_interface_profiles_become_the_rclpy_profiles_they_describe():
+    from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+
+    from drillstring_sim import interface
+    from drillstring_sim.ros import support
+
+    assert support.qos_profile(interface.LATCHED_QOS) == QoSProfile(
+        depth=1, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL)
+    assert support.qos_profile(interface.BEST_EFFORT_STREAM_QOS) == QoSProfile(
+        depth=10000, reliability=ReliabilityPolicy.BEST_EFFORT, durability=DurabilityPolicy.VOLATILE)
+    # a bare depth of 10 is what create_publisher(type, topic, 10) used to give
+    assert support.DEFAULT_QOS == QoSProfile(depth=10)
+    keep_all = support.qos_profile(interface.QosSpec(depth=5, history="keep_all"))
+    assert keep_all.history == HistoryPolicy.KEEP_ALL
+
+
+def test_stamp_is_the_interface_split():
+    from drillstring_sim import interface
+    from drillstring_sim.ros.support import stamp
+
+    msg = stamp(12.000_000_000_6)
+    assert (msg.sec, msg.nanosec) == interface.split_stamp(12.000_000_000_6) == (12, 1)

@@ -8,6 +8,7 @@ from rclpy.parameter import Parameter
 from sensor_msgs.msg import JointState
 from std_msgs.msg import String
 
+from drillstring_sim import interface
 from drillstring_sim.model.config import ModelConfig
 from drillstring_sim.ros.support import LATCHED_QOS, RELIABLE_STREAM_QOS
 from ros_helpers import Probe, start
@@ -24,10 +25,10 @@ def sim():
     with start(["-m", "drillstring_sim.ros.sim_node", "--ros-args", "-p", "real_time_factor:=2.0",
                 "-p", "rpm:=45"]) as proc, Probe() as probe:
         streams = {
-            "modal": probe.collect("/drillstring/modal_state", JointState, RELIABLE_STREAM_QOS),
-            "lateral": probe.collect("/drillstring/lateral_state", JointState, RELIABLE_STREAM_QOS),
-            "model": probe.collect("/drillstring/model", String, LATCHED_QOS),
-            "diagnostics": probe.collect("/diagnostics", DiagnosticArray, 10),
+            "modal": probe.collect(interface.MODAL_STATE, JointState, RELIABLE_STREAM_QOS),
+            "lateral": probe.collect(interface.LATERAL_STATE, JointState, RELIABLE_STREAM_QOS),
+            "model": probe.collect(interface.MODEL, String, LATCHED_QOS),
+            "diagnostics": probe.collect(interface.DIAGNOSTICS, DiagnosticArray, 10),
         }
         assert probe.wait_for(lambda: len(streams["modal"]) > 20 and streams["model"], 60, proc), proc.output()
         probe.parameters(NODE)

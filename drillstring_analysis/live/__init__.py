@@ -18,7 +18,7 @@ API
     core.close()                                       # stop the forecast worker
     core.regime(), core.max_lyapunov, core.rpm, core.flag.value, core.dropped   # current state
 
-``t`` is simulated time [s], from the message's header stamp by :func:`stamp_seconds` (use
+``t`` is simulated time [s], from the message's header stamp by :func:`drillstring_sim.interface.stamp_seconds` (use
 that function in every reader, so the node and the replay see the same floats).  The sample
 layouts are those of the sim node's ``sensor_msgs/JointState`` messages:
 
@@ -116,6 +116,7 @@ from typing import Callable, Sequence, Union
 import numpy as np
 
 from drillstring_sim.integration import stepper
+from drillstring_sim.interface import CONTACT_NAMES, LATERAL_NAMES, SPINDLE_NAME, modal_names
 from drillstring_sim.model.config import ModelConfig
 from drillstring_sim.dynamics.modal_system import N_STABILIZERS, ModalSystem
 
@@ -126,12 +127,6 @@ from drillstring_analysis.drillstring.operating_point import AnalysisSettings, _
 
 TWO_PI = 2.0 * math.pi
 
-#: Joint names of ``/drillstring/lateral_state``, in the order of :class:`LateralSample` arrays.
-LATERAL_NAMES = ("midspan_x", "midspan_y", "stabilizer_top_x", "stabilizer_top_y",
-                 "stabilizer_bottom_x", "stabilizer_bottom_y")
-#: Joint names after the modal coordinates in ``/drillstring/modal_state``.
-SPINDLE_NAME = "spindle"
-CONTACT_NAMES = ("contact_top", "contact_bottom")      # upper, lower stabilizer
 #: Name of the status on /diagnostics.
 DIAGNOSTIC_NAME = "drillstring_analysis: lateral vibration"
 #: diagnostic_msgs/DiagnosticStatus levels.
@@ -272,16 +267,6 @@ class LateralSample:
     position: np.ndarray        # (6,)
     velocity: np.ndarray        # (6,)
     effort: np.ndarray          # (6,) or (0,)
-
-
-def stamp_seconds(sec: int, nanosec: int) -> float:
-    """Header stamp -> simulated time [s] (one formula for node and replay)."""
-    return float(sec) + float(nanosec) * 1e-9
-
-
-def modal_names(n_modes: int) -> tuple[str, ...]:
-    """Joint names of a modal state with ``n_modes`` modes, in the sim node's order."""
-    return tuple(f"mode_{i}" for i in range(1, n_modes + 1)) + (SPINDLE_NAME,) + CONTACT_NAMES
 
 
 class NameMap:

@@ -39,6 +39,7 @@ from pathlib import Path
 
 import yaml
 
+from drillstring_sim import interface
 from drillstring_analysis import live
 from drillstring_analysis.ros.analysis_parameters import (SOURCES,
                                                           analysis_specs,
@@ -50,7 +51,7 @@ from drillstring_analysis.data_chaos.measured import (MeasuredChaosCore,
                                                       sample_time)
 from .mcap_io import ReadReport, message_class, read_messages
 
-MODEL, MODAL, LATERAL = '/drillstring/model', '/drillstring/modal_state', '/drillstring/lateral_state'
+MODEL, MODAL, LATERAL = interface.MODEL, interface.MODAL_STATE, interface.LATERAL_STATE
 ANALYSED = (MODEL, MODAL, LATERAL)
 #: Modal/lateral samples held while waiting for the first model message (the live node had it
 #: latched before its first sample; a recorder may store it a moment after the first states).
@@ -87,7 +88,7 @@ class Decoder:
 
 
 def header_seconds(msg) -> float:
-    return live.stamp_seconds(msg.header.stamp.sec, msg.header.stamp.nanosec)
+    return interface.stamp_seconds(msg.header.stamp.sec, msg.header.stamp.nanosec)
 
 
 # --- the measured-signal path -----------------------------------------------------------------
@@ -599,81 +600,6 @@ def write_result_tables(result: ReplayResult, out_dir) -> None:
                 writer.writerows(table)
 
 
-# --- publishing onto DDS ----------------------------------------------------------------------
-
-def publish(path, rate: float = 1.0, t_from=-math.inf, t_to=math.inf, delay_s: float = 1.0,
-            out=sys.stdout) -> int:
-    """Replay the file onto DDS at ``rate`` × recorded speed (log time), like ``ros2 bag play``.
-
-    Every topic gets a publisher with the recorded offered QoS (reliability, durability). The
-    recorded ``/clock`` (the simulator's) is replayed as it is; a file without one gets a
-    ``/clock`` from the log time at 100 Hz. ``delay_s``: wait for subscribers to match before the
-    first message (and for reliable deliveries after the last). Returns the messages published.
-    """
-    import rclpy
-    from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
-    from rosgraph_msgs.msg import Clock
-
-    from drillstring_sim.ros.sim_node import stamp
-    rclpy.init()
-    node = rclpy.create_node('drillstring_replay')
-    records = [r for r in read_messages(path) if r.type and _in_window(r, t_from, t_to)]
-    publishers = {}
-    for r in records:
-        if r.topic not in publishers:
-            publishers[r.topic] = _publisher(node, r, QoSProfile, ReliabilityPolicy, DurabilityPolicy)
-    clock_pub = None if '/clock' in publishers else node.create_publisher(Clock, '/clock', 10)
-    time.sleep(delay_s)   # let subscribers match, or the first messages are lost
-    sent = 0
-    try:
-        t0_log, t0_wall, last_clock = None, time.monotonic(), -math.inf
-        for r in records:
-            if publishers[r.topic] is None:
-                continue
-            t0_log = r.log_time_ns if t0_log is None else t0_log
-            delay = t0_wall + (r.log_time_ns - t0_log) * 1e-9 / rate - time.monotonic()
-            if delay > 0:
-                time.sleep(delay)
-            if clock_pub is not None and r.log_time_ns * 1e-9 - last_clock >= 0.01:
-                last_clock = r.log_time_ns * 1e-9
-                clock_pub.publish(Clock(clock=stamp(last_clock)))
-            publishers[r.topic].publish(r.data)
-            sent += 1
-        time.sleep(delay_s)   # reliable messages in flight reach their subscribers
-    except KeyboardInterrupt:
-        pass
-    finally:
-        node.destroy_node()
-        rclpy.try_shutdown()
-    print(f'published {sent} messages on {len(publishers)} topics', file=out)
-    return sent
-
-
-def _in_window(record, t_from, t_to) -> bool:
-    """Messages with a header stamp outside [t_from, t_to] are not published (others are)."""
-    if math.isinf(t_from) and math.isinf(t_to):
-        return True
-    from .mcap_io import cdr_stamp_ns
-    if record.topic not in (MODAL, LATERAL, '/clock', '/drillstring/poincare'):
-        return True
-    stamp_ns = cdr_stamp_ns(record.data)
-    return stamp_ns is None or t_from <= stamp_ns * 1e-9 <= t_to
-
-
-def _publisher(node, record, QoSProfile, ReliabilityPolicy, DurabilityPolicy):
-    try:
-        cls = message_class(record.type)
-    except (ImportError, AttributeError, ValueError):
-        return None
-    offered = yaml.safe_load(record.channel.metadata.get('offered_qos_profiles', '') or '[]') or []
-    reliable = all(q.get('reliability') == 'reliable' for q in offered) if offered else True
-    latched = bool(offered) and all(q.get('durability') == 'transient_local' for q in offered)
-    qos = QoSProfile(depth=1000 if not latched else 1,
-                     reliability=ReliabilityPolicy.RELIABLE if reliable else ReliabilityPolicy.BEST_EFFORT,
-                     durability=DurabilityPolicy.TRANSIENT_LOCAL if latched else DurabilityPolicy.VOLATILE)
-    return node.create_publisher(cls, record.topic, qos)
-
-
 # --- command line -----------------------------------------------------------------------------
 
 def build_parser() -> argparse.ArgumentParser:
@@ -718,7 +644,8 @@ def main(argv=None) -> int:
         print(f'error: {err}', file=sys.stderr)
         return EXIT_USAGE
     if args.publish:
-        return EXIT_OK if publish(path, args.rate, args.t_from, args.t_to, args.delay) else EXIT_NOTHING_READ
+        from drillstring_analysis.ros import player   # rclpy is loaded only to publish
+        return EXIT_OK if player.publish(path, args.rate, args.t_from, args.t_to, args.delay) else EXIT_NOTHING_READ
     result = replay(path, settings, args.t_from, args.t_to, forecaster='none' if args.no_forecast else 'sync',
                     source=args.source, measured=measured)
     report_out = sys.stderr if args.json == '-' else sys.stdout

@@ -43,20 +43,21 @@ from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import PointStamped
 from rcl_interfaces.msg import SetParametersResult
 from rclpy.node import Node
-from rclpy.qos import QoSProfile, ReliabilityPolicy
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import Imu, JointState
 from std_msgs.msg import Bool, Float64, String
 from std_srvs.srv import Trigger
 
+from drillstring_sim import interface
 from drillstring_sim.ros import support
 from drillstring_sim.ros.joint_state_cdr import JointStateDecoder
-from drillstring_sim.ros.sim_node import stamp
+from drillstring_sim.ros.support import stamp
 
 from drillstring_analysis import live
-from drillstring_analysis.studies.advisor import AdviceProcess, AdviceProcessSettings
-from .analysis_parameters import advice_settings, analysis_specs, measured_fields, settings_from
 from drillstring_analysis.data_chaos.measured import MeasuredChaosCore, MeasuredSettings
+from drillstring_analysis.studies.advisor import AdviceProcess, AdviceProcessSettings
+
+from .analysis_parameters import advice_settings, analysis_specs, measured_fields, settings_from
 
 NODE_NAME = "drillstring_analysis"
 TASK = "lateral vibration"
@@ -66,7 +67,6 @@ DROP_LOG_PERIOD_S = 5.0
 FORECAST_POLL_PERIOD_S = 0.1
 #: Period of checking whether an rpm advice is due or finished [s].
 ADVICE_POLL_PERIOD_S = 0.5
-STREAM_QOS = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE)
 MEASURED_MSG_TYPES = {"std_msgs/Float64": Float64, "sensor_msgs/Imu": Imu, "sensor_msgs/JointState": JointState}
 
 
@@ -82,12 +82,12 @@ class AnalysisNode(Node):
         self.clock_t: float | None = None
         self._catch_up = False      # a loss was seen: the reader's history overflowed, jump to the newest
         latched = support.LATCHED_QOS
-        self.pub_chaotic = self.create_publisher(Bool, "/drillstring/chaotic", latched)
-        self.pub_lyapunov = self.create_publisher(Float64, "/drillstring/max_lyapunov", STREAM_QOS)
-        self.pub_forecast_chaotic = self.create_publisher(Bool, "/drillstring/forecast_chaotic", latched)
-        self.pub_forecast_lyapunov = self.create_publisher(Float64, "/drillstring/forecast_lyapunov", latched)
-        self.pub_poincare = self.create_publisher(PointStamped, "/drillstring/poincare", STREAM_QOS)
-        self.pub_diagnostics = self.create_publisher(DiagnosticArray, "/diagnostics", 10)
+        self.pub_chaotic = self.create_publisher(Bool, interface.CHAOTIC, latched)
+        self.pub_lyapunov = self.create_publisher(Float64, interface.MAX_LYAPUNOV, support.ANALYSIS_STREAM_QOS)
+        self.pub_forecast_chaotic = self.create_publisher(Bool, interface.FORECAST_CHAOTIC, latched)
+        self.pub_forecast_lyapunov = self.create_publisher(Float64, interface.FORECAST_LYAPUNOV, latched)
+        self.pub_poincare = self.create_publisher(PointStamped, interface.POINCARE, support.ANALYSIS_STREAM_QOS)
+        self.pub_diagnostics = self.create_publisher(DiagnosticArray, interface.DIAGNOSTICS, support.DEFAULT_QOS)
         self.source = p["source"]
         self.measured = None if self.source == "model" else self._wire_measured(p)
         self.modal_sub = self.lateral_sub = None
@@ -95,12 +95,12 @@ class AnalysisNode(Node):
         # 23-name message costs more than analysing the sample)
         self._decoders = {"modal_state": JointStateDecoder(), "lateral_state": JointStateDecoder()}
         if self.source != "measured":
-            self.create_subscription(String, "/drillstring/model", self._on_model, latched)
+            self.create_subscription(String, interface.MODEL, self._on_model, latched)
             self._subscribe_streams()
             self.create_timer(FORECAST_POLL_PERIOD_S, lambda: self._publish(self.core.poll()))
             self.get_logger().info(f"waiting for /drillstring/model; forecast worker: {p['forecast_worker']}")
         self.advice = self._wire_advice(p) if p["advice"] and self.source != "measured" else None
-        self.create_subscription(Clock, "/clock", self._on_clock, support.NEWEST_ONLY_QOS)
+        self.create_subscription(Clock, interface.CLOCK, self._on_clock, support.NEWEST_ONLY_QOS)
         self.add_on_set_parameters_callback(self._validate)
         self.add_post_set_parameters_callback(self._apply)
         self.create_timer(p["diagnostics_period_s"], self._publish_diagnostics)
@@ -109,7 +109,7 @@ class AnalysisNode(Node):
         """source:=measured|both: subscribe the configured topic, analyse every update_period_s."""
         core = MeasuredChaosCore(MeasuredSettings(p["window_s"], p["min_window_s"], measured_fields(p["measured_field"])))
         self.create_subscription(MEASURED_MSG_TYPES[p["measured_type"]], p["measured_topic"], self._on_measured,
-                                 STREAM_QOS)
+                                 support.ANALYSIS_STREAM_QOS)
         self.create_timer(p["update_period_s"], self._update_measured)
         self.measured_flag: bool | None = None
         self.get_logger().info(f"source {self.source}: {p['measured_type']} {p['measured_topic']} "
@@ -120,7 +120,7 @@ class AnalysisNode(Node):
         """The rpm advisor: a background process, polled by a timer; ~/advise asks again now."""
         worker = AdviceProcess(AdviceProcessSettings(p["dask_scheduler"], p["advice_workers"], advice_settings(p),
                                                      p["advice_span_rpm"], p["advice_step_rpm"]))
-        self.pub_advice = self.create_publisher(String, "/drillstring/rpm_advice", support.LATCHED_QOS)
+        self.pub_advice = self.create_publisher(String, interface.RPM_ADVICE, support.LATCHED_QOS)
         self.create_service(Trigger, "~/advise", self._on_advise)
         self.create_timer(ADVICE_POLL_PERIOD_S, self._poll_advice)
         return worker
@@ -164,7 +164,7 @@ class AnalysisNode(Node):
                 self.destroy_subscription(sub)
         self.modal_sub = self.lateral_sub = None
         self.modal_sub = support.create_batched_subscription(
-            self, JointState, "/drillstring/modal_state", self._on_modal, support.BEST_EFFORT_STREAM_QOS, raw=True)
+            self, JointState, interface.MODAL_STATE, self._on_modal, support.BEST_EFFORT_STREAM_QOS, raw=True)
         self._follow_section_source()
 
     def _follow_section_source(self) -> None:
@@ -172,7 +172,7 @@ class AnalysisNode(Node):
         wanted = self.source != "measured" and self.core.settings.section_source == "lateral"
         if wanted and self.lateral_sub is None:
             self.lateral_sub = support.create_batched_subscription(
-                self, JointState, "/drillstring/lateral_state", self._on_lateral, support.BEST_EFFORT_STREAM_QOS,
+                self, JointState, interface.LATERAL_STATE, self._on_lateral, support.BEST_EFFORT_STREAM_QOS,
                 raw=True)
         elif not wanted and self.lateral_sub is not None:
             self.destroy_subscription(self.lateral_sub)
@@ -198,7 +198,7 @@ class AnalysisNode(Node):
             data = self._shed_backlog(data)
         msg = self._decode("modal_state", data)
         if msg is not None:
-            t = live.stamp_seconds(msg.sec, msg.nanosec)
+            t = interface.stamp_seconds(msg.sec, msg.nanosec)
             self._publish(self.core.feed_modal_state(t, msg.name, msg.position, msg.velocity))
 
     def _behind_s(self) -> float:
@@ -229,7 +229,7 @@ class AnalysisNode(Node):
             return
         msg = self._decode("lateral_state", data)
         if msg is not None:
-            t = live.stamp_seconds(msg.sec, msg.nanosec)
+            t = interface.stamp_seconds(msg.sec, msg.nanosec)
             self._publish(self.core.feed_lateral_state(t, msg.name, msg.position, msg.velocity, msg.effort))
 
     def _on_measured(self, msg) -> None:
@@ -267,7 +267,7 @@ class AnalysisNode(Node):
                                    f"({done.wall_time_s:.1f} s)")
 
     def _on_clock(self, msg: Clock) -> None:
-        self.clock_t = live.stamp_seconds(msg.clock.sec, msg.clock.nanosec)
+        self.clock_t = interface.stamp_seconds(msg.clock.sec, msg.clock.nanosec)
 
     # ------------------------------------------------------------------ outputs
     def _publish(self, events) -> None:

@@ -14,7 +14,8 @@ from __future__ import annotations
 import math
 from dataclasses import fields
 
-from drillstring_sim.ros.support import ParameterSpec
+from drillstring_sim import interface
+from drillstring_sim.parameters import ParameterSpec
 
 from drillstring_analysis import live
 from drillstring_analysis.live import LiveSettings
@@ -84,7 +85,7 @@ MEASURED_SPECS = (
     ParameterSpec("source", "model", "what the verdict comes from: the model's tangent-space lambda, "
                   "a measured signal (data path), or both with their agreement in /diagnostics",
                   choices=SOURCES, read_only=True, read_only_reason=_AT_START),
-    ParameterSpec("measured_topic", "/drillstring/lateral_state", "topic of the measured signal",
+    ParameterSpec("measured_topic", interface.LATERAL_STATE, "topic of the measured signal",
                   read_only=True, read_only_reason=_AT_START),
     ParameterSpec("measured_type", "sensor_msgs/JointState", "message type of measured_topic",
                   choices=MEASURED_TYPES, read_only=True, read_only_reason=_AT_START),

@@ -39,10 +39,12 @@ from rclpy.parameter_client import AsyncParameterClient
 from rosgraph_msgs.msg import Clock
 from std_msgs.msg import Bool, Float64, String
 
-from drillstring_analysis.recording import replay
-from drillstring_analysis.ros.recorder_node import default_output
+from drillstring_sim import interface
+from drillstring_sim.ros.support import ANALYSIS_STREAM_QOS, DEFAULT_QOS, LATCHED_QOS
 
-from drillstring_sim.ros.support import LATCHED_QOS
+from drillstring_analysis.recording import replay
+
+from .recorder_node import default_output
 
 ANALYSIS_STATUS = "drillstring_analysis: lateral vibration"
 START_RPM, NEW_RPM = 45.0, 55.0
@@ -64,13 +66,13 @@ class Operator:
         self.forecast = {}      # rpm -> forecast flag
         self._forecast_pair = [None, None]      # (flag, lambda) of the forecast arriving
         self.advice: dict | None = None         # the latest /drillstring/rpm_advice
-        node.create_subscription(Clock, "/clock", self._clock, 10)
-        node.create_subscription(Float64, "/drillstring/max_lyapunov", self._lyapunov, 100)
-        node.create_subscription(Bool, "/drillstring/chaotic", self._live_flag, LATCHED_QOS)
-        node.create_subscription(Float64, "/drillstring/forecast_lyapunov", self._forecast_value, LATCHED_QOS)
-        node.create_subscription(Bool, "/drillstring/forecast_chaotic", self._forecast_flag, LATCHED_QOS)
-        node.create_subscription(DiagnosticArray, "/diagnostics", self._diagnostics, 10)
-        node.create_subscription(String, "/drillstring/rpm_advice", self._advice, LATCHED_QOS)
+        node.create_subscription(Clock, interface.CLOCK, self._clock, DEFAULT_QOS)
+        node.create_subscription(Float64, interface.MAX_LYAPUNOV, self._lyapunov, ANALYSIS_STREAM_QOS)
+        node.create_subscription(Bool, interface.CHAOTIC, self._live_flag, LATCHED_QOS)
+        node.create_subscription(Float64, interface.FORECAST_LYAPUNOV, self._forecast_value, LATCHED_QOS)
+        node.create_subscription(Bool, interface.FORECAST_CHAOTIC, self._forecast_flag, LATCHED_QOS)
+        node.create_subscription(DiagnosticArray, interface.DIAGNOSTICS, self._diagnostics, DEFAULT_QOS)
+        node.create_subscription(String, interface.RPM_ADVICE, self._advice, LATCHED_QOS)
 
     def say(self, text: str) -> None:
         print(f"t = {self.t:7.1f} s  rpm {self.rpm:5.1f}  {text}", flush=True)

@@ -35,14 +35,12 @@ from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, LivelinessPolicy, QoSProfile, ReliabilityPolicy
 
-from drillstring_sim.ros.support import (ERROR, OK, WARN, ParameterSpec, declare_parameters,
-                                         diagnostic_array, diagnostic_status, spin_nodes)
+from drillstring_sim import interface
+from drillstring_sim.parameters import ParameterSpec
+from drillstring_sim.ros.support import (DEFAULT_QOS, ERROR, OK, WARN, declare_parameters, diagnostic_array,
+                                         diagnostic_status, spin_nodes)
 
-from drillstring_analysis.recording.mcap_io import (COMPRESSION,
-                                                    BagWriter,
-                                                    RecordingError,
-                                                    message_class,
-                                                    qos_dict)
+from drillstring_analysis.recording.mcap_io import COMPRESSION, BagWriter, RecordingError, message_class, qos_dict
 
 NODE_NAME = 'drillstring_recorder'
 #: Period of taking the received messages [s] (at most 5 % of flush_period_s).
@@ -138,7 +136,7 @@ class McapRecorder(Node):
         except re.error as err:
             raise ValueError(f'parameter exclude_regex: not a regular expression ({err})') from None
         self._diagnostics = self.create_publisher(
-            type(diagnostic_array(self.get_clock().now().to_msg())), '/diagnostics', 10)
+            type(diagnostic_array(self.get_clock().now().to_msg())), interface.DIAGNOSTICS, DEFAULT_QOS)
         self._recorded: dict[str, object] = {}
         self._refused: set[str] = set()
         self._bytes = 0

@@ -26,45 +26,26 @@ import sys
 import time
 
 import numpy as np
-from builtin_interfaces.msg import Time
+from diagnostic_msgs.msg import DiagnosticArray
 from rcl_interfaces.msg import SetParametersResult
 from rclpy.node import Node
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 from std_msgs.msg import String
-from diagnostic_msgs.msg import DiagnosticArray
+
+from drillstring_sim import interface
+from drillstring_sim.integration.stepper import check_rpm
+from drillstring_sim.model.config import ModelConfig, field_names
+from drillstring_sim.realtime import Samples, SimulationCore
 
 from . import support
-from drillstring_sim.model.config import ModelConfig, field_names
-from drillstring_sim.integration.stepper import check_rpm
 from .joint_state_cdr import JointStateEncoder
-from drillstring_sim.realtime import Samples, SimulationCore
 from .sim_parameters import sim_specs
 
 NODE_NAME = "drillstring_sim"
-LATERAL_NAMES = ["midspan_x", "midspan_y", "stabilizer_top_x", "stabilizer_top_y",
-                 "stabilizer_bottom_x", "stabilizer_bottom_y"]
 #: Fraction of a tick period the core may compute for: the rest is left to publishing and
 #: the other callbacks of the executor.
 TICK_BUDGET_FRACTION = 0.7
-
-
-def split_stamp(t: float) -> tuple[int, int]:
-    """Simulated time [s] as (sec, nanosec)."""
-    sec = math.floor(t)
-    return int(sec), min(999_999_999, int(round((t - sec) * 1e9)))
-
-
-def split_stamps(t: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """:func:`split_stamp` of an array of times [s]."""
-    sec = np.floor(t)
-    return sec.astype(np.int64), np.minimum(999_999_999, np.rint((t - sec) * 1e9)).astype(np.int64)
-
-
-def stamp(t: float) -> Time:
-    """Simulated time [s] as a builtin_interfaces/Time."""
-    sec, nanosec = split_stamp(t)
-    return Time(sec=sec, nanosec=nanosec)
 
 
 class SimNode(Node):
@@ -76,16 +57,16 @@ class SimNode(Node):
         self.core = SimulationCore(cfg, p["rpm"], p["sample_rate_hz"], p["rpm_ramp_rate"],
                                    p["real_time_factor"])
         n = self.core.system.n_modes
-        self.modal_names = [f"mode_{i + 1}" for i in range(n)] + ["spindle", "contact_top", "contact_bottom"]
+        self.modal_names = list(interface.modal_names(n))
         self._modal_cdr = JointStateEncoder(self.modal_names, n + 3, n + 3, 0)
-        self._lateral_cdr = JointStateEncoder(LATERAL_NAMES, 6, 6, 6)
-        self.clock_pub = self.create_publisher(Clock, "/clock", 10)
-        self.lateral_pub = self.create_publisher(JointState, "/drillstring/lateral_state",
+        self._lateral_cdr = JointStateEncoder(interface.LATERAL_NAMES, 6, 6, 6)
+        self.clock_pub = self.create_publisher(Clock, interface.CLOCK, support.DEFAULT_QOS)
+        self.lateral_pub = self.create_publisher(JointState, interface.LATERAL_STATE,
                                                  support.RELIABLE_STREAM_QOS)
-        self.modal_pub = self.create_publisher(JointState, "/drillstring/modal_state",
+        self.modal_pub = self.create_publisher(JointState, interface.MODAL_STATE,
                                                support.RELIABLE_STREAM_QOS)
-        self.model_pub = self.create_publisher(String, "/drillstring/model", support.LATCHED_QOS)
-        self.diag_pub = self.create_publisher(DiagnosticArray, "/diagnostics", 10)
+        self.model_pub = self.create_publisher(String, interface.MODEL, support.LATCHED_QOS)
+        self.diag_pub = self.create_publisher(DiagnosticArray, interface.DIAGNOSTICS, support.DEFAULT_QOS)
         self.add_on_set_parameters_callback(self._validate)
         self.add_post_set_parameters_callback(self._apply)
         self._reported_fault = None
@@ -143,7 +124,7 @@ class SimNode(Node):
         budget = TICK_BUDGET_FRACTION * self._timer.timer_period_ns * 1e-9
         samples = self.core.tick(time.monotonic(), budget)
         self._publish_samples(samples)
-        self.clock_pub.publish(Clock(clock=stamp(self.core.t)))
+        self.clock_pub.publish(Clock(clock=support.stamp(self.core.t)))
         if self.core.fault and self.core.fault != self._reported_fault:
             self.get_logger().error(f"holding the last good state: {self.core.fault}")
             self._publish_diagnostics()
@@ -162,7 +143,7 @@ class SimNode(Node):
             return [], []
         z, pts, contact = samples.z, self.core.point_states(samples), self.core.contact_forces(samples)
         zeros = np.zeros((k, 2))
-        sec, nanosec = split_stamps(samples.t)
+        sec, nanosec = interface.split_stamps(samples.t)
         modal = self._modal_cdr.encode(sec, nanosec, np.hstack([z[:, :n], z[:, 2 * n:], samples.flags]),
                                        np.hstack([z[:, n:2 * n], samples.omega[:, None], zeros]), zeros[:, :0])
         places = ("midspan", "upper_stabilizer", "lower_stabilizer")

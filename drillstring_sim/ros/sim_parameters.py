@@ -15,7 +15,7 @@ from drillstring_sim.model.config import (DRAG_LAW_CHOICES,
                                           FRICTION_VELOCITY_CHOICES,
                                           GRAVITY_TENSION_CHOICES,
                                           SHEAR_COEFFICIENT_CHOICES)
-from .support import ParameterSpec
+from drillstring_sim.parameters import ParameterSpec
 from drillstring_sim.realtime import BASIS_REASON, LIVE_FIELDS
 
 #: name: (description, unit, low, high) or (description, choices) for the ModelConfig fields.

@@ -33,10 +33,10 @@ import signal
 import sys
 import threading
 import time
-from dataclasses import dataclass
 from typing import Any, Callable, Iterable, Mapping, Sequence
 
 import rclpy
+from builtin_interfaces.msg import Time
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from rcl_interfaces.msg import (FloatingPointRange, IntegerRange, ParameterDescriptor,
                                 ParameterType)
@@ -45,34 +45,37 @@ from rclpy.exceptions import (InvalidHandle, InvalidParameterTypeException, Inva
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.parameter import Parameter
-from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.signals import SignalHandlerOptions, uninstall_signal_handlers
+
+from drillstring_sim import interface
+from drillstring_sim.parameters import ParameterSpec
 
 EXIT_OK = 0
 EXIT_USAGE = 2
 
-#: Latched topics (the model JSON, the chaos flags): a late subscriber gets the last value.
-LATCHED_QOS = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
-                         durability=DurabilityPolicy.TRANSIENT_LOCAL)
-#: Streams that must not lose samples (the estimator needs every modal state): reliable, with
-#: a history deep enough to ride out a reader stalled for seconds on a loaded machine (10,000
-#: samples = 10 s of wall time at 1000 samples/s; a JointState is ~300 bytes). KEEP_ALL would
-#: block the publisher instead, stalling the simulator behind its slowest reader.
-RELIABLE_STREAM_QOS = QoSProfile(depth=10000, reliability=ReliabilityPolicy.RELIABLE,
-                                 durability=DurabilityPolicy.VOLATILE)
-#: What the analysis subscribes the streams with: best effort, the newest 10,000 samples (50 s
-#: at 200 samples/s). A reliable reader in the writer's own process (Fast DDS 2.14 intra-process
-#: delivery, every node of ``bringup``) whose history filled stopped receiving for good:
-#: ``bench/stall_repro.py`` (README, "Networking / DDS"). A best-effort reader cannot be stalled
-#: by the protocol and costs the writer nothing (no acknowledgements, no retransmissions, no
-#: sample held for it); what it cannot carry the middleware overwrites (the oldest first) and
-#: the analysis sheds on purpose before that (``max_backlog_s``), both counted.
-BEST_EFFORT_STREAM_QOS = QoSProfile(depth=10000, reliability=ReliabilityPolicy.BEST_EFFORT,
-                                    durability=DurabilityPolicy.VOLATILE)
-#: /clock for a reader that only needs the newest time (best effort: never stalls, costs the
-#: simulator nothing).
-NEWEST_ONLY_QOS = QoSProfile(depth=1, reliability=ReliabilityPolicy.BEST_EFFORT,
-                             durability=DurabilityPolicy.VOLATILE)
+
+
+def qos_profile(spec: interface.QosSpec) -> QoSProfile:
+    """The rclpy profile of a :class:`~drillstring_sim.interface.QosSpec`."""
+    return QoSProfile(depth=spec.depth, reliability=ReliabilityPolicy[spec.reliability.upper()],
+                      durability=DurabilityPolicy[spec.durability.upper()],
+                      history=HistoryPolicy[spec.history.upper()])
+
+
+# The interface's profiles as rclpy objects (why each is what it is: drillstring_sim.interface).
+DEFAULT_QOS = qos_profile(interface.DEFAULT_QOS)
+LATCHED_QOS = qos_profile(interface.LATCHED_QOS)
+RELIABLE_STREAM_QOS = qos_profile(interface.RELIABLE_STREAM_QOS)
+BEST_EFFORT_STREAM_QOS = qos_profile(interface.BEST_EFFORT_STREAM_QOS)
+NEWEST_ONLY_QOS = qos_profile(interface.NEWEST_ONLY_QOS)
+ANALYSIS_STREAM_QOS = qos_profile(interface.ANALYSIS_STREAM_QOS)
+
+def stamp(t: float) -> Time:
+    """Simulated time [s] as a builtin_interfaces/Time."""
+    sec, nanosec = interface.split_stamp(t)
+    return Time(sec=sec, nanosec=nanosec)
+
 
 OK, WARN, ERROR = DiagnosticStatus.OK, DiagnosticStatus.WARN, DiagnosticStatus.ERROR
 
@@ -81,56 +84,25 @@ _TYPES = {bool: ParameterType.PARAMETER_BOOL, int: ParameterType.PARAMETER_INTEG
 
 
 # --------------------------------------------------------------------------- parameters
-@dataclass(frozen=True)
-class ParameterSpec:
-    """One node parameter: its default (whose Python type is the parameter's type), the unit,
-    the closed range ``[low, high]`` (numbers), the allowed strings, and whether it can change
-    while the node runs."""
-
-    name: str
-    default: bool | int | float | str
-    description: str
-    unit: str = ""
-    low: float | int | None = None
-    high: float | int | None = None
-    choices: tuple[str, ...] = ()
-    read_only: bool = False
-    read_only_reason: str = ""
-
-    @property
-    def kind(self) -> type:
-        return type(self.default)
-
-    def descriptor(self) -> ParameterDescriptor:
-        unit = f" [{self.unit}]" if self.unit else ""
-        constraints = []
-        if self.choices:
-            constraints.append("one of: " + ", ".join(self.choices))
-        if self.read_only:
-            constraints.append("read-only at run time" + (f": {self.read_only_reason}"
-                                                         if self.read_only_reason else ""))
-        d = ParameterDescriptor(name=self.name, type=_TYPES[self.kind],
-                                description=self.description + unit,
-                                additional_constraints="; ".join(constraints),
-                                read_only=self.read_only)
-        if self.kind is float and self.low is not None:
-            d.floating_point_range = [FloatingPointRange(from_value=float(self.low),
-                                                         to_value=float(self.high), step=0.0)]
-        elif self.kind is int and self.low is not None:
-            d.integer_range = [IntegerRange(from_value=int(self.low), to_value=int(self.high), step=0)]
-        return d
-
-    def check(self, value: Any) -> str | None:
-        """None when ``value`` is acceptable, else a reason naming the field and the limit."""
-        if self.kind is float and isinstance(value, (int, float)) and not isinstance(value, bool):
-            if not math.isfinite(value):
-                return f"{self.name}: must be finite, got {value!r}"
-        if self.low is not None and isinstance(value, (int, float)) and not self.low <= value <= self.high:
-            return (f"{self.name}: {value!r} is out of range [{self.low}, {self.high}]"
-                    + (f" {self.unit}" if self.unit else ""))
-        if self.choices and value not in self.choices:
-            return f"{self.name}: must be one of {', '.join(self.choices)}, got {value!r}"
-        return None
+def descriptor(spec: ParameterSpec) -> ParameterDescriptor:
+    """The rclpy descriptor of ``spec``: unit in the description, range, choices, read-only."""
+    unit = f" [{spec.unit}]" if spec.unit else ""
+    constraints = []
+    if spec.choices:
+        constraints.append("one of: " + ", ".join(spec.choices))
+    if spec.read_only:
+        constraints.append("read-only at run time" + (f": {spec.read_only_reason}"
+                                                     if spec.read_only_reason else ""))
+    d = ParameterDescriptor(name=spec.name, type=_TYPES[spec.kind],
+                            description=spec.description + unit,
+                            additional_constraints="; ".join(constraints),
+                            read_only=spec.read_only)
+    if spec.kind is float and spec.low is not None:
+        d.floating_point_range = [FloatingPointRange(from_value=float(spec.low),
+                                                     to_value=float(spec.high), step=0.0)]
+    elif spec.kind is int and spec.low is not None:
+        d.integer_range = [IntegerRange(from_value=int(spec.low), to_value=int(spec.high), step=0)]
+    return d
 
 
 def promote_integers(specs: Mapping[str, ParameterSpec],
@@ -162,7 +134,7 @@ def declare_parameters(node: Node, specs: Iterable[ParameterSpec]) -> dict[str, 
     values = {}
     for spec in table.values():
         try:
-            value = node.declare_parameter(spec.name, spec.default, spec.descriptor()).value
+            value = node.declare_parameter(spec.name, spec.default, descriptor(spec)).value
         except (InvalidParameterTypeException, InvalidParameterValueException, ParameterException) as err:
             raise ValueError(f"parameter {spec.name}: {err}") from None
         reason = spec.check(value)

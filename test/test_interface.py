@@ -1,0 +1,37 @@
+"""The wire contract (drillstring_sim.interface): names, stamps and the QoS it describes."""
+from types import SimpleNamespace
+
+import numpy as np
+import pytest
+
+from drillstring_sim import interface
+
+
+def test_stamps_round_trip_to_the_nanosecond():
+    for t in (0.0, 1e-9, 0.5, 41.999_999_999_6, 12345.678_901_234):
+        sec, nanosec = interface.split_stamp(t)
+        assert 0 <= nanosec <= 999_999_999
+        assert interface.stamp_seconds(sec, nanosec) == pytest.approx(t, abs=1e-9)
+    t = np.array([0.0, 0.25, 7.000_000_000_4, 99.999_999_999_9])
+    sec, nanosec = interface.split_stamps(t)
+    assert [interface.split_stamp(x) for x in t] == list(zip(sec.tolist(), nanosec.tolist()))
+
+
+def test_a_zero_stamp_is_a_time_and_a_missing_header_the_fallback():
+    zero = SimpleNamespace(header=SimpleNamespace(stamp=SimpleNamespace(sec=0, nanosec=0)))
+    later = SimpleNamespace(header=SimpleNamespace(stamp=SimpleNamespace(sec=3, nanosec=250_000_000)))
+    assert interface.message_seconds(zero, fallback_s=17.0) == 0.0
+    assert interface.message_seconds(later, fallback_s=17.0) == 3.25
+    assert interface.message_seconds(SimpleNamespace(data=1.0), fallback_s=17.0) == 17.0
+
+
+def test_modal_names_are_the_modes_then_spindle_then_contacts():
+    assert interface.modal_names(2) == ("mode_1", "mode_2", "spindle", "contact_top", "contact_bottom")
+    assert len(set(interface.LATERAL_NAMES)) == 6
+
+
+def test_every_topic_is_absolute_and_once():
+    assert len(set(interface.TOPICS)) == len(interface.TOPICS)
+    assert all(t.startswith("/") and " " not in t for t in interface.TOPICS)
+    assert {t for t in interface.TOPICS if t.startswith(interface.NAMESPACE + "/")} == \
+        set(interface.TOPICS) - {interface.CLOCK, interface.DIAGNOSTICS}
