@@ -20,8 +20,10 @@ import pytest
 
 from drillstring_analysis.chaos.lyapunov import lyapunov_spectrum
 from drillstring_sim.torsion.chain import SLIP_BACKWARD, SLIP_FORWARD, STUCK, nlc_2007_chain
-from drillstring_sim.torsion.hybrid import (ChainTangentFlow, flow_map_jacobian, integrate, saltation_matrix,
-                                            smooth_cycle_from, stick_slip_cycle)
+from drillstring_sim.torsion.hybrid import (flow_map_jacobian, integrate, saltation_matrix, smooth_cycle_from,
+                                            stick_slip_cycle)
+
+from drillstring_analysis.drillstring.torsion_flow import ChainTangentFlow
 
 CHAIN = nlc_2007_chain()
 B = CHAIN.bit_index

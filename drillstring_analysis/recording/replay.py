@@ -333,9 +333,9 @@ def _feed(core, result, topic, msg, t_from, t_to):
         return []
     if topic == MODAL:
         return core.feed_modal_state(t, msg.name, msg.position, msg.velocity)
-    if len(msg.position) >= 2 and 'midspan_x' in msg.name and 'midspan_y' in msg.name:
-        result.lateral.append((t, msg.position[msg.name.index('midspan_x')],
-                               msg.position[msg.name.index('midspan_y')]))
+    x_name, y_name = interface.LATERAL_NAMES[:2]      # the midspan
+    if len(msg.position) >= 2 and x_name in msg.name and y_name in msg.name:
+        result.lateral.append((t, msg.position[msg.name.index(x_name)], msg.position[msg.name.index(y_name)]))
     return core.feed_lateral_state(t, msg.name, msg.position, msg.velocity, msg.effort)
 
 

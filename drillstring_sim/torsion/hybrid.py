@@ -1,4 +1,4 @@
-"""Event-driven integration of the stick/slip chain, and its tangent flow with saltation matrices.
+"""Event-driven integration of the stick/slip chain and of its tangent vectors (saltation matrices).
 
 Between switches the chain is smooth in its mode (:mod:`.chain`); ``scipy.integrate.solve_ivp``
 integrates the state (and, for exponents, the tangent vectors ``Q``) and locates each switch
@@ -27,11 +27,9 @@ from dataclasses import dataclass, field
 import numpy as np
 from scipy.integrate import solve_ivp
 
-from drillstring_analysis.chaos.lyapunov import TangentFlow
-
 from .chain import SLIP_BACKWARD, SLIP_FORWARD, SMOOTH, STUCK, TorsionalChain
 
-__all__ = ["Switch", "Trajectory", "Cycle", "integrate", "simulate", "saltation_matrix", "ChainTangentFlow",
+__all__ = ["Switch", "Trajectory", "Cycle", "integrate", "simulate", "saltation_matrix",
            "stick_slip_cycle", "smooth_cycle", "smooth_cycle_from", "flow_map_jacobian"]
 
 #: Default relative / absolute tolerances of the segments (state units: rad/s and rad).
@@ -223,25 +221,6 @@ def simulate(chain: TorsionalChain, x0: np.ndarray, t_end_s: float, sample_dt_s:
 
     _, _, _, switches = integrate(chain, 0.0, x0, t_end_s, smooth=smooth, rtol=rtol, atol=atol, on_segment=keep)
     return Trajectory(grid[taken], xs[taken], modes[taken], switches)
-
-
-class ChainTangentFlow(TangentFlow):
-    """The chain as a :class:`~drillstring_analysis.chaos.lyapunov.TangentFlow`: state
-    and tangent vectors through every switch with its saltation matrix (or the smooth
-    regularised law if ``smooth``).  The mode is recovered from the state at each call
-    (:meth:`TorsionalChain.mode_of`), so the flow holds no hidden state."""
-
-    def __init__(self, chain: TorsionalChain, smooth: bool = False, rtol: float = DEFAULT_RTOL,
-                 atol: float = DEFAULT_ATOL):
-        self.chain, self.smooth, self.rtol, self.atol = chain, smooth, rtol, atol
-        self.dim = chain.dim
-        self.switch_count = 0
-
-    def advance(self, t, x, Q, dt):
-        _, x_new, Q_new, switches = integrate(self.chain, t, x, t + dt, Q, smooth=self.smooth,
-                                           rtol=self.rtol, atol=self.atol)
-        self.switch_count += len(switches)
-        return x_new, Q_new
 
 
 @dataclass(frozen=True)
