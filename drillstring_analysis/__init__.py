@@ -1,13 +1,16 @@
-"""Plain-Python analysis of drill-collar vibration: Lyapunov exponents, Poincare sections,
-spectra, operating points and bifurcation sweeps (no ROS import).
+"""Everything that consumes the model: chaos indicators, the live analysis, studies, recording.
 
-Generic (any :class:`TangentFlow` or any sampled signal): ``lyapunov_estimator``, ``poincare``,
-``spectrum``, ``reference_systems`` (Lorenz, for tests and benchmarks).  Drill-string adapters: ``drillstring_flow`` (the modal model as a TangentFlow),
-``operating_point`` (settle, section, exponents at one rpm), ``bifurcation`` (sweeps), ``plots``.
-Executables: ``lyapunov``, ``bifurcation_cli``.
+Folders: ``chaos/`` (generic: Lyapunov exponents, Poincare sections, spectra, reference systems;
+imports nothing drill-string specific), ``drillstring/`` (the models as tangent flows, one
+operating point), ``live/`` (:class:`AnalysisCore`: what the analysis node does with samples, no
+ROS), ``studies/`` (engine, sweeps, bifurcation, advisor, reproduction), ``recording/`` (MCAP
+files, the offline replay), ``plots/`` (figures), ``ros/`` (the nodes, bringup, demo: the only
+folder that imports ROS), ``cli/`` (``lyapunov``, ``bifurcation``, ``compile_kernels``),
+``data_chaos/`` (chaos indicators of measured series).
 
-The names below are the public API; they are imported on first use, so importing one light
-module (e.g. ``lyapunov_estimator``) does not load the compiled model.
+May import ``drillstring_sim`` (never the other way round).  The names below are the public
+API; they are imported on first use, so importing one light module (e.g. ``chaos.lyapunov``)
+does not load the compiled model.
 """
 from drillstring_sim.lazy import lazy_exports
 

@@ -1,10 +1,12 @@
-"""Finite-element / modal model of a drill collar between two stabilizers and its compiled
-time integration (no ROS import).
+"""The drill-collar model and its integration; never imports ``drillstring_analysis``.
 
-Pipeline: ``config`` (one typed, validated configuration) -> ``elements`` (beam element
-matrices) -> ``assembly`` (finite-element model) -> ``modal`` (modes, modal reduction) ->
-``forces`` / ``dynamics`` (nonlinear modal system) -> ``integrator`` (time stepping).
-Executables: ``modes``, ``simulate``; ``cli`` is their shared command-line plumbing.
+Folders: ``model/`` (configuration, beam elements, FE assembly, modes) -> ``dynamics/`` (force
+laws, modal and physical equations of motion; ``torsion/`` is the torsional library) ->
+``integration/`` (the compiled DP5(4) kernel and the :class:`Stepper`).  ``realtime``
+(:class:`SimulationCore`: the simulator against a clock, no ROS), ``interface`` (the wire
+contract: topics, joint names, QoS as data, stamps), ``parameters`` (:class:`ParameterSpec`),
+``ros/`` (the ``sim_node`` and what every node needs from rclpy; the only folder that imports
+ROS), ``cli/`` (the ``modes`` and ``simulate`` executables).
 
 The names below are the public API; they are imported on first use, so importing the
 configuration does not load the compiled kernels.

@@ -2,7 +2,10 @@
 
 No rclpy and no message types here: the node (``analysis_node``), the MCAP replay, the tests
 and the benchmarks all drive this one class with numpy arrays and read plain dataclasses back,
-so the replay gets exactly what the node published.
+so the replay gets exactly what the node published.  A folder so that its parts (settings,
+samples, events, flag, forecaster, core) can stand apart; ``from drillstring_analysis import
+live`` stays the entry.  May import: ``drillstring_sim`` (model, integration, interface; not
+``ros/``), ``drillstring_analysis.chaos`` and ``.drillstring``; no rclpy.
 
 API
 ---
@@ -18,8 +21,9 @@ API
     core.close()                                       # stop the forecast worker
     core.regime(), core.max_lyapunov, core.rpm, core.flag.value, core.dropped   # current state
 
-``t`` is simulated time [s], from the message's header stamp by :func:`drillstring_sim.interface.stamp_seconds` (use
-that function in every reader, so the node and the replay see the same floats).  The sample
+``t`` is simulated time [s], from the message's header stamp by
+:func:`drillstring_sim.interface.stamp_seconds` (use that function in every reader, so the node
+and the replay see the same floats).  The sample
 layouts are those of the sim node's ``sensor_msgs/JointState`` messages:
 
 * modal state: names ``mode_1 .. mode_N`` (position = modal coordinate [sqrt(kg) m],

@@ -1,1 +1,8 @@
-"""TODO"""
+"""The command-line executables of the model (no ROS import).
+
+``common`` (configuration options ``--set``/``--config`` and clean errors, shared by every
+executable of the project), ``modes`` (executable ``modes``), ``simulate`` (executable
+``simulate``).
+
+May import: the rest of ``drillstring_sim`` (never ``drillstring_analysis``).
+"""

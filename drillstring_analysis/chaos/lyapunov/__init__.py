@@ -37,6 +37,9 @@ Two front ends share one :class:`LyapunovAccumulator`:
 A system is described by a :class:`TangentFlow`.  :class:`OdeTangentFlow` wraps any ODE
 ``x' = f(t, x)`` with a Jacobian callable and integrates it with fixed-step classical RK4, so
 results are deterministic and bit-reproducible.
+
+A folder so that its parts (flows, result and verdict, uncertainty, accumulator, stopping rule
+and batch run, streaming) can stand apart.  May import: numpy, scipy, numba only.
 """
 from __future__ import annotations
 
