@@ -248,7 +248,7 @@ import sys, time, rclpy
 from geometry_msgs.msg import PointStamped
 from drillstring_analysis import live
 from drillstring_analysis.ros.analysis_node import AnalysisNode
-from drillstring_sim import ros_support
+from drillstring_sim.ros import support
 from drillstring_sim.ros.support import stamp
 
 class Instrumented(AnalysisNode):
@@ -265,7 +265,7 @@ class Instrumented(AnalysisNode):
                 msg.point.x, msg.point.y = e.max_lyapunov, time.time()     # y: when published [s]
                 self._bench.publish(msg)
 
-sys.exit(ros_support.spin_nodes(lambda: [Instrumented()]))
+sys.exit(support.spin_nodes(lambda: [Instrumented()]))
 """ % BENCH_LAMBDA_TOPIC
 
 

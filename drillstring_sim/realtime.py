@@ -33,15 +33,13 @@ from typing import Callable
 import numpy as np
 from numba import njit
 
-from .dynamics import forces
-from drillstring_sim.model.config import ModelConfig
 from drillstring_sim.dynamics.modal_system import N_STABILIZERS, ModalSystem, _point_state
-from drillstring_sim.integration.stepper import (IntegrationError,
-                                                 SampleBuffer,
-                                                 Stepper,
-                                                 check_rpm,
+from drillstring_sim.integration.stepper import (IntegrationError, SampleBuffer, Stepper, check_rpm,
                                                  rpm_to_rad_s)
+from drillstring_sim.model.config import ModelConfig
 from drillstring_sim.model.config import FORCE_AND_NUMERICS_FIELDS
+
+from .dynamics import forces
 
 #: ModelConfig fields that only change force coefficients or the integration tolerances, so
 #: the modal basis survives a change.  Every other field is read-only while running.

@@ -15,9 +15,9 @@ import functools
 
 import numpy as np
 
+from drillstring_sim.dynamics.modal_system import ModalSystem
 from drillstring_sim.integration import stepper
 from drillstring_sim.model.config import ModelConfig
-from drillstring_sim.dynamics.modal_system import ModalSystem
 
 #: Revolutions from rest to the attractor (the thesis settles 2000; 300 are far past the
 #: transient at 45 and 55 rpm, and these starts only have to lie on the attractor).

@@ -19,13 +19,14 @@ from std_msgs.msg import Bool, Float64, String
 from std_srvs.srv import Trigger
 
 from drillstring_sim import interface
-from drillstring_analysis import live
-from drillstring_analysis.studies.engine import config_hash
+from drillstring_sim.dynamics.modal_system import ModalSystem
 from drillstring_sim.integration import stepper
 from drillstring_sim.model.config import ModelConfig
-from drillstring_sim.dynamics.modal_system import ModalSystem
 from drillstring_sim.ros.support import LATCHED_QOS, RELIABLE_STREAM_QOS
 from drillstring_sim.ros.support import stamp
+
+from drillstring_analysis import live
+from drillstring_analysis.studies.engine import config_hash
 from ros_helpers import Probe, start, stop
 
 #: Every test here starts node processes over DDS (seconds each): the full tier.

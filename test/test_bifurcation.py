@@ -13,12 +13,14 @@ from types import SimpleNamespace
 import numpy as np
 import pytest
 
-from drillstring_analysis.cli import bifurcation as bifurcation_cli, lyapunov
-from drillstring_analysis.studies.bifurcation import SweepResult, SweepSpec, find_onset, parse_range, run_sweep
-from drillstring_analysis.drillstring.operating_point import AnalysisSettings, analyse_point
+from drillstring_sim.dynamics.modal_system import ModalSystem
 from drillstring_sim.integration import stepper
 from drillstring_sim.model.config import ModelConfig
-from drillstring_sim.dynamics.modal_system import ModalSystem
+
+from drillstring_analysis.cli import bifurcation as bifurcation_cli, lyapunov
+from drillstring_analysis.drillstring.operating_point import AnalysisSettings, analyse_point
+from drillstring_analysis.studies.bifurcation import (SweepResult, SweepSpec, find_onset, parse_range,
+                                                      run_sweep)
 
 import orbits
 

@@ -7,10 +7,9 @@ import json
 import pytest
 
 from drillstring_sim.dynamics import forces
-from drillstring_sim.model.config import (
-    DRAG_LAW_CHOICES, FRICTION_VELOCITY_CHOICES, GRAVITY_TENSION_CHOICES,
-    SHEAR_COEFFICIENT_CHOICES, ModelConfig, apply_overrides, coerce_field, field_names,
-    field_type, parse_bool)
+from drillstring_sim.model.config import (DRAG_LAW_CHOICES, FRICTION_VELOCITY_CHOICES,
+                                          GRAVITY_TENSION_CHOICES, SHEAR_COEFFICIENT_CHOICES, ModelConfig,
+                                          apply_overrides, coerce_field, field_names, field_type, parse_bool)
 
 # Thesis Table 3.1 (and §3.1: 2 % damping -> beta = 0.02 s, alpha = 0; §4.1: 10 elements and
 # 10 modes).  The drillpipe (100 m) is only attached for the Fig. 4.6 comparison, so the default

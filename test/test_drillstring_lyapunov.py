@@ -11,14 +11,15 @@ import functools
 import numpy as np
 import pytest
 
-from drillstring_analysis.chaos import poincare
-from drillstring_analysis.drillstring.tangent_flow import DrillstringTangentFlow
-from drillstring_analysis.chaos.lyapunov import LyapunovAccumulator, StreamingLyapunov, lyapunov_spectrum
-from drillstring_analysis.drillstring.operating_point import AnalysisSettings, analyse_point
 from drillstring_sim.dynamics import forces
+from drillstring_sim.dynamics.modal_system import ModalSystem, modal_jacobian, modal_rhs
 from drillstring_sim.integration import stepper as integrator
 from drillstring_sim.model.config import ModelConfig
-from drillstring_sim.dynamics.modal_system import ModalSystem, modal_jacobian, modal_rhs
+
+from drillstring_analysis.chaos import poincare
+from drillstring_analysis.chaos.lyapunov import LyapunovAccumulator, StreamingLyapunov, lyapunov_spectrum
+from drillstring_analysis.drillstring.operating_point import AnalysisSettings, analyse_point
+from drillstring_analysis.drillstring.tangent_flow import DrillstringTangentFlow
 
 import orbits
 

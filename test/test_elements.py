@@ -13,9 +13,8 @@ import numpy as np
 import pytest
 
 from drillstring_sim.model.config import ModelConfig
-from drillstring_sim.model.elements import (
-    AXIAL_DOFS, PLANE_X2_DOFS, PLANE_X3_DOFS, TORSION_DOFS, TimoshenkoBeamElement,
-    cowper_shear_coefficient)
+from drillstring_sim.model.elements import (AXIAL_DOFS, PLANE_X2_DOFS, PLANE_X3_DOFS, TORSION_DOFS,
+                                            TimoshenkoBeamElement, cowper_shear_coefficient)
 
 CFG = ModelConfig()
 #: Cowper's k_s of the thesis collar, written out: nu = 0.3, m = ID/OD = 0.0762/0.2286 = 1/3.

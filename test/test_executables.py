@@ -14,6 +14,7 @@ import yaml
 from diagnostic_msgs.msg import DiagnosticArray
 
 from drillstring_sim import interface
+
 from drillstring_analysis.recording.mcap_io import ReadReport, read_messages
 from ros_helpers import REPO_ROOT, Probe, start, stop
 

@@ -8,9 +8,9 @@ import numpy as np
 import pytest
 
 from drillstring_sim.dynamics import forces
+from drillstring_sim.dynamics.modal_system import KernelSystem, ModalSystem, modal_jacobian, modal_rhs
 from drillstring_sim.integration import stepper
 from drillstring_sim.model.config import ModelConfig
-from drillstring_sim.dynamics.modal_system import KernelSystem, ModalSystem, modal_jacobian, modal_rhs
 
 CFG = ModelConfig()
 P = forces.force_parameters(CFG)

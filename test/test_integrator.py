@@ -14,9 +14,9 @@ import numpy as np
 import pytest
 import scipy.integrate
 
+from drillstring_sim.dynamics.modal_system import ModalSystem, PhysicalSystem, modal_rhs
 from drillstring_sim.integration import stepper as integrator
 from drillstring_sim.model.config import ModelConfig
-from drillstring_sim.dynamics.modal_system import ModalSystem, PhysicalSystem, modal_rhs
 from drillstring_sim.model.modal import ModalModel
 
 RPM = 40.0

@@ -14,12 +14,13 @@ import numpy as np
 import pytest
 
 from drillstring_sim import interface
-from drillstring_analysis import live
-from drillstring_analysis.drillstring.tangent_flow import DrillstringTangentFlow
-from drillstring_analysis.chaos.lyapunov import lyapunov_spectrum
+from drillstring_sim.dynamics.modal_system import ModalSystem
 from drillstring_sim.integration import stepper
 from drillstring_sim.model.config import ModelConfig
-from drillstring_sim.dynamics.modal_system import ModalSystem
+
+from drillstring_analysis import live
+from drillstring_analysis.chaos.lyapunov import lyapunov_spectrum
+from drillstring_analysis.drillstring.tangent_flow import DrillstringTangentFlow
 
 import orbits
 from orbits import assert_stream_equals_batch

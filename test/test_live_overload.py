@@ -7,8 +7,9 @@ import numpy as np
 import pytest
 
 from drillstring_sim import interface
-from drillstring_analysis import live
 from drillstring_sim.integration import stepper
+
+from drillstring_analysis import live
 
 RPM = 55.0
 RATE_HZ = 200.0

@@ -20,10 +20,11 @@ from std_msgs.msg import String
 
 import live_monitor
 from drillstring_sim import interface
-from drillstring_analysis import live
 from drillstring_sim.model.config import ModelConfig
 from drillstring_sim.ros.support import LATCHED_QOS, RELIABLE_STREAM_QOS
 from drillstring_sim.ros.support import stamp
+
+from drillstring_analysis import live
 from ros_helpers import Probe, start, stop
 
 NODE_ARGS = ["-m", "drillstring_analysis.ros.analysis_node", "--ros-args", "-p", "advice:=false",

@@ -21,9 +21,10 @@ from rclpy.serialization import deserialize_message
 from std_msgs.msg import Bool, Float64
 
 from drillstring_sim import interface
+from drillstring_sim.ros.support import LATCHED_QOS
+
 from drillstring_analysis.recording import replay
 from drillstring_analysis.recording.mcap_io import ReadReport, read_messages
-from drillstring_sim.ros.support import LATCHED_QOS
 from ros_helpers import Probe, start, stop
 
 FACTOR = 10.0

@@ -6,9 +6,9 @@ import math
 import numpy as np
 import pytest
 
-from drillstring_analysis.chaos.lyapunov import (
-    MIN_CI_INTERVALS, LyapunovAccumulator, OdeTangentFlow, StoppingRule, StreamingLyapunov,
-    growth_variance, lyapunov_spectrum, lyapunov_verdict, substep_count)
+from drillstring_analysis.chaos.lyapunov import (MIN_CI_INTERVALS, LyapunovAccumulator, OdeTangentFlow,
+                                                 StoppingRule, StreamingLyapunov, growth_variance,
+                                                 lyapunov_spectrum, lyapunov_verdict, substep_count)
 from drillstring_analysis.chaos.reference_systems import LORENZ_EXPONENTS, LorenzFlow
 
 from orbits import N_STARTS, PERTURBATION

@@ -15,8 +15,10 @@ from mcap.stream_reader import StreamReader
 from mcap_ros2.decoder import DecoderFactory
 
 from drillstring_sim import interface
+
 from drillstring_analysis.recording import mcap_io
-from drillstring_analysis.recording.mcap_io import BagWriter, ReadReport, RecordingError, qos_dict, read_messages
+from drillstring_analysis.recording.mcap_io import (BagWriter, ReadReport, RecordingError, qos_dict,
+                                                    read_messages)
 
 rclpy_serialization = pytest.importorskip('rclpy.serialization')
 from builtin_interfaces.msg import Time  # noqa: E402

@@ -9,6 +9,7 @@ from mcap.reader import make_reader
 from mcap_ros2.decoder import DecoderFactory
 
 from drillstring_sim import interface
+
 from drillstring_analysis.recording.mcap_io import ReadReport, read_messages
 
 pytest.importorskip('rclpy')

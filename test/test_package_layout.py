@@ -265,5 +265,6 @@ def test_declared_public_api_resolves(package):
     with pytest.raises(AttributeError, match='no_such_name'):
         getattr(module, 'no_such_name')
     # an exported name must not shadow a submodule (`from drillstring_sim import simulate`)
-    submodules = {p.stem for p in Path(module.__file__).parent.glob('*.py')}
+    folder = Path(module.__file__).parent
+    submodules = {p.stem for p in folder.glob('*.py')} | {p.name for p in folder.glob('*/__init__.py') for p in [p.parent]}
     assert not set(module.__all__) & submodules

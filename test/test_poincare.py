@@ -6,9 +6,8 @@ import math
 import numpy as np
 import pytest
 
-from drillstring_analysis.chaos.poincare import (
-    PoincareBuffer, classify_poincare, correlation_dimension, neighbour_divergence,
-    shape_normalised)
+from drillstring_analysis.chaos.poincare import (PoincareBuffer, classify_poincare, correlation_dimension,
+                                                 neighbour_divergence, shape_normalised)
 
 GOLDEN = (math.sqrt(5.0) - 1.0) / 2.0        # most irrational rotation number
 #: Henon map (a = 1.4, b = 0.3): largest Lyapunov exponent per iterate and correlation

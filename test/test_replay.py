@@ -8,6 +8,7 @@ import time
 import pytest
 
 from drillstring_sim import interface
+
 from drillstring_analysis import live
 from drillstring_analysis.recording import replay
 from drillstring_analysis.recording.mcap_io import BagWriter, qos_dict, read_messages

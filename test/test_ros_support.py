@@ -9,8 +9,8 @@ from rclpy.executors import SingleThreadedExecutor
 from rclpy.parameter import Parameter
 import threading
 
-from drillstring_sim.ros import support as ros_support
 from drillstring_sim.parameters import ParameterSpec
+from drillstring_sim.ros import support as ros_support
 from ros_helpers import Probe
 
 SPECS = (

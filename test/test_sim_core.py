@@ -7,8 +7,8 @@ import numpy as np
 import pytest
 
 from drillstring_sim.dynamics import forces
-from drillstring_sim.model.config import ModelConfig
 from drillstring_sim.integration.stepper import simulate
+from drillstring_sim.model.config import ModelConfig
 from drillstring_sim.realtime import LIVE_FIELDS, SimulationCore
 
 CFG = ModelConfig()

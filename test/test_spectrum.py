@@ -7,8 +7,8 @@ import math
 import numpy as np
 import pytest
 
-from drillstring_analysis.chaos.spectrum import (
-    amplitude_spectrum, dominant_peaks, spectral_breadth, spectrum_summary, window_gain)
+from drillstring_analysis.chaos.spectrum import (amplitude_spectrum, dominant_peaks, spectral_breadth,
+                                                 spectrum_summary, window_gain)
 
 FS = 100.0            # Hz
 DURATION = 200.0      # s

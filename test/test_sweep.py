@@ -19,10 +19,11 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from drillstring_sim.model.config import ModelConfig
+
+from drillstring_analysis.drillstring.operating_point import AnalysisSettings
 from drillstring_analysis.studies import bifurcation, sweep
 from drillstring_analysis.studies.engine import Engine, PointTask, analyse_task
-from drillstring_analysis.drillstring.operating_point import AnalysisSettings
-from drillstring_sim.model.config import ModelConfig
 
 SMALL = AnalysisSettings(settle_revolutions=100, intervals=40, poincare_revolutions=40,
                          spectrum_revolutions=10, spectrum_rate_hz=10.0)

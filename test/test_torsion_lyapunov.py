@@ -18,11 +18,11 @@ import dataclasses
 import numpy as np
 import pytest
 
-from drillstring_analysis.chaos.lyapunov import lyapunov_spectrum
 from drillstring_sim.torsion.chain import SLIP_BACKWARD, SLIP_FORWARD, STUCK, nlc_2007_chain
 from drillstring_sim.torsion.hybrid import (flow_map_jacobian, integrate, saltation_matrix, smooth_cycle_from,
                                             stick_slip_cycle)
 
+from drillstring_analysis.chaos.lyapunov import lyapunov_spectrum
 from drillstring_analysis.drillstring.torsion_flow import ChainTangentFlow
 
 CHAIN = nlc_2007_chain()

@@ -17,14 +17,10 @@ from typing import Sequence
 from drillstring_sim.cli import common
 from drillstring_sim.integration import stepper
 
-from drillstring_analysis.studies.bifurcation import (START_CHOICES,
-                                                      SweepResult,
-                                                      SweepSpec,
-                                                      parse_range,
-                                                      run_sweep,
-                                                      write_output)
-from drillstring_analysis.studies.engine import Engine
 from drillstring_analysis.drillstring.operating_point import add_settings_arguments, settings_from_args
+from drillstring_analysis.studies.bifurcation import (START_CHOICES, SweepResult, SweepSpec, parse_range,
+                                                      run_sweep, write_output)
+from drillstring_analysis.studies.engine import Engine
 from drillstring_analysis.studies.sweep import add_scheduler_argument
 
 

@@ -13,9 +13,9 @@ from __future__ import annotations
 
 import time
 
-from drillstring_sim.model.config import ModelConfig
 from drillstring_sim.dynamics.modal_system import ModalSystem
 from drillstring_sim.integration.stepper import simulate
+from drillstring_sim.model.config import ModelConfig
 from drillstring_sim.realtime import SimulationCore
 
 from drillstring_analysis.drillstring.operating_point import AnalysisSettings, analyse_point

@@ -21,8 +21,7 @@ from typing import Sequence
 
 from drillstring_sim.cli import common
 
-from drillstring_analysis.drillstring.operating_point import (add_settings_arguments,
-                                                              analyse_point,
+from drillstring_analysis.drillstring.operating_point import (add_settings_arguments, analyse_point,
                                                               settings_from_args)
 
 #: Default length of the record for the midspan spectrum [revolutions].

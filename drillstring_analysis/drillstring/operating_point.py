@@ -19,13 +19,14 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from drillstring_sim.dynamics.modal_system import ModalSystem
 from drillstring_sim.integration import stepper
 from drillstring_sim.model.config import ModelConfig
-from drillstring_sim.dynamics.modal_system import ModalSystem
 
 from drillstring_analysis.chaos import poincare, spectrum
-from .tangent_flow import DrillstringTangentFlow
 from drillstring_analysis.chaos.lyapunov import DEFAULT_CI_LEVEL, StoppingRule, lyapunov_spectrum
+
+from .tangent_flow import DrillstringTangentFlow
 
 __all__ = ["AnalysisSettings", "PointResult", "analyse_point", "classify_regime",
            "add_settings_arguments", "settings_from_args"]
@@ -95,7 +96,7 @@ class PointResult:
     stderr: float = float("nan")        # 1/s, of lambda_max
     ci_level: float = DEFAULT_CI_LEVEL
     intervals: int = 0                  # renormalisation intervals done
-    stopped_by: str = "intervals"       # see lyapunov_estimator.STOP_REASONS
+    stopped_by: str = "intervals"       # see chaos.lyapunov.STOP_REASONS
     lyapunov_verdict: str = "undetermined"   # chaotic / periodic / undetermined, from the interval
     verdict_reason: str = ""
 

@@ -11,8 +11,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from drillstring_sim.integration import stepper as integrator
 from drillstring_sim.dynamics.modal_system import ModalSystem
+from drillstring_sim.integration import stepper as integrator
 
 from drillstring_analysis.chaos.lyapunov import TangentFlow
 

@@ -119,15 +119,15 @@ from typing import Callable, Sequence, Union
 
 import numpy as np
 
+from drillstring_sim.dynamics.modal_system import N_STABILIZERS, ModalSystem
 from drillstring_sim.integration import stepper
 from drillstring_sim.interface import CONTACT_NAMES, LATERAL_NAMES, SPINDLE_NAME, modal_names
 from drillstring_sim.model.config import ModelConfig
-from drillstring_sim.dynamics.modal_system import N_STABILIZERS, ModalSystem
 
 from drillstring_analysis.chaos import poincare, spectrum
-from drillstring_analysis.drillstring.tangent_flow import DrillstringTangentFlow
 from drillstring_analysis.chaos.lyapunov import StreamingLyapunov, lyapunov_verdict
 from drillstring_analysis.drillstring.operating_point import AnalysisSettings, _finite_or_none, analyse_point
+from drillstring_analysis.drillstring.tangent_flow import DrillstringTangentFlow
 
 TWO_PI = 2.0 * math.pi
 

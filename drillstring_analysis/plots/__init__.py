@@ -16,8 +16,8 @@ import numpy as np
 
 from drillstring_sim.model.config import ModelConfig
 
-from drillstring_analysis.studies.bifurcation import SweepResult, diagram_points
 from drillstring_analysis.drillstring.operating_point import PointResult
+from drillstring_analysis.studies.bifurcation import SweepResult, diagram_points
 
 __all__ = ["bifurcation_figure", "lyapunov_history_figure", "grid_figures", "axis_label"]
 

@@ -40,15 +40,13 @@ from pathlib import Path
 import yaml
 
 from drillstring_sim import interface
+
 from drillstring_analysis import live
-from drillstring_analysis.ros.analysis_parameters import (SOURCES,
-                                                          analysis_specs,
-                                                          measured_fields,
-                                                          settings_from)
-from drillstring_analysis.data_chaos.measured import (MeasuredChaosCore,
-                                                      MeasuredSettings,
-                                                      agreement,
+from drillstring_analysis.data_chaos.measured import (MeasuredChaosCore, MeasuredSettings, agreement,
                                                       sample_time)
+from drillstring_analysis.ros.analysis_parameters import (SOURCES, analysis_specs, measured_fields,
+                                                          settings_from)
+
 from .mcap_io import ReadReport, message_class, read_messages
 
 MODEL, MODAL, LATERAL = interface.MODEL, interface.MODAL_STATE, interface.LATERAL_STATE

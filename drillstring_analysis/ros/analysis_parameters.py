@@ -18,8 +18,8 @@ from drillstring_sim import interface
 from drillstring_sim.parameters import ParameterSpec
 
 from drillstring_analysis import live
-from drillstring_analysis.live import LiveSettings
 from drillstring_analysis.drillstring.operating_point import AnalysisSettings
+from drillstring_analysis.live import LiveSettings
 
 FORECAST_WORKERS = ("process", "thread", "none")
 SOURCES = ("model", "measured", "both")

@@ -25,9 +25,10 @@ from typing import Iterator, Sequence
 
 import rclpy
 
-from drillstring_analysis.recording.mcap_io import RecordingError
+from drillstring_sim.parameters import ParameterSpec
+from drillstring_sim.ros import support
 
-from drillstring_sim.ros import support as ros_support
+from drillstring_analysis.recording.mcap_io import RecordingError
 
 #: The nodes of the live system, as "module:Class", started in this order.
 NODES = (
@@ -39,8 +40,7 @@ RECORDER = "drillstring_analysis.ros.recorder_node:McapRecorder"
 #: The name bringup's own arguments are read under (a node that lives only while they are read).
 BRINGUP_NAME = "drillstring_bringup"
 BRINGUP_PARAMETERS = (
-    ros_support.ParameterSpec("record", True, "record every topic to MCAP (the drillstring_recorder node)",
-                              read_only=True),
+    ParameterSpec("record", True, "record every topic to MCAP (the drillstring_recorder node)", read_only=True),
 )
 
 
@@ -55,7 +55,7 @@ def bringup_arguments() -> dict:
     without services or rosout reads them and is destroyed at once."""
     node = rclpy.create_node(BRINGUP_NAME, start_parameter_services=False, enable_rosout=False)
     try:
-        return ros_support.declare_parameters(node, BRINGUP_PARAMETERS)
+        return support.declare_parameters(node, BRINGUP_PARAMETERS)
     finally:
         node.destroy_node()
 
@@ -75,7 +75,7 @@ def make_nodes(specs: Sequence[str] | None = None) -> Iterator:
 
 def main(args=None) -> int:
     try:
-        return ros_support.spin_nodes(make_nodes, args)
+        return support.spin_nodes(make_nodes, args)
     except RecordingError:
         return 1   # the recorder could not write: already in the log and on /diagnostics
 

@@ -40,7 +40,8 @@ from drillstring_sim.parameters import ParameterSpec
 from drillstring_sim.ros.support import (DEFAULT_QOS, ERROR, OK, WARN, declare_parameters, diagnostic_array,
                                          diagnostic_status, spin_nodes)
 
-from drillstring_analysis.recording.mcap_io import COMPRESSION, BagWriter, RecordingError, message_class, qos_dict
+from drillstring_analysis.recording.mcap_io import (COMPRESSION, BagWriter, RecordingError, message_class,
+                                                    qos_dict)
 
 NODE_NAME = 'drillstring_recorder'
 #: Period of taking the received messages [s] (at most 5 % of flush_period_s).

@@ -35,9 +35,10 @@ import numpy as np
 
 from drillstring_sim.model.config import ModelConfig
 
-from .engine import Engine, config_hash, default_workers
-from drillstring_analysis.live import die_with_parent, stop_process
 from drillstring_analysis.drillstring.operating_point import AnalysisSettings
+from drillstring_analysis.live import die_with_parent, stop_process
+
+from .engine import Engine, config_hash, default_workers
 from .sweep import Grid, PointCache, run_grid
 
 #: Scan around the current rpm: +- this [rev/min], in steps of ADVICE_STEP_RPM.

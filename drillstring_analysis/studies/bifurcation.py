@@ -32,12 +32,13 @@ from typing import Callable, NamedTuple, Sequence
 
 import numpy as np
 
+from drillstring_sim.dynamics.modal_system import ModalSystem
 from drillstring_sim.integration import stepper
 from drillstring_sim.model.config import ModelConfig, coerce_field, field_names
-from drillstring_sim.dynamics.modal_system import ModalSystem
+
+from drillstring_analysis.drillstring.operating_point import AnalysisSettings, PointResult, analyse_point
 
 from .engine import Engine, PointTask, analyse_task, default_workers
-from drillstring_analysis.drillstring.operating_point import AnalysisSettings, PointResult, analyse_point
 
 __all__ = ["SPREAD_CONFIRM", "START_CHOICES", "PointJob", "Onset", "SweepSpec", "SweepResult",
            "parse_range", "find_onset", "run_sweep", "run_on_engine", "run_independent", "run_continuation",

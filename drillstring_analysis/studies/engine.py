@@ -35,9 +35,9 @@ from typing import Any, Callable, Hashable, Iterable, Iterator, Mapping
 
 import numpy as np
 
+from drillstring_sim.dynamics.modal_system import ModalSystem
 from drillstring_sim.integration import stepper
 from drillstring_sim.model.config import ModelConfig
-from drillstring_sim.dynamics.modal_system import ModalSystem
 
 from drillstring_analysis.drillstring.operating_point import AnalysisSettings, PointResult, analyse_point
 

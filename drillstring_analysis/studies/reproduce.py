@@ -26,21 +26,17 @@ from typing import Sequence
 import numpy as np
 
 from drillstring_sim.cli import common
+from drillstring_sim.dynamics.modal_system import ModalSystem
 from drillstring_sim.integration import stepper
 from drillstring_sim.model.config import ModelConfig
-from drillstring_sim.dynamics.modal_system import ModalSystem
 from drillstring_sim.model.modal import ModalModel, rayleigh_damping_ratio
 
 from drillstring_analysis.chaos import spectrum
+from drillstring_analysis.drillstring.operating_point import AnalysisSettings
+
 from .bifurcation import parse_range
 from .engine import Engine
-from drillstring_analysis.drillstring.operating_point import AnalysisSettings
-from .sweep import (SPECTRUM_RATE_HZ,
-                    SPECTRUM_REVOLUTIONS,
-                    Grid,
-                    PointCache,
-                    add_engine_arguments,
-                    run_grids,
+from .sweep import (SPECTRUM_RATE_HZ, SPECTRUM_REVOLUTIONS, Grid, PointCache, add_engine_arguments, run_grids,
                     sigterm_as_interrupt)
 
 # --- the thesis's published values (chapter IV) ---------------------------------------------------

@@ -42,12 +42,11 @@ from drillstring_sim.cli import common
 from drillstring_sim.integration import stepper
 from drillstring_sim.model.config import ModelConfig, coerce_field, field_names, field_type
 
+from drillstring_analysis.drillstring.operating_point import (AnalysisSettings, PointResult,
+                                                              add_settings_arguments, settings_from_args)
+
 from .bifurcation import START_CHOICES, SweepResult, SweepSpec, parse_range
 from .engine import Engine, PointTask, analyse_task, config_hash, continuation_start
-from drillstring_analysis.drillstring.operating_point import (AnalysisSettings,
-                                                              PointResult,
-                                                              add_settings_arguments,
-                                                              settings_from_args)
 
 PACKAGE = "drillstring_vibration"
 #: Source files whose content determines a point's result (their hash is in every cache key).

@@ -14,8 +14,9 @@ from __future__ import annotations
 import argparse
 from typing import Sequence
 
-from . import common
 from drillstring_sim.model.modal import ModalModel
+
+from . import common
 
 #: How many distinct frequencies the table and the JSON list (thesis Table 4.1 lists ten).
 DISTINCT_FREQUENCIES_LISTED = 10

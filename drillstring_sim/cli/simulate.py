@@ -36,11 +36,12 @@ from typing import Sequence
 
 import numpy as np
 
-from . import common
 from drillstring_sim.dynamics import forces
+from drillstring_sim.dynamics.modal_system import ModalSystem
 from drillstring_sim.integration import stepper as integrator
 from drillstring_sim.model.config import ModelConfig
-from drillstring_sim.dynamics.modal_system import ModalSystem
+
+from . import common
 
 DEFAULT_RPM = 40.0
 DEFAULT_REVOLUTIONS = 100.0

@@ -31,10 +31,11 @@ import numpy as np
 from numba import njit
 from threadpoolctl import ThreadpoolController
 
-from . import forces
-from .forces import JIT, JIT_INLINE
 from drillstring_sim.model.config import ModelConfig, basis_changes
 from drillstring_sim.model.modal import ModalModel
+
+from . import forces
+from .forces import JIT, JIT_INLINE
 
 #: The process's BLAS libraries, found once at import: the search walks every loaded library
 #: through a ctypes callback, which swallows a Ctrl-C that arrives meanwhile.

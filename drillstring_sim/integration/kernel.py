@@ -44,12 +44,9 @@ import numpy as np
 from numba import njit
 
 from drillstring_sim.dynamics import forces
-from drillstring_sim.dynamics.modal_system import (N_POINTS,
-                                                   N_STABILIZERS,
-                                                   point_jacobians,
-                                                   rhs_row,
-                                                   tangent_rhs_into)
 from drillstring_sim.dynamics.forces import JIT, JIT_INLINE
+from drillstring_sim.dynamics.modal_system import (N_POINTS, N_STABILIZERS, point_jacobians, rhs_row,
+                                                   tangent_rhs_into)
 
 # Sampling modes (SamplePlan.mode).
 SAMPLE_NONE = 0

@@ -20,29 +20,14 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from . import kernel
+from drillstring_sim.dynamics.modal_system import (N_POINTS, N_STABILIZERS, POINT_COLUMNS, ModalSystem,
+                                                   PhysicalSystem, point_motion)
 from drillstring_sim.model.config import ModelConfig
-from drillstring_sim.dynamics.modal_system import (N_POINTS,
-                                                   N_STABILIZERS,
-                                                   POINT_COLUMNS,
-                                                   ModalSystem,
-                                                   PhysicalSystem,
-                                                   point_motion)
-from .kernel import (N_STATS,
-                     SAMPLE_NONE,
-                     SAMPLE_RATE,
-                     SAMPLE_REVOLUTION,
-                     SAMPLE_STEPS,
-                     ST_CONTACT_LOWER,
-                     ST_CONTACT_UPPER,
-                     ST_EVENTS,
-                     ST_REJECTED,
-                     ST_RHS,
-                     ST_STEPS,
-                     STATUS_BUFFER_FULL,
-                     STATUS_DONE,
-                     STATUS_NON_FINITE,
-                     STATUS_STEP_TOO_SMALL)
+
+from . import kernel
+from .kernel import (N_STATS, SAMPLE_NONE, SAMPLE_RATE, SAMPLE_REVOLUTION, SAMPLE_STEPS, ST_CONTACT_LOWER,
+                     ST_CONTACT_UPPER, ST_EVENTS, ST_REJECTED, ST_RHS, ST_STEPS, STATUS_BUFFER_FULL,
+                     STATUS_DONE, STATUS_NON_FINITE, STATUS_STEP_TOO_SMALL)
 
 __all__ = ["IntegrationError", "IntegratorState", "SampleBuffer", "SimulationResult", "Stepper",
            "check_rpm", "new_state", "rpm_to_rad_s", "simulate", "simulate_physical",

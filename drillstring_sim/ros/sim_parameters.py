@@ -11,10 +11,8 @@ study in the thesis. A descriptor range is closed, so where a field must be stri
 from __future__ import annotations
 
 from drillstring_sim.model.config import ModelConfig, field_names
-from drillstring_sim.model.config import (DRAG_LAW_CHOICES,
-                                          FRICTION_VELOCITY_CHOICES,
-                                          GRAVITY_TENSION_CHOICES,
-                                          SHEAR_COEFFICIENT_CHOICES)
+from drillstring_sim.model.config import (DRAG_LAW_CHOICES, FRICTION_VELOCITY_CHOICES,
+                                          GRAVITY_TENSION_CHOICES, SHEAR_COEFFICIENT_CHOICES)
 from drillstring_sim.parameters import ParameterSpec
 from drillstring_sim.realtime import BASIS_REASON, LIVE_FIELDS
 
