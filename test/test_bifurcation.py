@@ -381,14 +381,14 @@ def _import_seconds(module: str) -> float:
 @pytest.mark.slow
 @pytest.mark.parametrize("module, extra", [
     ("lyapunov", ["--rpm", "55", "--spectrum-revolutions", "0"]),
-    ("bifurcation_cli", ["--rpm", "50,55,60", "--workers", "2"])])
+    ("bifurcation", ["--rpm", "50,55,60", "--workers", "2"])])
 def test_sigint_ends_a_running_executable_with_130(module, extra):
     # A long tangent stage (Python loop over intervals) so SIGINT arrives mid-computation.
-    argv = [sys.executable, "-m", f"drillstring_analysis.{module}", "--settle-revolutions", "50",
+    argv = [sys.executable, "-m", f"drillstring_analysis.cli.{module}", "--settle-revolutions", "50",
             "--intervals", "200000", "--poincare-revolutions", "10", *extra]
     # The signal must reach the computation, not the imports (a KeyboardInterrupt there is
     # Python's own traceback): wait for this machine's import time, measured now, plus 3 s.
-    startup_s = _import_seconds(f"drillstring_analysis.{module}")
+    startup_s = _import_seconds(f"drillstring_analysis.cli.{module}")
     proc = subprocess.Popen(argv, cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     try:
         time.sleep(startup_s + 3.0)
