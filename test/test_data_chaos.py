@@ -14,7 +14,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from drillstring_analysis.data_chaos import analyse, embedding, reference_series, surrogates, zero_one
+from drillstring_analysis.data_chaos import analyse, embedding, jacobian, reference_series, surrogates, zero_one
 from drillstring_analysis.data_chaos.divergence import scaling_region
 
 LORENZ_LAMBDA = 0.906
@@ -192,12 +192,38 @@ def test_a_4_s_window_is_undetermined_too_short(stick_slip_record):
 @pytest.mark.parametrize("seed", [0, 1, 2])
 def test_rossler_at_60_samples_per_period(seed):
     """20,000 samples at 60 per mean period (the 0-1 test gives K ~ 0.5 here and does not veto):
-    chaotic, lambda within 20 % -- short of the issue's 15 %: over trajectories lambda moves by
-    -35 .. +11 % at 200 periods, by -12 .. +9 % at these 333 (seeds 0-2 and another BLAS kernel)."""
+    chaotic, lambda within 15 % -- the local-Jacobian value; the divergence slope alone moved by
+    -35 .. +11 % over trajectories at 200 periods."""
     r, _, series = bench("rossler", seed, periods=20_000 / 60, rate=60)
     assert r.verdict == "chaotic", r.reasons
-    assert r.max_lyapunov == pytest.approx(series.lambda_max, rel=0.20)
+    assert r.max_lyapunov == pytest.approx(series.lambda_max, rel=0.15)
     assert r.regime == "chaotic" and not r.details["cycles"]["limit_cycle"]
+
+
+@pytest.mark.chaotic
+@pytest.mark.parametrize("seed", SEEDS)
+def test_forced_oscillator_lambda_from_local_jacobians(seed):
+    """Ueda's oscillator at 200 periods x 40 samples, three initial conditions: the divergence
+    slope is 10-30 % low on this flow (bench/data_chaos.py), the Jacobian estimate that replaces
+    it where the two agree is within 15 % of Sprott's 0.1034."""
+    r, _, series = bench("ueda", seed, periods=200, rate=40)
+    assert r.verdict == "chaotic", r.reasons
+    assert r.details["lambda_method"] == "local Jacobians"
+    assert r.max_lyapunov == pytest.approx(series.lambda_max, rel=0.15)
+    low, high = r.max_lyapunov_range
+    assert low <= r.details["lambda_divergence"] <= high and low <= r.max_lyapunov <= high
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_local_jacobians_of_maps_with_known_exponents(seed):
+    """Closed forms: the logistic map at r = 4 in one coordinate has lambda = ln 2 exactly (its
+    Jacobian 4 - 8x is fitted, not given); Henon in two, 0.4192 (Sprott 2003)."""
+    x, _ = reference_series.logistic(5000, 1, seed)
+    lam = jacobian.local_jacobian_lambda((x - x.mean()) / x.std(), 1, 1, 1.0, 0)
+    assert lam == pytest.approx(np.log(2.0), rel=0.03)
+    h = henon_x(5000, seed)
+    assert jacobian.local_jacobian_lambda((h - h.mean()) / h.std(), 1, 2, 1.0, 0) == pytest.approx(0.4192, rel=0.05)
+    assert np.isnan(jacobian.local_jacobian_lambda(h[:30], 1, 2, 1.0, 0))      # too short for the fit
 
 
 def test_lorenz_at_30_db_still_chaotic(lorenz):

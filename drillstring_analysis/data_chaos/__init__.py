@@ -21,7 +21,10 @@ Steps (numpy/scipy only; modules in brackets):
    median period, followed 40 median periods (or four times the saturation time when the
    curve saturates sooner); the linear scaling region of each curve is found automatically.
    lambda is the slope of the curve whose region spans the most e-folds (the small-neighbourhood
-   limit), ``max_lyapunov_range`` the min..max over all curves with a scaling region [divergence].
+   limit) [divergence].  On a sampled flow the local-Jacobian estimate (affine fits of the delay
+   map, Sano & Sawada 1985) replaces it where the two agree within 0.7-1.45x: the divergence
+   slopes of flows are biased low [jacobian].  ``max_lyapunov_range`` spans both and every
+   curve with a scaling region.
 5. The 0-1 test (modified K_c, median over 100 random c) on the signal band-limited and
    decimated to 6 samples per median period; below 100 decimated samples it is not run [zero_one].
 6. Surrogate test: the nonlinear prediction error of the data against 19 IAAFT surrogates;

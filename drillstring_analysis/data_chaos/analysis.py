@@ -8,7 +8,7 @@ import numpy as np
 from scipy import signal
 from scipy.spatial import cKDTree
 
-from . import cycles, divergence, embedding, surrogates, zero_one
+from . import cycles, divergence, embedding, jacobian, surrogates, zero_one
 
 #: lambda * T_mean (nats per mean period) below this is "no exponential divergence" (regular).
 LAMBDA_REGULAR = 0.05
@@ -25,6 +25,16 @@ EDGE_PERIODS = 4
 MIN_SAMPLES = 500
 #: Fewer mean periods than this are too short for a verdict (the benchmark's smallest trusted length).
 MIN_PERIODS = 20
+#: A series with at least this many analysis samples per mean period is a sampled flow: there the
+#: local-Jacobian estimate of lambda is tried beside the divergence slope (maps and series sampled
+#: near their period give it too few samples per nonlinear time scale).
+FLOW_SAMPLES_PER_PERIOD = 8.0
+#: The Jacobian estimate replaces the divergence slope when their ratio lies in this band: the
+#: divergence slope of a flow is biased low by up to ~35 % and high by up to ~40 % on records of
+#: 50 periods (bench/data_chaos.py); outside it one of them is off for another reason (spurious
+#: exponents of the fit, a curve without a clean region) and the divergence slope, the verdict's
+#: own, stays.
+JACOBIAN_AGREEMENT = (0.7, 1.45)
 
 
 @dataclass(frozen=True)
@@ -149,7 +159,8 @@ def analyse(series, dt: float, settings: DataChaosSettings = DataChaosSettings()
     m = max(2, cao.dimension)
     horizon = int(min(len(x) // 5, max(20, settings.horizon_periods * period)))
     curves = _divergence_curves(x, dta, delays, m, theiler, horizon, settings)
-    lam, lam_range, region = _combine_slopes(curves, m)
+    lam_div, lam_range, region = _combine_slopes(curves, m)
+    lam, lam_method = _refined_lambda(lam_div, x, dta, delays[0], m * x.shape[1], theiler, period)
     sur = surrogates.surrogate_test(x[:, 0], delays[0], min(m, 6), max(1, delays[0]), settings.n_surrogates,
                                     settings.seed, settings.surrogate_length)
     phi, zstep = zero_one.band_limited(raw[:, 0], dt, f_mean, settings.zero_one_samples_per_period)
@@ -157,9 +168,10 @@ def analyse(series, dt: float, settings: DataChaosSettings = DataChaosSettings()
     zo = zero_one.zero_one_test(phi, seed=settings.seed, step=zstep) if len(phi) >= zero_one.MIN_POINTS else None
     k = zo.k if zo else float("nan")
     t_mean = 1.0 / f_mean
-    verdict, reasons = decide(Evidence(lam * t_mean, lam_range[0] * t_mean, region, cao, sur, k, cyc, len(phi)))
+    verdict, reasons = decide(Evidence(lam_div * t_mean, lam_range[0] * t_mean, region, cao, sur, k, cyc, len(phi)))
     details = {"mean_period_s": t_mean, "analysis_dt_s": dta, "delays_s": [d * dta for d in delays],
                "channels": x.shape[1], "dimension_per_channel": m, "theiler_s": theiler * dta,
+               "lambda_method": lam_method, "lambda_divergence": lam_div,
                "cao_e1": cao.e1.tolist(), "cao_e2": cao.e2.tolist(), "cao_e2_deviation": cao.e2_deviation,
                "cao_stochastic": cao.stochastic, "scaling_region": region,
                "prediction_error": sur.error, "surrogate_errors": sur.surrogate_errors.tolist(),
@@ -169,6 +181,8 @@ def analyse(series, dt: float, settings: DataChaosSettings = DataChaosSettings()
                "n_samples": len(raw), "wall_time_s": time.perf_counter() - wall0}
     if details["regime"] == "limit cycle":
         details["limit_cycle"] = details["cycles"]
+    if np.isfinite(lam):
+        lam_range = (min(lam_range[0], lam), max(lam_range[1], lam))
     return DataChaosResult(lam, lam_range, delays[0] * dta, m * x.shape[1], k, sur.rank, verdict, reasons,
                            details, curves, zo)
 
@@ -232,6 +246,20 @@ def _combine_slopes(curves, m) -> tuple[float, tuple[float, float], bool]:
         lam = float(np.median([c.slope for c in curves if c.method == "rosenstein" and np.isfinite(c.slope)] or slopes))
     region = 2 * sum(c.has_region for c in curves) >= len(curves)
     return float(lam), (float(np.min(slopes)), float(np.max(slopes))), region
+
+
+def _refined_lambda(lam_div, x, dt, delay, m, theiler, period) -> tuple[float, str]:
+    """(lambda [1/s], the method it came from): the local-Jacobian estimate of a sampled flow
+    (channel 0 in all ``m`` coordinates) where it agrees with the divergence slope ``lam_div``
+    within JACOBIAN_AGREEMENT, else ``lam_div``.  Only a positive slope is refined: whether the
+    divergence is exponential is the curves' call, not the fit's."""
+    if not (np.isfinite(lam_div) and lam_div > 0 and period >= FLOW_SAMPLES_PER_PERIOD):
+        return lam_div, "divergence"
+    lam_jac = jacobian.local_jacobian_lambda(x[:, 0], delay, m, dt, theiler)
+    low, high = JACOBIAN_AGREEMENT
+    if np.isfinite(lam_jac) and low <= lam_jac / lam_div <= high:
+        return lam_jac, "local Jacobians"
+    return lam_div, "divergence"
 
 
 @dataclass(frozen=True)

@@ -1,0 +1,69 @@
+"""Largest Lyapunov exponent from local Jacobians of the delay map (Sano & Sawada 1985;
+Eckmann, Kamphorst, Ruelle & Ciliberto 1986).
+
+With delay vectors y_i = (x_i, x_{i+tau}, ..., x_{i+(m-1) tau}) the map y_i -> y_{i+tau} shifts
+the coordinates by one and adds x_{i+m tau} = F(y_i): its Jacobian is a companion matrix, whose
+last row, grad F, is the only thing to fit.  Along the trajectory i_0, i_0 + tau, ... grad F is
+the slope of an affine least-squares fit of x_{j+m tau} on y_j over the reference's k nearest
+neighbours (outside a Theiler window); a tangent vector pushed through the companion matrices
+grows at lambda_max.
+
+Why it is here beside the divergence curves: on flows sampled 10-400 times per period the
+divergence slopes are biased low by 10-35 % (Rossler, Ueda, Chua in bench/data_chaos.py: the
+average of log separations mixes the unstable direction with the flow's neutral one), the
+Jacobian estimate is not.  Its own failure is the opposite sign: in more delay coordinates than
+the dynamics needs, spurious exponents from the fit can exceed lambda_max (maps embedded in more
+than their dimension: +20 .. +70 %).  The analysis therefore uses it only where the two
+estimators agree to within their known biases (:data:`analysis.JACOBIAN_AGREEMENT`).
+"""
+from __future__ import annotations
+
+import numpy as np
+from scipy.spatial import cKDTree
+
+from .embedding import embed, neighbours_outside
+
+#: Neighbours per fitted coefficient (k = NEIGHBOURS_PER_DIMENSION m + 2): fewer make the
+#: slope noisy, more make it average over the curvature of F.
+NEIGHBOURS_PER_DIMENSION = 4
+#: Steps of the tangent vector discarded while it aligns with the unstable direction.
+ALIGNMENT_STEPS = 20
+#: Largest number of steps along the trajectory (the estimate's spread is ~1 % by then).
+MAX_STEPS = 4000
+
+
+def local_jacobian_lambda(x: np.ndarray, delay: int, m: int, dt: float, theiler: int) -> float:
+    """lambda_max [1 / time unit of ``dt``] of a scalar series ``x`` (unit variance) embedded with
+    ``delay`` samples in ``m`` coordinates; NaN when the series is too short for the fit."""
+    y = embed(x[:, None], (delay,), m)
+    new = x[m * delay:]                      # x_{i + m delay}: the coordinate the map adds
+    n = len(new)
+    n_steps = min(MAX_STEPS + ALIGNMENT_STEPS, (n - 1) // delay)
+    k = NEIGHBOURS_PER_DIMENSION * m + 2
+    if n_steps <= 2 * ALIGNMENT_STEPS or n - 2 * theiler - 1 < k:
+        return float("nan")
+    refs = np.arange(n_steps) * delay
+    gradients = _fitted_gradients(y[:n], new, refs, theiler, k)
+    v = np.full(m, 1.0 / np.sqrt(m))
+    logs = np.empty(n_steps)
+    for step, g in enumerate(gradients):
+        v = np.append(v[1:], g @ v)
+        norm = np.linalg.norm(v)
+        logs[step] = np.log(norm)
+        v /= norm
+    return float(np.mean(logs[ALIGNMENT_STEPS:]) / (delay * dt))
+
+
+def _fitted_gradients(y: np.ndarray, new: np.ndarray, refs: np.ndarray, theiler: int, k: int) -> np.ndarray:
+    """grad F at each reference (n_ref, m): affine least squares of new[j] - new[i] on
+    y[j] - y[i] over the k nearest neighbours j of y[i] (a tiny ridge keeps a degenerate
+    neighbourhood solvable)."""
+    j, _ = neighbours_outside(y, refs, theiler, k=k, tree=cKDTree(y))
+    j = np.where(j >= 0, j, refs[:, None])
+    dy = y[j] - y[refs][:, None, :]
+    design = np.concatenate([dy, np.ones(dy.shape[:2] + (1,))], axis=2)
+    gram = np.einsum("nki,nkj->nij", design, design)
+    m1 = gram.shape[1]
+    gram += 1e-10 * (np.einsum("nii->n", gram) / m1)[:, None, None] * np.eye(m1)
+    rhs = np.einsum("nki,nk->ni", design, new[j] - new[refs][:, None])
+    return np.linalg.solve(gram, rhs[..., None])[:, :m1 - 1, 0]
