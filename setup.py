@@ -29,7 +29,7 @@ setup(
             'simulate = drillstring_sim.cli.simulate:main',
             'lyapunov = drillstring_analysis.cli.lyapunov:main',
             'bifurcation = drillstring_analysis.cli.bifurcation:main',
-            'data_chaos = drillstring_analysis.data_chaos.cli:main',
+            'data_chaos = drillstring_analysis.cli.data_chaos:main',
             'sim_node = drillstring_sim.ros.sim_node:main',
             'analysis_node = drillstring_analysis.ros.analysis_node:main',
             'bringup = drillstring_analysis.ros.bringup:main',

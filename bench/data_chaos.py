@@ -1,4 +1,4 @@
-"""Benchmarks and the drill-string agreement check of the data path (drillstring_analysis.data_chaos).
+"""Benchmarks and the drill-string agreement check of the data path (drillstring_analysis.chaos.data).
 
     python bench/data_chaos.py                 # labelled benchmark: confusion matrix and lambda table
     python bench/data_chaos.py --speed         # speed: 50,000 samples, ratios against baselines
@@ -38,7 +38,7 @@ import numpy as np
 
 sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), ".."))
 
-from drillstring_analysis.data_chaos import analyse, embedding  # noqa: E402
+from drillstring_analysis.chaos.data import analyse, embedding  # noqa: E402
 
 
 def lorenz_x(n: int, dt: float = 0.01) -> np.ndarray:
@@ -103,7 +103,7 @@ def speed(n: int) -> None:
 def live_update(window_s: float = 120.0, rate_hz: float = 200.0) -> None:
     """CPU time of one MeasuredChaosCore.update (source:=measured): the midspan (x, y) of the drill
     string at 55 rpm, 30 dB sensor noise, a full window."""
-    from drillstring_analysis.data_chaos.measured import MeasuredChaosCore, MeasuredSettings
+    from drillstring_analysis.live.measured import MeasuredChaosCore, MeasuredSettings
     from drillstring_sim.integration import stepper
     from drillstring_sim.model.config import ModelConfig
     from drillstring_sim.dynamics.modal_system import ModalSystem
@@ -183,7 +183,7 @@ def _bench_system(job):
     """Every case of one system: the longest series at the common rate is made once and its
     latest part analysed for the shorter lengths (a record cut short, not a new run)."""
     name, seed = job
-    from drillstring_analysis.data_chaos import reference_series
+    from drillstring_analysis.chaos.data import reference_series
     series = reference_series.BY_NAME[name]
     cases = MAP_CASES if series.is_map else FLOW_CASES
     rate0 = cases[0][1]
@@ -203,7 +203,7 @@ def _counts_at_target(label, periods, is_map) -> bool:
 
 
 def labelled(args) -> None:
-    from drillstring_analysis.data_chaos import reference_series
+    from drillstring_analysis.chaos.data import reference_series
     jobs = [(s.name, args.seed) for s in reference_series.CATALOGUE]
     t0 = time.perf_counter()
     with ProcessPoolExecutor(args.workers) as pool:
@@ -271,7 +271,7 @@ def labelled(args) -> None:
 def issue_cases() -> None:
     """The three signals of the issue: an 18 s stick-slip record at 1 kHz, its 4 s window, Rossler
     with 20,000 samples at 60 samples per mean period."""
-    from drillstring_analysis.data_chaos import reference_series as rs
+    from drillstring_analysis.chaos.data import reference_series as rs
     rpm, dt = rs.stick_slip()
     x, dtr = rs.rossler(20000 / 60, 60)
     print("\nthe issue's cases")

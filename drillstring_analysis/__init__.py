@@ -5,8 +5,8 @@ imports nothing drill-string specific), ``drillstring/`` (the models as tangent 
 operating point), ``live/`` (:class:`AnalysisCore`: what the analysis node does with samples, no
 ROS), ``studies/`` (engine, sweeps, bifurcation, advisor, reproduction), ``recording/`` (MCAP
 files, the offline replay), ``plots/`` (figures), ``ros/`` (the nodes, bringup, demo: the only
-folder that imports ROS), ``cli/`` (``lyapunov``, ``bifurcation``, ``compile_kernels``),
-``data_chaos/`` (chaos indicators of measured series).
+folder that imports ROS), ``cli/`` (``lyapunov``, ``bifurcation``, ``compile_kernels``,
+``data_chaos``).  The indicators of measured series are ``chaos/data/``.
 
 May import ``drillstring_sim`` (never the other way round).  The names below are the public
 API; they are imported on first use, so importing one light module (e.g. ``chaos.lyapunov``)

@@ -119,3 +119,15 @@ def message_seconds(msg, fallback_s: float) -> float:
     missing one."""
     stamp = getattr(getattr(msg, "header", None), "stamp", None)
     return fallback_s if stamp is None else stamp_seconds(stamp.sec, stamp.nanosec)
+
+
+# --------------------------------------------------------------------------- diagnostics values
+#: How a number that is not available yet is shown on /diagnostics and in reports (never "nan").
+NOT_AVAILABLE = "n/a"
+
+
+def diagnostic_text(value: float | None, fmt: str = ".6g") -> str:
+    """``value`` formatted with ``fmt``, or NOT_AVAILABLE for None and non-finite values."""
+    if value is None or not math.isfinite(value):
+        return NOT_AVAILABLE
+    return format(value, fmt)

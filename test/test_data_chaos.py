@@ -1,4 +1,4 @@
-"""Chaos from measured series (drillstring_analysis.data_chaos).
+"""Chaos from measured series (drillstring_analysis.chaos.data).
 
 Reference values: Lorenz (sigma 10, rho 28, beta 8/3) lambda_max = 0.906 1/s (Sprott 2003,
 also this package's tangent-space estimator: 0.904); Henon (a 1.4, b 0.3) 0.419 per iteration;
@@ -14,8 +14,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from drillstring_analysis.data_chaos import analyse, embedding, jacobian, reference_series, surrogates, zero_one
-from drillstring_analysis.data_chaos.divergence import scaling_region
+from drillstring_analysis.chaos.data import analyse, embedding, jacobian, reference_series, surrogates, zero_one
+from drillstring_analysis.chaos.data.divergence import scaling_region
 
 LORENZ_LAMBDA = 0.906
 HENON_LAMBDA = 0.419

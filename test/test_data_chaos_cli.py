@@ -9,7 +9,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from drillstring_analysis.data_chaos import cli
+from drillstring_analysis.cli import data_chaos as cli
 
 ROOT = Path(__file__).resolve().parents[1]
 HENON_LAMBDA = 0.419        # per iteration (the accuracy target is tested in test_data_chaos.py;
@@ -83,7 +83,7 @@ def test_npz_with_dt(tmp_path, capsys, series):
 def test_stick_slip_csv_limit_cycle_and_a_short_window(tmp_path, capsys):
     """The rig record (1 kHz bit speed): a limit cycle with its period in the JSON; a 4 s window
     of it: exit 0, "undetermined" and why (an error exit is for unreadable input only)."""
-    from drillstring_analysis.data_chaos import reference_series
+    from drillstring_analysis.chaos.data import reference_series
     rpm, dt = reference_series.stick_slip(seed=2)
     path = tmp_path / "rig.csv"
     np.savetxt(path, rpm[:, None], delimiter=",", header="bit_rpm", comments="")
@@ -156,7 +156,7 @@ def test_bad_mcap_field_and_topic(tmp_path, capsys, series):
 def test_module_entry_point_runs(tmp_path, series):
     path = tmp_path / "henon.npz"
     np.savez(path, x=series, dt=DT)
-    proc = subprocess.run([sys.executable, "-m", "drillstring_analysis.data_chaos", "--npz", str(path)],
+    proc = subprocess.run([sys.executable, "-m", "drillstring_analysis.cli.data_chaos", "--npz", str(path)],
                           cwd=ROOT, capture_output=True, text=True, timeout=120)
     assert proc.returncode == 0, proc.stderr
     assert proc.stdout.startswith("verdict: chaotic")

@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from drillstring_analysis.data_chaos.measured import MeasuredChaosCore, MeasuredSettings
+from drillstring_analysis.live.measured import MeasuredChaosCore, MeasuredSettings
 from test_data_chaos import henon_x, lorenz_x, periodic
 
 
@@ -63,7 +63,7 @@ def test_jittered_delivery_is_resampled():
 def test_stick_slip_window_reports_the_limit_cycle_and_no_nan():
     """The rig's bit speed at 1 kHz: a 4 s window is too short (undetermined, "n/a" figures, no
     NaN), the full 18 s a limit cycle at 2.6 Hz, on /diagnostics through diagnostics()."""
-    from drillstring_analysis.data_chaos import reference_series
+    from drillstring_analysis.chaos.data import reference_series
     rpm, dt = reference_series.stick_slip(seed=4)
     core = MeasuredChaosCore(MeasuredSettings(window_s=20.0, min_window_s=3.9))
     feed_all(core, rpm[:4000], dt)

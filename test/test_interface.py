@@ -1,4 +1,6 @@
 """The wire contract (drillstring_sim.interface): names, stamps and the QoS it describes."""
+import json
+import math
 from types import SimpleNamespace
 
 import numpy as np
@@ -35,3 +37,16 @@ def test_every_topic_is_absolute_and_once():
     assert all(t.startswith("/") and " " not in t for t in interface.TOPICS)
     assert {t for t in interface.TOPICS if t.startswith(interface.NAMESPACE + "/")} == \
         set(interface.TOPICS) - {interface.CLOCK, interface.DIAGNOSTICS}
+
+
+def test_diagnostic_text_never_shows_nan():
+    assert interface.diagnostic_text(0.12345, ".3f") == "0.123"
+    assert [interface.diagnostic_text(v) for v in (None, math.nan, math.inf)] == [interface.NOT_AVAILABLE] * 3
+
+
+def test_json_safe_values():
+    from drillstring_analysis.chaos.values import finite_or_none, json_safe
+    assert finite_or_none(np.float32(2.5)) == 2.5 and finite_or_none(math.nan) is None and finite_or_none(None) is None
+    out = json_safe({"a": (np.float64(1.0), math.inf), "b": np.int64(3), "c": [np.bool_(True), "x"]})
+    assert out == {"a": [1.0, None], "b": 3, "c": [True, "x"]}
+    assert json.loads(json.dumps(out, allow_nan=False)) == out

@@ -287,7 +287,7 @@ def test_measured_replay_of_a_rig_recording_without_model(rig_recording, tmp_pat
 
 def test_measured_replay_is_the_node_core_fed_directly(rig_recording):
     """No copy: MeasuredChaosCore fed by hand, updated at the same instants, gives the same verdicts."""
-    from drillstring_analysis.data_chaos.measured import MeasuredChaosCore, MeasuredSettings
+    from drillstring_analysis.live.measured import MeasuredChaosCore, MeasuredSettings
     spec = replay.parse_measured(RIG_SETTINGS, '/rig/accel', 'data')
     result = replay.replay(rig_recording, source='measured', measured=spec, t_to=RIG_T0 + 95)
     core = MeasuredChaosCore(MeasuredSettings(85.0, 80.0, ('data',)))

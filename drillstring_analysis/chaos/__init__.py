@@ -3,7 +3,9 @@
 ``lyapunov`` (tangent-space Lyapunov exponents of any :class:`TangentFlow`: accumulator,
 uncertainty, stopping rule, batch and streaming estimators), ``poincare`` (section buffers and
 their classification), ``spectrum`` (amplitude spectra and their breadth), ``reference_systems``
-(Lorenz, for tests and benchmarks).  A new chaos indicator goes here, with a test on a reference
+(Lorenz, for tests and benchmarks), ``values`` (JSON-safe numbers), ``data/`` (the same questions
+asked of a measured series: delay embedding, divergence and local-Jacobian exponents, 0-1 test,
+surrogates, cycles, the verdict, and the labelled benchmark series).  A new chaos indicator goes here, with a test on a reference
 system of known answer.
 
 May import: numpy, scipy, numba and this folder only (no ``drillstring_sim``, no other folder

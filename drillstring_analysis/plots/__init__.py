@@ -1,7 +1,7 @@
 """Figures of the analysis results (matplotlib, non-interactive Agg backend).
 
 Imported only by the executables that draw, so the libraries do not need matplotlib.  The
-folder for every figure of the package (``data_chaos/plot.py`` still draws its own).  May import:
+folder for every figure of the package (``data_chaos.py``: the data path's figure).  May import:
 matplotlib, ``drillstring_sim.model``, ``drillstring_analysis.studies`` and ``.drillstring``
 results.  Public names: ``bifurcation_figure``, ``grid_figures``.
 """

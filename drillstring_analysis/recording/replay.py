@@ -42,7 +42,7 @@ import yaml
 from drillstring_sim import interface
 
 from drillstring_analysis import live
-from drillstring_analysis.data_chaos.measured import (MeasuredChaosCore, MeasuredSettings, agreement,
+from drillstring_analysis.live.measured import (MeasuredChaosCore, MeasuredSettings, agreement,
                                                       sample_time)
 from drillstring_analysis.ros.analysis_parameters import (SOURCES, analysis_specs, measured_fields,
                                                           settings_from)

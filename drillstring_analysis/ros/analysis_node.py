@@ -21,7 +21,7 @@ vibration``). Parameters: :mod:`drillstring_analysis.ros.analysis_parameters`.
 ``measured_topic`` of ``measured_type`` (std_msgs/Float64, sensor_msgs/Imu, sensor_msgs/JointState),
 ``measured_field`` (e.g. ``data``, ``linear_acceleration.x``, a JointState name; comma list =
 channels), a ``window_s`` sliding window and every ``update_period_s`` the data-path verdict
-(:class:`drillstring_analysis.data_chaos.measured.MeasuredChaosCore`) on ``/drillstring/chaotic``
+(:class:`drillstring_analysis.live.measured.MeasuredChaosCore`) on ``/drillstring/chaotic``
 (chaotic -> true, regular or noise -> false, undetermined: unchanged), ``/drillstring/max_lyapunov``
 and ``/diagnostics`` (``source`` = measured).  ``source:=both`` keeps the model on the topics and
 adds the measured figures and their ``agreement`` to ``/diagnostics``.
@@ -54,7 +54,7 @@ from drillstring_sim.ros.joint_state_cdr import JointStateDecoder
 from drillstring_sim.ros.support import stamp
 
 from drillstring_analysis import live
-from drillstring_analysis.data_chaos.measured import MeasuredChaosCore, MeasuredSettings
+from drillstring_analysis.live.measured import MeasuredChaosCore, MeasuredSettings
 from drillstring_analysis.studies.advisor import AdviceProcess, AdviceProcessSettings
 
 from .analysis_parameters import advice_settings, analysis_specs, measured_fields, settings_from

@@ -79,7 +79,7 @@ NODE_SPECS = (
 )
 
 
-#: ``source:=measured|both``: chaos from a measured signal (drillstring_analysis.data_chaos).
+#: ``source:=measured|both``: chaos from a measured signal (drillstring_analysis.chaos.data).
 _AT_START = "the subscription and timer are created at start"
 MEASURED_SPECS = (
     ParameterSpec("source", "model", "what the verdict comes from: the model's tangent-space lambda, "

@@ -9,7 +9,7 @@ Prints lambda_max [1/s] with its range, delay, embedding dimension, the 0-1 test
 surrogate rank, the verdict and the reasons (``--json``: ``max_lyapunov``,
 ``max_lyapunov_range``, ``delay_s``, ``embedding_dimension``, ``zero_one_K``,
 ``surrogate_rank``, ``verdict``, ``reasons`` and the intermediate figures).  The decision rule
-is in :mod:`drillstring_analysis.data_chaos`.
+is in :mod:`drillstring_analysis.chaos.data`.
 """
 from __future__ import annotations
 
@@ -18,8 +18,9 @@ from typing import Sequence
 
 from drillstring_sim.cli import common as cli
 
-from . import inputs
-from .analysis import DataChaosSettings, analyse
+from drillstring_analysis.chaos.data.analysis import DataChaosSettings, analyse
+
+from . import data_chaos_inputs as inputs
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -77,7 +78,7 @@ def run_command(args: argparse.Namespace) -> int:
     values, dt = load(args)
     result = analyse(values, dt, DataChaosSettings(n_surrogates=args.surrogates, seed=args.seed))
     if args.plot:
-        from .plot import plot_result
+        from drillstring_analysis.plots.data_chaos import plot_result
         plot_result(result, args.plot)
     summary = result.summary()
     if args.json:

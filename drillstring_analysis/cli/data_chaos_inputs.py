@@ -10,6 +10,8 @@ import re
 
 import numpy as np
 
+from drillstring_analysis.live.measured import field_value
+
 #: Sample times may jitter by this share of the mean interval and still count as uniform.
 UNIFORM_TOL = 0.01
 
@@ -75,26 +77,6 @@ def read_npz(path: str, columns: list[str], dt: float | None, time_column: str |
     return np.hstack(cols), step
 
 
-_PART = re.compile(r"^([A-Za-z_][A-Za-z0-9_]*)(?:\[([^\]]+)\])?$")
-
-
-def field_value(msg, path: str) -> float:
-    """One number from a decoded ROS 2 message: ``data``, ``linear_acceleration.x``,
-    ``position[0]``, ``position[midspan_x]`` (a JointState name) or just ``midspan_x``."""
-    names = getattr(msg, "name", None)
-    if names is not None and path in names and hasattr(msg, "position"):
-        return float(msg.position[list(names).index(path)])
-    value = msg
-    for part in path.split("."):
-        m = _PART.match(part)
-        if not m or not hasattr(value, m.group(1)):
-            raise KeyError(path)
-        value = getattr(value, m.group(1))
-        if m.group(2) is not None:
-            key = m.group(2)
-            index = int(key) if key.lstrip("-").isdigit() else list(getattr(msg, "name", [])).index(key)
-            value = value[index]
-    return float(value)
 
 
 def read_mcap(path: str, topic: str, fields: list[str]) -> tuple[np.ndarray, float]:

@@ -1,10 +1,10 @@
 """Chaos from measured signals: lambda_max, the 0-1 test and a surrogate test on a time series.
 
-    from drillstring_analysis.data_chaos import analyse
+    from drillstring_analysis.chaos.data import analyse
     result = analyse(series, dt=0.005)          # (n,) or (n, channels), dt in seconds
     result.verdict, result.max_lyapunov, result.summary()
 
-    python -m drillstring_analysis.data_chaos --csv run.csv --column x --column y --dt 0.005 --json
+    python -m drillstring_analysis.cli.data_chaos --csv run.csv --column x --column y --dt 0.005 --json
 
 Steps (numpy/scipy only; modules in brackets):
 
@@ -57,6 +57,11 @@ median period T (nats per cycle):
   on phase-coherent and oversampled flows);
 * ``undetermined`` otherwise, e.g. determinism without a clean scaling region (heavy noise on a
   chaotic signal) -- ``reasons`` lists every indicator so an operator sees why.
+
+May import: numpy, scipy, numba and ``chaos/`` only (the CLI and its file readers are
+``drillstring_analysis/cli/data_chaos*.py``, the live ``source:=measured`` core is
+``live/measured.py``).  Public names: ``analyse``, ``decide``, ``DataChaosSettings``,
+``DataChaosResult``, ``Evidence``.
 """
 from .analysis import DataChaosResult, DataChaosSettings, Evidence, analyse, decide
 

@@ -8,6 +8,7 @@ import numpy as np
 from scipy import signal
 from scipy.spatial import cKDTree
 
+from ..values import json_safe
 from . import cycles, divergence, embedding, jacobian, surrogates, zero_one
 
 #: lambda * T_mean (nats per mean period) below this is "no exponential divergence" (regular).
@@ -93,20 +94,7 @@ class DataChaosResult:
         out["max_lyapunov_range"] = list(self.max_lyapunov_range)
         out.update(self.details)
         out["curves"] = [c.brief() for c in self.curves]
-        return _finite(out)
-
-
-def _finite(value):
-    """JSON-safe: NaN / inf become None (no NaN is ever published)."""
-    if isinstance(value, dict):
-        return {k: _finite(v) for k, v in value.items()}
-    if isinstance(value, (list, tuple)):
-        return [_finite(v) for v in value]
-    if isinstance(value, (float, np.floating)):
-        return float(value) if np.isfinite(value) else None
-    if isinstance(value, (np.integer, np.bool_)):
-        return value.item()
-    return value
+        return json_safe(out)
 
 
 def median_frequency(x: np.ndarray, dt: float) -> float:

@@ -12,14 +12,14 @@ default, about 0.2 s of CPU for a 120 s window at 200 Hz, 2 channels) and return
 from __future__ import annotations
 
 import math
+import re
 import time
 from collections import deque
 from dataclasses import dataclass
 
 import numpy as np
 
-from .analysis import DataChaosSettings, analyse
-from .inputs import field_value
+from drillstring_analysis.chaos.data.analysis import DataChaosSettings, analyse
 
 #: The analysis per update: fewer references, points and surrogate samples than the batch default.
 LIVE_SETTINGS = DataChaosSettings(n_ref=500, min_points=2000, max_points=4000, surrogate_length=1024,
@@ -214,3 +214,25 @@ def agreement(model_regime: str, verdict: str | None) -> str:
     if verdict not in AGREES or model_regime not in ("chaotic", "periodic", "quasi-periodic"):
         return "unknown"
     return "agree" if model_regime in AGREES[verdict] else "disagree"
+
+
+_PART = re.compile(r"^([A-Za-z_][A-Za-z0-9_]*)(?:\[([^\]]+)\])?$")
+
+
+def field_value(msg, path: str) -> float:
+    """One number from a decoded ROS 2 message: ``data``, ``linear_acceleration.x``,
+    ``position[0]``, ``position[midspan_x]`` (a JointState name) or just ``midspan_x``."""
+    names = getattr(msg, "name", None)
+    if names is not None and path in names and hasattr(msg, "position"):
+        return float(msg.position[list(names).index(path)])
+    value = msg
+    for part in path.split("."):
+        m = _PART.match(part)
+        if not m or not hasattr(value, m.group(1)):
+            raise KeyError(path)
+        value = getattr(value, m.group(1))
+        if m.group(2) is not None:
+            key = m.group(2)
+            index = int(key) if key.lstrip("-").isdigit() else list(getattr(msg, "name", [])).index(key)
+            value = value[index]
+    return float(value)
