@@ -62,7 +62,7 @@ def dop853_reference(system, omega, z0, t0, t_end, t_eval, rhs_of=None):
     Returns the states at ``t_eval`` and the number of contact changes.
     """
     n = system.n_modes
-    flags = integrator.initial_flags(system, z0)
+    flags = system.contact_flags(z0)
 
     def compiled_rhs(t, z):
         out = np.empty_like(z)

@@ -16,10 +16,9 @@ import numpy as np
 
 from drillstring_sim.model.config import ModelConfig
 
-from drillstring_analysis.drillstring.operating_point import PointResult
 from drillstring_analysis.studies.bifurcation import SweepResult, diagram_points
 
-__all__ = ["bifurcation_figure", "lyapunov_history_figure", "grid_figures", "axis_label"]
+__all__ = ["bifurcation_figure", "grid_figures", "axis_label"]
 
 
 def _pyplot():
@@ -46,20 +45,6 @@ def bifurcation_figure(result: SweepResult, path: str) -> None:
             ax.axvline(onset, color="r", lw=0.8, ls="--")
     ax2.set_ylabel("lambda_max [1/s]")
     ax2.set_xlabel(result.spec.param)
-    fig.tight_layout()
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
-
-
-def lyapunov_history_figure(point: PointResult, path: str) -> None:
-    """Running lambda_max [1/s] against time [s] at one operating point; written to ``path``."""
-    plt = _pyplot()
-    fig, ax = plt.subplots(figsize=(8, 4))
-    ax.plot(point.history_t, point.history[:, 0], lw=1.0)
-    ax.axhline(0.0, color="grey", lw=0.8)
-    ax.set_xlabel("time [s]")
-    ax.set_ylabel("running lambda_max [1/s]")
-    ax.set_title(f"{point.rpm:g} rpm: lambda_max = {point.max_lyapunov:+.4f} 1/s ({point.regime})")
     fig.tight_layout()
     fig.savefig(path, dpi=120)
     plt.close(fig)

@@ -87,11 +87,6 @@ class IntegratorState:
         return IntegratorState(self.t, self.z.copy(), self.flags.copy(), self.h, self.stats.copy())
 
 
-def initial_flags(system: ModalSystem, z: np.ndarray) -> np.ndarray:
-    """Contact flags consistent with the displacement in z."""
-    return system.contact_flags(z)
-
-
 def new_state(system: ModalSystem, z0: np.ndarray | None = None, t0: float = 0.0) -> IntegratorState:
     """A state at time t0 [s] from modal state z0 (default: at rest), flags from its gaps."""
     z = system.initial_state() if z0 is None else np.array(z0, dtype=float)
