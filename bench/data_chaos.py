@@ -39,13 +39,13 @@ import numpy as np
 sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), ".."))
 
 from drillstring_analysis.chaos.data import analyse, embedding  # noqa: E402
+from drillstring_analysis.chaos.reference_systems import lorenz_rhs  # noqa: E402
 
 
 def lorenz_x(n: int, dt: float = 0.01) -> np.ndarray:
     from scipy.integrate import solve_ivp
-    rhs = lambda t, u: [10 * (u[1] - u[0]), u[0] * (28 - u[2]) - u[1], u[0] * u[1] - 8 / 3 * u[2]]
     t = 20.0 + np.arange(n) * dt
-    return solve_ivp(rhs, (0, t[-1]), [1.0, 1.0, 20.0], t_eval=t, method="DOP853", rtol=1e-9, atol=1e-9).y[0]
+    return solve_ivp(lorenz_rhs, (0, t[-1]), [1.0, 1.0, 20.0], t_eval=t, method="DOP853", rtol=1e-9, atol=1e-9).y[0]
 
 
 def brute_force_neighbours(y: np.ndarray, theiler: int) -> np.ndarray:

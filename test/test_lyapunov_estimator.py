@@ -9,14 +9,15 @@ import pytest
 from drillstring_analysis.chaos.lyapunov import (MIN_CI_INTERVALS, LyapunovAccumulator, OdeTangentFlow,
                                                  StoppingRule, StreamingLyapunov, growth_variance,
                                                  lyapunov_spectrum, lyapunov_verdict, substep_count)
-from drillstring_analysis.chaos.reference_systems import LORENZ_EXPONENTS, LorenzFlow
+from drillstring_analysis.chaos.reference_systems import (LORENZ_EXPONENTS, LORENZ_PARAMETERS, LorenzFlow,
+                                                          lorenz_jacobian, lorenz_rhs)
 
 from orbits import N_STARTS, PERTURBATION
 
 # Lorenz system, classical parameters.
-SIGMA, RHO, BETA = 10.0, 28.0, 8.0 / 3.0
-#: Published Lorenz spectrum (e.g. Sprott, "Chaos and Time-Series Analysis", 2003) [1/s].
-LORENZ_L1, LORENZ_L3 = 0.9056, -14.5723
+SIGMA, RHO, BETA = LORENZ_PARAMETERS
+#: Published Lorenz spectrum (Sprott, "Chaos and Time-Series Analysis", 2003) [1/s].
+LORENZ_L1, _, LORENZ_L3 = LORENZ_EXPONENTS
 #: Divergence of the Lorenz vector field (constant): the exact sum of its exponents [1/s].
 LORENZ_TRACE = -(SIGMA + 1.0 + BETA)
 LORENZ_X0 = np.array([1.0, 1.0, 1.0])
@@ -25,19 +26,8 @@ LORENZ_SETTLE = 50.0        # s, onto the attractor
 LORENZ_INTERVAL = 0.5       # s, renormalisation interval
 
 
-def lorenz_rhs(t, x):
-    return np.array([SIGMA * (x[1] - x[0]), x[0] * (RHO - x[2]) - x[1],
-                     x[0] * x[1] - BETA * x[2]])
-
-
-def lorenz_jac(t, x):
-    return np.array([[-SIGMA, SIGMA, 0.0],
-                     [RHO - x[2], -1.0, -x[0]],
-                     [x[1], x[0], -BETA]])
-
-
 def lorenz_flow(max_step=LORENZ_STEP):
-    return OdeTangentFlow(lorenz_rhs, lorenz_jac, dim=3, max_step=max_step)
+    return OdeTangentFlow(lorenz_rhs, lorenz_jacobian, dim=3, max_step=max_step)
 
 
 @pytest.fixture(scope="module")
@@ -180,7 +170,7 @@ class RecordingFlow(OdeTangentFlow):
 
 def recorded_batch(n_intervals, k=3, max_step=LORENZ_STEP):
     """(batch result, its substep times [s], its states) from the settled Lorenz start."""
-    flow = RecordingFlow(lorenz_rhs, lorenz_jac, dim=3, max_step=max_step)
+    flow = RecordingFlow(lorenz_rhs, lorenz_jacobian, dim=3, max_step=max_step)
     batch = lyapunov_spectrum(flow, LORENZ_X0, settle_time=LORENZ_SETTLE,
                               n_intervals=n_intervals, interval=LORENZ_INTERVAL, k=k)
     return batch, np.array(flow.times), np.array(flow.states)
@@ -242,7 +232,7 @@ def test_stream_fed_a_steady_state_uses_the_jacobian_there():
     # (0.0940 +- 10.19i, -13.855).  A free-running model would drift onto the attractor.
     c = math.sqrt(BETA * (RHO - 1.0))
     fixed_point = np.array([c, c, RHO - 1.0])
-    eig_real = np.sort(np.linalg.eigvals(lorenz_jac(0.0, fixed_point)).real)[::-1]
+    eig_real = np.sort(np.linalg.eigvals(lorenz_jacobian(0.0, fixed_point)).real)[::-1]
     stream = StreamingLyapunov(lorenz_flow(), interval=LORENZ_INTERVAL, k=3)
     for i in range(2001):
         stream.feed(0.1 * i, fixed_point)

@@ -7,6 +7,7 @@ import math
 import numpy as np
 import pytest
 
+from drillstring_analysis.chaos.reference_systems import lorenz_rhs
 from drillstring_analysis.chaos.spectrum import (amplitude_spectrum, dominant_peaks, spectral_breadth,
                                                  spectrum_summary, window_gain)
 
@@ -24,8 +25,7 @@ def lorenz_x(n_samples, fs, settle_s=50.0):
     h = 1.0 / fs
     state = np.array([1.0, 1.0, 1.0])
     def rhs(s):
-        return np.array([10.0 * (s[1] - s[0]), s[0] * (28.0 - s[2]) - s[1],
-                         s[0] * s[1] - 8.0 / 3.0 * s[2]])
+        return lorenz_rhs(0.0, s)
     out = np.empty(n_samples)
     n_settle = int(settle_s * fs)
     for i in range(n_settle + n_samples):

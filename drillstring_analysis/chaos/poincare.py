@@ -16,6 +16,8 @@ import numpy as np
 from scipy.spatial import cKDTree
 from scipy.spatial.distance import pdist
 
+from . import regimes
+
 TWO_PI = 2.0 * math.pi
 
 #: Default relative tolerance: points closer than this fraction of the orbit's amplitude
@@ -274,18 +276,6 @@ def neighbour_divergence(points: np.ndarray, steps: int = DIVERGENCE_STEPS) -> f
     return float(np.median(growth)) if len(growth) else math.nan
 
 
-def _lyapunov_verdict(max_lyapunov: float | None, zero_tol: float) -> str | None:
-    """"chaotic" for a clearly positive exponent, "quasi-periodic" for a clearly negative one
-    (chaos excluded), ``None`` when absent or within ``zero_tol`` [1/s] of zero."""
-    if max_lyapunov is None or not math.isfinite(max_lyapunov):
-        return None
-    if max_lyapunov > zero_tol:
-        return "chaotic"
-    if max_lyapunov < -zero_tol:
-        return "quasi-periodic"
-    return None
-
-
 def classify_poincare(points, max_lyapunov: float | None = None,
                       rel_tol: float = DEFAULT_REL_TOL,
                       max_period: int = DEFAULT_MAX_PERIOD,
@@ -309,20 +299,20 @@ def classify_poincare(points, max_lyapunov: float | None = None,
         pts = pts[:, None]
     pts = pts[np.all(np.isfinite(pts), axis=1)]
     if len(pts) < min_points:
-        return PoincareClass("insufficient-data", None, math.nan, 0)
+        return PoincareClass(regimes.INSUFFICIENT_DATA, None, math.nan, 0)
     normalised = pts / amplitude_scales(pts)
     n_clusters = count_clusters(normalised, rel_tol)
     period = detect_period(normalised, rel_tol, max_period)
     spread = float(np.sqrt(np.mean(class_deviations(normalised, period or 1) ** 2)))
     if period is not None:
-        return PoincareClass(f"period-{period}", period, spread, n_clusters)
-    verdict = _lyapunov_verdict(max_lyapunov, lyapunov_zero_tol)
+        return PoincareClass(regimes.period_regime(period), period, spread, n_clusters)
+    verdict = regimes.exponent_regime(max_lyapunov, lyapunov_zero_tol)
     if len(pts) < MIN_GEOMETRY_POINTS:
-        return PoincareClass(verdict or "insufficient-data", None, spread, n_clusters)
+        return PoincareClass(verdict or regimes.INSUFFICIENT_DATA, None, spread, n_clusters)
     shape = shape_normalised(pts[-MAX_GEOMETRY_POINTS:])
     dimension = correlation_dimension(shape)
     divergence = neighbour_divergence(shape)
     if verdict is None:
         irregular = dimension >= AREA_DIMENSION_THRESHOLD or divergence >= DIVERGENCE_THRESHOLD
-        verdict = "chaotic" if irregular else "quasi-periodic"
+        verdict = regimes.CHAOTIC if irregular else regimes.QUASI_PERIODIC
     return PoincareClass(verdict, None, spread, n_clusters, dimension, divergence)

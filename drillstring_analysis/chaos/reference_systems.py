@@ -2,7 +2,9 @@
 for tests and benchmarks of the generic estimator.
 
 * Lorenz (sigma = 10, rho = 28, beta = 8/3): lambda = 0.9056, 0, -14.5723 1/s (Sprott 2003);
-  the exponents sum to the constant divergence -(sigma + 1 + beta).
+  the exponents sum to the constant divergence -(sigma + 1 + beta).  Its right-hand side
+  (:func:`lorenz_rhs`) is written once, here, and compiled; the data path's labelled series,
+  the test data and the benches integrate it with scipy through :func:`lorenz_rhs`.
 """
 from __future__ import annotations
 
@@ -11,7 +13,7 @@ import numpy as np
 
 from .lyapunov import TangentFlow, substep_count
 
-__all__ = ["LORENZ_PARAMETERS", "LORENZ_EXPONENTS", "LorenzFlow"]
+__all__ = ["LORENZ_PARAMETERS", "LORENZ_EXPONENTS", "LorenzFlow", "lorenz_rhs", "lorenz_jacobian"]
 
 #: sigma, rho, beta of the classical Lorenz attractor.
 LORENZ_PARAMETERS = (10.0, 28.0, 8.0 / 3.0)
@@ -24,6 +26,22 @@ def _lorenz(x, p, out):
     out[0] = p[0] * (x[1] - x[0])
     out[1] = x[0] * (p[1] - x[2]) - x[1]
     out[2] = x[0] * x[1] - p[2] * x[2]
+
+
+def lorenz_rhs(t: float, x, parameters: tuple[float, float, float] = LORENZ_PARAMETERS) -> np.ndarray:
+    """``dx/dt`` of the Lorenz system at state ``x`` (autonomous: ``t`` is unused), in the
+    ``f(t, x)`` form of scipy's ``solve_ivp`` and :class:`~.lyapunov.OdeTangentFlow`."""
+    out = np.empty(3)
+    _lorenz(np.asarray(x, dtype=float), np.asarray(parameters, dtype=float), out)
+    return out
+
+
+def lorenz_jacobian(t: float, x, parameters: tuple[float, float, float] = LORENZ_PARAMETERS) -> np.ndarray:
+    """``d(dx/dt)/dx`` (3 x 3) [1/s] at state ``x``: the matrix the compiled tangent step applies."""
+    sigma, rho, beta = parameters
+    return np.array([[-sigma, sigma, 0.0],
+                     [rho - x[2], -1.0, -x[0]],
+                     [x[1], x[0], -beta]])
 
 
 @numba.njit(cache=True)

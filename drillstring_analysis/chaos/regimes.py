@@ -17,7 +17,7 @@ from __future__ import annotations
 import math
 
 __all__ = ["CHAOTIC", "PERIODIC", "QUASI_PERIODIC", "UNDETERMINED", "REGULAR", "LIMIT_CYCLE",
-           "NOISE", "WAITING", "SETTLING", "MODEL_REGIMES", "DATA_VERDICTS", "interval_regime",
+           "NOISE", "INSUFFICIENT_DATA", "WAITING", "SETTLING", "MODEL_REGIMES", "DATA_VERDICTS", "interval_regime",
            "exponent_regime", "period_regime", "is_period_regime", "model_regime", "data_regime",
            "chaos_flag", "agreement"]
 
@@ -35,6 +35,8 @@ REGULAR = "regular"
 LIMIT_CYCLE = "limit cycle"
 #: Data path: no deterministic structure (surrogates predict as well as the data).
 NOISE = "noise"
+#: Poincare section: too few points to classify.
+INSUFFICIENT_DATA = "insufficient-data"
 #: Live path: no model or no modal state yet.
 WAITING = "waiting"
 #: Live path: the transient is being discarded.
@@ -60,10 +62,10 @@ def interval_regime(ci_low: float, ci_high: float) -> str:
     return UNDETERMINED
 
 
-def exponent_regime(max_lyapunov: float, threshold: float) -> str | None:
+def exponent_regime(max_lyapunov: float | None, threshold: float) -> str | None:
     """Chaotic for lambda_1 > ``threshold`` [1/s], quasi-periodic for lambda_1 < -``threshold``
-    (on a section that is not a finite point set); ``None`` near zero or not finite."""
-    if not math.isfinite(max_lyapunov):
+    (on a section that is not a finite point set); ``None`` near zero, absent or not finite."""
+    if max_lyapunov is None or not math.isfinite(max_lyapunov):
         return None
     if max_lyapunov > threshold:
         return CHAOTIC

@@ -9,18 +9,21 @@ chaotic orbit integrated for 120 s differs between CPUs, BLAS kernels and scipy 
 different trajectory on every machine; the tests that need one fixed Lorenz record read this
 file instead (lambda, delay, Cao's dimension), the others assert what holds for any seed.
 """
+import sys
 from pathlib import Path
 
 import numpy as np
 from scipy.integrate import solve_ivp
 
 HERE = Path(__file__).resolve().parent
+sys.path.insert(0, str(HERE.parents[1]))
+
+from drillstring_analysis.chaos.reference_systems import lorenz_rhs  # noqa: E402
 
 
 def lorenz_xy(n=10_000, dt=0.01, transient=20.0):
-    rhs = lambda t, u: [10 * (u[1] - u[0]), u[0] * (28 - u[2]) - u[1], u[0] * u[1] - 8 / 3 * u[2]]
     t = transient + np.arange(n) * dt
-    sol = solve_ivp(rhs, (0, t[-1]), [1.0, 1.0, 20.0], t_eval=t, method="DOP853", rtol=1e-9, atol=1e-9)
+    sol = solve_ivp(lorenz_rhs, (0, t[-1]), [1.0, 1.0, 20.0], t_eval=t, method="DOP853", rtol=1e-9, atol=1e-9)
     return sol.y[0], sol.y[1]
 
 

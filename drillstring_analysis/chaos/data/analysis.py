@@ -8,6 +8,7 @@ import numpy as np
 from scipy import signal
 from scipy.spatial import cKDTree
 
+from .. import regimes
 from ..values import json_safe
 from . import cycles, divergence, embedding, jacobian, surrogates, zero_one
 
@@ -165,9 +166,9 @@ def analyse(series, dt: float, settings: DataChaosSettings = DataChaosSettings()
                "prediction_error": sur.error, "surrogate_errors": sur.surrogate_errors.tolist(),
                "prediction_gain": sur.gain, "zero_one_step": zstep, "zero_one_points": len(phi),
                "cycles": None if cyc is None else cyc.brief(dta, scale),
-               "regime": "limit cycle" if verdict == "regular" and cyc is not None and cyc.limit_cycle else verdict,
+               "regime": regimes.data_regime(verdict, cyc is not None and cyc.limit_cycle),
                "n_samples": len(raw), "wall_time_s": time.perf_counter() - wall0}
-    if details["regime"] == "limit cycle":
+    if details["regime"] == regimes.LIMIT_CYCLE:
         details["limit_cycle"] = details["cycles"]
     if np.isfinite(lam):
         lam_range = (min(lam_range[0], lam), max(lam_range[1], lam))
@@ -186,8 +187,8 @@ def _length_check(n: int, periods_per_sample: float) -> str | None:
 
 def _too_short(reason: str, details: dict) -> DataChaosResult:
     nan = float("nan")
-    return DataChaosResult(nan, (nan, nan), nan, 0, nan, -1, "undetermined", [reason],
-                           dict(details, regime="undetermined"))
+    return DataChaosResult(nan, (nan, nan), nan, 0, nan, -1, regimes.UNDETERMINED, [reason],
+                           dict(details, regime=regimes.UNDETERMINED))
 
 
 def _divergence_curves(x, dt, delays, m, theiler, horizon, settings) -> list:
@@ -280,15 +281,15 @@ def decide(e: Evidence) -> tuple[str, list[str]]:
                _cycle_reason(cyc)]
     k_regular = e.k < K_REGULAR if np.isfinite(e.k) else True
     if limit_cycle or (e.lam_per_period < LAMBDA_REGULAR and k_regular):
-        return "regular", reasons
+        return regimes.REGULAR, reasons
     if not sur.significant and (cao.stochastic or not e.region):
-        return "noise", reasons
+        return regimes.NOISE, reasons
     positive = e.region and e.lam_low_per_period > 0 and e.lam_per_period >= LAMBDA_CHAOTIC
     wander = cyc is None or cyc.variation > cycles.LIMIT_CYCLE_VARIATION
     votes = sum([deterministic, not cao.stochastic, positive, e.k > K_CHAOTIC, wander])
     if deterministic and positive and votes >= 3:
-        return "chaotic", reasons
-    return "undetermined", reasons
+        return regimes.CHAOTIC, reasons
+    return regimes.UNDETERMINED, reasons
 
 
 def _cycle_reason(cyc: cycles.CycleStatistics | None) -> str:

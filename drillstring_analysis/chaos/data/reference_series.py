@@ -38,6 +38,10 @@ import numpy as np
 from scipy import signal
 from scipy.integrate import solve_ivp
 
+from ..reference_systems import lorenz_rhs
+from ..regimes import CHAOTIC, NOISE, REGULAR
+
+
 @dataclass(frozen=True)
 class LabelledSeries:
     name: str
@@ -63,8 +67,7 @@ def _flow(rhs, u0, period, cycles, samples_per_period, seed, transient, scale=1e
 
 
 def lorenz(cycles=200, samples_per_period=40, seed=0):
-    rhs = lambda t, u: [10 * (u[1] - u[0]), u[0] * (28 - u[2]) - u[1], u[0] * u[1] - 8 / 3 * u[2]]
-    return _flow(rhs, [1.0, 1.0, 20.0], LORENZ_PERIOD, cycles, samples_per_period, seed, 20.0)
+    return _flow(lorenz_rhs, [1.0, 1.0, 20.0], LORENZ_PERIOD, cycles, samples_per_period, seed, 20.0)
 
 
 def rossler(cycles=200, samples_per_period=40, seed=0):
@@ -307,22 +310,22 @@ def pink(cycles=200, samples_per_period=40, seed=0):
 
 SPROTT = "Sprott, Chaos and Time-Series Analysis (2003), App. A"
 CATALOGUE = (
-    LabelledSeries("lorenz", "chaotic", "flow, two lobes, not phase-coherent", lorenz, 0.9056, SPROTT),
-    LabelledSeries("rossler", "chaotic", "flow, phase-coherent", rossler, 0.0714, SPROTT),
-    LabelledSeries("chua", "chaotic", "flow, double scroll, piecewise linear", chua, 0.3271, SPROTT),
-    LabelledSeries("ueda", "chaotic", "forced oscillator", ueda, 0.1034, SPROTT),
-    LabelledSeries("mackey_glass", "chaotic", "delay system, high dimension", mackey_glass, None,
+    LabelledSeries("lorenz", CHAOTIC, "flow, two lobes, not phase-coherent", lorenz, 0.9056, SPROTT),
+    LabelledSeries("rossler", CHAOTIC, "flow, phase-coherent", rossler, 0.0714, SPROTT),
+    LabelledSeries("chua", CHAOTIC, "flow, double scroll, piecewise linear", chua, 0.3271, SPROTT),
+    LabelledSeries("ueda", CHAOTIC, "forced oscillator", ueda, 0.1034, SPROTT),
+    LabelledSeries("mackey_glass", CHAOTIC, "delay system, high dimension", mackey_glass, None,
                    "Farmer, Physica D 4 (1982) 366"),
-    LabelledSeries("henon", "chaotic", "map, 2-D", henon, 0.4192, SPROTT, True),
-    LabelledSeries("lozi", "chaotic", "map, piecewise linear", lozi, 0.4702, SPROTT, True),
-    LabelledSeries("ikeda", "chaotic", "map, 2-D, rotation", ikeda, 0.5076, SPROTT, True),
-    LabelledSeries("logistic", "chaotic", "map, 1-D, r = 4", logistic, float(np.log(2.0)), "exact: ln 2", True),
-    LabelledSeries("periodic", "regular", "two harmonics, 1 % noise", periodic),
-    LabelledSeries("quasi_periodic", "regular", "two incommensurate frequencies, 1 % noise", quasi_periodic),
-    LabelledSeries("stick_slip", "regular", "relaxation limit cycle, stick phase, 2 % noise, jitter", stick_slip),
-    LabelledSeries("van_der_pol", "regular", "limit cycle mu = 2, 3 % noise, phase jitter", van_der_pol),
-    LabelledSeries("white", "noise", "white Gaussian", white),
-    LabelledSeries("ar1", "noise", "AR(1), a = 0.95", ar1),
-    LabelledSeries("pink", "noise", "1/f", pink),
+    LabelledSeries("henon", CHAOTIC, "map, 2-D", henon, 0.4192, SPROTT, True),
+    LabelledSeries("lozi", CHAOTIC, "map, piecewise linear", lozi, 0.4702, SPROTT, True),
+    LabelledSeries("ikeda", CHAOTIC, "map, 2-D, rotation", ikeda, 0.5076, SPROTT, True),
+    LabelledSeries("logistic", CHAOTIC, "map, 1-D, r = 4", logistic, float(np.log(2.0)), "exact: ln 2", True),
+    LabelledSeries("periodic", REGULAR, "two harmonics, 1 % noise", periodic),
+    LabelledSeries("quasi_periodic", REGULAR, "two incommensurate frequencies, 1 % noise", quasi_periodic),
+    LabelledSeries("stick_slip", REGULAR, "relaxation limit cycle, stick phase, 2 % noise, jitter", stick_slip),
+    LabelledSeries("van_der_pol", REGULAR, "limit cycle mu = 2, 3 % noise, phase jitter", van_der_pol),
+    LabelledSeries("white", NOISE, "white Gaussian", white),
+    LabelledSeries("ar1", NOISE, "AR(1), a = 0.95", ar1),
+    LabelledSeries("pink", NOISE, "1/f", pink),
 )
 BY_NAME = {s.name: s for s in CATALOGUE}
