@@ -40,6 +40,8 @@ sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), ".."
 
 from drillstring_analysis.chaos.data import analyse, embedding  # noqa: E402
 from drillstring_analysis.chaos.reference_systems import lorenz_rhs  # noqa: E402
+from drillstring_analysis.chaos.regimes import (CHAOTIC, DATA_VERDICTS, NOISE, REGULAR,  # noqa: E402
+                                                UNDETERMINED)
 
 
 def lorenz_x(n: int, dt: float = 0.01) -> np.ndarray:
@@ -155,7 +157,7 @@ def sweep(args) -> None:
     agree, rows = 0, []
     for rpm, point in zip(rpms, model.points):
         lam = point.max_lyapunov
-        want = "chaotic" if lam > 0 else "regular"
+        want = CHAOTIC if lam > 0 else REGULAR
         s = data[rpm]
         ok = s["verdict"] == want
         agree += ok
@@ -176,7 +178,6 @@ MAP_CASES = ((100, 1), (500, 1), (2000, 1), (10000, 1))
 #: Chaotic series this long (periods, or iterations / 10 for maps) count towards the 90 % target.
 TARGET_PERIODS = 50
 LAMBDA_TOL = 0.15
-VERDICTS = ("chaotic", "regular", "noise", "undetermined")
 
 
 def _bench_system(job):
@@ -210,22 +211,22 @@ def labelled(args) -> None:
         results = [case for system in pool.map(_bench_system, jobs) for case in system]
     wall = time.perf_counter() - t0
     cpu = sum(r[4] for r in results)
-    confusion = {label: dict.fromkeys(VERDICTS, 0) for label in ("chaotic", "regular", "noise")}
-    target = {"n": 0, "chaotic": 0}
+    confusion = {label: dict.fromkeys(DATA_VERDICTS, 0) for label in (CHAOTIC, REGULAR, NOISE)}
+    target = {"n": 0, CHAOTIC: 0}
     lam_rows, regular_rows, grid, failures = [], [], {}, []
     for name, periods, rate, s, _ in results:
         series = reference_series.BY_NAME[name]
         verdict = s["verdict"]
         confusion[series.label][verdict] += 1
-        grid.setdefault(name, []).append(verdict[0].upper() if verdict != "undetermined" else "u")
-        if series.label != "chaotic" and verdict == "chaotic":
+        grid.setdefault(name, []).append(verdict[0].upper() if verdict != UNDETERMINED else "u")
+        if series.label != CHAOTIC and verdict == CHAOTIC:
             failures.append(f"FALSE ALARM {name} {periods}x{rate}: " + "; ".join(s["reasons"]))
-        if series.label == "chaotic" and _counts_at_target(series.label, periods, series.is_map):
+        if series.label == CHAOTIC and _counts_at_target(series.label, periods, series.is_map):
             target["n"] += 1
-            target["chaotic"] += verdict == "chaotic"
-            if verdict != "chaotic":
+            target[CHAOTIC] += verdict == CHAOTIC
+            if verdict != CHAOTIC:
                 failures.append(f"missed {name} {periods}x{rate} ({verdict}): " + "; ".join(s["reasons"]))
-        if series.label == "chaotic" and verdict == "chaotic" and series.lambda_max:
+        if series.label == CHAOTIC and verdict == CHAOTIC and series.lambda_max:
             err = s["max_lyapunov"] / series.lambda_max - 1
             low, high = s["max_lyapunov_range"]
             lam_rows.append((name, periods, rate, s["max_lyapunov"], series.lambda_max, err,
@@ -233,16 +234,16 @@ def labelled(args) -> None:
             if abs(err) > LAMBDA_TOL:
                 failures.append(f"lambda off {name} {periods}x{rate}: {s['max_lyapunov']:.4f} vs {series.lambda_max}")
         cycle = s.get("limit_cycle")
-        if series.label == "regular" and verdict == "regular" and cycle:
+        if series.label == REGULAR and verdict == REGULAR and cycle:
             regular_rows.append((name, periods, rate, cycle))
     print(f"labelled benchmark: {len(results)} series ({len(reference_series.CATALOGUE)} systems), seed {args.seed}: "
           f"analyses {cpu:.0f} s CPU, all {wall:.0f} s wall on {args.workers} worker(s)")
     print("\nconfusion matrix (rows: label, columns: verdict)")
-    print(f"{'':10s}" + "".join(f"{v:>14s}" for v in VERDICTS))
+    print(f"{'':10s}" + "".join(f"{v:>14s}" for v in DATA_VERDICTS))
     for label, row in confusion.items():
-        print(f"{label:10s}" + "".join(f"{row[v]:14d}" for v in VERDICTS))
-    alarms = confusion["regular"]["chaotic"] + confusion["noise"]["chaotic"]
-    share = 100 * target["chaotic"] / max(1, target["n"])
+        print(f"{label:10s}" + "".join(f"{row[v]:14d}" for v in DATA_VERDICTS))
+    alarms = confusion[REGULAR][CHAOTIC] + confusion[NOISE][CHAOTIC]
+    share = 100 * target[CHAOTIC] / max(1, target["n"])
     print(f"false alarms (regular or noise called chaotic): {alarms} (target 0)")
     print(f"chaotic series called chaotic at >= {TARGET_PERIODS} periods (maps: >= {10 * TARGET_PERIODS} iterations): "
           f"{target['chaotic']}/{target['n']} = {share:.0f} % (target >= 90 %)")
