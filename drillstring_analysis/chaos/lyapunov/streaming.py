@@ -45,7 +45,8 @@ class StreamingLyapunov:
     settling period starts again -- a gap usually means the simulation was restarted or
     reconfigured, so the old tangent vectors and sums no longer describe its trajectory.
 
-    **Uncertainty.**  The same batch-means interval as the batch estimator, in O(1) memory:
+    **Uncertainty.**  The same variogram interval as the batch estimator, over the kept history
+    (``history_capacity`` intervals, so bounded memory):
     :attr:`max_lyapunov_ci` ``(low, high)`` [1/s], :attr:`stderr` [1/s], :attr:`verdict`
     and :attr:`verdict_reason`; :meth:`result` carries them all (see :class:`LyapunovResult`).
     They are NaN / ``"undetermined"`` until :data:`MIN_CI_INTERVALS` intervals are done and reset
