@@ -239,15 +239,20 @@ def _combine_slopes(curves, m) -> tuple[float, tuple[float, float], bool]:
 
 def _refined_lambda(lam_div, x, dt, delay, m, theiler, period) -> tuple[float, str]:
     """(lambda [1/s], the method it came from): the local-Jacobian estimate of a sampled flow
-    (channel 0 in all ``m`` coordinates) where it agrees with the divergence slope ``lam_div``
-    within JACOBIAN_AGREEMENT, else ``lam_div``.  Only a positive slope is refined: whether the
-    divergence is exponential is the curves' call, not the fit's."""
+    where it agrees with the divergence slope ``lam_div`` within JACOBIAN_AGREEMENT, else
+    ``lam_div``.  Channel 0 is fitted in m - 1 and m coordinates (m: the embedding's total) and
+    the smaller estimate kept: both ways the fit goes wrong overestimate -- spurious exponents in
+    more coordinates than the dynamics needs, false neighbours in fewer -- and Cao's m is one
+    more than needed on some records (Lorenz at 100-400 samples per period: m = 4, where 3 gives
+    lambda within 6 %).  Only a positive slope is refined: whether the divergence is exponential
+    is the curves' call, not the fit's."""
     if not (np.isfinite(lam_div) and lam_div > 0 and period >= FLOW_SAMPLES_PER_PERIOD):
         return lam_div, "divergence"
-    lam_jac = jacobian.local_jacobian_lambda(x[:, 0], delay, m, dt, theiler)
+    fits = [jacobian.local_jacobian_lambda(x[:, 0], delay, dim, dt, theiler) for dim in sorted({max(2, m - 1), m})]
+    positive = [lam for lam in fits if np.isfinite(lam) and lam > 0]
     low, high = JACOBIAN_AGREEMENT
-    if np.isfinite(lam_jac) and low <= lam_jac / lam_div <= high:
-        return lam_jac, "local Jacobians"
+    if positive and low <= min(positive) / lam_div <= high:
+        return min(positive), "local Jacobians"
     return lam_div, "divergence"
 
 
