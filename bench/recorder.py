@@ -122,7 +122,7 @@ def measure(subscriber_argv, args) -> dict:
 
 
 def recorded_counts(path) -> dict:
-    from drillstring_analysis.recording.mcap_io import read_messages
+    from drillstring_analysis.recording.mcap import read_messages
     counts = {}
     for m in read_messages(path):
         counts[m.topic] = counts.get(m.topic, 0) + 1

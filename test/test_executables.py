@@ -15,7 +15,7 @@ from diagnostic_msgs.msg import DiagnosticArray
 
 from drillstring_sim import interface
 
-from drillstring_analysis.recording.mcap_io import ReadReport, read_messages
+from drillstring_analysis.recording.mcap import ReadReport, read_messages
 from ros_helpers import REPO_ROOT, Probe, start, stop
 
 PACKAGE = "drillstring_vibration"

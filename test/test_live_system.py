@@ -24,7 +24,7 @@ from drillstring_sim import interface
 from drillstring_sim.ros.support import LATCHED_QOS
 
 from drillstring_analysis.recording import replay
-from drillstring_analysis.recording.mcap_io import ReadReport, read_messages
+from drillstring_analysis.recording.mcap import ReadReport, read_messages
 from ros_helpers import Probe, start, stop
 
 FACTOR = 10.0

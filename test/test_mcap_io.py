@@ -1,4 +1,4 @@
-"""mcap_io: rosbag2 layout checked with the independent mcap / mcap_ros2 readers, crash tolerance."""
+"""recording.mcap: rosbag2 layout checked with the independent mcap / mcap_ros2 readers, crash tolerance."""
 import contextlib
 import errno
 import io
@@ -16,9 +16,8 @@ from mcap_ros2.decoder import DecoderFactory
 
 from drillstring_sim import interface
 
-from drillstring_analysis.recording import mcap_io
-from drillstring_analysis.recording.mcap_io import (BagWriter, ReadReport, RecordingError, qos_dict,
-                                                    read_messages)
+from drillstring_analysis.recording.mcap import (BagWriter, ReadReport, RecordingError, package_share, qos_dict,
+                                                 read_messages)
 
 rclpy_serialization = pytest.importorskip('rclpy.serialization')
 from builtin_interfaces.msg import Time  # noqa: E402
@@ -90,11 +89,11 @@ def test_schema_text_matches_rosbag2_layout(tmp_path):
     js = schemas['sensor_msgs/msg/JointState']
     assert js.encoding == 'ros2msg'
     text = js.data.decode()
-    share = mcap_io.package_share('sensor_msgs')
+    share = package_share('sensor_msgs')
     own, *nested = text.split('\n' + '=' * 80 + '\n')
     assert own == (share / 'msg' / 'JointState.msg').read_text()
     assert [n.splitlines()[0] for n in nested] == ['MSG: std_msgs/Header', 'MSG: builtin_interfaces/Time']
-    header_text = (mcap_io.package_share('std_msgs') / 'msg' / 'Header.msg').read_text()
+    header_text = (package_share('std_msgs') / 'msg' / 'Header.msg').read_text()
     assert nested[0] == 'MSG: std_msgs/Header\n' + header_text
 
 
@@ -151,6 +150,32 @@ def test_killed_writer_leaves_everything_up_to_the_last_flush(tmp_path):
         for record in StreamReader(f).records:
             recovered += isinstance(record, Message)
     assert recovered == len(stamps)
+
+
+def test_mcap_public_flush_puts_every_message_so_far_on_disk(tmp_path):
+    """What BagWriter.flush relies on (mcap==1.6.0, requirements.txt): ``Writer.flush()`` closes
+    the open chunk and flushes the stream, so a copy taken right after it, without ``finish``,
+    holds every message added so far and nothing more is buffered."""
+    from mcap.writer import Writer
+    path = tmp_path / 'flushed.mcap'
+    with open(path, 'wb') as f:
+        writer = Writer(f, chunk_size=1 << 20)
+        writer.start('ros2', 'test')
+        channel = writer.register_channel('/t', 'cdr', writer.register_schema('x', 'ros2msg', b''))
+        for i in range(3):
+            writer.add_message(channel, i, b'abc', i)
+        size_before = path.stat().st_size
+        writer.flush()
+        cut = tmp_path / 'cut.mcap'
+        shutil.copy(path, cut)
+        writer.finish()
+    assert path.stat().st_size > cut.stat().st_size > size_before
+    times = []
+    with open(cut, 'rb') as f, pytest.raises(EndOfFile):
+        for record in StreamReader(f).records:
+            if isinstance(record, Message):
+                times.append(record.log_time)
+    assert times == [0, 1, 2]
 
 
 def test_idle_writer_flushes_on_its_timer(tmp_path):

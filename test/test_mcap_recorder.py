@@ -10,7 +10,7 @@ from mcap_ros2.decoder import DecoderFactory
 
 from drillstring_sim import interface
 
-from drillstring_analysis.recording.mcap_io import ReadReport, read_messages
+from drillstring_analysis.recording.mcap import ReadReport, read_messages
 
 pytest.importorskip('rclpy')
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus  # noqa: E402

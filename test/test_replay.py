@@ -11,7 +11,7 @@ from drillstring_sim import interface
 
 from drillstring_analysis import live
 from drillstring_analysis.recording import replay
-from drillstring_analysis.recording.mcap_io import BagWriter, qos_dict, read_messages
+from drillstring_analysis.recording.mcap import BagWriter, qos_dict, read_messages
 
 rclpy_serialization = pytest.importorskip('rclpy.serialization')
 from rclpy.parameter import Parameter  # noqa: E402

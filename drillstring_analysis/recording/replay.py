@@ -20,7 +20,7 @@ instead: the ``--field`` path(s) of every ``--topic`` message go to the node's o
 ``--settings``). No model or modal state is needed: a rig recording will do. ``--source both``
 runs both paths and reports their agreement per segment. Files of a rosbag2 recorder are read as well as
 our own; a truncated or damaged file is analysed as far as it can be read (see
-:func:`drillstring_analysis.recording.mcap_io.read_messages`).
+:func:`drillstring_analysis.recording.mcap.read_messages`).
 
 Exit status: 0 when messages were read (problems are reported), 1 when nothing could be read,
 2 for bad arguments.
@@ -47,7 +47,7 @@ from drillstring_analysis.live.measured import (MeasuredChaosCore, MeasuredSetti
 from drillstring_analysis.ros.analysis_parameters import (SOURCES, analysis_specs, measured_fields,
                                                           settings_from)
 
-from .mcap_io import ReadReport, message_class, read_messages
+from .mcap import ReadReport, message_class, read_messages
 
 MODEL, MODAL, LATERAL = interface.MODEL, interface.MODAL_STATE, interface.LATERAL_STATE
 ANALYSED = (MODEL, MODAL, LATERAL)

@@ -28,7 +28,7 @@ import rclpy
 from drillstring_sim.parameters import ParameterSpec
 from drillstring_sim.ros import support
 
-from drillstring_analysis.recording.mcap_io import RecordingError
+from drillstring_analysis.recording.mcap import RecordingError
 
 #: The nodes of the live system, as "module:Class", started in this order.
 NODES = (

@@ -18,7 +18,7 @@ from drillstring_sim import interface
 from drillstring_sim.ros import support
 from drillstring_sim.ros.support import stamp
 
-from drillstring_analysis.recording.mcap_io import cdr_stamp_ns, message_class, read_messages
+from drillstring_analysis.recording.mcap import cdr_stamp_ns, message_class, read_messages
 
 
 def publish(path, rate: float = 1.0, t_from=-math.inf, t_to=math.inf, delay_s: float = 1.0,

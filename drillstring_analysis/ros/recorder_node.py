@@ -8,7 +8,7 @@ Topics are discovered as they appear (``get_topic_names_and_types`` polled every
 ``discovery_period_s``) and subscribed with ``raw=True``: the CDR bytes are written as received.
 The subscription QoS is matched to the publishers as rosbag2 does (reliable / transient-local
 only when every publisher offers it), so latched topics such as ``/drillstring/model`` are
-recorded. File layout, flushing and failure handling: :mod:`drillstring_analysis.recording.mcap_io`.
+recorded. File layout, flushing and failure handling: :mod:`drillstring_analysis.recording.mcap`.
 
 The subscriptions belong to a second node (``drillstring_recorder_capture``, no parameter
 services, no rosout) that no executor spins; a 10 ms timer of the main node takes every
@@ -40,8 +40,8 @@ from drillstring_sim.parameters import ParameterSpec
 from drillstring_sim.ros.support import (DEFAULT_QOS, ERROR, OK, WARN, declare_parameters, diagnostic_array,
                                          diagnostic_status, spin_nodes)
 
-from drillstring_analysis.recording.mcap_io import (COMPRESSION, BagWriter, RecordingError, message_class,
-                                                    qos_dict)
+from drillstring_analysis.recording.mcap import (COMPRESSION, BagWriter, RecordingError, message_class,
+                                                 qos_dict)
 
 NODE_NAME = 'drillstring_recorder'
 #: Period of taking the received messages [s] (at most 5 % of flush_period_s).
