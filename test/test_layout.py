@@ -39,9 +39,9 @@ ROS_PREFIXES = ("rclpy", "rcl_", "rosidl", "rpyutils", "ament_", "launch", "buil
 ROS_SUFFIXES = ("_msgs", "_srvs", "_interfaces")
 #: Imports inside functions, outside ros/, that load ROS when called: (file, module) -> why.
 LAZY_ROS_IMPORTS = {
-    ("drillstring_analysis/recording/replay.py", "rclpy.serialization"):
+    ("drillstring_analysis/recording/mcap/reader.py", "rclpy.serialization"):
         "Decoder: a recorded CDR payload becomes a message with rclpy's deserializer, on first use",
-    ("drillstring_analysis/recording/replay.py", "drillstring_analysis.ros.player"):
+    ("drillstring_analysis/recording/replay/cli.py", "drillstring_analysis.ros.player"):
         "replay --publish: the DDS player is loaded only when asked to publish",
 }
 #: Modules that build a QoSProfile from a recorded or discovered offer (not a fixed profile).

@@ -1,0 +1,80 @@
+"""The ``replay --plot`` figure: lambda vs simulated time with the flag and rpm, Poincaré map,
+spectrum and midspan orbit of a :class:`~drillstring_analysis.recording.replay.ReplayResult`."""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from drillstring_analysis.chaos import spectrum
+
+
+def replay_figure(result, path) -> None:
+    """λ vs simulated time with the flag and rpm, Poincaré map, spectrum, midspan orbit."""
+    import matplotlib
+    matplotlib.use('Agg')
+    import matplotlib.pyplot as plt
+
+    fig, axes = plt.subplots(2, 2, figsize=(13, 9))
+    ax = axes[0, 0]
+    if result.history:
+        t = np.array([h.t for h in result.history])
+        for i, seg in enumerate(result.segments()):   # one line per estimator run
+            h = [x for x in result.history if seg['t_start'] <= x.t <= seg['t_end']]
+            ax.plot([x.t for x in h], [x.max_lyapunov for x in h], lw=1, color='C0',
+                    label='λ_max (running estimate)' if i == 0 else None)
+        chaotic = np.array([bool(h.chaotic) for h in result.history])
+        ax.fill_between(t, 0, 1, where=chaotic, transform=ax.get_xaxis_transform(), color='C3', alpha=0.15,
+                        label='chaotic flag set')
+        for e in result.transitions:
+            ax.axvline(e.t, color='C3' if e.chaotic else 'C2', ls='--', lw=0.8)
+        ax.axhline(0, color='k', lw=0.5)
+        lo, hi = np.percentile([h.max_lyapunov for h in result.history], [0.5, 97])  # clip the start transients
+        ax.set_ylim(min(lo, 0) - 0.1 * (hi - lo + 0.1), max(hi, 0) + 0.3 * (hi - lo + 0.1))
+        twin = ax.twinx()
+        twin.set_ylim(0, 1.3 * max(r.rpm for r in result.restarts))
+        steps = [(r.t, r.rpm) for r in result.restarts] + [(t[-1], result.history[-1].rpm)]
+        twin.step([x for x, _ in steps], [y for _, y in steps], where='post', color='C1', lw=1)
+        twin.set_ylabel('rotary speed [rpm]', color='C1')
+        ax.legend(loc='lower left', fontsize=8)
+    measured = [e for e in result.measured_history() if e['max_lyapunov'] is not None]
+    if measured:   # the data path's lambda with its range, one point per verdict
+        lam = np.array([e['max_lyapunov'] for e in measured])
+        bounds = np.array([[lam[i] if b is None else b for b in e['max_lyapunov_range']]
+                           for i, e in enumerate(measured)])
+        spread = np.array([lam - bounds[:, 0], bounds[:, 1] - lam])
+        ax.errorbar([e['t'] for e in measured], lam, yerr=np.maximum(spread, 0), fmt='s', ms=4, color='C4',
+                    lw=0.8, label='λ_max from the measured signal')
+        ax.legend(loc='lower left', fontsize=8)
+    ax.set_xlabel('simulated time [s]')
+    ax.set_ylabel('max. Lyapunov exponent [1/s]')
+    ax.set_title('live estimate, flag and rpm' + (' (measured signal)' if result.source == 'measured' else ''))
+    last_start = result.restarts[-1].settle_until if result.restarts else -math.inf
+    ax = axes[0, 1]
+    pts = [p for p in result.poincare if p.t >= last_start] or result.poincare
+    if pts:
+        ax.plot([p.x * 1e3 for p in pts], [p.vx * 1e3 for p in pts], '.', ms=2)
+    ax.set_xlabel('midspan displacement x [mm]')
+    ax.set_ylabel('midspan velocity dx/dt [mm/s]')
+    ax.set_title(f'Poincaré map (last segment, {len(pts)} points)')
+    lat = [s for s in result.lateral if s[0] >= last_start] or result.lateral
+    ax = axes[1, 0]
+    if len(lat) >= 64:
+        data = np.array(lat)
+        dt = float(np.median(np.diff(data[:, 0])))
+        freqs, amp = spectrum.amplitude_spectrum(data[:, 1], 1.0 / dt)
+        ax.semilogy(freqs[1:], np.maximum(amp[1:], 1e-12) * 1e3, lw=0.8)
+    ax.set_xlabel('frequency [Hz]')
+    ax.set_ylabel('amplitude of midspan x [mm]')
+    ax.set_title('spectrum (last segment)')
+    ax = axes[1, 1]
+    if lat:
+        orbit = np.array(lat[-4000:])
+        ax.plot(orbit[:, 1] * 1e3, orbit[:, 2] * 1e3, lw=0.4)
+        ax.set_aspect('equal', adjustable='datalim')
+    ax.set_xlabel('midspan x [mm]')
+    ax.set_ylabel('midspan y [mm]')
+    ax.set_title('midspan orbit (last samples)')
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)

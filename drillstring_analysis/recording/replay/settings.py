@@ -1,0 +1,73 @@
+"""``--settings``: the analysis node's parameter names and checks, for both analysis paths."""
+from __future__ import annotations
+
+import json
+from dataclasses import asdict, fields
+from pathlib import Path
+
+import yaml
+
+from drillstring_analysis import live
+from drillstring_analysis.ros.analysis_parameters import analysis_specs, measured_fields, settings_from
+
+from .measured import MeasuredInput
+
+#: The analysis node's measured-path parameters that ``--settings`` takes as well.
+MEASURED_SETTINGS = ('window_s', 'min_window_s', 'update_period_s')
+
+
+def parse_settings(items: list[str], base: live.LiveSettings = live.LiveSettings()) -> live.LiveSettings:
+    """``--settings``: a JSON object (text or file) and/or ``name=value`` items (YAML values, as
+    ``ros2 param set`` parses them). Raises ValueError naming the field. The measured path's
+    names (:data:`MEASURED_SETTINGS`) are accepted and left to :func:`parse_measured`."""
+    return settings_from(_checked(_setting_values(items), asdict(base)))
+
+
+def parse_measured(items: list[str], topic: str | None = None, field_paths: str | None = None) -> MeasuredInput:
+    """The measured path's input: ``--topic``, ``--field`` (comma list: one channel each) and the
+    ``window_s``/``min_window_s``/``update_period_s`` of ``--settings``, else the node's defaults."""
+    base = asdict(MeasuredInput())
+    values = _checked(_setting_values(items), {k: base[k] for k in MEASURED_SETTINGS})
+    spec = MeasuredInput(topic or base['topic'],
+                         measured_fields(field_paths) if field_paths is not None else base['fields'], **values)
+    if not spec.fields:
+        raise ValueError('--field: give at least one field path (e.g. data, position[0], midspan_x)')
+    spec.core()   # the node's own checks, e.g. min_window_s <= window_s
+    return spec
+
+
+def _setting_values(items: list[str]) -> dict:
+    values: dict = {}
+    for item in items:
+        text = Path(item).read_text() if item.endswith('.json') and Path(item).is_file() else item
+        if text.lstrip().startswith('{'):
+            try:
+                values.update(json.loads(text))
+            except json.JSONDecodeError as err:
+                raise ValueError(f'--settings: not a JSON object ({err})') from None
+        elif '=' in text:
+            name, _, value = text.partition('=')
+            values[name.strip()] = yaml.safe_load(value)
+        else:
+            raise ValueError(f'--settings: expected name=value or a JSON object, got {item!r}')
+    return values
+
+
+def _checked(values: dict, base: dict) -> dict:
+    """``base`` updated with the ``values`` of its names, each checked against the node's
+    parameter spec (the other path's names are skipped; unknown names are refused)."""
+    specs = analysis_specs()
+    names = {f.name for f in fields(live.LiveSettings)} | set(MEASURED_SETTINGS)
+    merged = dict(base)
+    for name, value in values.items():
+        if name not in names:
+            raise ValueError(f'--settings: unknown setting {name!r} (known: {", ".join(sorted(names))})')
+        if name not in merged:
+            continue
+        if isinstance(merged[name], float) and isinstance(value, int) and not isinstance(value, bool):
+            value = float(value)
+        reason = specs[name].check(value)
+        if reason:
+            raise ValueError(f'--settings: {reason}')
+        merged[name] = value
+    return merged
