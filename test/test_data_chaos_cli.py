@@ -98,7 +98,9 @@ def test_stick_slip_csv_limit_cycle_and_a_short_window(tmp_path, capsys):
     assert out.startswith("verdict: undetermined") and "too short: 10." in out
 
 
-def _write_mcap(path, series):
+def _write_mcap(path, series, log_offset_ns=0):
+    """/x (Float64: no header, times from the log time) and /joints (JointState stamped from
+    0 s); the log times of /joints lag their stamps by ``log_offset_ns`` + 7 ns."""
     from mcap_ros2.writer import Writer
     with open(path, "wb") as handle:
         writer = Writer(handle)
@@ -111,7 +113,7 @@ def _write_mcap(path, series):
             writer.write_message("/joints", joints, {"header": {"stamp": stamp, "frame_id": ""},
                                                      "name": ["spindle", "midspan_x"], "position": [0.0, float(v)],
                                                      "velocity": [], "effort": []},
-                                 log_time=t_ns + 7, publish_time=t_ns + 7)
+                                 log_time=t_ns + log_offset_ns + 7, publish_time=t_ns + 7)
         writer.finish()
 
 
@@ -141,6 +143,25 @@ def test_bad_csv_input_is_one_line_naming_the_field(tmp_path, capsys, series, ar
     assert code == 2 and out == ""
     lines = err.strip().splitlines()
     assert len(lines) == 1 and names in lines[0], err
+
+
+def test_mcap_sample_times_are_the_stamps_from_a_zero_stamp_on(tmp_path, capsys, series):
+    """interface.message_seconds: a zero header stamp is time 0, not a missing stamp.  With the
+    log times 1000 s behind the stamps, taking the first (zero) stamp as missing would put that
+    sample 1000 s off and the series would be refused as not uniformly spaced."""
+    path = tmp_path / "late_log.mcap"
+    _write_mcap(path, series, log_offset_ns=1000 * 10**9)
+    code, out, err = run(capsys, "--mcap", str(path), "--topic", "/joints", "--field", "midspan_x", "--json")
+    assert code == 0, err
+    check_henon(json.loads(out))
+
+
+def test_unreadable_mcap_is_one_line_naming_the_option(tmp_path, capsys):
+    path = tmp_path / "garbage.mcap"
+    path.write_bytes(b"not an mcap file at all" * 10)
+    code, out, err = run(capsys, "--mcap", str(path), "--topic", "/x", "--field", "data")
+    assert code == 2 and out == ""
+    assert len(err.strip().splitlines()) == 1 and "--mcap" in err and "not a readable MCAP file" in err
 
 
 def test_bad_mcap_field_and_topic(tmp_path, capsys, series):

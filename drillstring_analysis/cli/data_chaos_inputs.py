@@ -6,11 +6,13 @@ the option or field (the executable turns it into one line and exit status 2).
 from __future__ import annotations
 
 import csv
-import re
 
 import numpy as np
 
+from drillstring_sim import interface
+
 from drillstring_analysis.live.measured import field_value
+from drillstring_analysis.recording.mcap import Decoder, ReadReport, read_messages
 
 #: Sample times may jitter by this share of the mean interval and still count as uniform.
 UNIFORM_TOL = 0.01
@@ -77,47 +79,43 @@ def read_npz(path: str, columns: list[str], dt: float | None, time_column: str |
     return np.hstack(cols), step
 
 
-
-
 def read_mcap(path: str, topic: str, fields: list[str]) -> tuple[np.ndarray, float]:
-    """Values of ``fields`` on every message of ``topic`` (decoded with mcap_ros2); times from the
-    header stamp when there is one, else the log time."""
+    """Values of ``fields`` on every message of ``topic``, in log-time order; times from the
+    header stamp when there is one (a zero stamp is time 0), else the log time."""
     if not topic:
         raise ValueError("--topic: give the topic to read from the MCAP file")
     if not fields:
         raise ValueError("--field: give the message field to analyse (e.g. data, position[0])")
-    times, rows, seen = [], [], 0
+    times, rows = [], []
     for msg, log_time_ns in _decoded(path, topic):
-        seen += 1
-        try:
-            rows.append([field_value(msg, f) for f in fields])
-        except (KeyError, ValueError, IndexError, TypeError):
-            bad = next(f for f in fields if not _has(msg, f))
-            raise ValueError(f"--field: {bad!r} is not a numeric field of {topic} "
-                             f"({type(msg).__name__}: {', '.join(_slots(msg))})") from None
-        stamp = getattr(getattr(msg, "header", None), "stamp", None)
-        t_ns = stamp.sec * 1_000_000_000 + stamp.nanosec if stamp is not None and (stamp.sec or stamp.nanosec) \
-            else log_time_ns
-        times.append(t_ns * 1e-9)
-    if not seen:
+        rows.append(_field_values(msg, fields, topic))
+        times.append(interface.message_seconds(msg, log_time_ns * 1e-9))
+    if not rows:
         raise ValueError(f"--topic: no messages on {topic!r} in {path}")
     return np.array(rows, dtype=float), interval_from_times(np.array(times), f"--topic {topic} (sample times)")
 
 
-def _decoded(path: str, topic: str):
-    """(decoded message, log time [ns]) of every message on ``topic``, in log-time order."""
-    from mcap.reader import make_reader
-    from mcap_ros2.decoder import DecoderFactory
+def _field_values(msg, fields: list[str], topic: str) -> list[float]:
+    try:
+        return [field_value(msg, f) for f in fields]
+    except (KeyError, ValueError, IndexError, TypeError):
+        bad = next(f for f in fields if not _has(msg, f))
+        raise ValueError(f"--field: {bad!r} is not a numeric field of {topic} "
+                         f"({type(msg).__name__}: {', '.join(msg.get_fields_and_field_types())})") from None
 
-    from mcap.exceptions import McapError
 
-    with open(path, "rb") as handle:
-        try:
-            reader = make_reader(handle, decoder_factories=[DecoderFactory()])
-            for _, _, message, msg in reader.iter_decoded_messages(topics=[topic], log_time_order=True):
-                yield msg, message.log_time
-        except (McapError, EOFError) as err:
-            raise ValueError(f"--mcap: {path} is not a readable MCAP file ({type(err).__name__}: {err})") from None
+def _decoded(path: str, topic: str) -> list:
+    """(decoded message, log time [ns]) of every readable message on ``topic``, by log time."""
+    report, decode, out = ReadReport(), Decoder(), []
+    for record in read_messages(path, report):
+        msg = decode(record) if record.topic == topic else None
+        if msg is not None:
+            out.append((msg, record.log_time_ns))
+    if not report.messages and report.problems:
+        raise ValueError(f"--mcap: {path} is not a readable MCAP file ({'; '.join(report.problems)})")
+    if not out and decode.failures:
+        raise ValueError(f"--topic: no message on {topic!r} could be decoded ({'; '.join(decode.problems())})")
+    return sorted(out, key=lambda item: item[1])
 
 
 def _has(msg, path: str) -> bool:
@@ -126,8 +124,3 @@ def _has(msg, path: str) -> bool:
         return True
     except (KeyError, ValueError, IndexError, TypeError):
         return False
-
-
-def _slots(msg) -> list[str]:
-    slots = getattr(msg, "__slots__", None) or [k for k in vars(msg) if not k.startswith("_")]
-    return [s.lstrip("_") for s in slots]
