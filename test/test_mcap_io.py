@@ -17,7 +17,7 @@ from mcap_ros2.decoder import DecoderFactory
 from drillstring_sim import interface
 
 from drillstring_analysis.recording.mcap import (BagWriter, ReadReport, RecordingError, package_share, qos_dict,
-                                                 read_messages)
+                                                 qos_for_offers, read_messages)
 
 rclpy_serialization = pytest.importorskip('rclpy.serialization')
 from builtin_interfaces.msg import Time  # noqa: E402
@@ -123,6 +123,21 @@ def test_channel_and_bag_metadata_are_rosbag2_yaml(tmp_path):
     assert meta['offered_qos_profiles'][0]['durability'] == 'transient_local'
     assert meta['type_description_hash'] == 'RIHS01_ab'
     assert closed['relative_file_paths'] == ['run.mcap']
+
+
+def test_qos_for_offers_is_what_every_publisher_can_serve():
+    """rosbag2's adapt_request_to_offers, used by the recorder (discovered offers) and the
+    player (recorded offers): one best-effort or volatile offer decides for all."""
+    best_effort = qos_dict('keep_last', 10, 'best_effort', 'volatile')
+    both = qos_for_offers([RELIABLE_LATCHED, RELIABLE_LATCHED], 7)
+    assert (both.reliability, both.durability, both.history, both.depth) == \
+        ('reliable', 'transient_local', 'keep_last', 7)
+    mixed = qos_for_offers([RELIABLE_LATCHED, best_effort], 7)
+    assert (mixed.reliability, mixed.durability) == ('best_effort', 'volatile')
+    assert qos_for_offers([RELIABLE_LATCHED, qos_dict('keep_all', 0, 'reliable', 'volatile')], 1).durability \
+        == 'volatile'
+    none = qos_for_offers([], 1000)    # a file that recorded no offers: reliable, not latched
+    assert (none.reliability, none.durability) == ('reliable', 'volatile')
 
 
 def test_killed_writer_leaves_everything_up_to_the_last_flush(tmp_path):

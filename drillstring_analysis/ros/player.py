@@ -8,17 +8,17 @@ from __future__ import annotations
 import math
 import sys
 import time
+from dataclasses import replace
 
 import rclpy
-import yaml
-from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from rosgraph_msgs.msg import Clock
 
 from drillstring_sim import interface
 from drillstring_sim.ros import support
 from drillstring_sim.ros.support import stamp
 
-from drillstring_analysis.recording.mcap import cdr_stamp_ns, message_class, read_messages
+from drillstring_analysis.recording.mcap import (cdr_stamp_ns, message_class, offered_profiles, qos_for_offers,
+                                                 read_messages)
 
 
 def publish(path, rate: float = 1.0, t_from=-math.inf, t_to=math.inf, delay_s: float = 1.0,
@@ -79,10 +79,7 @@ def _publisher(node, record):
         cls = message_class(record.type)
     except (ImportError, AttributeError, ValueError):
         return None
-    offered = yaml.safe_load(record.channel.metadata.get('offered_qos_profiles', '') or '[]') or []
-    reliable = all(q.get('reliability') == 'reliable' for q in offered) if offered else True
-    latched = bool(offered) and all(q.get('durability') == 'transient_local' for q in offered)
-    qos = QoSProfile(depth=1000 if not latched else 1,
-                     reliability=ReliabilityPolicy.RELIABLE if reliable else ReliabilityPolicy.BEST_EFFORT,
-                     durability=DurabilityPolicy.TRANSIENT_LOCAL if latched else DurabilityPolicy.VOLATILE)
-    return node.create_publisher(cls, record.topic, qos)
+    spec = qos_for_offers(offered_profiles(record.channel.metadata), depth=1000)
+    if spec.durability == 'transient_local':
+        spec = replace(spec, depth=1)   # a late subscriber gets the last sample, as from the recorded one
+    return node.create_publisher(cls, record.topic, support.qos_profile(spec))

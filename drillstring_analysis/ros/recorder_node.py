@@ -25,6 +25,7 @@ from __future__ import annotations
 import re
 import sys
 import time
+from dataclasses import replace
 from pathlib import Path
 
 import rclpy
@@ -33,15 +34,15 @@ import rclpy.logging
 from rcl_interfaces.msg import ParameterDescriptor, ParameterType
 from rclpy.node import Node
 from rclpy.parameter import Parameter
-from rclpy.qos import DurabilityPolicy, HistoryPolicy, LivelinessPolicy, QoSProfile, ReliabilityPolicy
+from rclpy.qos import QoSProfile
 
 from drillstring_sim import interface
 from drillstring_sim.parameters import ParameterSpec
 from drillstring_sim.ros.support import (DEFAULT_QOS, ERROR, OK, WARN, declare_parameters, diagnostic_array,
-                                         diagnostic_status, spin_nodes)
+                                         diagnostic_status, qos_profile, spin_nodes)
 
 from drillstring_analysis.recording.mcap import (COMPRESSION, BagWriter, RecordingError, message_class,
-                                                 qos_dict)
+                                                 qos_dict, qos_for_offers)
 
 NODE_NAME = 'drillstring_recorder'
 #: Period of taking the received messages [s] (at most 5 % of flush_period_s).
@@ -66,46 +67,25 @@ PARAMETERS = (
                   low=1, high=100000, read_only=True),
 )
 
-_POLICY_NAMES = {
-    'history': {HistoryPolicy.SYSTEM_DEFAULT: 'system_default', HistoryPolicy.KEEP_LAST: 'keep_last',
-                HistoryPolicy.KEEP_ALL: 'keep_all'},
-    'reliability': {ReliabilityPolicy.SYSTEM_DEFAULT: 'system_default', ReliabilityPolicy.RELIABLE: 'reliable',
-                    ReliabilityPolicy.BEST_EFFORT: 'best_effort', ReliabilityPolicy.BEST_AVAILABLE: 'best_available'},
-    'durability': {DurabilityPolicy.SYSTEM_DEFAULT: 'system_default', DurabilityPolicy.VOLATILE: 'volatile',
-                   DurabilityPolicy.TRANSIENT_LOCAL: 'transient_local',
-                   DurabilityPolicy.BEST_AVAILABLE: 'best_available'},
-    'liveliness': {LivelinessPolicy.SYSTEM_DEFAULT: 'system_default', LivelinessPolicy.AUTOMATIC: 'automatic',
-                   LivelinessPolicy.MANUAL_BY_TOPIC: 'manual_by_topic',
-                   LivelinessPolicy.BEST_AVAILABLE: 'best_available'},
-}
-
 
 def offered_qos(profile: QoSProfile) -> dict:
-    """A publisher's QoS in rosbag2's YAML form (unknown policies as 'unknown')."""
-    def name(kind, value):
-        return _POLICY_NAMES[kind].get(value, 'unknown')
-    return qos_dict(name('history', profile.history), profile.depth,
-                    name('reliability', profile.reliability), name('durability', profile.durability),
-                    deadline_ns=profile.deadline.nanoseconds, lifespan_ns=profile.lifespan.nanoseconds,
-                    liveliness=name('liveliness', profile.liveliness),
+    """A publisher's QoS in rosbag2's YAML form (rclpy's policy names, lower case: 'unknown'
+    for a policy rclpy does not know)."""
+    return qos_dict(profile.history.name.lower(), profile.depth, profile.reliability.name.lower(),
+                    profile.durability.name.lower(), deadline_ns=profile.deadline.nanoseconds,
+                    lifespan_ns=profile.lifespan.nanoseconds, liveliness=profile.liveliness.name.lower(),
                     liveliness_lease_ns=profile.liveliness_lease_duration.nanoseconds,
                     avoid_ros_namespace_conventions=profile.avoid_ros_namespace_conventions)
 
 
-def subscription_qos(publishers, depth: int) -> QoSProfile:
-    """rosbag2's ``adapt_request_to_offers``: the strictest QoS every publisher can serve.
+def subscription_qos(offers: list[dict], depth: int) -> QoSProfile:
+    """The strictest QoS every publisher can serve (:func:`qos_for_offers`).
 
     Reliable topics are subscribed with KEEP_ALL history (rosbag2: keep-last 10), so a recorder
     that falls behind for a moment loses nothing: the samples wait in its reader queue.
     """
-    profiles = [p.qos_profile for p in publishers]
-    reliable = all(p.reliability == ReliabilityPolicy.RELIABLE for p in profiles)
-    latched = all(p.durability == DurabilityPolicy.TRANSIENT_LOCAL for p in profiles)
-    durability = DurabilityPolicy.TRANSIENT_LOCAL if latched else DurabilityPolicy.VOLATILE
-    if reliable:
-        return QoSProfile(history=HistoryPolicy.KEEP_ALL, depth=depth, reliability=ReliabilityPolicy.RELIABLE,
-                          durability=durability)
-    return QoSProfile(depth=depth, reliability=ReliabilityPolicy.BEST_EFFORT, durability=durability)
+    spec = qos_for_offers(offers, depth)
+    return qos_profile(replace(spec, history='keep_all') if spec.reliability == 'reliable' else spec)
 
 
 def _unused(_msg):
@@ -197,12 +177,12 @@ class McapRecorder(Node):
         except (ImportError, AttributeError, ValueError) as err:
             self._refuse(topic, f'type {type_name} not importable ({err})')
             return
+        offers = [offered_qos(p.qos_profile) for p in publishers]
         try:
-            self.writer.add_topic(topic, type_name, [offered_qos(p.qos_profile) for p in publishers],
-                                  str(publishers[0].topic_type_hash))
+            self.writer.add_topic(topic, type_name, offers, str(publishers[0].topic_type_hash))
         except RecordingError as err:
             self._fail(err)
-        qos = subscription_qos(publishers, self.params['queue_depth'])
+        qos = subscription_qos(offers, self.params['queue_depth'])
         self._recorded[topic] = self._capture.create_subscription(msg_class, topic, _unused, qos, raw=True)
         self.get_logger().info(f'recording {topic} [{type_name}] '
                                f'({qos.reliability.name.lower()}, {qos.durability.name.lower()})')

@@ -9,19 +9,20 @@ Modules: ``definitions`` (schema texts from the ``.msg`` files, the stamp at the
 payload), ``metadata`` (offered QoS and bag metadata YAML), ``writer`` (:class:`BagWriter`),
 ``reader`` (:func:`read_messages`, :class:`Decoder`).
 
-May import: the ``mcap`` library, ``yaml``, and this folder; rclpy only inside
+May import: the ``mcap`` library, ``yaml``, ``drillstring_sim.interface`` and this folder; rclpy only inside
 :class:`Decoder` (on first use), so the replay and tests use it without ROS.
 
 Public names: BagWriter, RecordingError, COMPRESSION, MessageDefinitions, DefinitionNotFound,
-package_share, TopicInfo, qos_dict, qos_yaml, offered_profiles, bag_metadata, cdr_stamp_ns,
+package_share, TopicInfo, qos_dict, qos_yaml, offered_profiles, qos_for_offers, bag_metadata,
+cdr_stamp_ns,
 stamp_kind, read_messages, ReadReport, RecordedMessage, Decoder, message_class.
 """
 from .definitions import DefinitionNotFound, MessageDefinitions, cdr_stamp_ns, package_share, stamp_kind
-from .metadata import TopicInfo, bag_metadata, offered_profiles, qos_dict, qos_yaml
+from .metadata import TopicInfo, bag_metadata, offered_profiles, qos_dict, qos_for_offers, qos_yaml
 from .reader import Decoder, ReadReport, RecordedMessage, message_class, read_messages
 from .writer import COMPRESSION, BagWriter, RecordingError
 
 __all__ = ['BagWriter', 'RecordingError', 'COMPRESSION', 'MessageDefinitions', 'DefinitionNotFound',
-           'package_share', 'TopicInfo', 'qos_dict', 'qos_yaml', 'offered_profiles', 'bag_metadata',
+           'package_share', 'TopicInfo', 'qos_dict', 'qos_yaml', 'offered_profiles', 'qos_for_offers', 'bag_metadata',
            'cdr_stamp_ns', 'stamp_kind', 'read_messages', 'ReadReport', 'RecordedMessage', 'Decoder',
            'message_class']

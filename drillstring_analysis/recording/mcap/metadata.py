@@ -12,6 +12,8 @@ from dataclasses import dataclass, field
 
 import yaml
 
+from drillstring_sim.interface import QosSpec
+
 MESSAGE_ENCODING = 'cdr'
 METADATA_NAME = 'rosbag2'
 BAG_METADATA_VERSION = 9  # rosbag2_storage/bag_metadata.hpp, Jazzy
@@ -90,3 +92,13 @@ def bag_metadata(topics: list[TopicInfo], start_ns: int, end_ns: int, relative_p
 def offered_profiles(channel_metadata: dict) -> list[dict]:
     """The offered QoS profiles a channel records (empty when it records none)."""
     return yaml.safe_load(channel_metadata.get('offered_qos_profiles', '') or '[]') or []
+
+
+def qos_for_offers(offers: list[dict], depth: int) -> QosSpec:
+    """rosbag2's ``adapt_request_to_offers`` over offered profiles in rosbag2's form: reliable
+    unless an offer is best effort (none recorded: reliable), transient-local only when every
+    offer is (none recorded: volatile); keep-last ``depth``."""
+    reliable = all(q.get('reliability') == 'reliable' for q in offers)
+    latched = bool(offers) and all(q.get('durability') == 'transient_local' for q in offers)
+    return QosSpec(depth=depth, reliability='reliable' if reliable else 'best_effort',
+                   durability='transient_local' if latched else 'volatile')
