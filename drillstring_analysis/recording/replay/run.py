@@ -46,6 +46,43 @@ class _Collector:
                 getattr(self.result, kind).append(e)
 
 
+class _ModelPath:
+    """The model path: model, modal and lateral messages to the node's AnalysisCore; states that
+    come before the first model are held for it (up to :data:`MAX_PENDING`)."""
+
+    def __init__(self, result: ReplayResult, forecaster: str, t_from: float, t_to: float):
+        self.result, self.t_from, self.t_to = result, t_from, t_to
+        self.core = live.AnalysisCore(result.settings, forecaster=forecaster)
+        self.collect = _Collector(result)
+        self.pending: list = []
+
+    def feed(self, topic: str, msg) -> None:
+        if topic == MODEL:
+            self.collect(self.core.set_model(msg.data))
+            for item in self.pending:
+                self.collect(self._sample(*item))
+            self.pending.clear()
+        elif self.core.model is None and len(self.pending) < MAX_PENDING:
+            self.pending.append((topic, msg))
+        else:
+            self.collect(self._sample(topic, msg))
+
+    def _sample(self, topic: str, msg) -> list:
+        t = header_seconds(msg)
+        if not self.t_from <= t <= self.t_to:
+            return []
+        if topic == MODAL:
+            return self.core.feed_modal_state(t, msg.name, msg.position, msg.velocity)
+        x_name, y_name = interface.LATERAL_NAMES[:2]      # the midspan
+        if len(msg.position) >= 2 and x_name in msg.name and y_name in msg.name:
+            self.result.lateral.append((t, msg.position[msg.name.index(x_name)],
+                                        msg.position[msg.name.index(y_name)]))
+        return self.core.feed_lateral_state(t, msg.name, msg.position, msg.velocity, msg.effort)
+
+    def problems(self) -> list[str]:
+        return [f'no {MODEL} message: {len(self.pending)} samples could not be analysed'] if self.pending else []
+
+
 def replay(path, settings: live.LiveSettings = live.LiveSettings(), t_from: float = -math.inf,
            t_to: float = math.inf, forecaster: str = 'sync', source: str = 'model',
            measured: MeasuredInput = MeasuredInput()) -> ReplayResult:
@@ -56,10 +93,8 @@ def replay(path, settings: live.LiveSettings = live.LiveSettings(), t_from: floa
     started = time.perf_counter()
     result = ReplayResult(settings=settings, source=source,
                           measured=MeasuredPath(measured) if source != 'model' else None)
-    collect, decode = _Collector(result), Decoder()
-    core = live.AnalysisCore(settings, forecaster=forecaster)
+    model, decode = _ModelPath(result, forecaster, t_from, t_to), Decoder()
     analysed = ANALYSED if source != 'measured' else ()
-    pending: list = []
     try:
         for record in read_messages(path, result.report):
             result.messages[record.topic] += 1
@@ -67,40 +102,15 @@ def replay(path, settings: live.LiveSettings = live.LiveSettings(), t_from: floa
                 msg = decode(record)
                 if msg is not None:
                     result.measured.feed(msg, record.log_time_ns * 1e-9, t_from, t_to)
-            if record.topic not in analysed:
-                continue
-            msg = decode(record)
-            if msg is None:
-                continue
-            if record.topic == MODEL:
-                collect(core.set_model(msg.data))
-                for item in pending:
-                    collect(_feed(core, result, *item))
-                pending.clear()
-            elif core.model is None and len(pending) < MAX_PENDING:
-                pending.append((record.topic, msg, t_from, t_to))
-            else:
-                collect(_feed(core, result, record.topic, msg, t_from, t_to))
-        collect(core.poll())
+            msg = decode(record) if record.topic in analysed else None
+            if msg is not None:
+                model.feed(record.topic, msg)
+        model.collect(model.core.poll())
     finally:
-        core.close()
-    result.dropped = Counter(core.dropped)
-    result.problems = list(result.report.problems) + decode.problems()
-    if pending:
-        result.problems.append(f'no {MODEL} message: {len(pending)} samples could not be analysed')
+        model.core.close()
+    result.dropped = Counter(model.core.dropped)
+    result.problems = list(result.report.problems) + decode.problems() + model.problems()
     if result.measured:
         result.problems += measured_problems(result.measured, result.messages)
     result.wall_time_s = time.perf_counter() - started
     return result
-
-
-def _feed(core, result, topic, msg, t_from, t_to):
-    t = header_seconds(msg)
-    if not t_from <= t <= t_to:
-        return []
-    if topic == MODAL:
-        return core.feed_modal_state(t, msg.name, msg.position, msg.velocity)
-    x_name, y_name = interface.LATERAL_NAMES[:2]      # the midspan
-    if len(msg.position) >= 2 and x_name in msg.name and y_name in msg.name:
-        result.lateral.append((t, msg.position[msg.name.index(x_name)], msg.position[msg.name.index(y_name)]))
-    return core.feed_lateral_state(t, msg.name, msg.position, msg.velocity, msg.effort)
