@@ -16,7 +16,20 @@ def replay_figure(result, path) -> None:
     import matplotlib.pyplot as plt
 
     fig, axes = plt.subplots(2, 2, figsize=(13, 9))
-    ax = axes[0, 0]
+    _lambda_panel(axes[0, 0], result)
+    _measured_lambda(axes[0, 0], result)
+    last_start = result.restarts[-1].settle_until if result.restarts else -math.inf
+    _poincare_panel(axes[0, 1], [p for p in result.poincare if p.t >= last_start] or result.poincare)
+    lateral = [s for s in result.lateral if s[0] >= last_start] or result.lateral
+    _spectrum_panel(axes[1, 0], lateral)
+    _orbit_panel(axes[1, 1], lateral)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def _lambda_panel(ax, result) -> None:
+    """The running estimate per estimator run, the flag, its transitions and the rpm steps."""
     if result.history:
         t = np.array([h.t for h in result.history])
         for i, seg in enumerate(result.segments()):   # one line per estimator run
@@ -37,44 +50,49 @@ def replay_figure(result, path) -> None:
         twin.step([x for x, _ in steps], [y for _, y in steps], where='post', color='C1', lw=1)
         twin.set_ylabel('rotary speed [rpm]', color='C1')
         ax.legend(loc='lower left', fontsize=8)
-    measured = [e for e in result.measured_history() if e['max_lyapunov'] is not None]
-    if measured:   # the data path's lambda with its range, one point per verdict
-        lam = np.array([e['max_lyapunov'] for e in measured])
-        bounds = np.array([[lam[i] if b is None else b for b in e['max_lyapunov_range']]
-                           for i, e in enumerate(measured)])
-        spread = np.array([lam - bounds[:, 0], bounds[:, 1] - lam])
-        ax.errorbar([e['t'] for e in measured], lam, yerr=np.maximum(spread, 0), fmt='s', ms=4, color='C4',
-                    lw=0.8, label='λ_max from the measured signal')
-        ax.legend(loc='lower left', fontsize=8)
     ax.set_xlabel('simulated time [s]')
     ax.set_ylabel('max. Lyapunov exponent [1/s]')
     ax.set_title('live estimate, flag and rpm' + (' (measured signal)' if result.source == 'measured' else ''))
-    last_start = result.restarts[-1].settle_until if result.restarts else -math.inf
-    ax = axes[0, 1]
-    pts = [p for p in result.poincare if p.t >= last_start] or result.poincare
-    if pts:
-        ax.plot([p.x * 1e3 for p in pts], [p.vx * 1e3 for p in pts], '.', ms=2)
+
+
+def _measured_lambda(ax, result) -> None:
+    """The data path's lambda with its range, one point per verdict."""
+    measured = [e for e in result.measured_history() if e['max_lyapunov'] is not None]
+    if not measured:
+        return
+    lam = np.array([e['max_lyapunov'] for e in measured])
+    bounds = np.array([[lam[i] if b is None else b for b in e['max_lyapunov_range']]
+                       for i, e in enumerate(measured)])
+    spread = np.array([lam - bounds[:, 0], bounds[:, 1] - lam])
+    ax.errorbar([e['t'] for e in measured], lam, yerr=np.maximum(spread, 0), fmt='s', ms=4, color='C4',
+                lw=0.8, label='λ_max from the measured signal')
+    ax.legend(loc='lower left', fontsize=8)
+
+
+def _poincare_panel(ax, points) -> None:
+    if points:
+        ax.plot([p.x * 1e3 for p in points], [p.vx * 1e3 for p in points], '.', ms=2)
     ax.set_xlabel('midspan displacement x [mm]')
     ax.set_ylabel('midspan velocity dx/dt [mm/s]')
-    ax.set_title(f'Poincaré map (last segment, {len(pts)} points)')
-    lat = [s for s in result.lateral if s[0] >= last_start] or result.lateral
-    ax = axes[1, 0]
-    if len(lat) >= 64:
-        data = np.array(lat)
+    ax.set_title(f'Poincaré map (last segment, {len(points)} points)')
+
+
+def _spectrum_panel(ax, lateral) -> None:
+    if len(lateral) >= 64:
+        data = np.array(lateral)
         dt = float(np.median(np.diff(data[:, 0])))
         freqs, amp = spectrum.amplitude_spectrum(data[:, 1], 1.0 / dt)
         ax.semilogy(freqs[1:], np.maximum(amp[1:], 1e-12) * 1e3, lw=0.8)
     ax.set_xlabel('frequency [Hz]')
     ax.set_ylabel('amplitude of midspan x [mm]')
     ax.set_title('spectrum (last segment)')
-    ax = axes[1, 1]
-    if lat:
-        orbit = np.array(lat[-4000:])
+
+
+def _orbit_panel(ax, lateral) -> None:
+    if lateral:
+        orbit = np.array(lateral[-4000:])
         ax.plot(orbit[:, 1] * 1e3, orbit[:, 2] * 1e3, lw=0.4)
         ax.set_aspect('equal', adjustable='datalim')
     ax.set_xlabel('midspan x [mm]')
     ax.set_ylabel('midspan y [mm]')
     ax.set_title('midspan orbit (last samples)')
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)

@@ -72,7 +72,8 @@ def measured_entry(v) -> dict:
     """One verdict as the ``measured_history`` entry of ``--json`` (None for what is not finite)."""
     low, high = v.max_lyapunov_range
     return {'t': v.t, 'verdict': v.verdict, 'max_lyapunov': finite_or_none(v.max_lyapunov),
-            'max_lyapunov_range': [finite_or_none(low), finite_or_none(high)], 'zero_one_K': finite_or_none(v.zero_one_K),
+            'max_lyapunov_range': [finite_or_none(low), finite_or_none(high)],
+            'zero_one_K': finite_or_none(v.zero_one_K),
             'surrogate_rank': v.surrogate_rank, 'window_s': v.span_s, 'samples': v.samples}
 
 
