@@ -127,6 +127,25 @@ def test_mcap_fields(tmp_path, capsys, series, topic, field):
     check_henon(json.loads(out))
 
 
+def test_mcap_of_a_type_this_machine_does_not_have(tmp_path, capsys, series):
+    """A rig's own message type (not installed here: rig_msgs does not exist) is decoded from the
+    definition recorded in the file, so any recording can be analysed offline."""
+    from mcap_ros2.writer import Writer
+    path = tmp_path / "custom.mcap"
+    with open(path, "wb") as handle:
+        writer = Writer(handle)
+        speed = writer.register_msgdef("rig_msgs/msg/BitSpeed", "float64 rpm\nuint32 sequence\n")
+        for i, v in enumerate(series):
+            t_ns = int(round(i * DT * 1e9))
+            writer.write_message("/rig/bit", speed, {"rpm": float(v), "sequence": i}, log_time=t_ns, publish_time=t_ns)
+        writer.finish()
+    code, out, _ = run(capsys, "--mcap", str(path), "--topic", "/rig/bit", "--field", "rpm", "--json")
+    assert code == 0
+    check_henon(json.loads(out))
+    code, _, err = run(capsys, "--mcap", str(path), "--topic", "/rig/bit", "--field", "torque")
+    assert code == 2 and "'torque'" in err and "rpm" in err and "sequence" in err
+
+
 @pytest.mark.parametrize("args, names", [
     (["--column", "y", "--dt", "1"], "--column"),
     (["--column", "x"], "--dt"),

@@ -12,7 +12,7 @@ import numpy as np
 from drillstring_sim import interface
 
 from drillstring_analysis.live.measured import field_value
-from drillstring_analysis.recording.mcap import Decoder, ReadReport, read_messages
+from drillstring_analysis.recording.mcap import ReadReport, SchemaDecoder, read_messages
 
 #: Sample times may jitter by this share of the mean interval and still count as uniform.
 UNIFORM_TOL = 0.01
@@ -101,12 +101,12 @@ def _field_values(msg, fields: list[str], topic: str) -> list[float]:
     except (KeyError, ValueError, IndexError, TypeError):
         bad = next(f for f in fields if not _has(msg, f))
         raise ValueError(f"--field: {bad!r} is not a numeric field of {topic} "
-                         f"({type(msg).__name__}: {', '.join(msg.get_fields_and_field_types())})") from None
+                         f"({type(msg).__name__}: {', '.join(_fields(msg))})") from None
 
 
 def _decoded(path: str, topic: str) -> list:
     """(decoded message, log time [ns]) of every readable message on ``topic``, by log time."""
-    report, decode, out = ReadReport(), Decoder(), []
+    report, decode, out = ReadReport(), SchemaDecoder(), []
     for record in read_messages(path, report):
         msg = decode(record) if record.topic == topic else None
         if msg is not None:
@@ -116,6 +116,13 @@ def _decoded(path: str, topic: str) -> list:
     if not out and decode.failures:
         raise ValueError(f"--topic: no message on {topic!r} could be decoded ({'; '.join(decode.problems())})")
     return sorted(out, key=lambda item: item[1])
+
+
+def _fields(msg) -> list[str]:
+    """The field names of a decoded message (generated classes have __slots__, schema-decoded
+    ones plain attributes)."""
+    slots = getattr(msg, "__slots__", None) or [k for k in vars(msg) if not k.startswith("_")]
+    return [s.lstrip("_") for s in slots]
 
 
 def _has(msg, path: str) -> bool:

@@ -19,10 +19,10 @@ stamp_kind, read_messages, ReadReport, RecordedMessage, Decoder, message_class.
 """
 from .definitions import DefinitionNotFound, MessageDefinitions, cdr_stamp_ns, package_share, stamp_kind
 from .metadata import TopicInfo, bag_metadata, offered_profiles, qos_dict, qos_for_offers, qos_yaml
-from .reader import Decoder, ReadReport, RecordedMessage, message_class, read_messages
+from .reader import Decoder, ReadReport, RecordedMessage, SchemaDecoder, message_class, read_messages
 from .writer import COMPRESSION, BagWriter, RecordingError
 
 __all__ = ['BagWriter', 'RecordingError', 'COMPRESSION', 'MessageDefinitions', 'DefinitionNotFound',
            'package_share', 'TopicInfo', 'qos_dict', 'qos_yaml', 'offered_profiles', 'qos_for_offers', 'bag_metadata',
-           'cdr_stamp_ns', 'stamp_kind', 'read_messages', 'ReadReport', 'RecordedMessage', 'Decoder',
+           'cdr_stamp_ns', 'stamp_kind', 'read_messages', 'ReadReport', 'RecordedMessage', 'Decoder', 'SchemaDecoder',
            'message_class']

@@ -4,7 +4,8 @@
 killed is read up to its last complete chunk, and a corrupt chunk is skipped); files of a
 rosbag2 recorder, of ``mcap_ros2`` and our own are read alike.  :class:`Decoder` turns a
 recorded CDR payload into its message with rclpy's (C) deserializer, imported on first use,
-so importing this module loads no ROS.
+so importing this module loads no ROS; :class:`SchemaDecoder` decodes from the definition
+recorded in the file instead (no ROS at all: the offline data path).
 """
 from __future__ import annotations
 
@@ -58,6 +59,7 @@ class RecordedMessage:
     log_time_ns: int
     publish_time_ns: int
     channel: Channel
+    schema: Optional[Schema] = None    # the message definition recorded with it
 
 
 _RECORD_READERS = {
@@ -119,7 +121,7 @@ def read_messages(path, report: Optional[ReadReport] = None) -> Iterator[Recorde
             schema = schemas.get(channel.schema_id)
             report.messages += 1
             return RecordedMessage(channel.topic, schema.name if schema else '', record.data,
-                                   record.log_time, record.publish_time, channel)
+                                   record.log_time, record.publish_time, channel, schema)
         elif isinstance(record, Metadata):
             report.metadata[record.name] = dict(record.metadata)
         elif isinstance(record, Header):
@@ -143,14 +145,52 @@ def read_messages(path, report: Optional[ReadReport] = None) -> Iterator[Recorde
                     yield message
 
 
-class Decoder:
+class _FailureCount:
+    """What could not be decoded, counted by kind."""
+
+    def __init__(self):
+        self.failures: Counter = Counter()
+
+    def problems(self) -> list[str]:
+        """What could not be decoded, one line per kind: '<count> x <what>'."""
+        return [f'{n} x {what}' for what, n in self.failures.items()]
+
+
+class SchemaDecoder(_FailureCount):
+    """CDR bytes -> plain objects from the message definition recorded in the file (mcap_ros2):
+    no ROS installation and no generated message package needed, so any rig's recording is
+    readable offline; fields are attributes, as on a generated message."""
+
+    def __init__(self):
+        super().__init__()
+        from mcap_ros2.decoder import DecoderFactory
+        self._factory = DecoderFactory()
+        self._decoders: dict[int, object] = {}
+
+    def __call__(self, record: RecordedMessage):
+        """The message, or None (counted in :attr:`failures`) without a definition or when malformed."""
+        if record.schema is None:
+            self.failures[f'{record.topic}: no message definition recorded'] += 1
+            return None
+        decode = self._decoders.get(record.schema.id)
+        try:
+            if decode is None:
+                decode = self._decoders[record.schema.id] = self._factory.decoder_for(
+                    record.channel.message_encoding, record.schema)
+            return decode(record.data)
+        except Exception:  # noqa: BLE001 - a bad definition or payload of any kind is counted and skipped
+            self.failures[f'{record.topic}: malformed {record.type}'] += 1
+            return None
+
+
+class Decoder(_FailureCount):
     """CDR bytes -> message objects with rclpy's (C) deserializer; undecodable ones counted."""
 
     def __init__(self):
+        super().__init__()
         from rclpy.serialization import deserialize_message
         self._deserialize = deserialize_message
         self._classes: dict[str, object] = {}
-        self.failures: Counter = Counter()
 
     def __call__(self, record: RecordedMessage):
         """The message, or None (counted in :attr:`failures`) when its type or payload is bad."""
@@ -166,7 +206,3 @@ class Decoder:
         except Exception:  # noqa: BLE001 - a malformed payload of any kind is counted and skipped
             self.failures[f'{record.topic}: malformed {record.type}'] += 1
             return None
-
-    def problems(self) -> list[str]:
-        """What could not be decoded, one line per kind: '<count> x <what>'."""
-        return [f'{n} x {what}' for what, n in self.failures.items()]
