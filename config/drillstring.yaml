@@ -48,6 +48,19 @@ drillstring_sim:
     friction_whirl_scale: 0.05  # tanh scale of sign(whirl speed) [rad/s]
     friction_slip_scale: 0.005  # tanh scale of sign(slip velocity) [m/s]
     stabilizer_radius: 0.1143  # stabilizer blade radius (slip velocity only) [m]
+    torsional_modes: 0  # retained elastic torsional modes N_t (0 = kinematic spin)
+    torsional_damping_ratio: 0.02  # modal damping ratio of the torsional modes
+    top_drive: kinematic  # top boundary of the torsion (kinematic | inertia)
+    top_drive_inertia_kg_m2: 930.0  # top-drive inertia J_td [kg m^2]
+    top_drive_kp: 20000.0  # top-drive PI speed loop, proportional gain [N m s/rad]
+    top_drive_ki: 10000.0  # top-drive PI speed loop, integral gain [N m/rad]
+    wob_n: 97347.0  # weight on bit [N]
+    bit_radius_m: 0.155575  # bit radius R_b [m]
+    mu_cb: 0.5  # Coulomb bit friction coefficient
+    mu_sb: 0.8  # static bit friction coefficient
+    gamma_b: 0.9  # velocity-weakening rate of the bit friction
+    v_f_rad_s: 1.0  # reference speed of the bit friction's weakening [rad/s]
+    stick_band_rad_s: 1.0e-06  # Karnopp stick band D_v [rad/s]
     rtol: 2.0e-05  # integrator relative tolerance
     atol: 1.0e-08  # integrator absolute tolerance (modal units) [sqrt(kg) m]
     max_step_fraction: 0.1  # max step as a fraction of the stiffest period

@@ -8,7 +8,7 @@ import pytest
 
 from drillstring_sim.dynamics import forces
 from drillstring_sim.model.config import (DRAG_LAW_CHOICES, FRICTION_VELOCITY_CHOICES,
-                                          GRAVITY_TENSION_CHOICES, SHEAR_COEFFICIENT_CHOICES, ModelConfig,
+                                          GRAVITY_TENSION_CHOICES, SHEAR_COEFFICIENT_CHOICES, TOP_DRIVE_CHOICES, ModelConfig,
                                           apply_overrides, coerce_field, field_names, field_type, parse_bool)
 
 # Thesis Table 3.1 (and §3.1: 2 % damping -> beta = 0.02 s, alpha = 0; §4.1: 10 elements and
@@ -89,7 +89,7 @@ def _changed_value(name, value):
     if kind is str:
         choices = {"gravity_tension": GRAVITY_TENSION_CHOICES, "drag_law": DRAG_LAW_CHOICES,
                    "friction_velocity": FRICTION_VELOCITY_CHOICES,
-                   "shear_coefficient": SHEAR_COEFFICIENT_CHOICES}[name]
+                   "shear_coefficient": SHEAR_COEFFICIENT_CHOICES, "top_drive": TOP_DRIVE_CHOICES}[name]
         return next(c for c in choices if c != value)
     return value * 0.9 if value else 0.1 + 0.2     # e.g. 0.20574000000000002, 0.30000000000000004
 

@@ -142,7 +142,7 @@ def _cli_value(name, value):
         from drillstring_sim.model import config
         choices = {"gravity_tension": config.GRAVITY_TENSION_CHOICES, "drag_law": config.DRAG_LAW_CHOICES,
                    "friction_velocity": config.FRICTION_VELOCITY_CHOICES,
-                   "shear_coefficient": config.SHEAR_COEFFICIENT_CHOICES}[name]
+                   "shear_coefficient": config.SHEAR_COEFFICIENT_CHOICES, "top_drive": config.TOP_DRIVE_CHOICES}[name]
         new = next(c for c in choices if c != value)
         return new, new
     new = value * 0.9 if value else 0.25

@@ -17,11 +17,19 @@ import math
 from dataclasses import dataclass, fields
 from typing import Any, Iterable
 
+from drillstring_sim.torsion.bit_friction import BitFriction
+
 #: Allowed values of the string-valued choices.
 GRAVITY_TENSION_CHOICES = ("element_top", "exact")
 DRAG_LAW_CHOICES = ("velocity_squared", "printed")
 FRICTION_VELOCITY_CHOICES = ("whirl", "slip")
 SHEAR_COEFFICIENT_CHOICES = ("cowper", "none")
+#: "kinematic": the top turns at the imposed rpm (the thesis); "inertia": a top-drive inertia
+#: driven by a PI speed controller with the rpm as set point.
+TOP_DRIVE_CHOICES = ("kinematic", "inertia")
+#: The bit friction law's fields: the names of ``drillstring_sim.torsion.bit_friction.BitFriction``
+#: (one definition; ModelConfig validates them by constructing it).
+BIT_FRICTION_FIELDS = ("wob_n", "bit_radius_m", "mu_cb", "mu_sb", "gamma_b", "v_f_rad_s", "stick_band_rad_s")
 
 
 @dataclass(frozen=True)
@@ -76,6 +84,23 @@ class ModelConfig:
     friction_whirl_scale: float = 0.05      # rad/s, tanh regularisation of sign(whirl speed)
     friction_slip_scale: float = 0.005      # m/s, tanh regularisation of sign(slip velocity)
     stabilizer_radius: float = 0.1143       # m, radius of the stabilizer blades (slip velocity only)
+    # --- torsion (issue 20; defaults = the thesis's kinematic spin, which ignores them) ------
+    # Ranges in the ROS descriptors (ros/sim_parameters.py); sources in drillstring_sim.torsion.
+    torsional_modes: int = 0                # -, retained elastic torsional modes N_t, 0..40 (0 = kinematic spin)
+    torsional_damping_ratio: float = 0.02   # -, modal damping ratio of every torsional mode, 0..1 (mud + steel; a design value)
+    top_drive: str = "kinematic"            # "kinematic" (imposed rpm) or "inertia" (J_td + PI speed loop)
+    top_drive_inertia_kg_m2: float = 930.0  # kg m^2, > 0, J_td (NL&C 2007 rotary table J_1 = 930)
+    top_drive_kp: float = 2.0e4             # N m s/rad, >= 0, PI proportional gain (Jansen & van den Steen 1995 PI form)
+    top_drive_ki: float = 1.0e4             # N m/rad, >= 0, PI integral gain
+    # bit: T_b = wob_n bit_radius_m mu_b(w), mu_b = mu_cb + (mu_sb - mu_cb) exp(-gamma_b |w| / v_f)
+    # (Navarro-Lopez & Cortes 2007; defaults theirs, a 12 1/4 in bit); validated by BitFriction.
+    wob_n: float = 97_347.0                 # N, >= 0, weight on bit
+    bit_radius_m: float = 0.155575          # m, > 0, R_b
+    mu_cb: float = 0.5                      # -, > 0, Coulomb (high-speed) bit friction
+    mu_sb: float = 0.8                      # -, >= mu_cb, static bit friction
+    gamma_b: float = 0.9                    # -, >= 0, velocity-weakening rate
+    v_f_rad_s: float = 1.0                  # rad/s, > 0, reference speed of the weakening
+    stick_band_rad_s: float = 1.0e-6        # rad/s, > 0, Karnopp band D_v
     # --- time integration -----------------------------------------------------------------
     rtol: float = 2.0e-5                    # -, local error tolerance relative to the largest modal displacement/velocity
     atol: float = 1.0e-8                    # sqrt(kg) m and sqrt(kg) m/s (modal units), absolute error floor
@@ -152,6 +177,11 @@ def basis_changes(a: ModelConfig, b: ModelConfig) -> list[str]:
             if f.name not in FORCE_AND_NUMERICS_FIELDS and getattr(a, f.name) != getattr(b, f.name)]
 
 
+def bit_friction(cfg: ModelConfig) -> BitFriction:
+    """The configuration's bit friction law (raises ValueError naming a bad field)."""
+    return BitFriction(**{name: getattr(cfg, name) for name in BIT_FRICTION_FIELDS})
+
+
 def annulus_area(outer_diameter: float, inner_diameter: float) -> float:
     """Area of a hollow circle [m^2]."""
     return math.pi / 4.0 * (outer_diameter ** 2 - inner_diameter ** 2)
@@ -219,13 +249,15 @@ def apply_overrides(config: ModelConfig, assignments: Iterable[str]) -> ModelCon
 _POSITIVE = ("collar_length", "collar_outer_diameter", "youngs_modulus", "density", "modes",
              "elements", "drillpipe_elements", "drillpipe_outer_diameter", "clearance",
              "wellbore_stiffness", "rtol", "atol", "max_step_fraction", "steps_per_revolution",
-             "friction_whirl_scale", "friction_slip_scale", "stabilizer_radius")
-_NON_NEGATIVE = ("collar_inner_diameter", "drillpipe_length", "drillpipe_inner_diameter",
+             "friction_whirl_scale", "friction_slip_scale", "stabilizer_radius",
+             "top_drive_inertia_kg_m2")
+_NON_NEGATIVE = ("torsional_modes", "torsional_damping_ratio", "top_drive_kp", "top_drive_ki",
+                 "collar_inner_diameter", "drillpipe_length", "drillpipe_inner_diameter",
                  "gravity", "rayleigh_alpha", "rayleigh_beta", "imbalance_mass", "eccentricity",
                  "mud_density", "drag_coefficient", "stabilizer_damping", "friction_coefficient")
 _CHOICES = {"gravity_tension": GRAVITY_TENSION_CHOICES, "drag_law": DRAG_LAW_CHOICES,
             "friction_velocity": FRICTION_VELOCITY_CHOICES,
-            "shear_coefficient": SHEAR_COEFFICIENT_CHOICES}
+            "shear_coefficient": SHEAR_COEFFICIENT_CHOICES, "top_drive": TOP_DRIVE_CHOICES}
 
 
 def validate(cfg: ModelConfig) -> None:
@@ -258,6 +290,9 @@ def validate(cfg: ModelConfig) -> None:
         raise ValueError(f"poisson_ratio: must be in (-1, 0.5), got {cfg.poisson_ratio!r}")
     if cfg.rtol >= 1.0:
         raise ValueError(f"rtol: must be < 1, got {cfg.rtol!r}")
+    if cfg.torsional_damping_ratio >= 1.0:
+        raise ValueError(f"torsional_damping_ratio: must be < 1, got {cfg.torsional_damping_ratio!r}")
+    bit_friction(cfg)
     if cfg.max_step_fraction > 1.0:
         raise ValueError(f"max_step_fraction: must be <= 1, got {cfg.max_step_fraction!r}")
     # Two lateral planes x (u, theta) per free node; a drillpipe's clamped top node has none.

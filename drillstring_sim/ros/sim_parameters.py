@@ -12,7 +12,8 @@ from __future__ import annotations
 
 from drillstring_sim.model.config import ModelConfig, field_names
 from drillstring_sim.model.config import (DRAG_LAW_CHOICES, FRICTION_VELOCITY_CHOICES,
-                                          GRAVITY_TENSION_CHOICES, SHEAR_COEFFICIENT_CHOICES)
+                                          GRAVITY_TENSION_CHOICES, SHEAR_COEFFICIENT_CHOICES,
+                                          TOP_DRIVE_CHOICES)
 from drillstring_sim.parameters import ParameterSpec
 from drillstring_sim.realtime import BASIS_REASON, LIVE_FIELDS
 
@@ -53,6 +54,19 @@ MODEL_FIELDS = {
     "friction_whirl_scale": ("tanh scale of sign(whirl speed)", "rad/s", 1.0e-6, 100.0),
     "friction_slip_scale": ("tanh scale of sign(slip velocity)", "m/s", 1.0e-6, 10.0),
     "stabilizer_radius": ("stabilizer blade radius (slip velocity only)", "m", 1.0e-3, 2.0),
+    "torsional_modes": ("retained elastic torsional modes N_t (0 = kinematic spin)", "", 0, 40),
+    "torsional_damping_ratio": ("modal damping ratio of the torsional modes", "", 0.0, 0.99),
+    "top_drive": ("top boundary of the torsion", TOP_DRIVE_CHOICES),
+    "top_drive_inertia_kg_m2": ("top-drive inertia J_td (> 0)", "kg m^2", 0.0, 1.0e5),
+    "top_drive_kp": ("top-drive PI speed loop, proportional gain", "N m s/rad", 0.0, 1.0e8),
+    "top_drive_ki": ("top-drive PI speed loop, integral gain", "N m/rad", 0.0, 1.0e8),
+    "wob_n": ("weight on bit", "N", 0.0, 1.0e7),
+    "bit_radius_m": ("bit radius R_b (> 0)", "m", 0.0, 1.0),
+    "mu_cb": ("Coulomb bit friction coefficient (> 0)", "", 0.0, 5.0),
+    "mu_sb": ("static bit friction coefficient (>= mu_cb)", "", 0.0, 5.0),
+    "gamma_b": ("velocity-weakening rate of the bit friction", "", 0.0, 100.0),
+    "v_f_rad_s": ("reference speed of the bit friction's weakening (> 0)", "rad/s", 0.0, 100.0),
+    "stick_band_rad_s": ("Karnopp stick band D_v (> 0)", "rad/s", 0.0, 1.0),
     "rtol": ("integrator relative tolerance", "", 1.0e-12, 0.1),
     "atol": ("integrator absolute tolerance (modal units)", "sqrt(kg) m", 1.0e-15, 1.0),
     "max_step_fraction": ("max step as a fraction of the stiffest period", "", 1.0e-3, 1.0),
