@@ -9,6 +9,9 @@ Closed forms (theta = A cos(beta x) + B sin(beta x), omega = beta sqrt(G / rho),
 mu_t = J_top / J_shaft, mu_b = J_bit / J_shaft, J_shaft = rho J L):
 
 * top fixed, bit inertia:        zeta tan zeta = 1 / mu_b;
+* two sections of one material, top fixed, bottom free (pipe of length L_1 and polar moment
+  J_1 over collars L_2, J_2; theta_1 = a sin(k x), theta_2 = b cos(k (L - x)), k = omega / c,
+  continuity of angle and torque at the joint): J_1 / J_2 = tan(k L_1) tan(k L_2);
 * top inertia (free), bit inertia: sin zeta (mu_t mu_b zeta^2 - 1) = (mu_t + mu_b) zeta cos zeta
   (zeta = 0 is the rigid rotation).
 """
@@ -22,9 +25,11 @@ from scipy.optimize import brentq
 
 from drillstring_sim.model.elements import TORSION_DOFS, TimoshenkoBeamElement
 
-__all__ = ["fe_torsional_frequencies", "closed_form_torsional_frequencies"]
+__all__ = ["fe_torsional_frequencies", "closed_form_torsional_frequencies", "two_section_frequencies",
+           "TORSION_BLOCK"]
 
-_T = np.ix_(TORSION_DOFS, TORSION_DOFS)
+#: Rows and columns of the torsion DOFs in a beam element matrix.
+TORSION_BLOCK = np.ix_(TORSION_DOFS, TORSION_DOFS)
 
 
 def fe_torsional_frequencies(element: TimoshenkoBeamElement, n_elements: int, bit_inertia_kg_m2: float,
@@ -34,7 +39,7 @@ def fe_torsional_frequencies(element: TimoshenkoBeamElement, n_elements: int, bi
     carrying that inertia and free (the rigid rotation, 0 rad/s, is dropped)."""
     n = n_elements + 1
     K, M = np.zeros((n, n)), np.zeros((n, n))
-    k_e, m_e = element.torsional_stiffness()[_T], element.torsional_mass()[_T]
+    k_e, m_e = element.torsional_stiffness()[TORSION_BLOCK], element.torsional_mass()[TORSION_BLOCK]
     for i in range(n_elements):
         K[i:i + 2, i:i + 2] += k_e
         M[i:i + 2, i:i + 2] += m_e
@@ -68,3 +73,19 @@ def closed_form_torsional_frequencies(element: TimoshenkoBeamElement, length_m: 
              for i in np.nonzero(np.sign(values[:-1]) * np.sign(values[1:]) < 0)[0]]
     wave_speed = math.sqrt(element.shear_modulus / element.density)
     return np.array(roots[:n_modes]) / length_m * wave_speed
+
+
+def two_section_frequencies(wave_speed_m_s: float, lengths_m: tuple, polar_moments_m4: tuple,
+                            n_modes: int = 3) -> np.ndarray:
+    """The first ``n_modes`` natural frequencies [rad/s] of two uniform sections of one material
+    (wave speed sqrt(G / rho) [m/s]), the upper fixed at the top, the lower free at the bottom:
+    roots of ``J_1 cos(k L_1) cos(k L_2) - J_2 sin(k L_1) sin(k L_2) = 0`` (the tangent form
+    without its poles)."""
+    (l1, l2), (j1, j2) = lengths_m, polar_moments_m4
+    g = lambda k: j1 * math.cos(k * l1) * math.cos(k * l2) - j2 * math.sin(k * l1) * math.sin(k * l2)
+    # the n-th root lies below (n + 1) pi / (L_1 + L_2) times a factor of order 1; 4 is ample
+    grid = np.linspace(1e-9, 4.0 * (n_modes + 1) * math.pi / (l1 + l2), 200_000)
+    values = j1 * np.cos(grid * l1) * np.cos(grid * l2) - j2 * np.sin(grid * l1) * np.sin(grid * l2)
+    roots = [brentq(g, grid[i], grid[i + 1], xtol=1e-15)
+             for i in np.nonzero(np.sign(values[:-1]) * np.sign(values[1:]) < 0)[0]]
+    return np.array(roots[:n_modes]) * wave_speed_m_s
