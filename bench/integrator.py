@@ -26,6 +26,14 @@ Then where the time of (a) goes: microseconds per right-hand-side evaluation (th
 per step, and the share of the wall time spent in the right-hand side.
 
 Targets: (a) >= 1000x real time; (a) >= 100x faster than (c) per simulated second.
+
+Torsion (issue 20; ``--torsion-only`` runs just this section): the compiled torsional kernel
+(``drillstring_sim.integration.torsional_kernel``) on the field preset
+(``drillstring_sim.model.presets.field_string``: 3 torsional modes, kinematic top drive at
+60 rpm, 150 kN on the bit, started from an untwisted string with the bit at rest) over ``--torsion-seconds`` simulated, state and 3
+tangent vectors; and, as the baseline in the same process, the Python event-driven integrator
+(``torsion.hybrid``, scipy DOP853 with events) against the kernel on the NL&C 2007 chain over
+``--hybrid-seconds``.  Target: >= 200x real time at the preset.
 """
 from __future__ import annotations
 
@@ -72,6 +80,11 @@ def parse_args(argv=None) -> argparse.Namespace:
     parser.add_argument("--scipy-rtol", type=float, default=1e-6, help="solve_ivp RK45 rtol")
     parser.add_argument("--accuracy-rpm", type=float, default=40.0, help="spindle speed of the accuracy runs")
     parser.add_argument("--accuracy-revolutions", type=int, default=5, help="span of the accuracy runs")
+    parser.add_argument("--torsion-seconds", type=float, default=3600.0,
+                        help="simulated span of the torsional kernel at the field preset [s]")
+    parser.add_argument("--hybrid-seconds", type=float, default=200.0,
+                        help="simulated span of the Python event-driven baseline on the NL&C chain [s]")
+    parser.add_argument("--torsion-only", action="store_true", help="run only the torsional section")
     parser.add_argument("--rhs-calls", type=int, default=1_000_000, help="calls in the RHS timing loop")
     return parser.parse_args(argv)
 
@@ -350,8 +363,56 @@ def print_verdict(rows: list[Row], args) -> bool:
     return ok
 
 
+TARGET_TORSION_REAL_TIME_FACTOR = 200.0
+
+
+def _timed(run, *args, **kwargs):
+    start = time.perf_counter()
+    out = run(*args, **kwargs)
+    return out, time.perf_counter() - start
+
+
+def torsion_section(args) -> bool:
+    """Real-time factor of the torsional kernel at the field preset, and its speed-up over
+    the Python event-driven integrator on the NL&C chain (same process)."""
+    from drillstring_sim.integration.torsional_kernel import TorsionalKernel
+    from drillstring_sim.model.presets import field_string
+    from drillstring_sim.torsion import hybrid
+    from drillstring_sim.torsion.chain import nlc_2007_chain
+    from drillstring_sim.torsion.system import from_chain, from_config
+
+    cfg = field_string()
+    system = from_config(cfg, 60.0)
+    kernel = TorsionalKernel(system)
+    # start-up: the string untwisted, the top turning at 60 rpm, the bit at rest
+    x0 = -system.h * system.h0 / float(system.h @ system.h)
+    Q0 = np.eye(system.dim)[:, :3]
+    kernel.run(x0, 1.0, Q0)  # compile / load the cache
+    run, wall = _timed(kernel.run, x0, args.torsion_seconds, Q0, sample_every=100)
+    real_time = args.torsion_seconds / wall
+    print(f"torsion: field preset ({cfg.torsional_modes} torsional modes, {cfg.top_drive} top, 60 rpm, "
+          f"wob {cfg.wob_n / 1e3:g} kN), {args.torsion_seconds:g} s simulated with 3 tangent vectors: "
+          f"{wall:.3f} s wall, {real_time:.0f}x real time, {run.n_events} stick/slip switches, "
+          f"step {kernel.grid(args.torsion_seconds)[1] * 1e3:.2f} ms")
+    chain = nlc_2007_chain()
+    chain_kernel = TorsionalKernel(from_chain(chain))
+    chain_kernel.run(np.zeros(chain.dim), 1.0)
+    k_run, k_wall = _timed(chain_kernel.run, np.zeros(chain.dim), args.hybrid_seconds, sample_every=100)
+    (_, _, _, switches), h_wall = _timed(hybrid.integrate, chain, 0.0, np.zeros(chain.dim), args.hybrid_seconds)
+    print(f"torsion: NL&C 2007 chain over {args.hybrid_seconds:g} s: kernel {k_wall * 1e3:.1f} ms "
+          f"({k_run.n_events} switches), Python event-driven (hybrid, DOP853 rtol {hybrid.DEFAULT_RTOL:g}) "
+          f"{h_wall:.2f} s ({len(switches)} switches): {h_wall / k_wall:.0f}x faster")
+    ok = real_time >= TARGET_TORSION_REAL_TIME_FACTOR
+    print(f"torsion verdict: {'PASS' if ok else 'FAIL'} -- {real_time:.0f}x real time at the field preset "
+          f"(target >= {TARGET_TORSION_REAL_TIME_FACTOR:.0f}x)")
+    return ok
+
+
 def main(argv=None) -> int:
     args = parse_args(argv)
+    if args.torsion_only:
+        torsion_section(args)
+        return 0
     cfg = ModelConfig()
     system = ModalSystem.from_config(cfg)
     omega = stepper.rpm_to_rad_s(args.rpm)
@@ -365,6 +426,8 @@ def main(argv=None) -> int:
     print_breakdown(rows[0].timing, rhs_microseconds(system, omega, args.rhs_calls), omega, args.rpm)
     print()
     print_verdict(rows, args)
+    print()
+    torsion_section(args)
     return 0
 
 
