@@ -49,7 +49,7 @@ drillstring_sim:
     friction_slip_scale: 0.005  # tanh scale of sign(slip velocity) [m/s]
     stabilizer_radius: 0.1143  # stabilizer blade radius (slip velocity only) [m]
     torsional_modes: 0  # retained elastic torsional modes N_t (0 = kinematic spin)
-    torsional_damping_ratio: 0.02  # modal damping ratio of the torsional modes
+    torsional_damping_ratio: 0.02  # damping ratio of the first torsional mode (C = beta K)
     top_drive: kinematic  # top boundary of the torsion (kinematic | inertia)
     top_drive_inertia_kg_m2: 930.0  # top-drive inertia J_td [kg m^2]
     top_drive_kp: 20000.0  # top-drive PI speed loop, proportional gain [N m s/rad]

@@ -114,3 +114,29 @@ def test_decay_of_a_kick_is_the_leading_real_part(hopf_wob):
     peaks = [i for i in range(1, len(dev) - 1) if dev[i] >= dev[i - 1] and dev[i] > dev[i + 1]]
     rate = np.polyfit(t[peaks], np.log(dev[peaks]), 1)[0]
     assert rate == pytest.approx(system.steady_eigenvalues(OMEGA)[0].real, rel=0.02)
+
+
+def test_pi_top_drive_brings_the_string_to_a_new_set_speed():
+    """Inertia top drive (default PI loop; Hopf point 176.6 kN at 60 rpm) at 100 kN, turning
+    steadily at 50 rpm when the set point steps to 60 rpm: the integral action removes the
+    speed error, so the string ends in the steady rotation at 60 rpm (bit slipping throughout)."""
+    cfg = PRESET.replace(top_drive="inertia", wob_n=100_000.0)
+    system = from_config(cfg, 60.0)
+    x0 = from_config(cfg, 50.0).steady_state(rpm_to_rad_s(50.0))
+    run = TorsionalKernel(system).run(x0, 1500.0, sample_every=100)
+    assert run.n_events == 0
+    target = system.steady_state(OMEGA)
+    assert system.bit_speed(run.x_end) == pytest.approx(OMEGA, rel=1e-4)
+    np.testing.assert_allclose(run.x_end, target, atol=1e-4 * np.abs(target).max())
+
+
+def test_start_up_falls_into_stick_slip_far_below_the_hopf_point(hopf_wob):
+    """The other branch: from an untwisted string with the bit at rest and the top at 60 rpm,
+    stick-slip persists at 20 kN, a sixth of the Hopf point -- the bit released from rest swings
+    to about twice the set speed and back to 0 (lightly damped string): strongly subcritical."""
+    system = from_config(PRESET.replace(wob_n=20_000.0), 60.0)
+    x0 = -system.h * system.h0 / float(system.h @ system.h)
+    run = TorsionalKernel(system).run(x0, 600.0, sample_every=10)
+    late = run.t > 300.0
+    assert np.sum(run.event_after[run.event_t > 300.0] == STUCK) >= 30
+    assert (run.x[late] @ system.h + system.h0).max() == pytest.approx(2.1 * OMEGA, rel=0.1)

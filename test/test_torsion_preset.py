@@ -56,3 +56,16 @@ def test_steady_state_turns_the_bit_at_the_set_speed():
         friction = s.bit.slip_torque(rpm_to_rad_s(60.0))
         np.testing.assert_allclose(s.A @ x + s.c + s.g * friction, 0.0, atol=1e-9)
         assert s.bit_speed(x) == pytest.approx(2 * math.pi, rel=1e-9)
+
+
+def test_stiff_pi_top_drive_approaches_the_kinematic_top():
+    """A top drive whose PI loop is far stiffer than the string holds the set speed: the Hopf
+    point in WOB tends to the kinematic top's (measured 0.06 % apart at k_p = k_i = 1e7), while
+    the default loop (k_p = 2e4 N m s/rad, k_i = 1e4 N m/rad, J_td = 930 kg m^2) moves it to
+    176.6 kN (+52 %): a compliant top drive absorbs part of the torsional energy."""
+    omega = rpm_to_rad_s(60.0)
+    kinematic = from_config(CFG, 60.0).hopf_wob(omega, 1e3, 1e6)
+    stiff = from_config(CFG.replace(top_drive="inertia", top_drive_kp=1e7, top_drive_ki=1e7), 60.0)
+    assert stiff.hopf_wob(omega, 1e3, 1e6) == pytest.approx(kinematic, rel=1e-3)
+    soft = from_config(CFG.replace(top_drive="inertia"), 60.0).hopf_wob(omega, 1e3, 1e7)
+    assert soft / kinematic == pytest.approx(1.52, abs=0.01)

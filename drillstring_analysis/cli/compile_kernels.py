@@ -13,10 +13,15 @@ from __future__ import annotations
 
 import time
 
+import numpy as np
+
 from drillstring_sim.dynamics.modal_system import ModalSystem
 from drillstring_sim.integration.stepper import simulate
+from drillstring_sim.integration.torsional_kernel import TorsionalKernel
 from drillstring_sim.model.config import ModelConfig
 from drillstring_sim.realtime import SimulationCore
+from drillstring_sim.torsion.chain import nlc_2007_chain
+from drillstring_sim.torsion.system import from_chain
 
 from drillstring_analysis.drillstring.operating_point import AnalysisSettings, analyse_point
 
@@ -33,6 +38,8 @@ def compile_kernels(cfg: ModelConfig = ModelConfig()) -> None:
         simulate(system, 55.0, revolutions=1.0, sampling=sampling)
     core = SimulationCore(cfg)
     core.contact_forces(core.run_until(0.2))
+    chain = nlc_2007_chain()
+    TorsionalKernel(from_chain(chain)).run(np.zeros(chain.dim), 10.0, np.eye(chain.dim))
 
 
 def main() -> int:

@@ -87,7 +87,7 @@ class ModelConfig:
     # --- torsion (issue 20; defaults = the thesis's kinematic spin, which ignores them) ------
     # Ranges in the ROS descriptors (ros/sim_parameters.py); sources in drillstring_sim.torsion.
     torsional_modes: int = 0                # -, retained elastic torsional modes N_t, 0..40 (0 = kinematic spin)
-    torsional_damping_ratio: float = 0.02   # -, modal damping ratio of every torsional mode, 0..1 (mud + steel; a design value)
+    torsional_damping_ratio: float = 0.02   # -, [0, 1): damping ratio of the first torsional mode (top fixed), C = beta K (a design value)
     top_drive: str = "kinematic"            # "kinematic" (imposed rpm) or "inertia" (J_td + PI speed loop)
     top_drive_inertia_kg_m2: float = 930.0  # kg m^2, > 0, J_td (NL&C 2007 rotary table J_1 = 930)
     top_drive_kp: float = 2.0e4             # N m s/rad, >= 0, PI proportional gain (Jansen & van den Steen 1995 PI form)

@@ -17,7 +17,7 @@
 * steel: E = 210 GPa, rho = 7850 kg/m^3, nu = 0.3 (G = 80.8 GPa), the ModelConfig defaults;
 * mesh: 60 pipe elements (33 m) and 10 collar elements, so the first three torsional modes are
   within 0.1 % of the two-section closed form (test_torsion_preset);
-* 3 torsional modes with a modal damping ratio of 0.02 (a design value).
+* 3 torsional modes, damping ratio 0.02 in the first (C = beta K; a design value).
 """
 from __future__ import annotations
 

@@ -55,7 +55,7 @@ MODEL_FIELDS = {
     "friction_slip_scale": ("tanh scale of sign(slip velocity)", "m/s", 1.0e-6, 10.0),
     "stabilizer_radius": ("stabilizer blade radius (slip velocity only)", "m", 1.0e-3, 2.0),
     "torsional_modes": ("retained elastic torsional modes N_t (0 = kinematic spin)", "", 0, 40),
-    "torsional_damping_ratio": ("modal damping ratio of the torsional modes", "", 0.0, 0.99),
+    "torsional_damping_ratio": ("damping ratio of the first torsional mode (C = beta K)", "", 0.0, 0.99),
     "top_drive": ("top boundary of the torsion", TOP_DRIVE_CHOICES),
     "top_drive_inertia_kg_m2": ("top-drive inertia J_td (> 0)", "kg m^2", 0.0, 1.0e5),
     "top_drive_kp": ("top-drive PI speed loop, proportional gain", "N m s/rad", 0.0, 1.0e8),

@@ -20,7 +20,7 @@ row, as in :mod:`.chain`).  The bit stays stuck while ``|T_r| <= T_s``.
   speed error with an "inertia" top drive).  Kinematic top: the top turns at the set speed
   ``Omega`` and the modes are those of the string fixed at the top (in the frame turning at
   ``Omega``; a rigid rotation at constant speed loads neither stiffness nor modal damping),
-  so ``w_b = Omega + psi_b . v``.  Inertia top: the modes of the free string with ``J_td`` at the
+  so ``w_b = Omega + psi_b . v``.  Damping: ``C = beta K`` (:func:`stiffness_damping_s`).  Inertia top: the modes of the free string with ``J_td`` at the
   top node, driven by ``T_td = k_p (Omega - w_top) + k_i e``, ``e' = Omega - w_top`` (the PI speed
   loop of Jansen & van den Steen 1995).
 """
@@ -118,6 +118,15 @@ def torsional_matrices(cfg) -> tuple[np.ndarray, np.ndarray]:
     return K, M
 
 
+def stiffness_damping_s(cfg, K: np.ndarray, M: np.ndarray) -> float:
+    """beta [s] of the torsional damping ``C = beta K``: ``torsional_damping_ratio`` in the first
+    mode of the string fixed at the top (``K``, ``M`` over every node).  Proportional to the
+    stiffness, the damping is the same physical matrix whatever the top boundary (it damps no
+    rigid rotation), so a stiff speed loop tends to the kinematic top."""
+    omega1 = math.sqrt(eigh(K[1:, 1:], M[1:, 1:], eigvals_only=True, subset_by_index=[0, 0])[0])
+    return 2.0 * cfg.torsional_damping_ratio / omega1
+
+
 def from_config(cfg, rpm: float) -> TorsionalSystem:
     """The FE torsional string of ``cfg`` at set speed ``rpm``, reduced to
     ``cfg.torsional_modes`` elastic modes (see the module docstring)."""
@@ -126,6 +135,7 @@ def from_config(cfg, rpm: float) -> TorsionalSystem:
     from drillstring_sim.model.config import bit_friction
     K, M = torsional_matrices(cfg)
     inertia = cfg.top_drive == "inertia"
+    beta = stiffness_damping_s(cfg, K, M)
     if inertia:
         M[0, 0] += cfg.top_drive_inertia_kg_m2
     else:
@@ -143,7 +153,7 @@ def from_config(cfg, rpm: float) -> TorsionalSystem:
     v_el = slice(n_el + n_rigid, n_el + nv)
     A[q, v_el] = np.eye(n_el)
     A[v_el, q] = -np.diag(omega ** 2)
-    A[v_el, v_el] = -np.diag(2.0 * cfg.torsional_damping_ratio * omega)
+    A[v_el, v_el] = -np.diag(beta * omega ** 2)
     psi_b = shapes[-1]
     g[v], h[v] = -psi_b, psi_b
     omega_set = rpm_to_rad_s(rpm)
