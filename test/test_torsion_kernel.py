@@ -100,6 +100,7 @@ def test_preset_hopf_point_at_60_rpm(hopf_wob):
     assert PRESET.wob_n > hopf_wob  # the preset itself is beyond the onset
 
 
+@pytest.mark.slow
 def test_simulated_onset_in_wob_matches_the_hopf_point(hopf_wob):
     stable, unstable = 0.98 * hopf_wob, 1.02 * hopf_wob
     assert not _grows(stable) and _grows(unstable)
@@ -116,6 +117,7 @@ def test_decay_of_a_kick_is_the_leading_real_part(hopf_wob):
     assert rate == pytest.approx(system.steady_eigenvalues(OMEGA)[0].real, rel=0.02)
 
 
+@pytest.mark.slow
 def test_pi_top_drive_brings_the_string_to_a_new_set_speed():
     """Inertia top drive (default PI loop; Hopf point 176.6 kN at 60 rpm) at 100 kN, turning
     steadily at 50 rpm when the set point steps to 60 rpm: the integral action removes the
