@@ -8,7 +8,10 @@ Python event-driven integrator (torsion.hybrid) and the linear stability analysi
   lambda_1's interval contains 0, lambda_2's contains hybrid's Floquet exponent ln|mu_2| / T;
 * field preset at 60 rpm: the simulated loss of steady rotation in weight on bit (a kicked
   steady rotation grows or decays) within 0.5 % of the Hopf point of the slipping Jacobian
-  (116.09 kN), and the decay rate of the kick equal to the leading real part.
+  (116.09 kN), and the decay rate of the kick equal to the leading real part;
+* field preset in stick-slip: the monodromy matrix through the modal saltations equals the
+  finite-difference flow map; the PI top drive reaches a new set point; start-up falls into
+  stick-slip far below the Hopf point (the subcritical branch).
 """
 import numpy as np
 import pytest
@@ -70,6 +73,8 @@ def test_kernel_lyapunov_exponents_of_the_cycle(cycle):
 PRESET = field_string()
 OMEGA = rpm_to_rad_s(60.0)
 KICK_RAD_S = 1e-3
+#: A sampling stride no run reaches: the final state only.
+NO_SAMPLES = 10 ** 12
 
 
 def _kicked_run(wob_n, duration_s=600.0):
@@ -142,3 +147,32 @@ def test_start_up_falls_into_stick_slip_far_below_the_hopf_point(hopf_wob):
     late = run.t > 300.0
     assert np.sum(run.event_after[run.event_t > 300.0] == STUCK) >= 30
     assert (run.x[late] @ system.h + system.h0).max() == pytest.approx(2.1 * OMEGA, rel=0.1)
+
+
+def test_preset_monodromy_through_the_saltations_equals_the_finite_difference_flow_map():
+    """The field preset's stick-slip cycle at 60 rpm (150 kN; period 8.188 s after 600 s from
+    start-up): over one period from 1 s after a break-away, the tangent integration through
+    the modal saltations (stick entry projects onto w_b = psi_b . v + Omega = 0, a plane
+    oblique to every coordinate) equals the central-difference Jacobian of the state-only
+    flow map on the same grid (measured 1.7e-6 apart, relative); multipliers 1 (along the
+    flow), 0.143, ..., 0 (the stick projection)."""
+    system = from_config(PRESET, 60.0)
+    kernel = TorsionalKernel(system)
+    x_start = -system.h * system.h0 / float(system.h @ system.h)
+    settled = kernel.run(x_start, 600.0, sample_every=NO_SAMPLES)
+    breakaways = settled.event_t[settled.event_after == 1]
+    period = np.diff(breakaways)[-1]
+    assert period == pytest.approx(np.diff(breakaways)[-2], rel=1e-6)  # converged cycle
+    x0 = kernel.run(x_start, breakaways[-3] + 1.0, sample_every=NO_SAMPLES).x_end
+    M = kernel.run(x0, period, np.eye(system.dim), sample_every=NO_SAMPLES).Q_end
+    columns = []
+    for j in range(system.dim):
+        step = 1e-6 * max(1.0, abs(x0[j]))
+        ends = [kernel.run(x0 + sign * step * np.eye(system.dim)[j], period,
+                           sample_every=NO_SAMPLES).x_end for sign in (1.0, -1.0)]
+        columns.append((ends[0] - ends[1]) / (2.0 * step))
+    np.testing.assert_allclose(M, np.column_stack(columns), atol=2e-5 * np.abs(M).max())
+    mu = np.sort(np.abs(np.linalg.eigvals(M)))[::-1]
+    assert mu[0] == pytest.approx(1.0, abs=1e-4)
+    assert mu[1] == pytest.approx(0.1434, abs=1e-3)
+    assert mu[-1] < 1e-10
