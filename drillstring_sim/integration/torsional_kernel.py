@@ -42,6 +42,8 @@ DEFAULT_STEP_FRACTION = 0.01
 #: Width [s] to which a switch is located.
 EVENT_TIME_TOL_S = 1e-13
 _MAX_ILLINOIS = 100
+#: Switches within one grid step beyond which the run stops (a Zeno cascade would not end).
+MAX_SWITCHES_PER_STEP = 64
 
 # Indices into the packed parameter vector.
 P_H0, P_R0, P_SCALE, P_MU_CB, P_MU_SB, P_GAMMA, P_VF, P_TS = range(8)
@@ -223,6 +225,7 @@ def integrate_grid(sys, p, x, Q, mode, t0, dt, n_steps, stride, out_t, out_x, ou
     for step in range(n_steps):
         t = t0 + step * dt
         remaining = dt
+        in_step = 0
         while remaining > 0.0:
             _rk4(x, Q, mode, remaining, tangent, sys, p, xo, Qo, kx, kq, xs, qs)
             e0 = _switching_value(x, mode, h, r, p)
@@ -240,6 +243,9 @@ def integrate_grid(sys, p, x, Q, mode, t0, dt, n_steps, stride, out_t, out_x, ou
                 ev_t[n_events], ev_before[n_events], ev_after[n_events] = t, mode, after
             n_events += 1
             mode = after
+            in_step += 1
+            if in_step > MAX_SWITCHES_PER_STEP:
+                raise RuntimeError("torsional kernel: more than MAX_SWITCHES_PER_STEP switches in one step")
         if (step + 1) % stride == 0 and n_samples < out_t.shape[0]:
             out_t[n_samples] = t0 + (step + 1) * dt
             for i in range(x.shape[0]):
