@@ -25,3 +25,12 @@ def test_json_round_trip_of_the_torsion_fields():
 def test_bad_value_error_names_the_field(name, value):
     with pytest.raises(ValueError, match=f"^{name}:"):
         ModelConfig().replace(**{name: value})
+
+
+@pytest.mark.parametrize("name, value", [("torsional_modes", 3), ("top_drive", "inertia")])
+def test_the_lateral_model_refuses_torsion_it_cannot_run(name, value):
+    """Until the coupled model exists the lateral simulator (sim_node, simulate, sweeps) spins
+    kinematically: a torsional field is an error naming it, not silently ignored."""
+    from drillstring_sim.dynamics.modal_system import ModalSystem
+    with pytest.raises(ValueError, match=f"^{name}: the lateral model spins kinematically"):
+        ModalSystem.from_config(ModelConfig().replace(**{name: value}))

@@ -85,6 +85,7 @@ class ModalSystem:
 
     @classmethod
     def from_config(cls, cfg: ModelConfig) -> "ModalSystem":
+        _require_kinematic_spin(cfg)
         # One BLAS thread: a threaded LAPACK (OpenBLAS under numpy 1.26, as Ubuntu 24.04 ships)
         # splits the eigen-solution's sums by thread count, so the modes' last bits, and a
         # chaotic orbit after them, would depend on the threads a process has (a dask worker has 1).
@@ -483,3 +484,15 @@ class PhysicalSystem:
     def points(self, states: np.ndarray) -> dict[str, np.ndarray]:
         """Midspan and stabilizer displacement/velocity [m, m/s] for states (..., 2n+1)."""
         return point_motion_dict(states, self.n, self.maps)
+
+
+def _require_kinematic_spin(cfg: ModelConfig) -> None:
+    """The lateral model spins at the imposed rpm: torsional modes and a top-drive inertia belong
+    to the torsional kernel (drillstring_sim.integration.torsional_kernel) until the coupled model
+    exists, so asking this one for them is an error naming the field, not a silent no-op."""
+    if cfg.torsional_modes:
+        raise ValueError(f"torsional_modes: the lateral model spins kinematically (0 torsional modes); "
+                         f"got {cfg.torsional_modes} -- the coupled lateral-torsional model is not built yet")
+    if cfg.top_drive != "kinematic":
+        raise ValueError(f"top_drive: the lateral model spins kinematically; got {cfg.top_drive!r} -- "
+                         f"a top-drive inertia needs the coupled model, not built yet")
