@@ -17,6 +17,7 @@ import argparse
 from typing import Sequence
 
 from drillstring_sim.cli import common as cli
+from drillstring_sim.interface import diagnostic_text
 
 from drillstring_analysis.chaos.data.analysis import DataChaosSettings, analyse
 
@@ -56,10 +57,6 @@ def load(args: argparse.Namespace):
     return inputs.read_npz(args.npz, args.column, args.dt, args.time_column)
 
 
-def _num(value, fmt: str) -> str:
-    return "n/a" if value is None else format(value, fmt)
-
-
 def format_text(s: dict) -> str:
     low, high = s["max_lyapunov_range"]
     lines = [f"verdict: {s['verdict']}" + (f" ({s['regime']})" if s["regime"] != s["verdict"] else "")]
@@ -68,9 +65,9 @@ def format_text(s: dict) -> str:
         lines.append(f"limit cycle: period {cycle['period_s']:.4g} s, amplitude {cycle['amplitude']:.4g} "
                      f"(peak to peak), cycle-to-cycle variation {cycle['variation_percent']:.1f} %")
     if s["max_lyapunov"] is not None:
-        lines += [f"lambda_max = {_num(s['max_lyapunov'], '+.4f')} 1/s (range {_num(low, '+.4f')} .. {_num(high, '+.4f')})",
-                  f"delay {_num(s['delay_s'], '.4g')} s, embedding dimension {s['embedding_dimension']}, "
-                  f"0-1 test K = {_num(s['zero_one_K'], '.3f')}, surrogate rank {s['surrogate_rank']}"]
+        lines += [f"lambda_max = {diagnostic_text(s['max_lyapunov'], '+.4f')} 1/s (range {diagnostic_text(low, '+.4f')} .. {diagnostic_text(high, '+.4f')})",
+                  f"delay {diagnostic_text(s['delay_s'], '.4g')} s, embedding dimension {s['embedding_dimension']}, "
+                  f"0-1 test K = {diagnostic_text(s['zero_one_K'], '.3f')}, surrogate rank {s['surrogate_rank']}"]
     return "\n".join(lines + ["  - " + r for r in s["reasons"]])
 
 

@@ -25,6 +25,7 @@ from drillstring_sim.model.config import ModelConfig
 
 from drillstring_analysis.chaos import poincare, spectrum
 from drillstring_analysis.chaos.lyapunov import DEFAULT_CI_LEVEL, StoppingRule, lyapunov_spectrum
+from drillstring_analysis.chaos.values import finite_or_none
 
 from .tangent_flow import DrillstringTangentFlow
 
@@ -109,12 +110,12 @@ class PointResult:
         out = {"rpm": self.rpm, "max_lyapunov": self.max_lyapunov,
                "exponents": [float(e) for e in self.exponents], "regime": self.regime,
                "period": self.period, "converged": bool(self.converged),
-               "convergence": float(self.convergence) if np.isfinite(self.convergence) else None,
+               "convergence": finite_or_none(self.convergence),
                "poincare_spread": float(self.poincare_spread),
                "contact_fraction": float(self.contact_fraction),
                "max_orthonormality_error": float(np.max(self.orthonormality_error, initial=0.0)),
-               "max_lyapunov_ci": [_finite_or_none(v) for v in self.max_lyapunov_ci],
-               "stderr": _finite_or_none(self.stderr), "ci_level": self.ci_level,
+               "max_lyapunov_ci": [finite_or_none(v) for v in self.max_lyapunov_ci],
+               "stderr": finite_or_none(self.stderr), "ci_level": self.ci_level,
                "intervals": self.intervals, "stopped_by": self.stopped_by,
                "lyapunov_verdict": self.lyapunov_verdict, "verdict_reason": self.verdict_reason,
                "wall_time_s": self.wall_time_s}
@@ -124,10 +125,6 @@ class PointResult:
             out["history_t_s"] = self.history_t.tolist()
             out["history"] = self.history[:, 0].tolist()
         return out
-
-
-def _finite_or_none(value: float) -> float | None:
-    return float(value) if np.isfinite(value) else None
 
 
 def classify_regime(points: np.ndarray, max_lyapunov: float) -> poincare.PoincareClass:

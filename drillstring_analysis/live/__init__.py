@@ -126,7 +126,8 @@ from drillstring_sim.model.config import ModelConfig
 
 from drillstring_analysis.chaos import poincare, spectrum
 from drillstring_analysis.chaos.lyapunov import StreamingLyapunov, lyapunov_verdict
-from drillstring_analysis.drillstring.operating_point import AnalysisSettings, _finite_or_none, analyse_point
+from drillstring_analysis.chaos.values import finite_or_none as _finite_or_none
+from drillstring_analysis.drillstring.operating_point import AnalysisSettings, analyse_point
 from drillstring_analysis.drillstring.tangent_flow import DrillstringTangentFlow
 
 TWO_PI = 2.0 * math.pi

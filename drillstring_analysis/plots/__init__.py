@@ -14,25 +14,18 @@ from pathlib import Path
 
 import numpy as np
 
+from drillstring_sim.cli.plotting import pyplot, save_figure
 from drillstring_sim.model.config import ModelConfig
 
-from drillstring_analysis.drillstring.operating_point import PointResult
 from drillstring_analysis.studies.bifurcation import SweepResult, diagram_points
 
-__all__ = ["bifurcation_figure", "lyapunov_history_figure", "grid_figures", "axis_label"]
-
-
-def _pyplot():
-    import matplotlib
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-    return plt
+__all__ = ["bifurcation_figure", "grid_figures", "axis_label"]
 
 
 def bifurcation_figure(result: SweepResult, path: str) -> None:
     """Bifurcation diagram (midspan v_x on the Poincare section [m/s] vs the parameter) above
     lambda_max [1/s] vs the parameter, with the chaos onset marked; written to ``path``."""
-    plt = _pyplot()
+    plt = pyplot()
     xs, vx = diagram_points(result)
     fig, (ax1, ax2) = plt.subplots(2, 1, sharex=True, figsize=(8, 7))
     ax1.plot(xs, vx, ",k", alpha=0.6)
@@ -46,23 +39,7 @@ def bifurcation_figure(result: SweepResult, path: str) -> None:
             ax.axvline(onset, color="r", lw=0.8, ls="--")
     ax2.set_ylabel("lambda_max [1/s]")
     ax2.set_xlabel(result.spec.param)
-    fig.tight_layout()
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
-
-
-def lyapunov_history_figure(point: PointResult, path: str) -> None:
-    """Running lambda_max [1/s] against time [s] at one operating point; written to ``path``."""
-    plt = _pyplot()
-    fig, ax = plt.subplots(figsize=(8, 4))
-    ax.plot(point.history_t, point.history[:, 0], lw=1.0)
-    ax.axhline(0.0, color="grey", lw=0.8)
-    ax.set_xlabel("time [s]")
-    ax.set_ylabel("running lambda_max [1/s]")
-    ax.set_title(f"{point.rpm:g} rpm: lambda_max = {point.max_lyapunov:+.4f} 1/s ({point.regime})")
-    fig.tight_layout()
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
+    save_figure(fig, path, dpi=120)
 
 
 @functools.lru_cache(maxsize=None)
@@ -100,7 +77,7 @@ def line_title(line: dict) -> str:
 def grid_figures(result, directory: Path) -> list[Path]:
     """Bifurcation diagrams, lambda_max vs rpm and, with grid parameters, onset vs the first
     parameter and the regime map rpm x first parameter."""
-    plt = _pyplot()
+    plt = pyplot()
 
     paths = [plot_bifurcation(result, directory / "bifurcation.png", plt),
              plot_lyapunov(result, directory / "lyapunov.png", plt)]
@@ -134,7 +111,7 @@ def plot_bifurcation(result, path: Path, plt) -> Path:
         ax.set_xlabel("rpm [rev/min]")
         ax.set_ylabel("midspan v_x2 on section [m/s]")
     fig.suptitle("Bifurcation diagram (Poincare section, once per revolution)")
-    return _save(fig, path, plt)
+    return _save(fig, path)
 
 
 def plot_lyapunov(result, path: Path, plt) -> Path:
@@ -148,7 +125,7 @@ def plot_lyapunov(result, path: Path, plt) -> Path:
     if result.grid.params:
         ax.legend(fontsize=7)
     ax.set_title("Largest Lyapunov exponent")
-    return _save(fig, path, plt)
+    return _save(fig, path)
 
 
 def _split_lines(result):
@@ -175,7 +152,7 @@ def plot_onset(result, path: Path, plt) -> Path:
                  fontsize=9)
     if len(result.grid.names) > 1:
         ax.legend(fontsize=7)
-    return _save(fig, path, plt)
+    return _save(fig, path)
 
 
 def plot_regime_map(result, path: Path, plt) -> Path:
@@ -202,11 +179,9 @@ def plot_regime_map(result, path: Path, plt) -> Path:
         ax.set_ylabel(axis_label(name))
         ax.set_title(line_title(dict(zip(result.grid.names[1:], rest))) if rest else "Regime map", fontsize=9)
     fig.legend(handles=[Patch(color=c, label=r) for r, c in sorted(seen.items())], loc="upper right", fontsize=8)
-    return _save(fig, path, plt)
+    return _save(fig, path)
 
 
-def _save(fig, path: Path, plt) -> Path:
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
+def _save(fig, path: Path) -> Path:
+    save_figure(fig, path, dpi=110)
     return path

@@ -6,13 +6,11 @@ import os
 
 import numpy as np
 
+from drillstring_sim.cli.plotting import pyplot, save_figure
+
 
 def plot_result(result, path: str) -> None:
-    import matplotlib
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    fig, (ax_d, ax_pq, ax_k) = plt.subplots(1, 3, figsize=(15, 4.5))
+    fig, (ax_d, ax_pq, ax_k) = pyplot().subplots(1, 3, figsize=(15, 4.5))
     for c in result.curves:
         label = f"{c.method} m={c.dimension}" + (f" r={c.radius:.2g}" if c.radius else "")
         line, = ax_d.plot(c.t, c.s, lw=1, label=f"{label}: {c.slope:.3f} 1/s")
@@ -40,8 +38,5 @@ def plot_result(result, path: str) -> None:
 
 
 def _save(fig, path: str) -> None:
-    import matplotlib.pyplot as plt
-    fig.tight_layout()
     os.makedirs(os.path.dirname(os.path.abspath(path)), exist_ok=True)
-    fig.savefig(path, dpi=100)
-    plt.close(fig)
+    save_figure(fig, path, dpi=100)

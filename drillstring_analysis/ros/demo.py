@@ -84,7 +84,8 @@ class Operator:
         self.lyapunov = msg.data
 
     def _lambda(self) -> str:
-        return "n/a" if self.lyapunov is None else f"{self.lyapunov:+.3f} 1/s"
+        text = interface.diagnostic_text(self.lyapunov, "+.3f")
+        return text if text == interface.NOT_AVAILABLE else f"{text} 1/s"
 
     def _live_flag(self, msg):
         self.live[self.rpm] = msg.data

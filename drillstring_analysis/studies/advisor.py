@@ -35,6 +35,7 @@ import numpy as np
 
 from drillstring_sim.model.config import ModelConfig
 
+from drillstring_analysis.chaos.values import json_safe
 from drillstring_analysis.drillstring.operating_point import AnalysisSettings
 from drillstring_analysis.live import die_with_parent, stop_process
 
@@ -89,10 +90,7 @@ class RpmAdvice:
 
     def to_json(self) -> str:
         """The /drillstring/rpm_advice payload (a non-finite lambda becomes null: strict JSON)."""
-        data = self.to_dict()
-        data["points"] = [dict(p, max_lyapunov=p["max_lyapunov"] if np.isfinite(p["max_lyapunov"]) else None)
-                          for p in self.points]
-        return json.dumps(data, allow_nan=False)
+        return json.dumps(json_safe(self.to_dict()), allow_nan=False)
 
 
 def is_periodic(max_lyapunov: float, regime: str) -> bool:

@@ -42,6 +42,7 @@ from drillstring_sim.cli import common
 from drillstring_sim.integration import stepper
 from drillstring_sim.model.config import ModelConfig, coerce_field, field_names, field_type
 
+from drillstring_analysis.chaos.values import finite_or_none, json_safe
 from drillstring_analysis.drillstring.operating_point import (AnalysisSettings, PointResult,
                                                               add_settings_arguments, settings_from_args)
 
@@ -170,8 +171,8 @@ class PointCache:
 
     def store(self, key: str, result: PointResult) -> None:
         meta = {"rpm": result.rpm, "converged": bool(result.converged),
-                "convergence": _finite_or_none(result.convergence), "regime": result.regime,
-                "period": result.period, "poincare_spread": _finite_or_none(result.poincare_spread),
+                "convergence": finite_or_none(result.convergence), "regime": result.regime,
+                "period": result.period, "poincare_spread": finite_or_none(result.poincare_spread),
                 "contact_fraction": float(result.contact_fraction), "wall_time_s": result.wall_time_s,
                 "spectrum": result.spectrum}
         path = self.path(key)
@@ -179,10 +180,6 @@ class PointCache:
         tmp = path.with_suffix(f".tmp{os.getpid()}.npz")
         np.savez(tmp, meta=json.dumps(meta), **{name: getattr(result, name) for name in _ARRAYS})
         os.replace(tmp, path)
-
-
-def _finite_or_none(x):
-    return float(x) if x is not None and np.isfinite(x) else None
 
 
 # --- running a grid ----------------------------------------------------------------------------------
@@ -233,17 +230,13 @@ class GridResult:
         return out
 
     def summary(self) -> dict:
-        return {"points": [_json_safe(r) for r in self.rows()], "lines": self.lines_summary(),
+        return {"points": [json_safe(r) for r in self.rows()], "lines": self.lines_summary(),
                 "wall_time_s": self.wall_time_s, "total_points": self.grid.size,
                 "finished_points": len(self.results), "cached_points": len(self.cached),
                 "failed_points": [{"line": j, "rpm": self.grid.rpms[i], "error": e}
                                   for (j, i), e in sorted(self.errors.items())],
                 "interrupted": self.interrupted, "start": self.grid.start,
                 "settings": self.grid.settings.__dict__, "config": self.grid.cfg.to_dict()}
-
-
-def _json_safe(row: dict) -> dict:
-    return {k: (None if isinstance(v, float) and not math.isfinite(v) else v) for k, v in row.items()}
 
 
 def run_grid(grid: Grid, engine: Engine, cache: PointCache | None = None,

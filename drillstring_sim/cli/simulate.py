@@ -41,7 +41,7 @@ from drillstring_sim.dynamics.modal_system import ModalSystem
 from drillstring_sim.integration import stepper as integrator
 from drillstring_sim.model.config import ModelConfig
 
-from . import common
+from . import common, plotting
 
 DEFAULT_RPM = 40.0
 DEFAULT_REVOLUTIONS = 100.0
@@ -247,11 +247,7 @@ def write_output(path: str, run: Run, cfg: ModelConfig) -> None:
 
 def write_plot(path: str, run: Run, rpm: float, cfg: ModelConfig) -> None:
     """Thesis Fig. 4.2 style: x2(t) at midspan and at the stabilizers, and the midspan orbit."""
-    import matplotlib
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    fig = plt.figure(figsize=(11, 6), constrained_layout=True)
+    fig = plotting.pyplot().figure(figsize=(11, 6), constrained_layout=True)
     grid = fig.add_gridspec(2, 2, width_ratios=(2, 1))
     mid = run.points["midspan_displacement"]
     ax = fig.add_subplot(grid[0, 0])
@@ -268,8 +264,7 @@ def write_plot(path: str, run: Run, rpm: float, cfg: ModelConfig) -> None:
     ax.plot(mid[:, 0], mid[:, 1], lw=0.6)
     ax.set(xlabel="midspan x2 [m]", ylabel="midspan x3 [m]", title="midspan orbit", aspect="equal")
     ax.locator_params(nbins=ORBIT_TICKS)
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
+    plotting.save_figure(fig, path, dpi=120)
 
 
 # --- entry point ------------------------------------------------------------------------------

@@ -174,7 +174,7 @@ class SimNode(Node):
 
 def _factor_text(factor: float) -> str:
     """The achieved real-time factor, or "n/a" before a second of history."""
-    return f"{factor:.3g}x" if math.isfinite(factor) else support.NOT_AVAILABLE
+    return f"{factor:.3g}x" if math.isfinite(factor) else interface.NOT_AVAILABLE
 
 
 def main(args=None) -> int:
