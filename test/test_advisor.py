@@ -16,7 +16,7 @@ from drillstring_sim.model.config import ModelConfig
 from drillstring_analysis.drillstring.operating_point import AnalysisSettings
 from drillstring_analysis.studies import advisor
 from drillstring_analysis.studies.engine import Engine, config_hash
-from drillstring_analysis.studies.sweep import PointCache
+from drillstring_analysis.studies.cache import PointCache
 
 SMALL = AnalysisSettings(settle_revolutions=100, intervals=40, poincare_revolutions=40)
 

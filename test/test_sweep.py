@@ -1,11 +1,13 @@
-"""The Dask engine and the sweep executable: bit-for-bit results on every engine, a worker
-killed mid-sweep, resume / cache invalidation, Ctrl-C, and the --json schema.
+"""The Dask engine, the one continuation and the sweep executable: bit-for-bit results on every
+engine, each point of a chain starting from the previous point's final state, a worker killed
+mid-sweep, resume / cache invalidation, Ctrl-C, and the --json schema.
 
 Everything runs on 127.0.0.1 with small settings (100 settling revolutions, 40 intervals): at
 those the 44 rpm points are period-1 with lambda_max < 0 and the 56 rpm points chaotic from rest
 (which value one chaotic orbit takes is not asserted here: test_bifurcation checks the sign
-from several starts), so the grids below have one onset line and one line without onset.  The reference is always a serial
-run in this process (``Engine(workers=0)`` or bifurcation's own continuation loop).
+from several starts), so the grids below have one onset line and one line without onset.  The
+reference is always a serial run in this process (``Engine(workers=0)``).  The chain tests
+replace the point analysis by a stand-in that records where each point started (quick tier).
 """
 import json
 import os
@@ -15,14 +17,18 @@ import subprocess
 import sys
 import time
 from pathlib import Path
+from types import SimpleNamespace
 
 import numpy as np
 import pytest
 
+from drillstring_sim.dynamics.modal_system import ModalSystem
 from drillstring_sim.model.config import ModelConfig
 
 from drillstring_analysis.drillstring.operating_point import AnalysisSettings
-from drillstring_analysis.studies import bifurcation, sweep
+from drillstring_analysis.studies import bifurcation, continuation, sweep
+from drillstring_analysis.studies.cache import PointCache
+from drillstring_analysis.studies.grid import Grid, run_grid
 from drillstring_analysis.studies.engine import Engine, PointTask, analyse_task
 
 SMALL = AnalysisSettings(settle_revolutions=100, intervals=40, poincare_revolutions=40,
@@ -30,7 +36,7 @@ SMALL = AnalysisSettings(settle_revolutions=100, intervals=40, poincare_revoluti
 SMALL_ARGS = ["--settle-revolutions", "100", "--intervals", "40", "--poincare-revolutions", "40",
               "--spectrum-revolutions", "10", "--spectrum-rate", "10"]
 REPO_ROOT = Path(__file__).resolve().parents[1]
-GRID = sweep.Grid(ModelConfig(), (44.0, 52.0, 56.0), (("friction_coefficient", (0.1, 0.3)),), SMALL)
+GRID = Grid(ModelConfig(), (44.0, 52.0, 56.0), (("friction_coefficient", (0.1, 0.3)),), SMALL)
 
 
 def assert_same_points(a, b):
@@ -47,7 +53,7 @@ def assert_same_points(a, b):
 @pytest.fixture(scope="module")
 def serial_grid():
     with Engine(workers=0) as engine:
-        return sweep.run_grid(GRID, engine)
+        return run_grid(GRID, engine)
 
 
 # --- engines -------------------------------------------------------------------------------------------
@@ -68,20 +74,89 @@ def test_local_cluster_equals_serial_bit_for_bit(serial_grid):
         assert _listening_addresses() == {"127.0.0.1"}
         with pytest.raises(urllib.error.HTTPError, match="404"):   # no dashboard
             urllib.request.urlopen(f"http://127.0.0.1:{engine.cluster.scheduler.http_server.port}/status")
-        parallel = sweep.run_grid(GRID, engine)
+        parallel = run_grid(GRID, engine)
     assert parallel.complete and not parallel.errors
     assert_same_points(parallel.results, serial_grid.results)
 
 
 @pytest.mark.slow   # sweeps of real points / worker processes
-def test_continuation_on_the_engine_equals_bifurcations_serial_loop():
-    grid = sweep.Grid(ModelConfig(), (44.0, 52.0, 56.0), (("clearance", (0.0254, 0.0508)),), SMALL, "up")
+def test_continuation_on_a_local_cluster_equals_the_serial_engine():
+    """The chains' successors are submitted from the cluster's results as they arrive."""
+    grid = Grid(ModelConfig(), (44.0, 52.0, 56.0), (("clearance", (0.0254, 0.0508)),), SMALL, "up")
+    with Engine(workers=0) as engine:
+        serial = run_grid(grid, engine)
     with Engine(workers=2) as engine:
-        result = sweep.run_grid(grid, engine)
-    for j, line in enumerate(grid.lines()):
-        spec = bifurcation.SweepSpec(grid.line_config(line), "rpm", grid.rpms, settings=SMALL, start="up")
-        reference = bifurcation.run_continuation(spec)
-        assert_same_points({i: result.results[(j, i)] for i in range(3)}, dict(enumerate(reference)))
+        parallel = run_grid(grid, engine)
+    assert parallel.complete and not parallel.errors
+    assert_same_points(parallel.results, serial.results)
+
+
+# --- the one continuation, on a stand-in for the point analysis (quick) --------------------------------
+STATE_SIZE = ModalSystem.from_config(ModelConfig()).state_size
+
+
+@pytest.fixture
+def recorded_starts(monkeypatch):
+    """Replace the point analysis by one that records (rpm, clearance, start state) and ends in
+    a state that names its point: rpm in every entry, plus one entry past the modal state that
+    a continuation must cut off."""
+    seen = []
+
+    def analyse(task):
+        seen.append((task.rpm, task.cfg.clearance, None if task.start_z is None else task.start_z.copy()))
+        return SimpleNamespace(rpm=task.rpm, final_state=np.r_[np.full(STATE_SIZE, task.rpm), -1.0])
+    monkeypatch.setattr(continuation, "analyse_task", analyse)
+    return seen
+
+
+def _starts(seen, clearance):
+    return [(rpm, None if z is None else float(z[0])) for rpm, c, z in seen if c == clearance]
+
+
+@pytest.mark.parametrize("start, order", [("up", (44.0, 52.0, 56.0)), ("down", (56.0, 52.0, 44.0))])
+def test_each_point_of_a_grid_line_starts_from_the_previous_points_final_state(recorded_starts, start, order):
+    grid = Grid(ModelConfig(), (52.0, 44.0, 56.0), (("clearance", (0.0254, 0.0508)),), SMALL, start)
+    with Engine(workers=0) as engine:
+        result = run_grid(grid, engine)
+    assert result.complete and not result.errors
+    for clearance in (0.0254, 0.0508):   # one chain per line, along rpm
+        assert _starts(recorded_starts, clearance) == [(order[0], None), (order[1], order[0]), (order[2], order[1])]
+    assert all(z is None or z.shape == (STATE_SIZE,) for _, _, z in recorded_starts)
+
+
+def test_independent_points_start_from_rest(recorded_starts):
+    with Engine(workers=0) as engine:
+        run_grid(Grid(ModelConfig(), (44.0, 52.0), (), SMALL), engine)
+    assert [(rpm, z) for rpm, _, z in recorded_starts] == [(44.0, None), (52.0, None)]
+
+
+def test_a_chain_continues_from_a_cached_point_without_recomputing_it(recorded_starts):
+    class MemoryCache:
+        def __init__(self):
+            self.points = {}
+
+        def load(self, key):
+            return self.points.get(key)
+
+        def store(self, key, point):
+            self.points[key] = point
+
+    cache = MemoryCache()
+    with Engine(workers=0) as engine:
+        run_grid(Grid(ModelConfig(), (44.0, 52.0), (), SMALL, "up"), engine, cache)
+        recorded_starts.clear()
+        full = run_grid(Grid(ModelConfig(), (44.0, 52.0, 56.0), (), SMALL, "up"), engine, cache)
+    assert full.cached == {(0, 0), (0, 1)} and full.complete
+    assert _starts(recorded_starts, ModelConfig().clearance) == [(56.0, 52.0)]
+
+
+def test_a_bifurcation_continuation_is_one_chain_in_value_order(recorded_starts):
+    spec = bifurcation.SweepSpec(ModelConfig(), "clearance", (0.0508, 0.0254), rpm=50.0, settings=SMALL,
+                                 start="up")
+    result = bifurcation.run_sweep(spec)
+    assert [p.rpm for p in result.points] == [50.0, 50.0]
+    starts = [(c, None if z is None else float(z[0])) for _, c, z in recorded_starts]
+    assert starts == [(0.0254, None), (0.0508, 50.0)]
 
 
 @pytest.mark.slow   # sweeps of real points / worker processes
@@ -137,7 +212,7 @@ def test_separate_scheduler_and_two_workers_equal_serial(external_cluster, seria
     with _engine_on(address) as engine:
         assert engine.worker_count() == 2
         assert all(w.startswith("tcp://127.0.0.1:") for w in engine.client.scheduler_info()["workers"])
-        result = sweep.run_grid(GRID, engine)
+        result = run_grid(GRID, engine)
     assert_same_points(result.results, serial_grid.results)
 
 
@@ -172,7 +247,7 @@ def test_a_worker_killed_mid_sweep_loses_no_point(external_cluster, serial_grid)
             killed.append(len(result.results))
 
     with _engine_on(address) as engine:
-        result = sweep.run_grid(GRID, engine, on_point=kill_first_worker)
+        result = run_grid(GRID, engine, on_point=kill_first_worker)
         deadline = time.monotonic() + 10
         while engine.worker_count() != 1 and time.monotonic() < deadline:
             time.sleep(0.2)
@@ -185,37 +260,36 @@ def test_a_worker_killed_mid_sweep_loses_no_point(external_cluster, serial_grid)
 # --- cache, resume, Ctrl-C --------------------------------------------------------------------------------
 @pytest.mark.slow   # sweeps of real points / worker processes
 def test_rerun_reads_every_point_from_the_cache_and_a_changed_setting_misses(tmp_path, serial_grid):
-    cache = sweep.PointCache(tmp_path)
+    cache = PointCache(tmp_path)
     with Engine(workers=0) as engine:
-        first = sweep.run_grid(GRID, engine, cache)
-        again = sweep.run_grid(GRID, engine, cache)
+        first = run_grid(GRID, engine, cache)
+        again = run_grid(GRID, engine, cache)
         assert not first.cached and again.cached == set(again.results) and again.complete
         assert_same_points(again.results, serial_grid.results)
         assert [r["point_key"] for r in again.rows()] == [r["point_key"] for r in first.rows()]
         # one more rpm: only the new points are computed
-        wider = sweep.Grid(GRID.cfg, GRID.rpms + (60.0,), GRID.params, SMALL)
-        assert len(sweep.run_grid(wider, engine, cache).cached) == 6
+        wider = Grid(GRID.cfg, GRID.rpms + (60.0,), GRID.params, SMALL)
+        assert len(run_grid(wider, engine, cache).cached) == 6
         # any change of an analysis setting or of the model recomputes everything
-        for changed in (sweep.Grid(GRID.cfg, GRID.rpms, GRID.params,
+        for changed in (Grid(GRID.cfg, GRID.rpms, GRID.params,
                                    AnalysisSettings(**{**SMALL.__dict__, "intervals": 41})),
-                        sweep.Grid(GRID.cfg.replace(drag=False), GRID.rpms, GRID.params, SMALL)):
-            assert not sweep.run_grid(changed, engine, cache).cached
+                        Grid(GRID.cfg.replace(drag=False), GRID.rpms, GRID.params, SMALL)):
+            assert not run_grid(changed, engine, cache).cached
         # continuation: only the first point of each line starts from rest, as independent ones do
-        assert sweep.run_grid(sweep.Grid(GRID.cfg, GRID.rpms, GRID.params, SMALL, "up"), engine,
+        assert run_grid(Grid(GRID.cfg, GRID.rpms, GRID.params, SMALL, "up"), engine,
                               cache).cached == {(0, 0), (1, 0)}
 
 
 @pytest.mark.slow   # sweeps of real points / worker processes
 def test_continuation_resumes_along_the_chain(tmp_path):
-    grid = sweep.Grid(ModelConfig(), (44.0, 52.0, 56.0), (), SMALL, "up")
-    cache = sweep.PointCache(tmp_path)
+    grid = Grid(ModelConfig(), (44.0, 52.0, 56.0), (), SMALL, "up")
+    cache = PointCache(tmp_path)
     with Engine(workers=0) as engine:
-        head = sweep.run_grid(sweep.Grid(grid.cfg, (44.0, 52.0), (), SMALL, "up"), engine, cache)
-        full = sweep.run_grid(grid, engine, cache)
+        head = run_grid(Grid(grid.cfg, (44.0, 52.0), (), SMALL, "up"), engine, cache)
+        full = run_grid(grid, engine, cache)
+        reference = run_grid(grid, engine)   # the same chain without the cache
     assert full.cached == {(0, 0), (0, 1)} and full.complete
-    reference = bifurcation.run_continuation(bifurcation.SweepSpec(grid.cfg, "rpm", grid.rpms, settings=SMALL,
-                                                                   start="up"))
-    assert_same_points(full.results, {(0, i): p for i, p in enumerate(reference)})
+    assert_same_points(full.results, reference.results)
     assert_same_points({k: full.results[k] for k in head.results}, head.results)
 
 
@@ -225,13 +299,13 @@ def test_interrupt_keeps_finished_points_and_the_rerun_resumes(tmp_path):
         if len(result.results) == 2:
             raise KeyboardInterrupt
 
-    cache = sweep.PointCache(tmp_path / "cache")
+    cache = PointCache(tmp_path / "cache")
     with Engine(workers=0) as engine:
-        partial = sweep.run_grid(GRID, engine, cache, on_point=interrupt_after_two)
+        partial = run_grid(GRID, engine, cache, on_point=interrupt_after_two)
         assert partial.interrupted and len(partial.results) == 2
         sweep.write_outputs(partial, tmp_path / "out", plots=False)
         assert len((tmp_path / "out" / "points.csv").read_text().splitlines()) == 3   # header + 2
-        resumed = sweep.run_grid(GRID, engine, cache)
+        resumed = run_grid(GRID, engine, cache)
     assert resumed.cached == set(partial.results) and resumed.complete
 
 

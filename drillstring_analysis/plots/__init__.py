@@ -59,7 +59,7 @@ def axis_label(name: str) -> str:
     return f"{name} [{unit}]" if unit else name
 
 
-# --- figures of a parameter grid (drillstring_analysis.studies.sweep.GridResult) ----------------------------------------------------------------------------------------------
+# --- figures of a parameter grid (drillstring_analysis.studies.grid.GridResult) ---------------------------
 MAX_PANELS = 12
 REGIME_COLOURS = {"period-1": "#1f77b4", "quasi-periodic": "#2ca02c", "chaotic": "#d62728"}
 

@@ -40,7 +40,8 @@ from drillstring_analysis.drillstring.operating_point import AnalysisSettings
 from drillstring_analysis.live import die_with_parent, stop_process
 
 from .engine import Engine, config_hash, default_workers
-from .sweep import Grid, PointCache, run_grid
+from .cache import PointCache
+from .grid import Grid, run_grid
 
 #: Scan around the current rpm: +- this [rev/min], in steps of ADVICE_STEP_RPM.
 ADVICE_HALF_WIDTH_RPM = 15.0

@@ -32,16 +32,15 @@ from typing import Callable, NamedTuple, Sequence
 
 import numpy as np
 
-from drillstring_sim.dynamics.modal_system import ModalSystem
-from drillstring_sim.integration import stepper
 from drillstring_sim.model.config import ModelConfig, coerce_field, field_names
 
 from drillstring_analysis.drillstring.operating_point import AnalysisSettings, PointResult, analyse_point
 
-from .engine import Engine, PointTask, analyse_task, default_workers
+from .continuation import run_chains
+from .engine import Engine, PointTask, default_workers
 
 __all__ = ["SPREAD_CONFIRM", "START_CHOICES", "PointJob", "Onset", "SweepSpec", "SweepResult",
-           "parse_range", "find_onset", "run_sweep", "run_on_engine", "run_independent", "run_continuation",
+           "parse_range", "find_onset", "run_sweep", "run_on_engine", "run_independent", "chain_members",
            "default_workers", "diagram_points", "write_output"]
 
 #: A Poincare cloud counts as spread (confirming chaos) above this relative scatter.
@@ -239,37 +238,41 @@ def run_sweep(spec: SweepSpec, workers: int | None = None, progress: Progress | 
     workers = default_workers() if workers is None else workers
     if workers < 1:
         raise ValueError(f"--workers: must be >= 1, got {workers}")
-    if spec.start != "independent":
-        points = run_continuation(spec, progress)
-    elif executor is not None:
+    if executor is not None and spec.start == "independent":
         points = run_independent(spec, executor, progress)
-    elif engine is not None:
+    elif engine is not None and spec.start == "independent":
         points = run_on_engine(spec, engine, progress)
-    elif workers == 1 or len(spec.values) == 1:
-        points = _run_serial(spec, progress)
-    else:
-        with Engine(workers=workers) as local:
+    else:   # a continuation is one chain: one point after the other, here
+        serial = workers == 1 or len(spec.values) == 1 or spec.start != "independent"
+        with Engine(workers=0 if serial else workers) as local:
             points = run_on_engine(spec, local, progress)
     return SweepResult(spec, points, time.perf_counter() - wall0)
 
 
+def chain_members(spec: SweepSpec) -> dict[int, list[int]]:
+    """The value indices of each chain of :func:`.continuation.run_chains`: one chain per value
+    (from rest), or one through all values in increasing (``start="up"``) or decreasing
+    (``"down"``) order."""
+    if spec.start == "independent":
+        return {i: [i] for i in range(len(spec.values))}
+    return {0: sorted(range(len(spec.values)), key=lambda i: spec.values[i], reverse=spec.start == "down")}
+
+
 def run_on_engine(spec: SweepSpec, engine: Engine, progress: Progress | None = None) -> list[PointResult]:
-    """Every point from rest on the parallel engine; results in the order of the values."""
+    """Every point on the engine, from rest or along the continuation (each point from the
+    previous point's final state); results in the order of the values.  A failed point raises."""
     results: list[PointResult | None] = [None] * len(spec.values)
-    tasks = {i: PointTask(*job) for i, job in enumerate(spec.jobs())}
-    for i, point in engine.stream(analyse_task, tasks):
+    jobs, members = spec.jobs(), chain_members(spec)
+
+    def accept(cid, pos, key, point, from_cache):
         if isinstance(point, Exception):
             raise point
+        i = members[cid][pos]
         results[i] = point
         _report(progress, i, results, spec)
-    return results  # type: ignore[return-value]
 
-
-def _run_serial(spec: SweepSpec, progress: Progress | None) -> list[PointResult]:
-    results: list[PointResult | None] = [None] * len(spec.values)
-    for i, job in enumerate(spec.jobs()):
-        results[i] = analyse_point(*job)
-        _report(progress, i, results, spec)
+    if run_chains({cid: [PointTask(*jobs[i]) for i in idx] for cid, idx in members.items()}, engine, accept):
+        raise KeyboardInterrupt
     return results  # type: ignore[return-value]
 
 
@@ -281,22 +284,6 @@ def run_independent(spec: SweepSpec, executor: Executor, progress: Progress | No
     for fut in as_completed(futures):
         i = futures[fut]
         results[i] = fut.result()
-        _report(progress, i, results, spec)
-    return results  # type: ignore[return-value]
-
-
-def run_continuation(spec: SweepSpec, progress: Progress | None = None) -> list[PointResult]:
-    """Points in increasing (``start="up"``) or decreasing (``"down"``) order, each starting
-    from the previous point's final state (time reset to 0, contact flags re-derived)."""
-    order = sorted(range(len(spec.values)), key=lambda i: spec.values[i], reverse=spec.start == "down")
-    results: list[PointResult | None] = [None] * len(spec.values)
-    state: stepper.IntegratorState | None = None
-    for i in order:
-        cfg, rpm, settings = spec.job(spec.values[i])
-        system = ModalSystem.from_config(cfg)
-        start = None if state is None else stepper.new_state(system, state.z, state.t)
-        results[i] = analyse_point(cfg, rpm, settings, state=start, system=system)
-        state = stepper.new_state(system, results[i].final_state[:system.state_size], 0.0)
         _report(progress, i, results, spec)
     return results  # type: ignore[return-value]
 

@@ -36,8 +36,9 @@ from drillstring_analysis.drillstring.operating_point import AnalysisSettings
 
 from .bifurcation import parse_range
 from .engine import Engine
-from .sweep import (SPECTRUM_RATE_HZ, SPECTRUM_REVOLUTIONS, Grid, PointCache, add_engine_arguments, run_grids,
-                    sigterm_as_interrupt)
+from .cache import PointCache
+from .grid import Grid, run_grids
+from .sweep import SPECTRUM_RATE_HZ, SPECTRUM_REVOLUTIONS, add_engine_arguments, sigterm_as_interrupt
 
 # --- the thesis's published values (chapter IV) ---------------------------------------------------
 ELEMENT_COUNTS = (4, 6, 8, 10, 12, 14)
@@ -109,7 +110,7 @@ QUICK = Level("quick (coarse grids, short runs)", 200.0, 80, "40:60:2.5", "15:25
 
 # --- studies as sweep grids ------------------------------------------------------------------------------
 def study_grids(level: Level, cfg: ModelConfig) -> dict[str, list[Grid]]:
-    """Every integration study of chapter IV as grids for :func:`sweep.run_grids`."""
+    """Every integration study of chapter IV as grids for :func:`grid.run_grids`."""
     s, rpms = level.settings(), level.rpms
     table_cfg = cfg.replace(friction_coefficient=TABLE_MU)
     one_point = {"poincare_revolutions": 0, "spectrum_revolutions": 0.0}

@@ -106,7 +106,12 @@ def run_executable(build_parser: Callable[[], argparse.ArgumentParser],
 
 
 def print_json(data) -> None:
-    print(json.dumps(data, indent=2, allow_nan=False, default=_json_default))
+    print(json_text(data))
+
+
+def json_text(data) -> str:
+    """``data`` as indented strict JSON (arrays as lists; a NaN raises)."""
+    return json.dumps(data, indent=2, allow_nan=False, default=_json_default)
 
 
 def _json_default(value):
