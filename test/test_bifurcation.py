@@ -360,12 +360,10 @@ def test_failed_integration_exits_1_with_one_line(module, capsys):
 def test_keyboard_interrupt_exits_130(module, monkeypatch, capsys):
     def interrupted(*args, **kwargs):
         raise KeyboardInterrupt
-    # both executables reach the analysis through operating_point.analyse_point
-    from drillstring_analysis.studies import bifurcation
-    from drillstring_analysis.drillstring import operating_point
-    monkeypatch.setattr(operating_point, "analyse_point", interrupted)
+    # lyapunov calls analyse_point itself; bifurcation's points run as the engine's analyse_task
+    from drillstring_analysis.studies import engine
     monkeypatch.setattr(lyapunov, "analyse_point", interrupted)
-    monkeypatch.setattr(bifurcation, "analyse_point", interrupted)
+    monkeypatch.setattr(engine, "analyse_point", interrupted)
     main = {"lyapunov": lyapunov.main, "bifurcation_cli": bifurcation_cli.main}[module]
     assert main(["--rpm", "55", "--workers", "1"] if module == "bifurcation_cli" else ["--rpm", "55"]) == 130
     assert "Traceback" not in capsys.readouterr().err

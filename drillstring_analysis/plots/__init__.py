@@ -1,9 +1,11 @@
-"""Figures of the analysis results (matplotlib, non-interactive Agg backend).
+"""Every figure of the package (written with the Agg backend of ``drillstring_sim.cli.plotting``).
 
-Imported only by the executables that draw, so the libraries do not need matplotlib.  The
-folder for every figure of the package (``data_chaos.py``: the data path's figure).  May import:
-matplotlib, ``drillstring_sim.model``, ``drillstring_analysis.studies`` and ``.drillstring``
-results.  Public names: ``bifurcation_figure``, ``grid_figures``.
+Imported only by the executables that draw, inside the functions that draw, so the libraries
+do not need matplotlib.  Here: the bifurcation figure and the grid figures of ``sweep``;
+``data_chaos.py``: the data path's figure; ``reproduction.py``: the ``reproduce`` report's case
+study and convergence plots.  May import: matplotlib (through ``drillstring_sim.cli.plotting``),
+``drillstring_sim.model``, ``drillstring_analysis.studies`` and ``.drillstring`` results.
+Public names: ``bifurcation_figure``, ``grid_figures``, ``axis_label``.
 """
 from __future__ import annotations
 
