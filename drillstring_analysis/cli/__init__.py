@@ -1,8 +1,10 @@
 """Command-line executables of the analysis (no ROS import).
 
 ``lyapunov`` (executable ``lyapunov``), ``bifurcation`` (executable ``bifurcation``),
-``compile_kernels`` (the numba cache, run by ``make build``).  The executables ``sweep``,
-``reproduce``, ``replay`` and ``data_chaos`` keep their ``main`` next to their library for now.
+``compile_kernels`` (the numba cache, run by ``make build``), ``data_chaos`` (executable
+``data_chaos``; ``data_chaos_inputs``: its readers).  The executables ``sweep``, ``reproduce``
+(``studies/``) and ``replay`` (``recording/``) keep their ``main`` next to their library, where
+``setup.py``'s entry points name them.
 
 May import: ``drillstring_sim`` (its ``cli.common``), the rest of ``drillstring_analysis``
 except ``ros/``.

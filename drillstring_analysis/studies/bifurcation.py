@@ -16,7 +16,9 @@ onsets) runs the points as independent jobs on the parallel engine
 cluster), or on any ``concurrent.futures.Executor`` given;
 ``up``/``down`` is continuation: each point starts from the previous point's final state,
 sweeping in that direction -- several attractors can coexist, and the two directions can
-differ (hysteresis).
+differ (hysteresis).  Both run on :func:`drillstring_analysis.studies.continuation.run_chains`
+(a continuation is one chain, here in this process; a point from rest a chain of one), the one
+continuation that ``sweep``'s grids use too.
 
 The chaos onset (:func:`find_onset`) is the first zero crossing of lambda_max in increasing
 parameter order (the first value with lambda_max > 0 preceded by one with lambda_max <= 0),
@@ -36,7 +38,7 @@ from drillstring_sim.model.config import ModelConfig, coerce_field, field_names
 
 from drillstring_analysis.drillstring.operating_point import AnalysisSettings, PointResult, analyse_point
 
-from .continuation import run_chains
+from .continuation import run_chains, visit_order
 from .engine import Engine, PointTask, default_workers
 
 __all__ = ["SPREAD_CONFIRM", "START_CHOICES", "PointJob", "Onset", "SweepSpec", "SweepResult",
@@ -242,7 +244,7 @@ def run_sweep(spec: SweepSpec, workers: int | None = None, progress: Progress | 
         points = run_independent(spec, executor, progress)
     elif engine is not None and spec.start == "independent":
         points = run_on_engine(spec, engine, progress)
-    else:   # a continuation is one chain: one point after the other, here
+    else:   # a continuation (one chain) runs here, one point after the other
         serial = workers == 1 or len(spec.values) == 1 or spec.start != "independent"
         with Engine(workers=0 if serial else workers) as local:
             points = run_on_engine(spec, local, progress)
@@ -255,7 +257,7 @@ def chain_members(spec: SweepSpec) -> dict[int, list[int]]:
     (``"down"``) order."""
     if spec.start == "independent":
         return {i: [i] for i in range(len(spec.values))}
-    return {0: sorted(range(len(spec.values)), key=lambda i: spec.values[i], reverse=spec.start == "down")}
+    return {0: visit_order(spec.values, spec.start)}
 
 
 def run_on_engine(spec: SweepSpec, engine: Engine, progress: Progress | None = None) -> list[PointResult]:

@@ -22,6 +22,12 @@ from .engine import Engine, PointTask, analyse_task, continuation_start
 AcceptFn = Callable[[Hashable, int, str, "PointResult | Exception", bool], None]
 
 
+def visit_order(values: Sequence[float], start: str) -> list[int]:
+    """Indices of ``values`` in the order a continuation visits them: increasing for
+    ``start="up"``, decreasing for ``"down"``."""
+    return sorted(range(len(values)), key=lambda i: values[i], reverse=start == "down")
+
+
 # --- chains ---------------------------------------------------------------------------------------
 def run_chains(chains: Mapping[Hashable, Sequence[PointTask]], engine: Engine, accept: AcceptFn,
                cache: PointCache | None = None) -> bool:

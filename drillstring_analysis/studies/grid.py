@@ -20,7 +20,7 @@ from drillstring_analysis.drillstring.operating_point import AnalysisSettings, P
 
 from .bifurcation import START_CHOICES, SweepResult, SweepSpec
 from .cache import PointCache, code_version
-from .continuation import run_chains
+from .continuation import run_chains, visit_order
 from .engine import Engine, PointTask, config_hash
 
 
@@ -59,7 +59,7 @@ class Grid:
 
     def rpm_order(self) -> list[int]:
         """Indices of rpms in the order a continuation visits them."""
-        return sorted(range(len(self.rpms)), key=lambda i: self.rpms[i], reverse=self.start == "down")
+        return visit_order(self.rpms, self.start)
 
     def chains(self) -> dict[tuple, list[tuple[int, int]]]:
         """The (line, rpm index) points of each chain: one chain per line along rpm
