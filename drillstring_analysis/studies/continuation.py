@@ -49,7 +49,9 @@ def run_chains(chains: Mapping[Hashable, Sequence[PointTask]], engine: Engine, a
                 submitted[pid] = task
                 return [(pid, task)]
             accept(cid, pos, keys[pid], hit, True)
-            start_z, pos = continuation_start(task, hit), pos + 1
+            pos += 1
+            if pos < len(chains[cid]):   # (a point from rest has no successor to start)
+                start_z = continuation_start(task, hit)
         return []
 
     def follow(pid, point) -> list:
