@@ -1,9 +1,11 @@
-"""Figures of the analysis results (matplotlib, non-interactive Agg backend).
+"""Every figure of the package (written with the Agg backend of ``drillstring_sim.cli.plotting``).
 
-Imported only by the executables that draw, so the libraries do not need matplotlib.  The
-folder for every figure of the package (``data_chaos.py``: the data path's figure).  May import:
-matplotlib, ``drillstring_sim.model``, ``drillstring_analysis.studies`` and ``.drillstring``
-results.  Public names: ``bifurcation_figure``, ``grid_figures``.
+Imported only by the executables that draw, inside the functions that draw, so the libraries
+do not need matplotlib.  Here: the bifurcation figure and the grid figures of ``sweep``;
+``data_chaos.py``: the data path's figure; ``reproduction.py``: the ``reproduce`` report's case
+study and convergence plots.  May import: matplotlib (through ``drillstring_sim.cli.plotting``),
+``drillstring_sim.model``, ``drillstring_analysis.studies`` and ``.drillstring`` results.
+Public names: ``bifurcation_figure``, ``grid_figures``, ``axis_label``.
 """
 from __future__ import annotations
 
@@ -14,6 +16,7 @@ from pathlib import Path
 
 import numpy as np
 
+from drillstring_sim.cli.plotting import pyplot, save_figure
 from drillstring_sim.model.config import ModelConfig
 
 from drillstring_analysis.studies.bifurcation import SweepResult, diagram_points
@@ -21,17 +24,10 @@ from drillstring_analysis.studies.bifurcation import SweepResult, diagram_points
 __all__ = ["bifurcation_figure", "grid_figures", "axis_label"]
 
 
-def _pyplot():
-    import matplotlib
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-    return plt
-
-
 def bifurcation_figure(result: SweepResult, path: str) -> None:
     """Bifurcation diagram (midspan v_x on the Poincare section [m/s] vs the parameter) above
     lambda_max [1/s] vs the parameter, with the chaos onset marked; written to ``path``."""
-    plt = _pyplot()
+    plt = pyplot()
     xs, vx = diagram_points(result)
     fig, (ax1, ax2) = plt.subplots(2, 1, sharex=True, figsize=(8, 7))
     ax1.plot(xs, vx, ",k", alpha=0.6)
@@ -45,9 +41,7 @@ def bifurcation_figure(result: SweepResult, path: str) -> None:
             ax.axvline(onset, color="r", lw=0.8, ls="--")
     ax2.set_ylabel("lambda_max [1/s]")
     ax2.set_xlabel(result.spec.param)
-    fig.tight_layout()
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
+    save_figure(fig, path, dpi=120)
 
 
 @functools.lru_cache(maxsize=None)
@@ -67,7 +61,7 @@ def axis_label(name: str) -> str:
     return f"{name} [{unit}]" if unit else name
 
 
-# --- figures of a parameter grid (drillstring_analysis.studies.sweep.GridResult) ----------------------------------------------------------------------------------------------
+# --- figures of a parameter grid (drillstring_analysis.studies.grid.GridResult) ---------------------------
 MAX_PANELS = 12
 REGIME_COLOURS = {"period-1": "#1f77b4", "quasi-periodic": "#2ca02c", "chaotic": "#d62728"}
 
@@ -85,7 +79,7 @@ def line_title(line: dict) -> str:
 def grid_figures(result, directory: Path) -> list[Path]:
     """Bifurcation diagrams, lambda_max vs rpm and, with grid parameters, onset vs the first
     parameter and the regime map rpm x first parameter."""
-    plt = _pyplot()
+    plt = pyplot()
 
     paths = [plot_bifurcation(result, directory / "bifurcation.png", plt),
              plot_lyapunov(result, directory / "lyapunov.png", plt)]
@@ -119,7 +113,7 @@ def plot_bifurcation(result, path: Path, plt) -> Path:
         ax.set_xlabel("rpm [rev/min]")
         ax.set_ylabel("midspan v_x2 on section [m/s]")
     fig.suptitle("Bifurcation diagram (Poincare section, once per revolution)")
-    return _save(fig, path, plt)
+    return _save(fig, path)
 
 
 def plot_lyapunov(result, path: Path, plt) -> Path:
@@ -133,7 +127,7 @@ def plot_lyapunov(result, path: Path, plt) -> Path:
     if result.grid.params:
         ax.legend(fontsize=7)
     ax.set_title("Largest Lyapunov exponent")
-    return _save(fig, path, plt)
+    return _save(fig, path)
 
 
 def _split_lines(result):
@@ -160,7 +154,7 @@ def plot_onset(result, path: Path, plt) -> Path:
                  fontsize=9)
     if len(result.grid.names) > 1:
         ax.legend(fontsize=7)
-    return _save(fig, path, plt)
+    return _save(fig, path)
 
 
 def plot_regime_map(result, path: Path, plt) -> Path:
@@ -187,11 +181,9 @@ def plot_regime_map(result, path: Path, plt) -> Path:
         ax.set_ylabel(axis_label(name))
         ax.set_title(line_title(dict(zip(result.grid.names[1:], rest))) if rest else "Regime map", fontsize=9)
     fig.legend(handles=[Patch(color=c, label=r) for r, c in sorted(seen.items())], loc="upper right", fontsize=8)
-    return _save(fig, path, plt)
+    return _save(fig, path)
 
 
-def _save(fig, path: Path, plt) -> Path:
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
+def _save(fig, path: Path) -> Path:
+    save_figure(fig, path, dpi=110)
     return path

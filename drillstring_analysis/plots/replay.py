@@ -6,16 +6,14 @@ import math
 
 import numpy as np
 
+from drillstring_sim.cli.plotting import pyplot, save_figure
+
 from drillstring_analysis.chaos import spectrum
 
 
 def replay_figure(result, path) -> None:
     """λ vs simulated time with the flag and rpm, Poincaré map, spectrum, midspan orbit."""
-    import matplotlib
-    matplotlib.use('Agg')
-    import matplotlib.pyplot as plt
-
-    fig, axes = plt.subplots(2, 2, figsize=(13, 9))
+    fig, axes = pyplot().subplots(2, 2, figsize=(13, 9))
     _lambda_panel(axes[0, 0], result)
     _measured_lambda(axes[0, 0], result)
     last_start = result.restarts[-1].settle_until if result.restarts else -math.inf
@@ -23,9 +21,7 @@ def replay_figure(result, path) -> None:
     lateral = [s for s in result.lateral if s[0] >= last_start] or result.lateral
     _spectrum_panel(axes[1, 0], lateral)
     _orbit_panel(axes[1, 1], lateral)
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
+    save_figure(fig, path, dpi=110)
 
 
 def _lambda_panel(ax, result) -> None:
