@@ -23,6 +23,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from enum import IntEnum
 
 import numpy as np
 
@@ -122,6 +123,15 @@ def message_seconds(msg, fallback_s: float) -> float:
 
 
 # --------------------------------------------------------------------------- diagnostics values
+class DiagnosticLevel(IntEnum):
+    """``diagnostic_msgs/DiagnosticStatus`` levels (the message carries them as one byte)."""
+
+    OK = 0
+    WARN = 1
+    ERROR = 2
+    STALE = 3
+
+
 #: How a number that is not available yet is shown on /diagnostics and in reports (never "nan").
 NOT_AVAILABLE = "n/a"
 

@@ -275,7 +275,7 @@ def test_settling_then_flag_false_at_45_and_true_at_55_rpm(rpm_change_runs, star
     # The interval allowed each transition on its side.
     assert flips[0].max_lyapunov_ci_high < 0.0 < flips[1].max_lyapunov_ci_low
     snap = core.diagnostics()
-    assert snap.level == live.ERROR and snap.values["regime"] == "chaotic"
+    assert snap.level == interface.DiagnosticLevel.ERROR and snap.values["regime"] == "chaotic"
     assert float(snap.values["max_lyapunov_ci_low"]) > 0.0
     assert float(snap.values["rpm"]) == pytest.approx(RPM_CHAOTIC)
     assert snap.values["samples_dropped"] == "0"

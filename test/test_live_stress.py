@@ -92,7 +92,7 @@ def test_the_watchdog_reports_a_stall_and_the_node_recovers_when_the_stream_resu
         assert analysed_before > stream[0][0] + 1.0
         del diagnostics[:]
         play(3.0, False)
-        stalled = [v for v in statuses(diagnostics) if v["_level"] == live.ERROR and v["stalled"] == "true"]
+        stalled = [v for v in statuses(diagnostics) if v["_level"] == interface.DiagnosticLevel.ERROR and v["stalled"] == "true"]
         assert stalled, statuses(diagnostics)[-3:]
         assert stalled[-1]["_message"].startswith("no samples analysed for ")
         assert "s while the simulator advanced " in stalled[-1]["_message"]
@@ -124,7 +124,7 @@ def assert_kept_going(run: live_monitor.LiveRun) -> None:
     assert run.changes and run.changes[0][2], run.changes
     assert any(math.isfinite(lam) for _, lam in run.lyapunov), run.log
     rpm_55 = [v for _, v in run.analysis if v.get("forecast_rpm") == "55.000" and v.get("forecast_regime")
-              not in ("running", "failed", live.NOT_AVAILABLE)]
+              not in ("running", "failed", interface.NOT_AVAILABLE)]
     assert rpm_55 and run.forecasts, run.log
     assert run.returncode == 0 and run.exit_s < 2.0, (run.returncode, run.exit_s)
 

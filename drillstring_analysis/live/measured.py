@@ -19,6 +19,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from drillstring_sim.interface import DiagnosticLevel, diagnostic_text, message_seconds
+
 from drillstring_analysis.chaos.data.analysis import DataChaosSettings, analyse
 
 #: The analysis per update: fewer references, points and surrogate samples than the batch default.
@@ -26,10 +28,10 @@ LIVE_SETTINGS = DataChaosSettings(n_ref=500, min_points=2000, max_points=4000, s
                                   zero_one_max_points=2000, max_dimension=8)
 
 
-#: Diagnostics levels (those of diagnostic_msgs/DiagnosticStatus).
-OK, WARN, ERROR = 0, 1, 2
 #: The measured verdict as the chaos flag: undetermined leaves the flag as it was.
 FLAG = {"chaotic": True, "regular": False, "noise": False}
+#: The /diagnostics level of a measured verdict (the rest: WARN).
+VERDICT_LEVELS = {"chaotic": DiagnosticLevel.ERROR, "regular": DiagnosticLevel.OK}
 #: Model regimes (drillstring_analysis.live) that a measured verdict confirms.
 AGREES = {"chaotic": ("chaotic",), "regular": ("periodic", "quasi-periodic")}
 
@@ -76,9 +78,10 @@ class MeasuredVerdict:
         """Diagnostics key values (strings), ``source`` = measured."""
         low, high = self.max_lyapunov_range
         values = {"source": "measured", "verdict": self.verdict, "regime": self.regime or self.verdict,
-                  "max_lyapunov_1_s": _text(self.max_lyapunov, "+.4f"),
-                  "max_lyapunov_range_1_s": f"[{_text(low, '+.4f')}, {_text(high, '+.4f')}]",
-                  "zero_one_K": _text(self.zero_one_K, ".3f"), "surrogate_rank": str(self.surrogate_rank),
+                  "max_lyapunov_1_s": diagnostic_text(self.max_lyapunov, "+.4f"),
+                  "max_lyapunov_range_1_s": f"[{diagnostic_text(low, '+.4f')}, "
+                                            f"{diagnostic_text(high, '+.4f')}]",
+                  "zero_one_K": diagnostic_text(self.zero_one_K, ".3f"), "surrogate_rank": str(self.surrogate_rank),
                   "window_s": f"{self.span_s:.1f}", "window_samples": str(self.samples),
                   "update_cpu_s": f"{self.cpu_time_s:.3f}", "reasons": "; ".join(self.reasons)}
         if self.limit_cycle:
@@ -86,11 +89,6 @@ class MeasuredVerdict:
                            "limit_cycle_amplitude": f"{self.limit_cycle['amplitude']:.4g}",
                            "limit_cycle_variation_percent": f"{self.limit_cycle['variation_percent']:.2f}"})
         return values
-
-
-def _text(value: float, fmt: str) -> str:
-    """A figure for /diagnostics: "n/a" where there is none (never "nan")."""
-    return format(value, fmt) if math.isfinite(value) else "n/a"
 
 
 class MeasuredChaosCore:
@@ -107,9 +105,9 @@ class MeasuredChaosCore:
 
     def feed_message(self, msg, now_s: float) -> str | None:
         """Add one decoded message (any object with the configured fields: an rclpy message,
-        an MCAP-decoded one); time from :func:`sample_time`: the header stamp (sample time, simulated or
+        an MCAP-decoded one); time from :func:`drillstring_sim.interface.message_seconds`: the header stamp (sample time, simulated or
         not), or ``now_s`` [s] (the receive time) without one, e.g. std_msgs/Float64."""
-        t = sample_time(msg, now_s)
+        t = message_seconds(msg, now_s)
         try:
             values = [field_value(msg, f) for f in self.settings.fields]
         except (KeyError, ValueError, IndexError, TypeError):
@@ -182,14 +180,15 @@ class MeasuredChaosCore:
         follow under ``measured_*`` keys with ``agreement`` (agree / disagree / unknown)."""
         v = self.last
         if v is None:
-            level, message = WARN, f"measured: collecting ({self.span_s:.1f} of {self.settings.min_window_s:.1f} s)"
+            level, message = DiagnosticLevel.WARN, f"measured: collecting ({self.span_s:.1f} of {self.settings.min_window_s:.1f} s)"
             values = {"source": "measured", "verdict": "waiting", "window_s": f"{self.span_s:.1f}"}
         else:
-            level = {"chaotic": ERROR, "regular": OK}.get(v.verdict, WARN)
+            level = VERDICT_LEVELS.get(v.verdict, DiagnosticLevel.WARN)
             message = f"measured: {v.regime or v.verdict}" + (
                 f", period {v.limit_cycle['period_s']:.3g} s, cycle-to-cycle variation "
                 f"{v.limit_cycle['variation_percent']:.1f} %" if v.limit_cycle else
-                f", max Lyapunov exponent {_text(v.max_lyapunov, '+.3f')} 1/s, K = {_text(v.zero_one_K, '.2f')}")
+                f", max Lyapunov exponent {diagnostic_text(v.max_lyapunov, '+.3f')} 1/s, "
+                f"K = {diagnostic_text(v.zero_one_K, '.2f')}")
             values = v.key_values()
         values["samples_dropped"] = str(sum(self.dropped.values()))
         values.update({f"dropped_measured.{k}": str(n) for k, n in sorted(self.dropped.items())})
@@ -200,13 +199,6 @@ class MeasuredChaosCore:
                     agreement=agreement(regime, None if v is None else v.verdict))
         both.update({f"measured_{k}": val for k, val in values.items() if k != "source"})
         return max(m_level, level), f"{m_message}; {message}", both
-
-
-def sample_time(msg, now_s: float) -> float:
-    """A sample's time [s]: its header stamp, or ``now_s`` (receive or log time) for a message
-    without a header.  A zero stamp is a time (simulated time starts at 0), not a missing one."""
-    stamp = getattr(getattr(msg, "header", None), "stamp", None)
-    return now_s if stamp is None else stamp.sec + 1e-9 * stamp.nanosec
 
 
 def agreement(model_regime: str, verdict: str | None) -> str:

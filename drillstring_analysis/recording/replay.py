@@ -42,8 +42,7 @@ import yaml
 from drillstring_sim import interface
 
 from drillstring_analysis import live
-from drillstring_analysis.live.measured import (MeasuredChaosCore, MeasuredSettings, agreement,
-                                                      sample_time)
+from drillstring_analysis.live.measured import MeasuredChaosCore, MeasuredSettings, agreement
 from drillstring_analysis.ros.analysis_parameters import (SOURCES, analysis_specs, measured_fields,
                                                           settings_from)
 
@@ -122,7 +121,7 @@ class MeasuredPath:
         self._next_update = None
 
     def feed(self, msg, log_time_s: float, t_from: float, t_to: float) -> None:
-        t = sample_time(msg, log_time_s)
+        t = interface.message_seconds(msg, log_time_s)
         if not t_from <= t <= t_to:
             return
         self.messages += 1

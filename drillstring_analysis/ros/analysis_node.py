@@ -76,11 +76,8 @@ class AnalysisNode(Node):
         self.specs = analysis_specs()
         p = support.declare_parameters(self, self.specs.values())
         self.core = live.AnalysisCore(settings_from(p), forecaster=p["forecast_worker"])
-        self.max_lag_s, self.max_backlog_s = p["max_lag_s"], p["max_backlog_s"]
+        self.load = live.LoadShedder(self.core, p["max_lag_s"], p["max_backlog_s"])
         self.watchdog = live.StallWatchdog(p["stall_timeout_s"])
-        self.stall: live.Stall | None = None
-        self.clock_t: float | None = None
-        self._catch_up = False      # a loss was seen: the reader's history overflowed, jump to the newest
         latched = support.LATCHED_QOS
         self.pub_chaotic = self.create_publisher(Bool, interface.CHAOTIC, latched)
         self.pub_lyapunov = self.create_publisher(Float64, interface.MAX_LYAPUNOV, support.ANALYSIS_STREAM_QOS)
@@ -147,13 +144,9 @@ class AnalysisNode(Node):
         return SetParametersResult(successful=reason is None, reason=reason or "")
 
     def _apply(self, params) -> None:
-        names = {q.name for q in params}
-        if "max_lag_s" in names:
-            self.max_lag_s = self.get_parameter("max_lag_s").value
-        if "max_backlog_s" in names:
-            self.max_backlog_s = self.get_parameter("max_backlog_s").value
-        if "stall_timeout_s" in names:
-            self.watchdog.timeout_s = self.get_parameter("stall_timeout_s").value
+        self.load.max_lag_s = self.get_parameter("max_lag_s").value
+        self.load.max_backlog_s = self.get_parameter("max_backlog_s").value
+        self.watchdog.timeout_s = self.get_parameter("stall_timeout_s").value
         self._publish(self.core.configure(self._settings_with([])))
         self._follow_section_source()
 
@@ -194,38 +187,24 @@ class AnalysisNode(Node):
             return None
 
     def _on_modal(self, data: bytes) -> None:
-        if self._catch_up or self._behind_s() > self.max_backlog_s:
+        if self.load.backlog_due():
             data = self._shed_backlog(data)
         msg = self._decode("modal_state", data)
         if msg is not None:
             t = interface.stamp_seconds(msg.sec, msg.nanosec)
             self._publish(self.core.feed_modal_state(t, msg.name, msg.position, msg.velocity))
 
-    def _behind_s(self) -> float:
-        """How far the analysed samples are behind /clock [s simulated] (0 before both are known)."""
-        analysed = self.core.analysed_time
-        return 0.0 if self.clock_t is None or analysed is None else self.clock_t - analysed
-
     def _shed_backlog(self, data: bytes) -> bytes:
-        """Load shedding: every modal and lateral state waiting is taken and dropped but the
-        newest modal state, which is returned (the estimate restarts there, reason overload)."""
-        behind, self._catch_up = self._behind_s(), False
+        """Every modal and lateral state waiting is taken and shed but the newest modal state,
+        which is returned (nothing newer waiting: the lag is elsewhere, ``data`` is analysed)."""
         count, newest = support.take_all_waiting(self.modal_sub)
-        if newest is None:
-            return data                 # nothing newer waits: the lag is elsewhere
-        detail = f"{behind:.1f} s behind the simulation: skipped to the newest sample"
-        events = self.core.shed("modal_state", count, detail)
-        if self.lateral_sub is not None:
-            events += self.core.shed("lateral_state", support.take_all_waiting(self.lateral_sub)[0], detail)
-        self._publish(events)
-        return newest
+        lateral = 0 if newest is None or self.lateral_sub is None else support.take_all_waiting(self.lateral_sub)[0]
+        self._publish(self.load.shed_backlog(0 if newest is None else count, lateral))
+        return data if newest is None else newest
 
     def _on_lateral(self, data: bytes) -> None:
-        if self._behind_s() > self.max_lag_s + 0.5 * self.max_backlog_s:
-            # thinning first: the section's stream is shed before the estimate's
-            count = 1 + support.take_all_waiting(self.lateral_sub)[0]
-            self._publish(self.core.shed("lateral_state", count, f"{self._behind_s():.1f} s behind the "
-                                         "simulation: the Poincare section's samples are shed first"))
+        if self.load.thinning_due():
+            self._publish(self.load.thin_lateral(1 + support.take_all_waiting(self.lateral_sub)[0]))
             return
         msg = self._decode("lateral_state", data)
         if msg is not None:
@@ -267,11 +246,12 @@ class AnalysisNode(Node):
                                    f"({done.wall_time_s:.1f} s)")
 
     def _on_clock(self, msg: Clock) -> None:
-        self.clock_t = interface.stamp_seconds(msg.clock.sec, msg.clock.nanosec)
+        self.load.clock_t = interface.stamp_seconds(msg.clock.sec, msg.clock.nanosec)
 
     # ------------------------------------------------------------------ outputs
     def _publish(self, events) -> None:
         log = self.get_logger()
+        self.load.note(events)
         for e in events:
             if isinstance(e, live.LyapunovInterval):
                 self.pub_lyapunov.publish(Float64(data=e.max_lyapunov))
@@ -299,15 +279,12 @@ class AnalysisNode(Node):
                 log.info(f"t = {e.t:.2f} s, {e.rpm:.2f} rpm: estimate restarted ({e.reason}), "
                          f"settling until t = {e.settle_until:.1f} s")
             elif isinstance(e, live.SampleDropped):
-                self._catch_up = self._catch_up or (e.source == "modal_state" and e.reason == "lost")
                 log.warning(f"skipped {e.source} message ({e.reason}: {e.detail}); "
                             f"{sum(self.core.dropped.values())} skipped so far",
                             throttle_duration_sec=DROP_LOG_PERIOD_S)
 
     def _publish_diagnostics(self) -> None:
-        analysed = self.core.analysed_time
-        lag = None if self.clock_t is None or analysed is None else max(0.0, self.clock_t - analysed)
-        snap = self.core.diagnostics(lag_s=lag, max_lag_s=self.max_lag_s)
+        snap = self.core.diagnostics(lag_s=self.load.lag_s(), max_lag_s=self.load.max_lag_s)
         level, message, values = snap.level, snap.message, dict(snap.values, source="model")
         if self.source != "measured":
             level, message, values = self._watch(level, message, values)
@@ -320,24 +297,19 @@ class AnalysisNode(Node):
         status = support.diagnostic_status(NODE_NAME, TASK, level, message, values)
         self.pub_diagnostics.publish(support.diagnostic_array(self.get_clock().now().to_msg(), status))
 
-
     def _watch(self, level, message: str, values: dict):
         """The watchdog: during a stall the status is ERROR with the reason, and the node tries
         to recover by re-creating its subscriptions (then every stall_timeout_s while it lasts)."""
-        now = time.monotonic()
-        stall = self.watchdog.check(self.core.analysed_time, self.clock_t, now)
-        if stall is None:
-            if self.stall is not None:
-                self.get_logger().info(f"analysing again after {self.stall.text()}")
-        else:
-            if self.stall is None:
-                self.get_logger().error(stall.text())
-            if self.watchdog.recovery_due(now):
-                self.get_logger().warning("re-creating the stream subscriptions")
-                self._subscribe_streams()
-            level, message = live.ERROR, f"{stall.text()}; {message}"
-        self.stall = stall
-        return level, message, dict(values, stalled=stall is not None, stall_recoveries=self.watchdog.recoveries)
+        report = self.watchdog.watch(self.core.analysed_time, self.load.clock_t, time.monotonic())
+        log = self.get_logger()
+        if report.ended is not None:
+            log.info(f"analysing again after {report.ended.text()}")
+        if report.began:
+            log.error(report.stall.text())
+        if report.recover:
+            log.warning("re-creating the stream subscriptions")
+            self._subscribe_streams()
+        return report.status(level, message, values)
 
 
 def main(args=None) -> int:

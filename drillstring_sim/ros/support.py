@@ -49,6 +49,7 @@ from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPo
 from rclpy.signals import SignalHandlerOptions, uninstall_signal_handlers
 
 from drillstring_sim import interface
+from drillstring_sim.interface import DiagnosticLevel
 from drillstring_sim.parameters import ParameterSpec
 
 EXIT_OK = 0
@@ -77,7 +78,9 @@ def stamp(t: float) -> Time:
     return Time(sec=sec, nanosec=nanosec)
 
 
-OK, WARN, ERROR = DiagnosticStatus.OK, DiagnosticStatus.WARN, DiagnosticStatus.ERROR
+#: The levels as the message's byte field holds them (DiagnosticStatus.OK etc.).
+OK, WARN, ERROR = (bytes([level]) for level in (DiagnosticLevel.OK, DiagnosticLevel.WARN,
+                                                  DiagnosticLevel.ERROR))
 
 _TYPES = {bool: ParameterType.PARAMETER_BOOL, int: ParameterType.PARAMETER_INTEGER,
           float: ParameterType.PARAMETER_DOUBLE, str: ParameterType.PARAMETER_STRING}

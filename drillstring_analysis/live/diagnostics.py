@@ -1,0 +1,77 @@
+"""The live analysis's /diagnostics status: :func:`diagnostics_snapshot` of an :class:`AnalysisCore`.
+
+Read only: it reports the core's last state (the confidence interval as last evaluated), so
+asking for it never changes the events.  May import: ``drillstring_sim.interface``; no rclpy.
+"""
+from __future__ import annotations
+
+import math
+
+from drillstring_sim.interface import NOT_AVAILABLE, DiagnosticLevel, diagnostic_text
+
+from .events import DiagnosticsSnapshot, ForecastResult
+
+
+def forecast_interval_text(forecast: ForecastResult | None) -> str:
+    """``[low, high]`` [1/s] of a forecast (JSON-readable), or n/a."""
+    if forecast is None or forecast.max_lyapunov_ci_low is None or forecast.max_lyapunov_ci_high is None:
+        return NOT_AVAILABLE
+    return f"[{forecast.max_lyapunov_ci_low:.6f}, {forecast.max_lyapunov_ci_high:.6f}]"
+
+
+def diagnostics_snapshot(core, lag_s: float | None, max_lag_s: float) -> DiagnosticsSnapshot:
+    """The status of ``core``; ``lag_s`` [s]: how far the analysis is behind the sim."""
+    regime = core.regime()
+    level = {"periodic": DiagnosticLevel.OK, "chaotic": DiagnosticLevel.ERROR}.get(regime, DiagnosticLevel.WARN)
+    message = _message(core, regime)
+    if lag_s is not None and math.isfinite(lag_s) and lag_s > max_lag_s:
+        level = max(level, DiagnosticLevel.WARN)
+        message += f"; falling behind by {lag_s:.2f} s"
+    values = _values(core, regime, lag_s)
+    values.update({f"dropped_{key}": str(n) for key, n in sorted(core.dropped.items())})
+    return DiagnosticsSnapshot(level, message, values)
+
+
+def _message(core, regime: str) -> str:
+    seg, last_t, lam = core.segment, core.analysed_time, core.max_lyapunov
+    message = regime
+    if regime == "settling" and seg is not None and last_t is not None:
+        since = seg.t_start if seg.settle_from is None else seg.settle_from
+        message = f"settling: {last_t - since:.1f} of {seg.settle_until - since:.1f} s"
+    elif regime == "waiting":
+        message = "waiting for the model and modal states"
+    elif lam is not None:
+        message = f"{regime}, max Lyapunov exponent {lam:+.3f} 1/s"
+        if regime == "undetermined":
+            message += f": {core.verdict_reason()}"
+    cls = core.section.classification
+    if cls is not None and cls.period and regime == "periodic":
+        message += f" (period-{cls.period})"
+    return message
+
+
+def _values(core, regime: str, lag_s: float | None) -> dict[str, str]:
+    seg, forecast = core.segment, core.forecast
+    return {
+        "rpm": diagnostic_text(core.rpm, ".3f"),
+        "max_lyapunov": diagnostic_text(core.max_lyapunov, ".6f"),
+        "converged": str(bool(seg is not None and seg.converged)).lower(),
+        "regime": regime,
+        "dominant_frequency_hz": diagnostic_text(core.dominant_frequency_hz(), ".4f"),
+        "poincare_points": str(len(core.section)),
+        "forecast_regime": core.forecast_regime(),
+        "forecast_lyapunov": diagnostic_text(None if forecast is None else forecast.max_lyapunov, ".6f"),
+        "forecast_lyapunov_ci": forecast_interval_text(forecast),
+        "samples_dropped": str(sum(core.dropped.values())),
+        "chaotic": "unknown" if core.flag.value is None else str(core.flag.value).lower(),
+        "intervals": str(0 if seg is None else seg.estimator.intervals_done),
+        "analysed_time_s": diagnostic_text(core.analysed_time, ".3f"),
+        "lag_s": diagnostic_text(lag_s, ".3f"),
+        "forecast_rpm": diagnostic_text(None if forecast is None else forecast.rpm, ".3f"),
+        "forecasts_superseded": str(core.forecasts_superseded),
+        "max_lyapunov_ci_low": diagnostic_text(None if seg is None else seg.ci[0], ".6f"),
+        "max_lyapunov_ci_high": diagnostic_text(None if seg is None else seg.ci[1], ".6f"),
+        "max_lyapunov_stderr": diagnostic_text(None if seg is None else seg.stderr, ".6f"),
+        "ci_level": diagnostic_text(None if seg is None else seg.estimator.ci_level, "g"),
+        "verdict_reason": core.verdict_reason(),
+    }
