@@ -130,3 +130,73 @@ def test_a_slower_pace_starts_from_the_current_time(cfg):
     core.tick(1.0)
     core.tick(1.5)
     assert core.t == pytest.approx(t_change + 0.5, abs=1.5 / RATE_HZ)
+
+
+def test_load_shedder_sheds_the_backlog_thins_the_section_and_recovers(cfg, system, run):
+    """The node's rule without DDS: behind /clock by more than max_backlog_s, the waiting
+    messages are shed (each counted as overload) and the estimate restarts at the newest
+    (reason overload); between max_lag_s + max_backlog_s / 2 and that, only the lateral
+    stream is thinned; back within the limits nothing is shed."""
+    msgs = list(messages(system, run))
+    core = live.AnalysisCore(settings(), forecaster="none")
+    core.set_model(cfg.to_json())
+    load = live.LoadShedder(core, max_lag_s=0.1, max_backlog_s=0.4)
+    feed(core, msgs[:100])
+    t_last = msgs[99][0]
+    assert not load.backlog_due() and load.lag_s() is None         # no /clock yet
+    load.clock_t = t_last + 0.35                                      # above 0.1 + 0.4 / 2, below 0.4
+    assert load.lag_s() == pytest.approx(0.35) and load.thinning_due() and not load.backlog_due()
+    assert of_type(load.thin_lateral(4), live.SampleDropped)[0].source == "lateral_state"
+    assert core.dropped == {"lateral_state.overload": 4}
+    load.clock_t = t_last + 1.0
+    assert load.backlog_due()
+    # the node took the message in hand and the 79 waiting behind it; the newest is analysed
+    shed = load.shed_backlog(80, 12)
+    assert [(e.source, e.reason) for e in shed] == [("modal_state", "overload"), ("lateral_state", "overload")]
+    assert "1.0 s behind" in shed[0].detail
+    assert core.dropped == {"lateral_state.overload": 16, "modal_state.overload": 80}
+    (restart,) = of_type(feed(core, msgs[180:260]), live.Restart)
+    assert restart.reason == "overload" and restart.t == msgs[180][0]
+    load.clock_t = msgs[259][0] + 0.05
+    assert not load.backlog_due() and not load.thinning_due()
+    assert load.shed_backlog(0, 0) == [] and sum(core.dropped.values()) == 96
+
+
+def test_a_lost_sample_makes_the_shedder_catch_up_once(cfg, system, run):
+    """A modal state lost on the way (the reader's history overflowed) asks for one catch-up at
+    the next modal state even when the lag is small; after it, the lag rule alone decides."""
+    msgs = list(messages(system, run))
+    core = live.AnalysisCore(settings(), forecaster="none")
+    core.set_model(cfg.to_json())
+    load = live.LoadShedder(core, max_lag_s=0.5, max_backlog_s=2.0)
+    load.note(feed(core, msgs[:100]))
+    load.clock_t = msgs[99][0]
+    assert not load.backlog_due()
+    events = feed(core, msgs[103:110])           # 3 samples lost
+    assert core.dropped == {"modal_state.lost": 3}
+    load.note(events)
+    assert load.backlog_due()
+    assert load.shed_backlog(0, 0) == [] and not load.backlog_due()
+
+
+def test_the_watchdog_reports_a_stall_its_recoveries_and_its_end():
+    """watch(): a stall begins once timeout_s passes with no new analysed sample while the
+    clock advances; a recovery is due at once and then every timeout_s; the status is ERROR
+    with the reason meanwhile, and the stall is reported as ended at the next analysed sample."""
+    dog = live.StallWatchdog(timeout_s=2.0)
+    assert dog.watch(10.0, 10.5, now=0.0).stall is None
+    quiet = dog.watch(10.0, 11.0, now=1.9)
+    assert quiet.stall is None and quiet.status(0, "periodic", {}) == (0, "periodic", {"stalled": False,
+                                                                                       "stall_recoveries": 0})
+    first = dog.watch(10.0, 12.0, now=2.0)
+    assert first.began and first.recover and first.recoveries == 1
+    assert first.stall.idle_s == pytest.approx(2.0) and first.stall.advanced_s == pytest.approx(1.5)
+    level, message, values = first.status(0, "periodic", {"rpm": "55.000"})
+    assert level == interface.DiagnosticLevel.ERROR and message.startswith("no samples analysed for 2.0 s")
+    assert values == {"rpm": "55.000", "stalled": True, "stall_recoveries": 1}
+    later = dog.watch(10.0, 13.0, now=3.0)
+    assert later.stall is not None and not later.began and not later.recover
+    assert dog.watch(10.0, 14.0, now=4.0).recover and dog.recoveries == 2
+    ended = dog.watch(12.0, 14.5, now=4.5)
+    assert ended.stall is None and ended.ended is not None and ended.ended.idle_s == pytest.approx(4.0)
+    assert dog.watch(12.0, 14.5, now=10.0).stall is None             # a paused clock is no stall
