@@ -55,6 +55,8 @@ from sensor_msgs.msg import JointState  # noqa: E402
 
 from drillstring_sim import interface
 from drillstring_sim.ros.support import RELIABLE_STREAM_QOS  # noqa: E402
+
+from drillstring_analysis import live  # noqa: E402
 from live_monitor import interrupt, number, status_values  # noqa: E402
 
 BENCH_LAMBDA_TOPIC = "/bench/lyapunov_stamped"
@@ -135,7 +137,7 @@ class Probe:
         sim = status_values(msg, "drillstring_sim: simulation")
         if sim:
             self.sim_status.append((now, sim))
-        analysis = status_values(msg, "drillstring_analysis: lateral vibration")
+        analysis = status_values(msg, live.DIAGNOSTIC_NAME)
         if analysis:
             self.analysis_status.append((now, analysis))
 

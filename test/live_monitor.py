@@ -27,10 +27,13 @@ from std_msgs.msg import Float64
 
 from drillstring_sim import interface
 from drillstring_sim.ros.support import LATCHED_QOS
+
+from drillstring_analysis import live
+
 from ros_helpers import Probe
 
 REPO = Path(__file__).resolve().parent.parent
-ANALYSIS_STATUS = "drillstring_analysis: lateral vibration"
+ANALYSIS_STATUS = live.DIAGNOSTIC_NAME
 SIM_STATUS = "drillstring_sim: simulation"
 RECORDER_STATUS = "drillstring_recorder: recording"
 

@@ -32,8 +32,8 @@ from ros_helpers import Probe, start, stop
 #: Every test here starts node processes over DDS (seconds each): the full tier.
 pytestmark = pytest.mark.slow
 
-NODE = "drillstring_analysis"
-STATUS = "drillstring_analysis: lateral vibration"
+NODE = live.NODE_NAME
+STATUS = live.DIAGNOSTIC_NAME
 NODE_ARGS = ["-m", "drillstring_analysis.ros.analysis_node", "--ros-args"]
 
 

@@ -15,10 +15,13 @@ from std_msgs.msg import Bool, Float64
 
 from drillstring_sim import interface
 from drillstring_sim.ros.support import LATCHED_QOS, RELIABLE_STREAM_QOS
+
+from drillstring_analysis import live
+
 from ros_helpers import Probe, start, stop
 from test_data_chaos_cli import henon_x
 
-STATUS = "drillstring_analysis: lateral vibration"
+STATUS = live.DIAGNOSTIC_NAME
 DT = 0.25                                       # s between the rig samples (header stamps)
 
 

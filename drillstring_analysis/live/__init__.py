@@ -116,9 +116,10 @@ Behaviour
   interleave; lambda, the flag and the Lyapunov intervals do not.
 """
 from .core import AnalysisCore, Segment
-from .diagnostics import forecast_interval_text
-from .events import (DIAGNOSTIC_NAME, DiagnosticsSnapshot, Event, FlagTransition, ForecastFailed, ForecastRequested,
-                     ForecastResult, LyapunovInterval, PoincarePoint, Restart, SampleDropped, event_dict)
+from .diagnostics import forecast_interval_text, log_line
+from .events import (DIAGNOSTIC_NAME, DIAGNOSTIC_TASK, NODE_NAME, DiagnosticsSnapshot, Event, FlagTransition,
+                     ForecastFailed, ForecastRequested, ForecastResult, LyapunovInterval, PoincarePoint, Restart,
+                     SampleDropped, event_dict)
 from .flag import ChaosFlag
 from .forecaster import Forecaster, ForecastRequest, die_with_parent, run_forecast, serve_forecasts, stop_process
 from .load import LoadShedder, Stall, StallWatchdog, WatchReport
@@ -126,10 +127,10 @@ from .samples import LateralSample, ModalSample, NameMap, SampleError, parse_lat
 from .settings import SECTION_SOURCES, LiveSettings
 
 __all__ = [
-    "AnalysisCore", "ChaosFlag", "DIAGNOSTIC_NAME", "DiagnosticsSnapshot", "Event", "FlagTransition",
-    "ForecastFailed", "ForecastRequest", "ForecastRequested", "ForecastResult", "Forecaster", "LateralSample",
-    "LiveSettings", "LoadShedder", "LyapunovInterval", "ModalSample", "NameMap", "PoincarePoint", "Restart",
+    "AnalysisCore", "ChaosFlag", "DIAGNOSTIC_NAME", "DIAGNOSTIC_TASK", "NODE_NAME", "DiagnosticsSnapshot", "Event",
+    "FlagTransition", "ForecastFailed", "ForecastRequest", "ForecastRequested", "ForecastResult", "Forecaster",
+    "LateralSample", "LiveSettings", "LoadShedder", "LyapunovInterval", "ModalSample", "NameMap", "PoincarePoint", "Restart",
     "SECTION_SOURCES", "SampleDropped", "SampleError", "Segment", "Stall", "StallWatchdog", "WatchReport",
-    "die_with_parent", "event_dict", "forecast_interval_text", "parse_lateral_state", "parse_modal_state",
+    "die_with_parent", "event_dict", "forecast_interval_text", "log_line", "parse_lateral_state", "parse_modal_state",
     "run_forecast", "serve_forecasts", "stop_process",
 ]

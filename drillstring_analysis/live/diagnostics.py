@@ -1,7 +1,9 @@
-"""The live analysis's /diagnostics status: :func:`diagnostics_snapshot` of an :class:`AnalysisCore`.
+"""What the live analysis tells the operator: the /diagnostics status and the log lines.
 
-Read only: it reports the core's last state (the confidence interval as last evaluated), so
-asking for it never changes the events.  May import: ``drillstring_sim.interface``; no rclpy.
+:func:`diagnostics_snapshot` of an :class:`AnalysisCore` is read only: it reports the core's last
+state (the confidence interval as last evaluated), so asking for it never changes the events.
+:func:`log_line` is the node's log text of an event.  May import: ``drillstring_sim.interface``;
+no rclpy.
 """
 from __future__ import annotations
 
@@ -9,7 +11,8 @@ import math
 
 from drillstring_sim.interface import NOT_AVAILABLE, DiagnosticLevel, diagnostic_text
 
-from .events import DiagnosticsSnapshot, ForecastResult
+from .events import (DiagnosticsSnapshot, Event, FlagTransition, ForecastFailed, ForecastRequested, ForecastResult,
+                     Restart, SampleDropped)
 
 
 def forecast_interval_text(forecast: ForecastResult | None) -> str:
@@ -75,3 +78,27 @@ def _values(core, regime: str, lag_s: float | None) -> dict[str, str]:
         "ci_level": diagnostic_text(None if seg is None else seg.estimator.ci_level, "g"),
         "verdict_reason": core.verdict_reason(),
     }
+
+
+def log_line(event: Event, dropped_total: int) -> tuple[str, str] | None:
+    """(severity ``info`` / ``warning``, text) of the node's log line for ``event``, or None
+    (lambda per interval and Poincare points are not logged); ``dropped_total``: messages
+    skipped so far."""
+    e = event
+    if isinstance(e, FlagTransition):
+        return "info", (f"t = {e.t:.2f} s, {e.rpm:.2f} rpm: live flag {'CHAOTIC' if e.chaotic else 'not chaotic'}"
+                        f" (max Lyapunov exponent {e.max_lyapunov:+.3f} 1/s, interval "
+                        f"[{e.max_lyapunov_ci_low:+.3f}, {e.max_lyapunov_ci_high:+.3f}])")
+    if isinstance(e, ForecastResult):
+        return "info", (f"forecast for {e.rpm:.2f} rpm: {e.regime}, max Lyapunov exponent "
+                        f"{e.max_lyapunov:+.3f} 1/s, interval {forecast_interval_text(e)} ({e.wall_time_s:.1f} s)")
+    if isinstance(e, ForecastRequested):
+        return "info", f"t = {e.t:.2f} s: forecasting {e.rpm:.2f} rpm"
+    if isinstance(e, ForecastFailed):
+        return "warning", f"forecast for {e.rpm:.2f} rpm failed: {e.reason}"
+    if isinstance(e, Restart):
+        return "info", (f"t = {e.t:.2f} s, {e.rpm:.2f} rpm: estimate restarted ({e.reason}), "
+                        f"settling until t = {e.settle_until:.1f} s")
+    if isinstance(e, SampleDropped):
+        return "warning", f"skipped {e.source} message ({e.reason}: {e.detail}); {dropped_total} skipped so far"
+    return None

@@ -8,8 +8,10 @@ from __future__ import annotations
 from dataclasses import asdict, dataclass
 from typing import Union
 
-#: Name of the status on /diagnostics.
-DIAGNOSTIC_NAME = "drillstring_analysis: lateral vibration"
+#: The analysis node's name, and the task and name of its status on /diagnostics.
+NODE_NAME = "drillstring_analysis"
+DIAGNOSTIC_TASK = "lateral vibration"
+DIAGNOSTIC_NAME = f"{NODE_NAME}: {DIAGNOSTIC_TASK}"
 
 
 @dataclass(frozen=True)

@@ -59,8 +59,6 @@ from drillstring_analysis.studies.advisor import AdviceProcess, AdviceProcessSet
 
 from .analysis_parameters import advice_settings, analysis_specs, measured_fields, settings_from
 
-NODE_NAME = "drillstring_analysis"
-TASK = "lateral vibration"
 #: Shortest interval between two log lines about skipped messages [s].
 DROP_LOG_PERIOD_S = 5.0
 #: Period of collecting finished forecasts [s].
@@ -72,7 +70,7 @@ MEASURED_MSG_TYPES = {"std_msgs/Float64": Float64, "sensor_msgs/Imu": Imu, "sens
 
 class AnalysisNode(Node):
     def __init__(self, **kwargs):
-        super().__init__(NODE_NAME, **kwargs)
+        super().__init__(live.NODE_NAME, **kwargs)
         self.specs = analysis_specs()
         p = support.declare_parameters(self, self.specs.values())
         self.core = live.AnalysisCore(settings_from(p), forecaster=p["forecast_worker"])
@@ -250,38 +248,32 @@ class AnalysisNode(Node):
 
     # ------------------------------------------------------------------ outputs
     def _publish(self, events) -> None:
-        log = self.get_logger()
         self.load.note(events)
+        log = self.get_logger()
         for e in events:
-            if isinstance(e, live.LyapunovInterval):
-                self.pub_lyapunov.publish(Float64(data=e.max_lyapunov))
-            elif isinstance(e, live.PoincarePoint):
-                point = PointStamped()
-                point.header.stamp, point.header.frame_id = stamp(e.t), "midspan"
-                point.point.x, point.point.y = e.x, e.vx
-                self.pub_poincare.publish(point)
-            elif isinstance(e, live.FlagTransition):
-                self.pub_chaotic.publish(Bool(data=e.chaotic))
-                log.info(f"t = {e.t:.2f} s, {e.rpm:.2f} rpm: live flag {'CHAOTIC' if e.chaotic else 'not chaotic'}"
-                         f" (max Lyapunov exponent {e.max_lyapunov:+.3f} 1/s, interval "
-                         f"[{e.max_lyapunov_ci_low:+.3f}, {e.max_lyapunov_ci_high:+.3f}])")
-            elif isinstance(e, live.ForecastResult):
-                self.pub_forecast_chaotic.publish(Bool(data=e.chaotic))
-                self.pub_forecast_lyapunov.publish(Float64(data=e.max_lyapunov))
-                log.info(f"forecast for {e.rpm:.2f} rpm: {e.regime}, max Lyapunov exponent "
-                         f"{e.max_lyapunov:+.3f} 1/s, interval {live.forecast_interval_text(e)} "
-                         f"({e.wall_time_s:.1f} s)")
-            elif isinstance(e, live.ForecastRequested):
-                log.info(f"t = {e.t:.2f} s: forecasting {e.rpm:.2f} rpm")
-            elif isinstance(e, live.ForecastFailed):
-                log.warning(f"forecast for {e.rpm:.2f} rpm failed: {e.reason}")
-            elif isinstance(e, live.Restart):
-                log.info(f"t = {e.t:.2f} s, {e.rpm:.2f} rpm: estimate restarted ({e.reason}), "
-                         f"settling until t = {e.settle_until:.1f} s")
-            elif isinstance(e, live.SampleDropped):
-                log.warning(f"skipped {e.source} message ({e.reason}: {e.detail}); "
-                            f"{sum(self.core.dropped.values())} skipped so far",
-                            throttle_duration_sec=DROP_LOG_PERIOD_S)
+            self._publish_event(e)
+            severity, text = live.log_line(e, sum(self.core.dropped.values())) or (None, None)
+            # one call per severity and filter: rclpy refuses a call site that changes either
+            if isinstance(e, live.SampleDropped):
+                log.warning(text, throttle_duration_sec=DROP_LOG_PERIOD_S)
+            elif severity == "warning":
+                log.warning(text)
+            elif severity == "info":
+                log.info(text)
+
+    def _publish_event(self, e) -> None:
+        if isinstance(e, live.LyapunovInterval):
+            self.pub_lyapunov.publish(Float64(data=e.max_lyapunov))
+        elif isinstance(e, live.PoincarePoint):
+            point = PointStamped()
+            point.header.stamp, point.header.frame_id = stamp(e.t), "midspan"
+            point.point.x, point.point.y = e.x, e.vx
+            self.pub_poincare.publish(point)
+        elif isinstance(e, live.FlagTransition):
+            self.pub_chaotic.publish(Bool(data=e.chaotic))
+        elif isinstance(e, live.ForecastResult):
+            self.pub_forecast_chaotic.publish(Bool(data=e.chaotic))
+            self.pub_forecast_lyapunov.publish(Float64(data=e.max_lyapunov))
 
     def _publish_diagnostics(self) -> None:
         snap = self.core.diagnostics(lag_s=self.load.lag_s(), max_lag_s=self.load.max_lag_s)
@@ -294,7 +286,7 @@ class AnalysisNode(Node):
             level, message, values = self.measured.diagnostics((level, message, values, self.core.regime()))
         if self.advice is not None:
             values = dict(values, safe_rpm_bands=self.advice.text())
-        status = support.diagnostic_status(NODE_NAME, TASK, level, message, values)
+        status = support.diagnostic_status(live.NODE_NAME, live.DIAGNOSTIC_TASK, level, message, values)
         self.pub_diagnostics.publish(support.diagnostic_array(self.get_clock().now().to_msg(), status))
 
     def _watch(self, level, message: str, values: dict):
