@@ -10,7 +10,7 @@ is the entry; its parts:
 * :mod:`.timeline` -- duplicates, out-of-order samples, time jumps and lost samples;
 * :mod:`.events` -- the event dataclasses, :class:`DiagnosticsSnapshot`, :func:`event_dict`;
 * :mod:`.flag` -- :class:`ChaosFlag`; :mod:`.section` -- spindle phase, Poincare section, spectrum;
-* :mod:`.forecaster` -- :class:`Forecaster` and the worker-process lifecycle;
+* :mod:`.forecaster` -- :class:`Forecaster`, the worker-process lifecycle, :class:`ForecastBook`;
 * :mod:`.core` -- :class:`AnalysisCore`; :mod:`.diagnostics` -- its /diagnostics status;
 * :mod:`.load` -- :class:`LoadShedder` and :class:`StallWatchdog`, the node's pace keeping;
 * :mod:`.measured` -- :class:`~.measured.MeasuredChaosCore` (``source:=measured``).
@@ -121,16 +121,17 @@ from .events import (DIAGNOSTIC_NAME, DIAGNOSTIC_TASK, NODE_NAME, DiagnosticsSna
                      ForecastFailed, ForecastRequested, ForecastResult, LyapunovInterval, PoincarePoint, Restart,
                      SampleDropped, event_dict)
 from .flag import ChaosFlag
-from .forecaster import Forecaster, ForecastRequest, die_with_parent, run_forecast, serve_forecasts, stop_process
+from .forecaster import (ForecastBook, Forecaster, ForecastRequest, die_with_parent, run_forecast, serve_forecasts,
+                         stop_process)
 from .load import LoadShedder, Stall, StallWatchdog, WatchReport
 from .samples import LateralSample, ModalSample, NameMap, SampleError, parse_lateral_state, parse_modal_state
 from .settings import SECTION_SOURCES, LiveSettings
 
 __all__ = [
-    "AnalysisCore", "ChaosFlag", "DIAGNOSTIC_NAME", "DIAGNOSTIC_TASK", "NODE_NAME", "DiagnosticsSnapshot", "Event",
-    "FlagTransition", "ForecastFailed", "ForecastRequest", "ForecastRequested", "ForecastResult", "Forecaster",
-    "LateralSample", "LiveSettings", "LoadShedder", "LyapunovInterval", "ModalSample", "NameMap", "PoincarePoint", "Restart",
-    "SECTION_SOURCES", "SampleDropped", "SampleError", "Segment", "Stall", "StallWatchdog", "WatchReport",
-    "die_with_parent", "event_dict", "forecast_interval_text", "log_line", "parse_lateral_state", "parse_modal_state",
-    "run_forecast", "serve_forecasts", "stop_process",
+    "AnalysisCore", "ChaosFlag", "DIAGNOSTIC_NAME", "DIAGNOSTIC_TASK", "DiagnosticsSnapshot", "Event",
+    "FlagTransition", "ForecastBook", "ForecastFailed", "ForecastRequest", "ForecastRequested", "ForecastResult",
+    "Forecaster", "LateralSample", "LiveSettings", "LoadShedder", "LyapunovInterval", "ModalSample", "NODE_NAME",
+    "NameMap", "PoincarePoint", "Restart", "SECTION_SOURCES", "SampleDropped", "SampleError", "Segment", "Stall",
+    "StallWatchdog", "WatchReport", "die_with_parent", "event_dict", "forecast_interval_text", "log_line",
+    "parse_lateral_state", "parse_modal_state", "run_forecast", "serve_forecasts", "stop_process"
 ]

@@ -3,7 +3,7 @@
 The core holds the operating point (model, rpm, segment) and hands the rest to collaborators:
 :class:`~.timeline.SampleTimeline` judges each sample's time, :class:`Segment` feeds one
 estimator run and evaluates its interval, :class:`~.flag.ChaosFlag` decides, the section
-(:mod:`.section`) and the forecaster (:mod:`.forecaster`) do their parts, and
+(:mod:`.section`) and the forecasts (:class:`~.forecaster.ForecastBook`) do their parts, and
 :func:`~.diagnostics.diagnostics_snapshot` reports.  May import: ``drillstring_sim`` (not
 ``ros/``), ``drillstring_analysis.chaos`` and ``.drillstring``; no rclpy.
 """
@@ -18,7 +18,7 @@ import numpy as np
 
 from drillstring_sim.dynamics.modal_system import ModalSystem
 from drillstring_sim.integration import stepper
-from drillstring_sim.interface import LATERAL_NAMES, NOT_AVAILABLE, modal_names
+from drillstring_sim.interface import LATERAL_NAMES, modal_names
 from drillstring_sim.model.config import ModelConfig
 
 from drillstring_analysis.chaos.lyapunov import StreamingLyapunov, lyapunov_verdict
@@ -26,10 +26,9 @@ from drillstring_analysis.chaos.values import finite_or_none
 from drillstring_analysis.drillstring.tangent_flow import DrillstringTangentFlow
 
 from .diagnostics import diagnostics_snapshot
-from .events import (DiagnosticsSnapshot, Event, FlagTransition, ForecastFailed, ForecastRequested, ForecastResult,
-                     LyapunovInterval, Restart, SampleDropped)
+from .events import DiagnosticsSnapshot, Event, FlagTransition, ForecastResult, LyapunovInterval, Restart, SampleDropped
 from .flag import ChaosFlag
-from .forecaster import Forecaster, ForecastRequest
+from .forecaster import ForecastBook, Forecaster
 from .samples import (LateralSample, ModalSample, NameMap, SampleError, check_modal_sample, parse_lateral_state,
                       parse_modal_state)
 from .section import MidspanSection, SpindlePhase
@@ -111,7 +110,7 @@ class AnalysisCore:
 
     def __init__(self, settings: LiveSettings = LiveSettings(), forecaster: str | Forecaster = "sync"):
         self.settings = settings
-        self.forecaster = forecaster if isinstance(forecaster, Forecaster) else Forecaster(forecaster)
+        self.forecasts = ForecastBook(forecaster if isinstance(forecaster, Forecaster) else Forecaster(forecaster))
         self.dropped: Counter = Counter()
         self.restarts: Counter = Counter()
         self.flag = ChaosFlag(settings.lyapunov_threshold, settings.flag_hold_intervals,
@@ -129,10 +128,6 @@ class AnalysisCore:
         self._seen_sample = False
         self.phase = SpindlePhase()
         self._last_lateral_t: float | None = None
-        self._forecast_id = 0
-        self.forecast: ForecastResult | None = None
-        self._forecast_failed = False
-        self.forecasts_superseded = 0
         self.section = MidspanSection(settings)
 
     # --- inputs ---------------------------------------------------------------------------
@@ -208,15 +203,7 @@ class AnalysisCore:
 
     def poll(self) -> list[Event]:
         """Forecast results that arrived; superseded ones are dropped."""
-        events: list[Event] = []
-        for result in self.forecaster.poll():
-            if result.request_id != self._forecast_id:
-                self.forecasts_superseded += 1
-                continue
-            self.forecast = result if isinstance(result, ForecastResult) else None
-            self._forecast_failed = isinstance(result, ForecastFailed)
-            events.append(result)
-        return events
+        return self.forecasts.collect()
 
     def configure(self, settings: LiveSettings) -> list[Event]:
         """Apply new settings; a change of the estimator's settings restarts it."""
@@ -230,7 +217,7 @@ class AnalysisCore:
         return []
 
     def close(self) -> None:
-        self.forecaster.close()
+        self.forecasts.forecaster.close()
 
     # --- outputs --------------------------------------------------------------------------
     @property
@@ -279,16 +266,10 @@ class AnalysisCore:
         """Largest peak of the midspan x spectrum over the last ``spectrum_samples`` samples."""
         return self.section.dominant_frequency_hz()
 
-    def forecast_regime(self) -> str:
-        """The regime of the current forecast, or running / failed / n/a."""
-        forecast = self.forecast
-        if forecast is not None and forecast.request_id == self._forecast_id:
-            return forecast.regime
-        if self._forecast_failed:
-            return "failed"
-        if self._forecast_id > 0:
-            return "running"
-        return NOT_AVAILABLE
+    @property
+    def forecast(self) -> ForecastResult | None:
+        """The latest forecast that succeeded (None while none has, or the last one failed)."""
+        return self.forecasts.result
 
     def diagnostics(self, lag_s: float | None = None, max_lag_s: float = 1.0) -> DiagnosticsSnapshot:
         """The status for /diagnostics; ``lag_s`` [s]: how far the analysis is behind the sim."""
@@ -401,7 +382,7 @@ class AnalysisCore:
                                  convergence_tol=self.settings.convergence_tol)
 
     def _forecasting(self) -> bool:
-        return self.settings.forecast and self.forecaster.mode != "none"
+        return self.settings.forecast and self.forecasts.forecaster.mode != "none"
 
     # --- the verdict ----------------------------------------------------------------------
     def _interval_events(self, seg: Segment) -> list[Event]:
@@ -430,10 +411,6 @@ class AnalysisCore:
         if seg.forecast_due is None or s.t < seg.forecast_due:
             return []
         seg.forecast_due = None
-        self._forecast_id += 1
-        self._forecast_failed = False
         z = np.concatenate([s.coordinates, s.rates, [angle]])
-        self.forecaster.submit(ForecastRequest(self._forecast_id, s.t, seg.rpm, self.model_json, z,
-                                               s.contact.astype(np.int64), self.settings.forecast_analysis,
-                                               self.settings.lyapunov_threshold))
-        return [ForecastRequested(self._forecast_id, s.t, seg.rpm)]
+        return [self.forecasts.request(s.t, seg.rpm, self.model_json, z, s.contact.astype(np.int64),
+                                       self.settings.forecast_analysis, self.settings.lyapunov_threshold)]

@@ -22,12 +22,13 @@ import numpy as np
 
 from drillstring_sim.dynamics.modal_system import N_STABILIZERS, ModalSystem
 from drillstring_sim.integration import stepper
+from drillstring_sim.interface import NOT_AVAILABLE
 from drillstring_sim.model.config import ModelConfig
 
 from drillstring_analysis.chaos.values import finite_or_none
 from drillstring_analysis.drillstring.operating_point import AnalysisSettings, analyse_point
 
-from .events import ForecastFailed, ForecastResult
+from .events import ForecastFailed, ForecastRequested, ForecastResult
 
 #: prctl option: a signal for this process when its parent dies (linux/prctl.h).
 PR_SET_PDEATHSIG = 1
@@ -185,3 +186,43 @@ def stop_process(process, requests, results, grace_s: float, timeout_s: float, k
         q.cancel_join_thread()
         q.close()
 
+
+
+class ForecastBook:
+    """The forecasts asked for and what came of them: a newer request supersedes the older
+    ones (a result that arrives for one of those is counted in ``superseded`` and dropped)."""
+
+    def __init__(self, forecaster: Forecaster):
+        self.forecaster = forecaster
+        self.latest_id = 0
+        self.result: ForecastResult | None = None
+        self.failed = False
+        self.superseded = 0
+
+    def request(self, t: float, rpm: float, model_json: str, z: np.ndarray, flags: np.ndarray,
+                settings: AnalysisSettings, threshold: float) -> ForecastRequested:
+        """Ask for the forecast from modal state ``z`` [y, y', theta] with contact ``flags`` at ``t`` [s]."""
+        self.latest_id += 1
+        self.failed = False
+        self.forecaster.submit(ForecastRequest(self.latest_id, t, rpm, model_json, z, flags, settings, threshold))
+        return ForecastRequested(self.latest_id, t, rpm)
+
+    def collect(self) -> list[Union[ForecastResult, ForecastFailed]]:
+        """Outcomes of the latest request that arrived since the last call."""
+        events = []
+        for outcome in self.forecaster.poll():
+            if outcome.request_id != self.latest_id:
+                self.superseded += 1
+                continue
+            self.result = outcome if isinstance(outcome, ForecastResult) else None
+            self.failed = isinstance(outcome, ForecastFailed)
+            events.append(outcome)
+        return events
+
+    def regime(self) -> str:
+        """The regime of the latest request's forecast, or running / failed / n/a (none asked)."""
+        if self.result is not None and self.result.request_id == self.latest_id:
+            return self.result.regime
+        if self.failed:
+            return "failed"
+        return "running" if self.latest_id > 0 else NOT_AVAILABLE

@@ -19,13 +19,12 @@ from drillstring_sim.parameters import ParameterSpec
 
 from drillstring_analysis import live
 from drillstring_analysis.drillstring.operating_point import AnalysisSettings
-from drillstring_analysis.live import LiveSettings
 
 FORECAST_WORKERS = ("process", "thread", "none")
 SOURCES = ("model", "measured", "both")
-#: Message types a measured signal can arrive in (their fields: see data_chaos.inputs.field_value).
+#: Message types a measured signal can arrive in (their fields: see live.measured.field_value).
 MEASURED_TYPES = ("std_msgs/Float64", "sensor_msgs/Imu", "sensor_msgs/JointState")
-_DEFAULTS = LiveSettings()
+_DEFAULTS = live.LiveSettings()
 
 #: name: (description, unit, low, high) for every LiveSettings field.
 SETTINGS_FIELDS = {
@@ -137,7 +136,7 @@ def measured_fields(text: str) -> tuple[str, ...]:
 
 def settings_specs() -> tuple[ParameterSpec, ...]:
     specs = []
-    for f in fields(LiveSettings):
+    for f in fields(live.LiveSettings):
         entry = SETTINGS_FIELDS[f.name]
         if isinstance(entry[1], tuple):
             specs.append(ParameterSpec(f.name, getattr(_DEFAULTS, f.name), entry[0], choices=entry[1]))
@@ -152,6 +151,6 @@ def analysis_specs() -> dict[str, ParameterSpec]:
     return {s.name: s for s in settings_specs() + NODE_SPECS + MEASURED_SPECS + ADVICE_SPECS}
 
 
-def settings_from(values: dict) -> LiveSettings:
+def settings_from(values: dict) -> live.LiveSettings:
     """LiveSettings from parameter values (raises ValueError naming the field)."""
-    return LiveSettings(**{f.name: values[f.name] for f in fields(LiveSettings)})
+    return live.LiveSettings(**{f.name: values[f.name] for f in fields(live.LiveSettings)})
