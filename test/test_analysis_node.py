@@ -3,6 +3,7 @@ sim node's message layouts: malformed input counted and skipped, no NaN publishe
 forecast at 45 and 55 rpm, parameters with descriptors, clean exit on SIGINT/SIGTERM."""
 from __future__ import annotations
 
+import contextlib
 import json
 import math
 import os
@@ -297,8 +298,9 @@ def test_exits_within_2_s_with_status_0_during_an_advice(sig, phase):
         assert_exit_within_2_s(proc, sig, workers | descendants(proc.pid))
 
 
-@pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM], ids=["SIGINT", "SIGTERM"])
-def test_exits_within_2_s_with_status_0_while_a_forecast_runs(sig):
+@contextlib.contextmanager
+def forecasting_node():
+    """A node whose forecast is under way: (the node, its worker processes)."""
     with start(NODE_ARGS + ["-p", "rpm_steady_s:=0.0", "-p", "advice:=false"]) as proc, Probe() as probe:
         diagnostics = probe.collect(interface.DIAGNOSTICS, DiagnosticArray, 100)
         feed_the_default_model(probe, proc)
@@ -306,21 +308,21 @@ def test_exits_within_2_s_with_status_0_while_a_forecast_runs(sig):
                               20, proc), proc.output()
         workers = children(proc.pid)
         assert workers
+        yield proc, workers
+
+
+@pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM], ids=["SIGINT", "SIGTERM"])
+def test_exits_within_2_s_with_status_0_while_a_forecast_runs(sig):
+    with forecasting_node() as (proc, workers):
         assert_exit_within_2_s(proc, sig, workers)
 
 
 def test_forecast_worker_dies_with_a_node_killed_by_sigkill():
     """The worker process asks the kernel for SIGKILL at its parent's death (prctl), so a
     killed node leaves no forecast process behind."""
-    with start(NODE_ARGS + ["-p", "rpm_steady_s:=0.0", "-p", "advice:=false"]) as proc, Probe() as probe:
-        diagnostics = probe.collect(interface.DIAGNOSTICS, DiagnosticArray, 100)
-        feed_the_default_model(probe, proc)
-        # A worker still importing when its parent dies exits only once its imports are done
-        # (it then sees the new parent); the kernel's signal is for a worker that runs.
-        assert probe.wait_for(lambda: (latest_status(diagnostics)[0] or {}).get("forecast_regime") == "running",
-                              20, proc), proc.output()
-        workers = children(proc.pid)
-        assert workers
+    # A worker still importing when its parent dies exits only once its imports are done
+    # (it then sees the new parent); the kernel's signal is for a worker that runs.
+    with forecasting_node() as (proc, workers):
         proc.popen.kill()
         proc.popen.wait(5)
         deadline = time.monotonic() + 2.0
