@@ -60,9 +60,10 @@ Every call returns a list of events, in the order they happened:
 * :class:`SampleDropped` -- a message was skipped (``source``, ``reason``, ``detail``); the
   counts per ``source.reason`` are in :attr:`AnalysisCore.dropped`.
 
-No event carries a non-finite number.  Regimes: waiting (no model or sample yet), settling,
-undetermined (settled, lambda not held beyond the threshold or its interval containing zero), periodic, quasi-periodic
-(not chaotic and the section is a closed curve), chaotic.  A live parameter change reaches
+No event carries a non-finite number.  Regimes (the words of :mod:`drillstring_analysis.chaos.regimes`):
+waiting (no model or sample yet), settling, undetermined (settled, lambda not held beyond the
+threshold or its interval containing zero), periodic, quasi-periodic (not chaotic and the
+section is a closed curve), chaotic.  A live parameter change reaches
 the core through :meth:`configure`, not through the samples: a replay of a recording made
 with changed settings needs the same settings to reproduce it.
 

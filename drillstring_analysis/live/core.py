@@ -21,6 +21,7 @@ from drillstring_sim.integration import stepper
 from drillstring_sim.interface import LATERAL_NAMES, modal_names
 from drillstring_sim.model.config import ModelConfig
 
+from drillstring_analysis.chaos import regimes
 from drillstring_analysis.chaos.lyapunov import StreamingLyapunov, lyapunov_verdict
 from drillstring_analysis.chaos.values import finite_or_none
 from drillstring_analysis.drillstring.tangent_flow import DrillstringTangentFlow
@@ -239,23 +240,21 @@ class AnalysisCore:
         """waiting, settling, undetermined, periodic, quasi-periodic or chaotic."""
         seg, last_t = self.segment, self.timeline.last_t
         if seg is None:
-            return "waiting"
+            return regimes.WAITING
         if seg.lyapunov_events == 0 or not self.flag.decided:
-            return "settling" if last_t is None or last_t < seg.settle_until else "undetermined"
+            return regimes.SETTLING if last_t is None or last_t < seg.settle_until else regimes.UNDETERMINED
         if not seg.interval_excludes_zero(bool(self.flag.value)):
-            return "undetermined"
-        if self.flag.value:
-            return "chaotic"
-        return "quasi-periodic" if self.section.quasi_periodic() else "periodic"
+            return regimes.UNDETERMINED
+        return regimes.model_regime(bool(self.flag.value), self.section.regime())
 
     def verdict_reason(self) -> str:
         """Why :meth:`regime` is what it is (one sentence)."""
         seg, regime = self.segment, self.regime()
-        if regime in ("waiting", "settling"):
+        if regime in (regimes.WAITING, regimes.SETTLING):
             return regime
         flag = self.flag
         judged = seg.estimator.intervals_done
-        if regime == "undetermined" and not flag.decided and not flag.blocked:
+        if regime == regimes.UNDETERMINED and not flag.decided and not flag.blocked:
             if judged < flag.judge_after:
                 return f"judging after {flag.judge_after} intervals ({judged} so far)"
             return (f"lambda_max has stayed beyond +-{flag.threshold:g} 1/s for {flag.run} of "

@@ -2,8 +2,8 @@
 
 :func:`diagnostics_snapshot` of an :class:`AnalysisCore` is read only: it reports the core's last
 state (the confidence interval as last evaluated), so asking for it never changes the events.
-:func:`log_line` is the node's log text of an event.  May import: ``drillstring_sim.interface``;
-no rclpy.
+:func:`log_line` is the node's log text of an event.  May import: ``drillstring_sim.interface``,
+``drillstring_analysis.chaos.regimes``; no rclpy.
 """
 from __future__ import annotations
 
@@ -11,8 +11,13 @@ import math
 
 from drillstring_sim.interface import NOT_AVAILABLE, DiagnosticLevel, diagnostic_text
 
+from drillstring_analysis.chaos import regimes
+
 from .events import (DiagnosticsSnapshot, Event, FlagTransition, ForecastFailed, ForecastRequested, ForecastResult,
                      Restart, SampleDropped)
+
+#: The /diagnostics level of a live regime (the rest: WARN).
+REGIME_LEVELS = {regimes.PERIODIC: DiagnosticLevel.OK, regimes.CHAOTIC: DiagnosticLevel.ERROR}
 
 
 def forecast_interval_text(forecast: ForecastResult | None) -> str:
@@ -25,7 +30,7 @@ def forecast_interval_text(forecast: ForecastResult | None) -> str:
 def diagnostics_snapshot(core, lag_s: float | None, max_lag_s: float) -> DiagnosticsSnapshot:
     """The status of ``core``; ``lag_s`` [s]: how far the analysis is behind the sim."""
     regime = core.regime()
-    level = {"periodic": DiagnosticLevel.OK, "chaotic": DiagnosticLevel.ERROR}.get(regime, DiagnosticLevel.WARN)
+    level = REGIME_LEVELS.get(regime, DiagnosticLevel.WARN)
     message = _message(core, regime)
     if lag_s is not None and math.isfinite(lag_s) and lag_s > max_lag_s:
         level = max(level, DiagnosticLevel.WARN)
@@ -38,17 +43,17 @@ def diagnostics_snapshot(core, lag_s: float | None, max_lag_s: float) -> Diagnos
 def _message(core, regime: str) -> str:
     seg, last_t, lam = core.segment, core.analysed_time, core.max_lyapunov
     message = regime
-    if regime == "settling" and seg is not None and last_t is not None:
+    if regime == regimes.SETTLING and seg is not None and last_t is not None:
         since = seg.t_start if seg.settle_from is None else seg.settle_from
         message = f"settling: {last_t - since:.1f} of {seg.settle_until - since:.1f} s"
-    elif regime == "waiting":
+    elif regime == regimes.WAITING:
         message = "waiting for the model and modal states"
     elif lam is not None:
         message = f"{regime}, max Lyapunov exponent {lam:+.3f} 1/s"
-        if regime == "undetermined":
+        if regime == regimes.UNDETERMINED:
             message += f": {core.verdict_reason()}"
     cls = core.section.classification
-    if cls is not None and cls.period and regime == "periodic":
+    if cls is not None and cls.period and regime == regimes.PERIODIC:
         message += f" (period-{cls.period})"
     return message
 

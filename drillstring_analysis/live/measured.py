@@ -21,6 +21,7 @@ import numpy as np
 
 from drillstring_sim.interface import DiagnosticLevel, diagnostic_text, message_seconds
 
+from drillstring_analysis.chaos import regimes
 from drillstring_analysis.chaos.data.analysis import DataChaosSettings, analyse
 
 #: The analysis per update: fewer references, points and surrogate samples than the batch default.
@@ -28,12 +29,8 @@ LIVE_SETTINGS = DataChaosSettings(n_ref=500, min_points=2000, max_points=4000, s
                                   zero_one_max_points=2000, max_dimension=8)
 
 
-#: The measured verdict as the chaos flag: undetermined leaves the flag as it was.
-FLAG = {"chaotic": True, "regular": False, "noise": False}
 #: The /diagnostics level of a measured verdict (the rest: WARN).
-VERDICT_LEVELS = {"chaotic": DiagnosticLevel.ERROR, "regular": DiagnosticLevel.OK}
-#: Model regimes (drillstring_analysis.live) that a measured verdict confirms.
-AGREES = {"chaotic": ("chaotic",), "regular": ("periodic", "quasi-periodic")}
+VERDICT_LEVELS = {regimes.CHAOTIC: DiagnosticLevel.ERROR, regimes.REGULAR: DiagnosticLevel.OK}
 
 
 @dataclass(frozen=True)
@@ -72,7 +69,7 @@ class MeasuredVerdict:
 
     @property
     def chaotic(self) -> bool:
-        return self.verdict == "chaotic"
+        return self.verdict == regimes.CHAOTIC
 
     def key_values(self) -> dict[str, str]:
         """Diagnostics key values (strings), ``source`` = measured."""
@@ -166,7 +163,8 @@ class MeasuredChaosCore:
                                   r.zero_one_K, r.surrogate_rank, tuple(r.reasons), len(values),
                                   self.span_s, time.process_time() - cpu0, r.regime, r.details.get("limit_cycle"))
         self.last = verdict
-        self._flag = FLAG.get(verdict.verdict, self._flag)
+        flag = regimes.chaos_flag(verdict.verdict)      # undetermined leaves the flag as it was
+        self._flag = self._flag if flag is None else flag
         return verdict
 
     @property
@@ -181,7 +179,7 @@ class MeasuredChaosCore:
         v = self.last
         if v is None:
             level, message = DiagnosticLevel.WARN, f"measured: collecting ({self.span_s:.1f} of {self.settings.min_window_s:.1f} s)"
-            values = {"source": "measured", "verdict": "waiting", "window_s": f"{self.span_s:.1f}"}
+            values = {"source": "measured", "verdict": regimes.WAITING, "window_s": f"{self.span_s:.1f}"}
         else:
             level = VERDICT_LEVELS.get(v.verdict, DiagnosticLevel.WARN)
             message = f"measured: {v.regime or v.verdict}" + (
@@ -196,16 +194,9 @@ class MeasuredChaosCore:
             return level, message, values
         m_level, m_message, m_values, regime = model
         both = dict(m_values, source="both", model_regime=regime,
-                    agreement=agreement(regime, None if v is None else v.verdict))
+                    agreement=regimes.agreement(regime, None if v is None else v.verdict))
         both.update({f"measured_{k}": val for k, val in values.items() if k != "source"})
         return max(m_level, level), f"{m_message}; {message}", both
-
-
-def agreement(model_regime: str, verdict: str | None) -> str:
-    """agree / disagree / unknown (either side has no decisive answer yet)."""
-    if verdict not in AGREES or model_regime not in ("chaotic", "periodic", "quasi-periodic"):
-        return "unknown"
-    return "agree" if model_regime in AGREES[verdict] else "disagree"
 
 
 _PART = re.compile(r"^([A-Za-z_][A-Za-z0-9_]*)(?:\[([^\]]+)\])?$")

@@ -100,8 +100,9 @@ class MidspanSection:
         self._classified_at = n
         self.classification = poincare.classify_poincare(points[times >= settled_from], max_lyapunov=max_lyapunov)
 
-    def quasi_periodic(self) -> bool:
-        return self.classification is not None and self.classification.regime == "quasi-periodic"
+    def regime(self) -> str | None:
+        """The section's regime as last classified (None before it is)."""
+        return None if self.classification is None else self.classification.regime
 
     def dominant_frequency_hz(self) -> float | None:
         """Largest peak of the midspan x spectrum over the last ``spectrum_samples`` samples."""

@@ -42,7 +42,8 @@ import yaml
 from drillstring_sim import interface
 
 from drillstring_analysis import live
-from drillstring_analysis.live.measured import MeasuredChaosCore, MeasuredSettings, agreement
+from drillstring_analysis.chaos.regimes import agreement
+from drillstring_analysis.live.measured import MeasuredChaosCore, MeasuredSettings
 from drillstring_analysis.ros.analysis_parameters import (SOURCES, analysis_specs, measured_fields,
                                                           settings_from)
 
