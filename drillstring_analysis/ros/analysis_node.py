@@ -57,7 +57,7 @@ from drillstring_analysis import live
 from drillstring_analysis.live.measured import MeasuredChaosCore, MeasuredSettings
 from drillstring_analysis.studies.advisor import AdviceProcess, AdviceProcessSettings
 
-from .analysis_parameters import advice_settings, analysis_specs, measured_fields, settings_from
+from .analysis_parameters import MEASURED_TYPES, advice_settings, analysis_specs, measured_fields, settings_from
 
 #: Shortest interval between two log lines about skipped messages [s].
 DROP_LOG_PERIOD_S = 5.0
@@ -65,7 +65,8 @@ DROP_LOG_PERIOD_S = 5.0
 FORECAST_POLL_PERIOD_S = 0.1
 #: Period of checking whether an rpm advice is due or finished [s].
 ADVICE_POLL_PERIOD_S = 0.5
-MEASURED_MSG_TYPES = {"std_msgs/Float64": Float64, "sensor_msgs/Imu": Imu, "sensor_msgs/JointState": JointState}
+#: The message class of each of MEASURED_TYPES, in its order.
+MEASURED_MSG_TYPES = dict(zip(MEASURED_TYPES, (Float64, Imu, JointState)))
 
 
 class AnalysisNode(Node):
