@@ -6,7 +6,7 @@ from collections import Counter
 from dataclasses import asdict, dataclass, field
 
 from drillstring_analysis import live
-from drillstring_analysis.live.measured import agreement
+from drillstring_analysis.chaos.regimes import agreement
 
 from ..mcap import ReadReport
 from .measured import MeasuredPath, measured_entry
