@@ -15,8 +15,8 @@ Which imports each rule looks at:
   (``/clock``, ``/diagnostics``, ``/drillstring/...``) and no joint name as a string anywhere
   else in the package (docstrings excepted), no integer QoS depth given to
   ``create_publisher``/``create_subscription``, and ``QoSProfile`` built only in
-  ``ros/support.py`` and where a profile is derived from a recorded offer
-  (:data:`QOS_FROM_OFFERS`).
+  ``ros/support.py`` (a profile derived from recorded offers is an ``interface.QosSpec`` from
+  ``recording.mcap.qos_for_offers``, turned into a QoSProfile there too).
 
 Each rule is run on a synthetic violating source as well, so a walker that stopped seeing
 imports would fail here rather than pass.
@@ -45,7 +45,6 @@ LAZY_ROS_IMPORTS = {
         "replay --publish: the DDS player is loaded only when asked to publish",
 }
 #: Modules that build a QoSProfile from a recorded or discovered offer (not a fixed profile).
-QOS_FROM_OFFERS = {"drillstring_analysis/ros/recorder_node.py", "drillstring_analysis/ros/player.py"}
 INTERFACE = "drillstring_sim/interface.py"
 
 
@@ -168,7 +167,7 @@ class Layout:
                     if called in ("create_publisher", "create_subscription") and len(node.args) >= 3 \
                             and any(isinstance(a, ast.Constant) and isinstance(a.value, int) for a in node.args[2:4]):
                         found.append(f"{path}:{node.lineno}: {called} with an integer QoS depth")
-                    if called == "QoSProfile" and not path.endswith("ros/support.py") and path not in QOS_FROM_OFFERS:
+                    if called == "QoSProfile" and not path.endswith("ros/support.py"):
                         found.append(f"{path}:{node.lineno}: QoSProfile built outside ros/support.py")
         return found
 

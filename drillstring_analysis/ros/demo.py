@@ -42,11 +42,11 @@ from std_msgs.msg import Bool, Float64, String
 from drillstring_sim import interface
 from drillstring_sim.ros.support import ANALYSIS_STREAM_QOS, DEFAULT_QOS, LATCHED_QOS
 
+from drillstring_analysis.live import DIAGNOSTIC_NAME as ANALYSIS_STATUS
 from drillstring_analysis.recording import replay
 
 from .recorder_node import default_output
 
-ANALYSIS_STATUS = "drillstring_analysis: lateral vibration"
 START_RPM, NEW_RPM = 45.0, 55.0
 #: The demo's advice: rpm +-15 at 1 rpm, 1000 settling revolutions per point (the node's
 #: default, 0.5 rpm and the thesis's 2000, takes about two minutes on two idle cores).
