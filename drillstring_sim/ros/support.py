@@ -26,7 +26,6 @@ from __future__ import annotations
 
 import atexit
 import gc
-import math
 import os
 import re
 import signal
@@ -160,14 +159,11 @@ def check_values(specs: Mapping[str, ParameterSpec], parameters: Sequence[Parame
 
 
 # --------------------------------------------------------------------------- diagnostics
-#: How a number that is not available yet is shown (never "nan").
-NOT_AVAILABLE = "n/a"
-
 def _text(value: Any) -> str:
     if isinstance(value, bool):
         return "true" if value else "false"
     if isinstance(value, float):
-        return f"{value:.6g}" if math.isfinite(value) else NOT_AVAILABLE
+        return interface.diagnostic_text(value)
     return str(value)
 
 
