@@ -85,6 +85,8 @@ class PointCache:
                 "spectrum": result.spectrum}
         path = self.path(key)
         path.parent.mkdir(parents=True, exist_ok=True)
-        tmp = path.with_suffix(f".tmp{os.getpid()}.npz")
-        np.savez(tmp, meta=json.dumps(meta), **{name: getattr(result, name) for name in _ARRAYS})
+        # The partial file must not look like a point (*.npz) to anyone listing the cache.
+        tmp = path.with_name(f"{path.name}.tmp{os.getpid()}")
+        with open(tmp, "wb") as handle:
+            np.savez(handle, meta=json.dumps(meta), **{name: getattr(result, name) for name in _ARRAYS})
         os.replace(tmp, path)
