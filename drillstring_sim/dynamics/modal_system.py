@@ -23,6 +23,7 @@ The compiled functions take the system's arrays bundled in a :data:`KernelSystem
 from __future__ import annotations
 
 import dataclasses
+import threading
 from collections import namedtuple
 from dataclasses import dataclass
 from functools import cached_property
@@ -40,6 +41,9 @@ from .forces import JIT, JIT_INLINE
 #: The process's BLAS libraries, found once at import: the search walks every loaded library
 #: through a ctypes callback, which swallows a Ctrl-C that arrives meanwhile.
 BLAS = ThreadpoolController()
+#: The BLAS thread limit is process-wide: two threads building systems at once would each
+#: restore the other's limit mid-solve, so the limited sections take turns.
+_BLAS_LIMIT_LOCK = threading.Lock()
 
 N_STABILIZERS = 2
 #: Force points: midspan, upper stabilizer, lower stabilizer (index into ``maps``).
@@ -89,7 +93,7 @@ class ModalSystem:
         # One BLAS thread: a threaded LAPACK (OpenBLAS under numpy 1.26, as Ubuntu 24.04 ships)
         # splits the eigen-solution's sums by thread count, so the modes' last bits, and a
         # chaotic orbit after them, would depend on the threads a process has (a dask worker has 1).
-        with BLAS.limit(limits=1, user_api="blas"):
+        with _BLAS_LIMIT_LOCK, BLAS.limit(limits=1, user_api="blas"):
             model = ModalModel(cfg)
             return cls(cfg=cfg, omega2=np.ascontiguousarray(model.omega ** 2),
                        damping=np.ascontiguousarray(model.modal_damping),
