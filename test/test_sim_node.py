@@ -2,6 +2,7 @@
 sets them (AsyncParameterClient), rejected values, atomic sets, descriptors, diagnostics."""
 import math
 
+import numpy as np
 import pytest
 from diagnostic_msgs.msg import DiagnosticArray
 from rclpy.parameter import Parameter
@@ -171,10 +172,13 @@ def test_live_sample_rate_and_ramp(sim):
     proc, probe, streams = sim
     (result,) = probe.set_parameters(NODE, [Parameter("sample_rate_hz", value=100.0)])
     assert result.successful, result.reason
-    count = len(streams["modal"])
-    assert probe.wait_for(lambda: len(streams["modal"]) > count + 30, 20, proc)
-    stamps = [m.header.stamp.sec + m.header.stamp.nanosec * 1e-9 for m in streams["modal"][-20:]]
-    assert all(b - a == pytest.approx(0.01, abs=1e-8) for a, b in zip(stamps, stamps[1:]))
+    # Samples simulated before the change may still be in flight (up to max_lag of them under
+    # load), so wait for 20 new-rate steps in a row rather than counting messages.
+    def steps(n):
+        stamps = [m.header.stamp.sec + m.header.stamp.nanosec * 1e-9 for m in streams["modal"][-n:]]
+        return np.diff(stamps)
+    assert probe.wait_for(lambda: np.allclose(steps(20), 0.01, rtol=0, atol=1e-8), 30, proc), steps(40)
+    assert np.all(np.isclose(steps(400), 0.005, atol=1e-8) | np.isclose(steps(400), 0.01, atol=1e-8))  # no gap
     # a ramp at 10 rpm/s: the spindle passes through intermediate speeds to 50 rpm
     results = probe.set_parameters(NODE, [Parameter("rpm_ramp_rate", value=10.0), Parameter("rpm", value=50.0)])
     assert all(r.successful for r in results)
