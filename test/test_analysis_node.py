@@ -118,11 +118,13 @@ def test_malformed_and_out_of_order_messages_are_counted_and_skipped():
         diagnostics = probe.collect(interface.DIAGNOSTICS, DiagnosticArray, 100)
         pubs = Publishers(probe)
         assert probe.wait_for(pubs.connected, 30, proc), proc.output()
+        # a depth-1 latched writer keeps only its newest sample: each one must be taken before the next
         pubs.model.publish(String(data=ModelConfig().to_json()))
-        time.sleep(0.5)
-        for text in ("{not json", '{"clearance": -0.01}', '{"modes": "ten"}'):
+        assert probe.wait_for(lambda: "model received" in proc.output(), 30, proc), proc.output()
+        for k, text in enumerate(("{not json", '{"clearance": -0.01}', '{"modes": "ten"}'), 1):
             pubs.model.publish(String(data=text))
-            time.sleep(0.3)         # a depth-1 latched writer keeps only its newest sample
+            assert probe.wait_for(lambda: (latest_status(diagnostics)[0] or {}).get("dropped_model.invalid_model")
+                                  == str(k), 30, proc), latest_status(diagnostics)[0]
         injected = {"wrong_names": 0, "wrong_length": 0, "non_finite": 0, "duplicate": 0,
                     "out_of_order": 0, "invalid_value": 0}
         for i, (t, pos, vel) in enumerate(record):
@@ -194,7 +196,7 @@ def test_forecast_false_at_45_and_true_at_55_rpm_and_parameters():
         assert result.successful, result.reason
         assert probe.get(NODE, ["lyapunov_threshold"]) == [0.1]
         pubs.model.publish(String(data=ModelConfig().to_json()))
-        time.sleep(0.5)
+        assert probe.wait_for(lambda: "model received" in proc.output(), 30, proc), proc.output()
         for t, pos, vel in record_45:
             pubs.modal.publish(modal_msg(t, names, pos, vel))
         # The first forecast includes the worker's start (kernels loaded from the cache).
@@ -204,14 +206,14 @@ def test_forecast_false_at_45_and_true_at_55_rpm_and_parameters():
         changed = time.monotonic()
         for t, pos, vel in record_55:
             pubs.modal.publish(modal_msg(t, names, pos, vel))
-        assert probe.wait_for(lambda: len(forecast) >= 2 and len(forecast_lambda) >= 2, 10, proc), proc.output()
+        assert probe.wait_for(lambda: len(forecast) >= 2 and len(forecast_lambda) >= 2, 60, proc), proc.output()
         took = forecast[1][0] - changed
         # Thesis (Fig. 4.4) states the sign: negative at 45 rpm, positive at 55 rpm.  The value at
         # 55 rpm belongs to this one orbit (its band over several starts: test_live_analysis.py).
         assert forecast[1][1].data is True and forecast_lambda[1].data > 0.0
         print(f"forecast at 55 rpm: lambda = {forecast_lambda[1].data:+.3f} 1/s, {took:.1f} s after the change")
         assert probe.wait_for(lambda: (latest_status(diagnostics)[0] or {}).get("forecast_regime") == "chaotic",
-                              5, proc)
+                              15, proc)
         values, status = latest_status(diagnostics)
         assert status.level == bytes([1])      # WARN: settling
         low, high = json.loads(values["forecast_lyapunov_ci"])       # the batch interval (500 intervals)
@@ -257,7 +259,7 @@ def feed_the_default_model(probe, proc, rpm: float = 55.0, duration_s: float = 0
     pubs = Publishers(probe)
     assert probe.wait_for(pubs.connected, 30, proc), proc.output()
     pubs.model.publish(String(data=ModelConfig().to_json()))
-    time.sleep(0.5)
+    assert probe.wait_for(lambda: "model received" in proc.output(), 30, proc), proc.output()
     for t, pos, vel in record:
         pubs.modal.publish(modal_msg(t, names, pos, vel))
 

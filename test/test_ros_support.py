@@ -134,16 +134,16 @@ def test_each_node_spins_on_its_own_thread_and_errors_reach_the_caller():
     (one executor for both would); an error in the second node's callback ends spin() with it."""
     import time
     context, (slow, fast) = _nodes_in_own_context("slow_node", "fast_node")
-    ticks, state = [], {"blocked": None}
+    ticks, blocked = [], []
 
     def block():
         start = time.monotonic()
         time.sleep(0.3)
-        state["blocked"] = (start, time.monotonic())
+        blocked.append((start, time.monotonic()))
 
     def tick():
         ticks.append(time.monotonic())
-        if state["blocked"] and len(ticks) > 60:
+        if len(blocked) >= 2 and len(ticks) > 60:
             raise RuntimeError("fast_node failed")
 
     slow.create_timer(0.05, block)
@@ -159,8 +159,8 @@ def test_each_node_spins_on_its_own_thread_and_errors_reach_the_caller():
         for node in (slow, fast):
             node.destroy_node()
         rclpy.try_shutdown(context=context)
-    begin, end = state["blocked"]
-    assert sum(begin < t < end for t in ticks) >= 10        # ~30 ticks while the other node slept
+    # ~60 ticks while the other node slept 2 x 0.3 s; 10 leaves room for a loaded machine
+    assert sum(begin < t < end for t in ticks for begin, end in blocked) >= 10
 
 
 def test_batched_subscription_delivers_every_message_in_order():

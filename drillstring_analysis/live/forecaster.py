@@ -32,6 +32,8 @@ from .events import ForecastFailed, ForecastRequested, ForecastResult
 
 #: prctl option: a signal for this process when its parent dies (linux/prctl.h).
 PR_SET_PDEATHSIG = 1
+#: What a worker process sends once it runs (and will die with its parent).
+WORKER_READY = "worker ready"
 
 
 @dataclass(frozen=True)
@@ -112,6 +114,7 @@ def _serve_in_process(requests, results, parent_pid: int) -> None:
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     die_with_parent(parent_pid)
     try:
+        results.put(WORKER_READY)
         serve_forecasts(requests, results)
     except (EOFError, OSError, BrokenPipeError):
         pass
@@ -128,6 +131,9 @@ class Forecaster:
         self.mode = mode
         self._worker = None
         self._ready: list = []
+        #: False while a worker process is still starting (spawn re-imports the node's modules);
+        #: until it is ready it may not yet die with its parent.
+        self.worker_ready = mode != "process"
         if mode == "process":
             ctx = multiprocessing.get_context("spawn")     # never fork a process with DDS threads
             self._requests, self._results = ctx.Queue(), ctx.Queue()
@@ -152,9 +158,13 @@ class Forecaster:
         if self._worker is not None:
             while True:
                 try:
-                    out.append(self._results.get_nowait())
+                    outcome = self._results.get_nowait()
                 except (queue.Empty, OSError, ValueError):
                     break
+                if outcome == WORKER_READY:
+                    self.worker_ready = True
+                else:
+                    out.append(outcome)
         return out
 
     def close(self, timeout_s: float = 0.5) -> None:
@@ -220,9 +230,12 @@ class ForecastBook:
         return events
 
     def regime(self) -> str:
-        """The regime of the latest request's forecast, or running / failed / n/a (none asked)."""
+        """The regime of the latest request's forecast, or starting (its worker process is not
+        up yet) / running / failed / n/a (none asked)."""
         if self.result is not None and self.result.request_id == self.latest_id:
             return self.result.regime
         if self.failed:
             return "failed"
-        return "running" if self.latest_id > 0 else NOT_AVAILABLE
+        if self.latest_id == 0:
+            return NOT_AVAILABLE
+        return "running" if self.forecaster.worker_ready else "starting"
