@@ -10,6 +10,7 @@ sets the flag.  The simulated stick-slip of the NL&C chain and of the field pres
 fraction from its stuck mode, and, with the kinematic top drive, the mean bit speed equal to
 the drive speed.
 """
+import json
 import math
 
 import numpy as np
@@ -184,3 +185,24 @@ def test_field_preset_stick_slip_matches_the_simulated_cycle():
     _check_against_the_cycle(est, t, w, stuck, cycle)
     assert est.mean_speed == pytest.approx(omega, rel=2e-3)
     assert est.severity == pytest.approx(w.max() / (2.0 * omega), rel=0.01)
+
+
+@pytest.mark.slow          # the CLI runs the whole data-chaos analysis as well (~1.5 s)
+def test_data_chaos_cli_prints_the_severity_of_a_speed_series(tmp_path, capsys):
+    """``data_chaos --kind speed`` on a relaxation cycle (stuck 3 s, 2 s pulse of 20 rad/s) at
+    20 Hz: the closed-form SSI pi T / (4 T_p) (trapezoid error on the sine ~5e-4) and the period."""
+    from drillstring_analysis.cli import data_chaos
+    dt = 0.05
+    t = np.arange(0.0, 120.0, dt)
+    path = tmp_path / "bit.npz"
+    np.savez(path, w=relaxation(t, 3.0, 2.0, 20.0), w2=np.ones_like(t))
+    assert data_chaos.main(["--npz", str(path), "--column", "w", "--dt", str(dt), "--kind", "speed", "--json",
+                            "--surrogates", "3"]) == 0
+    summary = json.loads(capsys.readouterr().out)
+    out = summary["stick_slip"]
+    assert out["severity"] == pytest.approx(np.pi * 5.0 / 8.0, rel=2e-3)
+    assert out["period_s"] == pytest.approx(5.0, rel=1e-9) and out["cycles"] == 11
+    assert "stick-slip severity 1.96" in data_chaos.format_text(summary)
+    assert data_chaos.main(["--npz", str(path), "--column", "w", "--column", "w2", "--dt", str(dt),
+                            "--kind", "speed"]) == 2
+    assert "one speed column, got 2 channels" in capsys.readouterr().err

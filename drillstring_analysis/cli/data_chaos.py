@@ -4,11 +4,14 @@
     data_chaos --csv run.csv --column accel --time-column t --plot out/accel.png
     data_chaos --npz run.npz --column x --dt 0.005
     data_chaos --mcap runs/rig.mcap --topic /imu --field linear_acceleration.x --json
+    data_chaos --csv rig.csv --column bit_rpm --time-column t --kind speed
 
 Prints lambda_max [1/s] with its range, delay, embedding dimension, the 0-1 test's K, the
 surrogate rank, the verdict and the reasons (``--json``: ``max_lyapunov``,
 ``max_lyapunov_range``, ``delay_s``, ``embedding_dimension``, ``zero_one_K``,
-``surrogate_rank``, ``verdict``, ``reasons`` and the intermediate figures).  The decision rule
+``surrogate_rank``, ``verdict``, ``reasons`` and the intermediate figures).  ``--kind speed``
+adds the stick-slip severity, stick fraction and period of the series' last minute
+(:mod:`drillstring_analysis.drillstring.stick_slip`; ``stick_slip`` in the JSON).  The decision rule
 is in :mod:`drillstring_analysis.chaos.data`.
 """
 from __future__ import annotations
@@ -20,6 +23,7 @@ from drillstring_sim.cli import common as cli
 from drillstring_sim.interface import diagnostic_text
 
 from drillstring_analysis.chaos.data.analysis import DataChaosSettings, analyse
+from drillstring_analysis.drillstring.stick_slip import series_summary
 
 from . import data_chaos_inputs as inputs
 
@@ -37,6 +41,9 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--topic", help="MCAP topic")
     parser.add_argument("--field", action="append", default=[], metavar="PATH",
                         help="message field, e.g. data, position[0], linear_acceleration.x, a JointState name")
+    parser.add_argument("--kind", choices=("signal", "speed"), default="signal",
+                        help="speed: the column is a bit or surface speed; also print the stick-slip "
+                             "severity, stick fraction and period")
     parser.add_argument("--surrogates", type=int, default=DataChaosSettings.n_surrogates,
                         help="number of IAAFT surrogates (19: p = 0.05)")
     parser.add_argument("--seed", type=int, default=0, help="seed of the surrogates and the 0-1 test")
@@ -68,16 +75,21 @@ def format_text(s: dict) -> str:
         lines += [f"lambda_max = {diagnostic_text(s['max_lyapunov'], '+.4f')} 1/s (range {diagnostic_text(low, '+.4f')} .. {diagnostic_text(high, '+.4f')})",
                   f"delay {diagnostic_text(s['delay_s'], '.4g')} s, embedding dimension {s['embedding_dimension']}, "
                   f"0-1 test K = {diagnostic_text(s['zero_one_K'], '.3f')}, surrogate rank {s['surrogate_rank']}"]
+    if "stick_slip" in s:
+        lines.append(s["stick_slip"]["text"])
     return "\n".join(lines + ["  - " + r for r in s["reasons"]])
 
 
 def run_command(args: argparse.Namespace) -> int:
     values, dt = load(args)
+    stick_slip = series_summary(values, dt) if args.kind == "speed" else None
     result = analyse(values, dt, DataChaosSettings(n_surrogates=args.surrogates, seed=args.seed))
     if args.plot:
         from drillstring_analysis.plots.data_chaos import plot_result
         plot_result(result, args.plot)
     summary = result.summary()
+    if stick_slip:
+        summary["stick_slip"] = stick_slip
     if args.json:
         cli.print_json(summary)
     else:
