@@ -86,12 +86,12 @@ def _thesis_whirl(rpm, start, duration_s):
 @pytest.mark.chaotic
 def test_thesis_model_at_45_rpm_whirls_forward_synchronously_on_the_wall():
     """Three starts 1e-9 apart on the settled 45 rpm motion: a synchronous forward whirl
-    (0.75 Hz = 45 rpm / 60, within a bin of 1/30 Hz), one-sided (share > 0.99), with both
+    (0.75 Hz = 45 rpm / 60; the refined peak measured 0.74996 Hz, bins 1/30 Hz apart), one-sided (share > 0.99), with both
     stabilizers in contact at every sample."""
     for start in orbits.perturbed_starts(orbits.settled(45.0)):
         for est in _thesis_whirl(45.0, start, 30.0):
             assert est.direction == FORWARD
-            assert est.frequency_hz == pytest.approx(0.75, abs=1.0 / 30.0)
+            assert est.frequency_hz == pytest.approx(0.75, abs=2e-3)
             assert est.share > 0.99
             assert est.contact_fraction == 1.0 and est.sustained_contact
 
@@ -100,11 +100,11 @@ def test_thesis_model_at_45_rpm_whirls_forward_synchronously_on_the_wall():
 @pytest.mark.chaotic
 def test_thesis_model_at_55_rpm_whirls_forward_with_intermittent_contact():
     """Three starts on the 55 rpm attractor (37 s apart): the dominant frequency is still the
-    spin's (0.917 Hz), forward, share about 0.95; each stabilizer is on the wall about 70 % of
+    spin's (55 / 60 Hz; measured 0.91668-0.91688), forward, share about 0.95; each stabilizer is on the wall about 70 % of
     the time -- bouncing, not sustained."""
     for start in orbits.attractor_starts(55.0):
         for est in _thesis_whirl(55.0, start, 60.0):
             assert est.direction == FORWARD
-            assert est.frequency_hz == pytest.approx(55.0 / 60.0, abs=1.0 / 60.0)
+            assert est.frequency_hz == pytest.approx(55.0 / 60.0, abs=2e-3)
             assert est.share > 0.85
             assert 0.5 < est.contact_fraction < 0.9 and not est.sustained_contact
