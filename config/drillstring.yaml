@@ -94,6 +94,7 @@ drillstring_analysis:
     measured_topic: /drillstring/lateral_state  # topic of the measured signal, read-only
     measured_type: sensor_msgs/JointState  # message type of measured_topic, read-only
     measured_field: midspan_x,midspan_y  # field path(s), comma separated (one channel each): data, linear_acceleration.x, position[0] or a JointState name, read-only
+    measured_kind: signal  # speed: the first measured field is a bit or surface speed (any unit); also the stick-slip severity, stick fraction, period and flag on /drillstring/stick_slip_severity, /drillstring/stick_slip and /diagnostics, read-only
     window_s: 120.0  # sliding window of the measured signal [s], read-only
     min_window_s: 30.0  # measured signal needed before the first verdict [s], read-only
     update_period_s: 5.0  # period of the measured-signal verdict [s], read-only

@@ -18,6 +18,9 @@ Topics (message type; who publishes):
   analysis): lambda_max [1/s], live and forecast (latched).
 * ``/drillstring/poincare`` (geometry_msgs/PointStamped; the analysis): Poincare points [m].
 * ``/drillstring/rpm_advice`` (std_msgs/String, JSON; the analysis, latched): the rpm advice.
+* ``/drillstring/stick_slip_severity`` (std_msgs/Float64; the analysis): the stick-slip index
+  (w_max - w_min) / (2 w_mean) of the bit speed; ``/drillstring/stick_slip`` (std_msgs/Bool;
+  the analysis, latched): its hysteresis flag.
 """
 from __future__ import annotations
 
@@ -40,9 +43,11 @@ FORECAST_CHAOTIC = f"{NAMESPACE}/forecast_chaotic"
 FORECAST_LYAPUNOV = f"{NAMESPACE}/forecast_lyapunov"
 POINCARE = f"{NAMESPACE}/poincare"
 RPM_ADVICE = f"{NAMESPACE}/rpm_advice"
+STICK_SLIP_SEVERITY = f"{NAMESPACE}/stick_slip_severity"
+STICK_SLIP = f"{NAMESPACE}/stick_slip"
 #: Every topic of the live system.
 TOPICS = (CLOCK, DIAGNOSTICS, MODEL, MODAL_STATE, LATERAL_STATE, CHAOTIC, MAX_LYAPUNOV,
-          FORECAST_CHAOTIC, FORECAST_LYAPUNOV, POINCARE, RPM_ADVICE)
+          FORECAST_CHAOTIC, FORECAST_LYAPUNOV, POINCARE, RPM_ADVICE, STICK_SLIP_SEVERITY, STICK_SLIP)
 
 # --- joint names --------------------------------------------------------------------------------
 #: Joint names of ``/drillstring/lateral_state``: displacement [m], velocity [m/s] and contact

@@ -11,6 +11,7 @@ fraction from its stuck mode, and, with the kinematic top drive, the mean bit sp
 the drive speed.
 """
 import json
+import time
 import math
 
 import numpy as np
@@ -164,7 +165,7 @@ def _monitor_last(t, w):
 
 def test_nlc_chain_stick_slip_matches_the_simulated_cycle():
     """NL&C 2007 chain (constant drive torque) settled 300 s: period 8.309 s between stick
-    entries; the monitor's window of 60 s holds 6 whole cycles."""
+    entries; the monitor's window of 30 s holds 2 whole cycles."""
     chain = nlc_2007_chain()
     t, w, stuck, cycle = _kernel_cycle(from_chain(chain), np.zeros(chain.dim), 300.0, 100.0, STUCK)
     update = _monitor_last(t, w)
@@ -201,8 +202,105 @@ def test_data_chaos_cli_prints_the_severity_of_a_speed_series(tmp_path, capsys):
     summary = json.loads(capsys.readouterr().out)
     out = summary["stick_slip"]
     assert out["severity"] == pytest.approx(np.pi * 5.0 / 8.0, rel=2e-3)
-    assert out["period_s"] == pytest.approx(5.0, rel=1e-9) and out["cycles"] == 11
+    assert out["period_s"] == pytest.approx(5.0, rel=1e-9) and out["cycles"] == 5
     assert "stick-slip severity 1.96" in data_chaos.format_text(summary)
     assert data_chaos.main(["--npz", str(path), "--column", "w", "--column", "w2", "--dt", str(dt),
                             "--kind", "speed"]) == 2
     assert "one speed column, got 2 channels" in capsys.readouterr().err
+
+
+def _joint_state(t, speed):
+    """A decoded JointState as the node and the replay see it: header stamp, names, positions."""
+    from types import SimpleNamespace
+    sec = math.floor(t)
+    stamp = SimpleNamespace(sec=int(sec), nanosec=int(round((t - sec) * 1e9)))
+    return SimpleNamespace(header=SimpleNamespace(stamp=stamp), name=["top_speed", "bit_speed"],
+                           position=[10.0, float(speed)])
+
+
+def test_live_speed_monitor_reads_the_field_and_reports_on_diagnostics():
+    """live.stick_slip_monitor: 40 s of the relaxation cycle (SSI 1.963) then 60 s of steady
+    rotation at the same mean, read from a JointState name: the flag sets after the hold and
+    clears once the cycles have left the 30 s window and SSI has stayed low for the hold."""
+    from types import SimpleNamespace
+
+    from drillstring_analysis.live.stick_slip_monitor import SpeedStickSlip
+    from drillstring_sim.interface import DiagnosticLevel
+    speed = SpeedStickSlip("bit_speed")
+    assert speed.key_values()["stick_slip"] == "n/a" and speed.regime() == "waiting"
+    t = np.arange(0.0, 100.0, 0.05)
+    mean = 2.0 * 20.0 * 2.0 / (np.pi * 5.0)
+    w = np.where(t < 40.0, relaxation(t, 3.0, 2.0, 20.0), mean)
+
+    def changes(span):
+        updates = (speed.feed_message(_joint_state(t[i], w[i]), 0.0) for i in np.flatnonzero(span))
+        return [(u.estimate.t, u.flag) for u in updates if u and u.changed]
+
+    (t_on, on), = changes(t < 40.0)
+    assert on is True and t_on == pytest.approx(SETTINGS.min_span_s + SETTINGS.hold_s, abs=1.0)
+    level, message, values = speed.diagnostics(DiagnosticLevel.OK, "measured: limit cycle", {"source": "measured"})
+    assert level == DiagnosticLevel.WARN and values["torsional_regime"] == "stick-slip"
+    assert float(values["stick_slip_severity"]) == pytest.approx(np.pi * 5.0 / 8.0, abs=2e-3)
+    assert values["stick_slip_period_s"] == "5" and message.endswith("torsional: stick-slip, severity 1.96, period 5 s")
+    (t_off, off), = changes(t >= 40.0)
+    assert off is False and 40.0 + SETTINGS.hold_s < t_off < 40.0 + SETTINGS.window_s + SETTINGS.hold_s + 1.0
+    assert speed.feed_message(SimpleNamespace(data=1.0), 200.0) is None            # no bit_speed field
+    level, message, values = speed.diagnostics(DiagnosticLevel.OK, "measured: limit cycle", {"source": "measured"})
+    assert values["torsional_regime"] == "stable" and values["stick_slip"] == "false"
+    assert values["dropped_stick_slip.field not in message"] == "1" and values["source"] == "measured"
+    assert level == DiagnosticLevel.OK and message == "measured: limit cycle; torsional: stable, severity 0.00"
+
+
+@pytest.mark.slow
+def test_analysis_node_publishes_severity_and_flag_of_a_measured_speed():
+    """analysis_node source:=measured measured_kind:=speed over DDS: the stamped JointState
+    speed of the relaxation cycle, then steady rotation -- /drillstring/stick_slip_severity
+    carries SSI (1.963), /drillstring/stick_slip (latched) goes true then false, /diagnostics
+    the torsional regime; a late subscriber gets the latched flag."""
+    from diagnostic_msgs.msg import DiagnosticArray
+    from sensor_msgs.msg import JointState
+    from std_msgs.msg import Bool, Float64
+
+    from drillstring_analysis import live
+    from drillstring_sim import interface
+    from drillstring_sim.ros.support import LATCHED_QOS, RELIABLE_STREAM_QOS
+    from ros_helpers import Probe, start
+    from test_data_chaos_node import latest
+
+    def joint_msg(t, value):
+        msg = JointState()
+        msg.header.stamp.sec, msg.header.stamp.nanosec = interface.split_stamp(t)
+        msg.name, msg.position = ["top_speed", "bit_speed"], [10.0, float(value)]
+        return msg
+
+    args = ["-m", "drillstring_analysis.ros.analysis_node", "--ros-args", "-p", "source:=measured",
+            "-p", "measured_topic:=/rig/joints", "-p", "measured_type:=sensor_msgs/JointState",
+            "-p", "measured_field:=bit_speed", "-p", "measured_kind:=speed", "-p", "diagnostics_period_s:=0.2",
+            "-p", "forecast_worker:=none", "-p", "advice:=false"]
+    t = np.arange(0.0, 100.0, 0.05)
+    w = np.where(t < 40.0, relaxation(t, 3.0, 2.0, 20.0), 2.0 * 20.0 * 2.0 / (np.pi * 5.0))
+    with start(args) as proc, Probe() as probe:
+        flags = probe.collect(interface.STICK_SLIP, Bool, LATCHED_QOS)
+        severity_msgs = probe.collect(interface.STICK_SLIP_SEVERITY, Float64, 100)
+        diagnostics = probe.collect(interface.DIAGNOSTICS, DiagnosticArray, 100)
+        pub = probe.node.create_publisher(JointState, "/rig/joints", RELIABLE_STREAM_QOS)
+        assert probe.wait_for(lambda: pub.get_subscription_count() > 0, 30, proc), proc.output()
+        for i in np.flatnonzero(t < 40.0):
+            pub.publish(joint_msg(t[i], w[i]))
+            if i % 5 == 0:
+                time.sleep(0.005)
+        assert probe.wait_for(lambda: flags and flags[-1].data is True, 30, proc), proc.output()
+        assert severity_msgs[-1].data == pytest.approx(np.pi * 5.0 / 8.0, abs=2e-3)
+        assert probe.wait_for(lambda: (latest(diagnostics)[0] or {}).get("torsional_regime") == "stick-slip", 10, proc)
+        values, status = latest(diagnostics)
+        assert values["stick_slip_period_s"] == "5" and status.level >= bytes([1])
+        for i in np.flatnonzero(t >= 40.0):
+            pub.publish(joint_msg(t[i], w[i]))
+            if i % 5 == 0:
+                time.sleep(0.005)
+        assert probe.wait_for(lambda: flags and flags[-1].data is False, 30, proc), proc.output()
+        assert [f.data for f in flags] == [True, False]
+        assert all(math.isfinite(m.data) for m in severity_msgs)
+        late = probe.collect(interface.STICK_SLIP, Bool, LATCHED_QOS)
+        assert probe.wait_for(lambda: late and late[-1].data is False, 10, proc)
+        assert live.DIAGNOSTIC_NAME in {s.name for d in diagnostics for s in d.status}

@@ -10,7 +10,7 @@ Prints lambda_max [1/s] with its range, delay, embedding dimension, the 0-1 test
 surrogate rank, the verdict and the reasons (``--json``: ``max_lyapunov``,
 ``max_lyapunov_range``, ``delay_s``, ``embedding_dimension``, ``zero_one_K``,
 ``surrogate_rank``, ``verdict``, ``reasons`` and the intermediate figures).  ``--kind speed``
-adds the stick-slip severity, stick fraction and period of the series' last minute
+adds the stick-slip severity, stick fraction and period of the series' last 30 s
 (:mod:`drillstring_analysis.drillstring.stick_slip`; ``stick_slip`` in the JSON).  The decision rule
 is in :mod:`drillstring_analysis.chaos.data`.
 """

@@ -16,7 +16,9 @@ tools log.  Sources differ in two ways; this module follows the form above becau
   cycles the two are equal (the string cannot wind up without end), and the measured path has
   one speed signal -- dividing by the window's own mean needs no second one and no set point.
 
-The window is the last whole cycles within ``window_s``: the samples from the first to the
+The window is the last whole cycles within ``window_s`` (30 s: two whole cycles of the slowest
+field stick-slip, 10 s, and short, because the severity falls only once the last big cycle has
+left the window -- the flag clears about ``window_s + hold_s`` after the stick-slip stops): the samples from the first to the
 last upward crossing of the mean (crossings need a rise from below ``-crossing_band`` to above
 ``+crossing_band`` times the mean speed, so sensor noise makes none; the detector is
 :func:`drillstring_analysis.chaos.data.cycles.upward_crossings`).  A signal without
@@ -53,16 +55,16 @@ import numpy as np
 
 from drillstring_analysis.chaos.data.cycles import upward_crossings
 
-__all__ = ["STICK_SLIP", "StickSlipSettings", "StickSlipEstimate", "HysteresisFlag", "StickSlipUpdate",
+__all__ = ["STICK_SLIP", "STABLE", "StickSlipSettings", "StickSlipEstimate", "HysteresisFlag", "StickSlipUpdate",
            "StickSlipMonitor", "severity", "series_summary"]
 
-#: The dysfunction's regime word (/diagnostics).
-STICK_SLIP = "stick-slip"
+#: The torsional regime words (/diagnostics): the flag set, the flag clear.
+STICK_SLIP, STABLE = "stick-slip", "stable"
 
 
 @dataclass(frozen=True)
 class StickSlipSettings:
-    window_s: float = 60.0          # span analysed [s]: the last whole cycles within it
+    window_s: float = 30.0          # span analysed [s]: the last whole cycles within it (>= 2 of a 10 s period)
     min_span_s: float = 10.0        # no estimate from less signal [s]
     min_cycles: int = 2             # whole cycles below which the whole window is measured, no period
     crossing_band: float = 0.1      # hysteresis of the mean crossings, fraction of |mean speed|
@@ -235,7 +237,8 @@ class StickSlipMonitor:
         self._w: deque[float] = deque()
         self._next_update: float | None = None
 
-    def _drop(self, reason: str) -> None:
+    def skip(self, reason: str) -> None:
+        """Count a sample skipped for ``reason`` (also by readers that could not decode one)."""
         self.dropped[reason] = self.dropped.get(reason, 0) + 1
 
     def _rejection(self, t: float, w: float) -> str | None:
@@ -252,11 +255,11 @@ class StickSlipMonitor:
         try:
             t, w = float(t), float(w_bit)
         except (TypeError, ValueError):
-            self._drop("not a number")
+            self.skip("not a number")
             return None
         reason = self._rejection(t, w)
         if reason:
-            self._drop(reason)
+            self.skip(reason)
             return None
         self._t.append(t)
         self._w.append(w)

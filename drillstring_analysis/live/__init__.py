@@ -14,6 +14,7 @@ is the entry; its parts:
 * :mod:`.core` -- :class:`AnalysisCore`; :mod:`.diagnostics` -- its /diagnostics status;
 * :mod:`.load` -- :class:`LoadShedder` and :class:`StallWatchdog`, the node's pace keeping;
 * :mod:`.measured` -- :class:`~.measured.MeasuredChaosCore` (``source:=measured``).
+* :mod:`.stick_slip_monitor` -- :class:`~.stick_slip_monitor.SpeedStickSlip` (``measured_kind:=speed``).
 
 May import: ``drillstring_sim`` (model, integration, interface; not ``ros/``),
 ``drillstring_analysis.chaos`` and ``.drillstring``; no rclpy.

@@ -24,7 +24,11 @@ channels), a ``window_s`` sliding window and every ``update_period_s`` the data-
 (:class:`drillstring_analysis.live.measured.MeasuredChaosCore`) on ``/drillstring/chaotic``
 (chaotic -> true, regular or noise -> false, undetermined: unchanged), ``/drillstring/max_lyapunov``
 and ``/diagnostics`` (``source`` = measured).  ``source:=both`` keeps the model on the topics and
-adds the measured figures and their ``agreement`` to ``/diagnostics``.
+adds the measured figures and their ``agreement`` to ``/diagnostics``.  With ``measured_kind:=speed``
+(measured or both) the first field is a speed: its stick-slip severity goes on
+``/drillstring/stick_slip_severity`` (std_msgs/Float64, every second of sample time), the flag on
+``/drillstring/stick_slip`` (std_msgs/Bool, transient-local), the torsional regime, severity,
+stick fraction and period on /diagnostics (:class:`drillstring_analysis.live.stick_slip_monitor.SpeedStickSlip`).
 
 Under load (README, "Under load"): the streams are read best effort; beyond ``max_backlog_s`` of lag
 behind /clock the waiting samples are shed (counted as ``overload``; the lateral ones first) and the
@@ -55,6 +59,7 @@ from drillstring_sim.ros.support import stamp
 
 from drillstring_analysis import live
 from drillstring_analysis.live.measured import MeasuredChaosCore, MeasuredSettings
+from drillstring_analysis.live.stick_slip_monitor import SpeedStickSlip
 from drillstring_analysis.studies.advisor import AdviceProcess, AdviceProcessSettings
 
 from .analysis_parameters import MEASURED_TYPES, advice_settings, analysis_specs, measured_fields, settings_from
@@ -85,6 +90,7 @@ class AnalysisNode(Node):
         self.pub_poincare = self.create_publisher(PointStamped, interface.POINCARE, support.ANALYSIS_STREAM_QOS)
         self.pub_diagnostics = self.create_publisher(DiagnosticArray, interface.DIAGNOSTICS, support.DEFAULT_QOS)
         self.source = p["source"]
+        self.stick_slip: SpeedStickSlip | None = None
         self.measured = None if self.source == "model" else self._wire_measured(p)
         self.modal_sub = self.lateral_sub = None
         # JointState streams arrive as CDR bytes, read with numpy (rclpy's conversion of a
@@ -110,6 +116,11 @@ class AnalysisNode(Node):
         self.measured_flag: bool | None = None
         self.get_logger().info(f"source {self.source}: {p['measured_type']} {p['measured_topic']} "
                                f"fields {', '.join(core.settings.fields)}, window {p['window_s']:g} s")
+        if p["measured_kind"] == "speed":
+            self.stick_slip = SpeedStickSlip(core.settings.fields[0])
+            self.pub_severity = self.create_publisher(Float64, interface.STICK_SLIP_SEVERITY,
+                                                      support.ANALYSIS_STREAM_QOS)
+            self.pub_stick_slip = self.create_publisher(Bool, interface.STICK_SLIP, support.LATCHED_QOS)
         return core
 
     def _wire_advice(self, p) -> AdviceProcess:
@@ -211,10 +222,21 @@ class AnalysisNode(Node):
             self._publish(self.core.feed_lateral_state(t, msg.name, msg.position, msg.velocity, msg.effort))
 
     def _on_measured(self, msg) -> None:
-        reason = self.measured.feed_message(msg, self.get_clock().now().nanoseconds * 1e-9)
+        now_s = self.get_clock().now().nanoseconds * 1e-9
+        reason = self.measured.feed_message(msg, now_s)
         if reason:
             self.get_logger().warning(f"skipped measured message ({reason}); {sum(self.measured.dropped.values())} "
                                       "skipped so far", throttle_duration_sec=DROP_LOG_PERIOD_S)
+        if self.stick_slip is not None:
+            self._publish_stick_slip(self.stick_slip.feed_message(msg, now_s))
+
+    def _publish_stick_slip(self, update) -> None:
+        if update is None or not update.estimate.ready:
+            return
+        self.pub_severity.publish(Float64(data=update.estimate.severity))
+        if update.changed:
+            self.pub_stick_slip.publish(Bool(data=update.flag))
+            self.get_logger().info(f"t = {update.estimate.t:.2f} s: {self.stick_slip.text()}")
 
     def _update_measured(self) -> None:
         v = self.measured.update()
@@ -285,6 +307,8 @@ class AnalysisNode(Node):
             level, message, values = self.measured.diagnostics()
         elif self.source == "both":
             level, message, values = self.measured.diagnostics((level, message, values, self.core.regime()))
+        if self.stick_slip is not None:
+            level, message, values = self.stick_slip.diagnostics(level, message, values)
         if self.advice is not None:
             values = dict(values, safe_rpm_bands=self.advice.text())
         status = support.diagnostic_status(live.NODE_NAME, live.DIAGNOSTIC_TASK, level, message, values)

@@ -24,6 +24,8 @@ FORECAST_WORKERS = ("process", "thread", "none")
 SOURCES = ("model", "measured", "both")
 #: Message types a measured signal can arrive in (their fields: see live.measured.field_value).
 MEASURED_TYPES = ("std_msgs/Float64", "sensor_msgs/Imu", "sensor_msgs/JointState")
+#: What the measured signal is: any signal (chaos only), or a speed (also stick-slip).
+MEASURED_KINDS = ("signal", "speed")
 _DEFAULTS = live.LiveSettings()
 
 #: name: (description, unit, low, high) for every LiveSettings field.
@@ -91,6 +93,10 @@ MEASURED_SPECS = (
     ParameterSpec("measured_field", "midspan_x,midspan_y", "field path(s), comma separated (one "
                   "channel each): data, linear_acceleration.x, position[0] or a JointState name",
                   read_only=True, read_only_reason=_AT_START),
+    ParameterSpec("measured_kind", "signal", "speed: the first measured field is a bit or surface speed "
+                  "(any unit); also the stick-slip severity, stick fraction, period and flag on "
+                  "/drillstring/stick_slip_severity, /drillstring/stick_slip and /diagnostics",
+                  choices=MEASURED_KINDS, read_only=True, read_only_reason=_AT_START),
     ParameterSpec("window_s", 120.0, "sliding window of the measured signal", "s", 10.0, 3600.0,
                   read_only=True, read_only_reason=_AT_START),
     ParameterSpec("min_window_s", 30.0, "measured signal needed before the first verdict", "s", 5.0, 3600.0,
