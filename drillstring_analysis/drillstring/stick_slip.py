@@ -10,21 +10,23 @@ tools log.  Sources differ in two ways; this module follows the form above becau
 * the factor 2 (some divide the whole peak-to-peak by the mean): with it the index is the
   relative amplitude, so a speed ``w_mean (1 + a sin)`` gives exactly ``a``, and ``SSI = 1`` is
   where the bit of a symmetric oscillation just touches zero speed -- the start of sticking.
-  A full stick-slip cycle (``w_min = 0``) gives ``w_max / (2 w_mean)``: about 1-2 in the field
-  (bit peaks of 2-3x the surface speed; 1.98 for the field preset at 60 rpm);
+  A full stick-slip cycle (``w_min = 0``) gives ``w_max / (2 w_mean)``: 1-1.5 for the bit peaks
+  of 2-3x the surface speed reported from the field, 1.94 for the field preset at 60 rpm
+  (peak 3.9x);
 * the bit's own mean, not the surface speed (some divide by the rotary speed): over whole
   cycles the two are equal (the string cannot wind up without end), and the measured path has
   one speed signal -- dividing by the window's own mean needs no second one and no set point.
 
-The window is the last whole cycles within ``window_s`` (30 s: two whole cycles of the slowest
-field stick-slip, 10 s, and short, because the severity falls only once the last big cycle has
-left the window -- the flag clears about ``window_s + hold_s`` after the stick-slip stops): the samples from the first to the
-last upward crossing of the mean (crossings need a rise from below ``-crossing_band`` to above
-``+crossing_band`` times the mean speed, so sensor noise makes none; the detector is
+The window is the last whole cycles within ``window_s``: the samples from the first to the
+last upward crossing of the mean.  A crossing needs a rise from below ``-crossing_band`` to
+above ``+crossing_band`` times the mean speed, so sensor noise makes none (the detector is
 :func:`drillstring_analysis.chaos.data.cycles.upward_crossings`).  A signal without
 ``min_cycles`` whole cycles in the window (a steady rotation, noise) is measured over the whole
-window and has no period.  The mean is the time average of the samples joined by straight lines, so uneven sampling
-does not bias it.
+window and has no period.  The default window, 30 s, holds two whole cycles of the slowest
+field stick-slip (10 s) and is kept short because the severity falls only once the last big
+cycle has left it: the flag clears about ``window_s + hold_s`` after the stick-slip stops.  The
+mean is the time average of the samples joined by straight lines, so uneven sampling does not
+bias it.
 
 Stick fraction: the share of the same span's time with ``|w| < stick_band * |w_mean|`` (a band
 relative to the mean, so the series may be in rad/s or rpm).  Period: the median time between
@@ -33,10 +35,10 @@ successive upward crossings [s].
 Flag (:class:`HysteresisFlag`, the shape of the live chaos flag's hysteresis): it sets once the
 severity has stayed at or above ``on_threshold`` for ``hold_s`` and clears once it has stayed
 below ``off_threshold`` as long; a value between them breaks the run; ``None`` until the first
-decision.  Defaults: on at 0.8 -- between the moderate and the severe band of the usual
-severity scale (below 0.5 low, 0.5-1 moderate, above 1 severe: the bit stops), so the flag sets
-before the bit sticks every cycle; off at 0.5, the top of the low band; a hold of 10 s, one to
-five field stick-slip periods (2-10 s).
+decision.  Defaults: on at 0.8, the upper part of the moderate band of the scale the index is
+commonly read on (below 0.5 low, 0.5-1 moderate, above 1 severe: the bit stops), so the flag
+sets before the bit sticks every cycle; off at 0.5, the top of the low band; a hold of 10 s,
+one to five field stick-slip periods (2-10 s).
 
 :class:`StickSlipMonitor` is the streaming form (``feed(t, w_bit)`` per sample, an estimate
 every ``update_period_s`` of sample time); :func:`severity` the batch one (the ``data_chaos
