@@ -290,7 +290,10 @@ def test_analysis_node_publishes_severity_and_flag_of_a_measured_speed():
             if i % 5 == 0:
                 time.sleep(0.005)
         assert probe.wait_for(lambda: flags and flags[-1].data is True, 30, proc), proc.output()
-        assert severity_msgs[-1].data == pytest.approx(np.pi * 5.0 / 8.0, abs=2e-3)
+        # (two topics: the severity may arrive after the flag)
+        assert probe.wait_for(lambda: severity_msgs and severity_msgs[-1].data == pytest.approx(np.pi * 5.0 / 8.0,
+                                                                                                 abs=2e-3), 10, proc), \
+            [m.data for m in severity_msgs[-5:]]
         assert probe.wait_for(lambda: (latest(diagnostics)[0] or {}).get("torsional_regime") == "stick-slip", 10, proc)
         values, status = latest(diagnostics)
         assert values["stick_slip_period_s"] == "5" and status.level >= bytes([1])
