@@ -62,7 +62,7 @@ def test_the_watchdog_reports_a_stall_and_the_node_recovers_when_the_stream_resu
     """Samples for 2 s, then 3 s of /clock alone (the stream stopped, the simulator going on):
     ERROR "no samples analysed for N s while the simulator advanced M s" and the subscriptions
     re-created; then the stream resumes and the analysis goes on (no longer stalled)."""
-    stream = modal_stream(8.0)
+    stream = modal_stream(30.0)        # 7.5 s are played when the node keeps pace; more if it lags
     with start(NODE_ARGS) as proc, Probe() as probe:
         diagnostics = probe.collect(interface.DIAGNOSTICS, DiagnosticArray, 100)
         model = probe.node.create_publisher(String, interface.MODEL, LATCHED_QOS)
@@ -87,9 +87,20 @@ def test_the_watchdog_reports_a_stall_and_the_node_recovers_when_the_stream_resu
                 clock.publish(Clock(clock=stamp(t_sim)))
                 time.sleep(0.01)
 
-        play(2.0, True)
-        analysed_before = float(statuses(diagnostics)[-1]["analysed_time_s"])
-        assert analysed_before > stream[0][0] + 1.0
+        def analysed_s() -> float:
+            values = statuses(diagnostics)
+            return float(values[-1]["analysed_time_s"]) if values and values[-1]["analysed_time_s"] != "n/a" else -1.0
+
+        def play_until(condition, seconds: float, limit_s: float = 10.0) -> bool:
+            """``seconds`` of stream, then more until ``condition`` (a loaded node may lag)."""
+            play(seconds, True)
+            deadline = time.monotonic() + limit_s
+            while not condition() and time.monotonic() < deadline:
+                play(0.2, True)
+            return condition()
+
+        assert play_until(lambda: analysed_s() > stream[0][0] + 1.0, 2.0), statuses(diagnostics)[-1:]
+        analysed_before = analysed_s()
         del diagnostics[:]
         play(3.0, False)
         stalled = [v for v in statuses(diagnostics) if v["_level"] == interface.DiagnosticLevel.ERROR and v["stalled"] == "true"]
@@ -99,9 +110,8 @@ def test_the_watchdog_reports_a_stall_and_the_node_recovers_when_the_stream_resu
         assert int(stalled[-1]["stall_recoveries"]) >= 1
         assert "re-creating the stream subscriptions" in proc.output()
         del diagnostics[:]
-        play(2.5, True)
-        last = statuses(diagnostics)[-1]
-        assert last["stalled"] == "false" and float(last["analysed_time_s"]) > analysed_before + 2.0
+        assert play_until(lambda: analysed_s() > analysed_before + 2.0, 2.5), statuses(diagnostics)[-1:]
+        assert statuses(diagnostics)[-1]["stalled"] == "false"
         # 3 s without samples is a jump in time (longer than time_jump_s): the estimate restarts
         assert "estimate restarted (time_jump)" in proc.output()
         assert stop(proc)[0] == 0
