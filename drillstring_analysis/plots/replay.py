@@ -1,5 +1,6 @@
 """The ``replay --plot`` figure: lambda vs simulated time with the flag and rpm, Poincaré map,
-spectrum and midspan orbit of a :class:`~drillstring_analysis.recording.replay.ReplayResult`."""
+spectrum and midspan orbit of a :class:`~drillstring_analysis.recording.replay.ReplayResult`;
+with ``--kind speed`` a third row: the bit speed and the stick-slip severity with the flag."""
 from __future__ import annotations
 
 import math
@@ -12,8 +13,10 @@ from drillstring_analysis.chaos import spectrum
 
 
 def replay_figure(result, path) -> None:
-    """λ vs simulated time with the flag and rpm, Poincaré map, spectrum, midspan orbit."""
-    fig, axes = pyplot().subplots(2, 2, figsize=(13, 9))
+    """λ vs simulated time with the flag and rpm, Poincaré map, spectrum, midspan orbit (and
+    the bit speed, the severity and the flag of the stick-slip path)."""
+    rows = 3 if result.stick_slip else 2
+    fig, axes = pyplot().subplots(rows, 2, figsize=(13, 4.5 * rows))
     _lambda_panel(axes[0, 0], result)
     _measured_lambda(axes[0, 0], result)
     last_start = result.restarts[-1].settle_until if result.restarts else -math.inf
@@ -21,6 +24,9 @@ def replay_figure(result, path) -> None:
     lateral = [s for s in result.lateral if s[0] >= last_start] or result.lateral
     _spectrum_panel(axes[1, 0], lateral)
     _orbit_panel(axes[1, 1], lateral)
+    if result.stick_slip:
+        _speed_panel(axes[2, 0], result.stick_slip)
+        _severity_panel(axes[2, 1], result.stick_slip)
     save_figure(fig, path, dpi=110)
 
 
@@ -92,3 +98,44 @@ def _orbit_panel(ax, lateral) -> None:
     ax.set_xlabel('midspan x [mm]')
     ax.set_ylabel('midspan y [mm]')
     ax.set_title('midspan orbit (last samples)')
+
+
+def _flag_shading(ax, path) -> None:
+    """Where the stick-slip flag is set, from each update to the next."""
+    updates = path.updates
+    for u, nxt in zip(updates, updates[1:]):
+        if u.flag:
+            ax.axvspan(u.t, nxt.t, color='C3', alpha=0.15, lw=0)
+    for u in path.changes():
+        ax.axvline(u.t, color='C3' if u.flag else 'C2', ls='--', lw=0.8)
+
+
+def _speed_panel(ax, path) -> None:
+    if path.samples:
+        data = np.array(path.samples)
+        ax.plot(data[:, 0], data[:, 1], lw=0.6, color='C0', label=f'{path.speed.field} (as recorded)')
+        ax.legend(loc='upper right', fontsize=8)
+    _flag_shading(ax, path)
+    ax.set_xlabel('time [s]')
+    ax.set_ylabel('speed (recorded unit)')
+    ax.set_title('measured speed; red: stick-slip flag set')
+
+
+def _severity_panel(ax, path) -> None:
+    """The replayed severity per update, the recorded one where aligned, the thresholds, the flag."""
+    settings = path.speed.monitor.settings
+    if path.updates:
+        t = [u.t for u in path.updates]
+        ax.plot(t, [u.severity for u in path.updates], lw=1, color='C0', label='severity (replay)')
+        start = path.agreement()['aligned_at']
+        recorded = [v for _, v in path.recorded.severities]
+        if start is not None:
+            n = min(len(recorded), len(t) - start)
+            ax.plot(t[start:start + n], recorded[:n], '.', ms=3, color='C1', label='severity (recorded)')
+    ax.axhline(settings.on_threshold, color='C3', lw=0.6, ls=':', label=f'on {settings.on_threshold:g}')
+    ax.axhline(settings.off_threshold, color='C2', lw=0.6, ls=':', label=f'off {settings.off_threshold:g}')
+    _flag_shading(ax, path)
+    ax.set_xlabel('time [s]')
+    ax.set_ylabel('stick-slip index (w_max - w_min) / (2 w_mean)')
+    ax.set_title('stick-slip severity and flag')
+    ax.legend(loc='upper right', fontsize=8)

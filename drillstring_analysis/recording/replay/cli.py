@@ -7,7 +7,7 @@ import math
 import sys
 from pathlib import Path
 
-from drillstring_analysis.ros.analysis_parameters import SOURCES
+from drillstring_analysis.ros.analysis_parameters import MEASURED_KINDS, SOURCES
 
 from . import __doc__ as DESCRIPTION
 from .measured import MeasuredInput
@@ -39,6 +39,10 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument('--topic', help=f'measured signal topic (default {MeasuredInput.topic})')
     parser.add_argument('--field', help='measured field path(s), comma separated: data, linear_acceleration.x, '
                                         f'position[0], a JointState name (default {",".join(MeasuredInput.fields)})')
+    parser.add_argument('--kind', choices=MEASURED_KINDS, default=None,
+                        help="as the analysis node's measured_kind: speed = the first --field is a bit or "
+                             "surface speed, also replayed as stick-slip severity, flag and torsional regime, "
+                             f"compared with the recorded ones (default {MeasuredInput.kind})")
     parser.add_argument('--no-forecast', action='store_true', help='skip the batch forecasts (about 2 s each)')
     parser.add_argument('--publish', action='store_true', help='publish the file onto DDS instead of analysing it')
     parser.add_argument('--rate', type=float, default=1.0, help='--publish speed factor (default 1.0)')
@@ -74,7 +78,9 @@ def _checked_inputs(args, path: Path):
         raise ValueError(f'{path}: no such file')
     if not args.rate > 0:
         raise ValueError(f'--rate: must be > 0, got {args.rate}')
-    return parse_settings(args.settings), parse_measured(args.settings, args.topic, args.field)
+    if args.kind == 'speed' and args.source == 'model':
+        raise ValueError('--kind speed: a measured speed; give --source measured or both')
+    return parse_settings(args.settings), parse_measured(args.settings, args.topic, args.field, args.kind)
 
 
 def _write_outputs(result, path: Path, args) -> None:

@@ -15,7 +15,7 @@ from drillstring_sim import interface
 
 from drillstring_analysis.chaos.values import finite_or_none
 from drillstring_analysis.live.measured import MeasuredChaosCore, MeasuredSettings
-from drillstring_analysis.ros.analysis_parameters import analysis_specs, measured_fields
+from drillstring_analysis.ros.analysis_parameters import MEASURED_KINDS, analysis_specs, measured_fields
 
 
 def _node_default(name):
@@ -31,6 +31,11 @@ class MeasuredInput:
     window_s: float = _node_default('window_s')              # analysed span [s]
     min_window_s: float = _node_default('min_window_s')      # signal before the first verdict [s]
     update_period_s: float = _node_default('update_period_s')  # sample time between verdicts [s]
+    kind: str = _node_default('measured_kind')     # 'speed': the first field is a speed (also stick-slip)
+
+    def __post_init__(self) -> None:
+        if self.kind not in MEASURED_KINDS:
+            raise ValueError(f'--kind: one of {", ".join(MEASURED_KINDS)}, got {self.kind!r}')
 
     def core(self) -> MeasuredChaosCore:
         return MeasuredChaosCore(MeasuredSettings(self.window_s, self.min_window_s, tuple(self.fields)))

@@ -10,6 +10,7 @@ from drillstring_analysis import live
 
 from .result import ReplayResult
 from .run import MODAL
+from .stick_slip import SEVERITY, agreement_lines
 
 LAMBDA_FMT = '+.4f'   # lambda [1/s] as printed
 
@@ -51,6 +52,10 @@ def print_report(result: ReplayResult, path, out=sys.stdout, every_s: float = 10
         p(f'no {MODAL} messages: nothing to analyse (topics: {", ".join(sorted(result.messages)) or "none"})')
     if result.measured:
         _print_measured(result, p)
+    if result.stick_slip:
+        _print_stick_slip(result.stick_slip, p, every_s)
+    elif result.messages.get(SEVERITY):
+        p(f'the file has {SEVERITY}: replay with --source measured --kind speed to reproduce it')
 
 
 def _print_measured(result: ReplayResult, p) -> None:
@@ -71,3 +76,18 @@ def _print_measured(result: ReplayResult, p) -> None:
     if m.messages and not m.verdicts:
         p(f'measured path: no verdict (needs {m.spec.min_window_s:g} s of signal; '
           f'had {m.core.span_s:.1f} s)')
+
+
+def _print_stick_slip(path, p, every_s: float) -> None:
+    """The severity every ``every_s`` and at each flag change, then the agreement with the file."""
+    p(f'stick-slip path: {len(path.samples)} speed samples of {path.speed.field}, '
+      f'{len(path.updates)} severities, {len(path.changes())} flag changes')
+    last_printed = -math.inf
+    for u in path.updates:
+        if u.changed or u.t - last_printed >= every_s:
+            period = 'n/a' if u.period_s is None else f'{u.period_s:.3g} s'
+            p(f't = {u.t:9.2f} s  stick-slip severity {u.severity:.3f}  stick fraction {u.stick_fraction:.3f}  '
+              f'period {period}  {u.regime}' + (f'  flag -> {str(u.flag).lower()}' if u.changed else ''))
+            last_printed = u.t
+    for line in agreement_lines(path.agreement()):
+        p(line)

@@ -10,6 +10,7 @@ from drillstring_analysis.chaos.regimes import agreement
 
 from ..mcap import ReadReport
 from .measured import MeasuredPath, measured_entry
+from .stick_slip import StickSlipPath
 
 
 @dataclass
@@ -30,6 +31,7 @@ class ReplayResult:
     wall_time_s: float = 0.0
     source: str = 'model'
     measured: MeasuredPath | None = None
+    stick_slip: StickSlipPath | None = None     # --kind speed
 
     def model_regime_at(self, t: float) -> str:
         """The model path's regime at simulated time ``t`` (its latest interval in that segment)."""
@@ -104,4 +106,7 @@ class ReplayResult:
                'measured': {**asdict(m.spec), 'messages': m.messages, 'dropped': dict(m.core.dropped)}}
         if self.source == 'both':
             out['agreement'] = self.agreement()
+        if self.stick_slip:
+            out['stick_slip_history'] = [u.entry() for u in self.stick_slip.updates]
+            out['stick_slip_agreement'] = self.stick_slip.agreement()
         return out

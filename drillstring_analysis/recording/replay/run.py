@@ -18,6 +18,7 @@ from drillstring_analysis.ros.analysis_parameters import SOURCES
 from ..mcap import Decoder, read_messages
 from .measured import MeasuredInput, MeasuredPath, measured_problems
 from .result import ReplayResult
+from .stick_slip import FLAG, SEVERITY, StickSlipPath, stick_slip_problems
 
 MODEL, MODAL, LATERAL = interface.MODEL, interface.MODAL_STATE, interface.LATERAL_STATE
 ANALYSED = (MODEL, MODAL, LATERAL)
@@ -93,6 +94,8 @@ def replay(path, settings: live.LiveSettings = live.LiveSettings(), t_from: floa
     started = time.perf_counter()
     result = ReplayResult(settings=settings, source=source,
                           measured=MeasuredPath(measured) if source != 'model' else None)
+    if result.measured and measured.kind == 'speed':
+        result.stick_slip = StickSlipPath(measured.fields[0])
     model, decode = _ModelPath(result, forecaster, t_from, t_to), Decoder()
     analysed = ANALYSED if source != 'measured' else ()
     try:
@@ -102,6 +105,12 @@ def replay(path, settings: live.LiveSettings = live.LiveSettings(), t_from: floa
                 msg = decode(record)
                 if msg is not None:
                     result.measured.feed(msg, record.log_time_ns * 1e-9, t_from, t_to)
+                    if result.stick_slip:
+                        result.stick_slip.feed(msg, record.log_time_ns * 1e-9, t_from, t_to)
+            elif result.stick_slip and record.topic in (SEVERITY, FLAG):
+                msg = decode(record)
+                if msg is not None:
+                    result.stick_slip.recorded.feed(record.topic, msg, record.log_time_ns * 1e-9)
             msg = decode(record) if record.topic in analysed else None
             if msg is not None:
                 model.feed(record.topic, msg)
@@ -112,5 +121,7 @@ def replay(path, settings: live.LiveSettings = live.LiveSettings(), t_from: floa
     result.problems = list(result.report.problems) + decode.problems() + model.problems()
     if result.measured:
         result.problems += measured_problems(result.measured, result.messages)
+    if result.stick_slip:
+        result.problems += stick_slip_problems(result.stick_slip)
     result.wall_time_s = time.perf_counter() - started
     return result

@@ -23,13 +23,15 @@ def parse_settings(items: list[str], base: live.LiveSettings = live.LiveSettings
     return settings_from(_checked(_setting_values(items), asdict(base)))
 
 
-def parse_measured(items: list[str], topic: str | None = None, field_paths: str | None = None) -> MeasuredInput:
-    """The measured path's input: ``--topic``, ``--field`` (comma list: one channel each) and the
-    ``window_s``/``min_window_s``/``update_period_s`` of ``--settings``, else the node's defaults."""
+def parse_measured(items: list[str], topic: str | None = None, field_paths: str | None = None,
+                   kind: str | None = None) -> MeasuredInput:
+    """The measured path's input: ``--topic``, ``--field`` (comma list: one channel each), ``--kind``
+    and the ``window_s``/``min_window_s``/``update_period_s`` of ``--settings``, else the node's defaults."""
     base = asdict(MeasuredInput())
     values = _checked(_setting_values(items), {k: base[k] for k in MEASURED_SETTINGS})
     spec = MeasuredInput(topic or base['topic'],
-                         measured_fields(field_paths) if field_paths is not None else base['fields'], **values)
+                         measured_fields(field_paths) if field_paths is not None else base['fields'],
+                         kind=kind or base['kind'], **values)
     if not spec.fields:
         raise ValueError('--field: give at least one field path (e.g. data, position[0], midspan_x)')
     spec.core()   # the node's own checks, e.g. min_window_s <= window_s

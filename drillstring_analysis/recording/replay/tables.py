@@ -67,7 +67,10 @@ def write_csv(path, out_dir, t_from=-math.inf, t_to=math.inf) -> dict:
 def write_result_tables(result: ReplayResult, out_dir) -> None:
     """The replay's own history and transitions next to the recorded topics."""
     summary = result.summary()
-    for name in ('history', 'transitions', 'segments', 'measured_history', 'agreement'):
+    if result.stick_slip:
+        summary['stick_slip_speed'] = [{'t': t, 'speed': w} for t, w in result.stick_slip.samples]
+    for name in ('history', 'transitions', 'segments', 'measured_history', 'agreement', 'stick_slip_history',
+                 'stick_slip_speed'):
         table = summary.get(name)
         if table:
             with open(Path(out_dir) / f'replay_{name}.csv', 'w', newline='') as f:
