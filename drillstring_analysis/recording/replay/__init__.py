@@ -6,6 +6,7 @@
     replay FILE.mcap --publish --rate 2                    # onto DDS, like ros2 bag play
     replay rig.mcap --source measured --topic /rig/accel --field linear_acceleration.x
     replay FILE.mcap --source both --settings window_s=60 update_period_s=10
+    replay rig.mcap --source measured --kind speed --topic /rig/joints --field bit_speed
 
 The recorded ``/drillstring/model``, ``/drillstring/modal_state`` and
 ``/drillstring/lateral_state`` messages are fed, in file order and as fast as the CPU allows,
@@ -18,15 +19,19 @@ instead: the ``--field`` path(s) of every ``--topic`` message go to the node's o
 :class:`~drillstring_analysis.live.measured.MeasuredChaosCore`, which gives a verdict every
 ``update_period_s`` of sample time over the last ``window_s`` (the node's defaults, or
 ``--settings``). No model or modal state is needed: a rig recording will do. ``--source both``
-runs both paths and reports their agreement per segment. Files of a rosbag2 recorder are read as well as
-our own; a truncated or damaged file is analysed as far as it can be read (see
-:func:`drillstring_analysis.recording.mcap.read_messages`).
+runs both paths and reports their agreement per segment. ``--kind speed`` (the node's
+``measured_kind``) also replays the first field as a speed through the node's stick-slip monitor:
+severity, flag and torsional regime per update, and their agreement with the recorded
+``/drillstring/stick_slip_severity`` and ``/drillstring/stick_slip`` (:mod:`.stick_slip`).
+Files of a rosbag2 recorder are read as well as our own; a truncated or damaged file is
+analysed as far as it can be read (see :func:`drillstring_analysis.recording.mcap.read_messages`).
 
 Exit status: 0 when messages were read (problems are reported), 1 when nothing could be read,
 2 for bad arguments.
 
 Modules: ``run`` (:func:`replay`: the file through AnalysisCore), ``measured`` (the measured
-path over recorded time), ``result`` (:class:`ReplayResult` and its ``--json`` summary),
+path over recorded time), ``stick_slip`` (the speed path and its agreement with the file),
+``result`` (:class:`ReplayResult` and its ``--json`` summary),
 ``settings`` (``--settings``), ``report`` (the printed history), ``tables`` (``--csv``),
 ``cli`` (the executable); the figure is :mod:`drillstring_analysis.plots.replay`.
 
