@@ -34,6 +34,7 @@ from mcap_ros2.decoder import DecoderFactory
 from drillstring_sim import interface
 
 from drillstring_analysis.recording import replay
+from drillstring_analysis.recording.replay.stick_slip import agreement_lines
 
 pytest.importorskip('rclpy')
 from sensor_msgs.msg import JointState  # noqa: E402
@@ -198,3 +199,43 @@ def test_kind_speed_needs_a_measured_source_and_a_known_kind():
     assert proc.returncode == 2 and '--kind speed: a measured speed; give --source measured or both' in proc.stderr
     with pytest.raises(ValueError, match='--kind: one of signal, speed'):
         replay.parse_measured([], SPEED_TOPIC, FIELD, 'torque')
+
+
+def test_agreement_aligns_a_late_recording_and_counts_a_differing_severity(tmp_path):
+    """A file written here as the node would have published into it, but with the recorder
+    subscribed to the severity five updates late and one severity changed (a node that lost
+    samples): aligned at update 5, one of the compared values differs by the change, and each
+    recorded flag lands on the sample time of the update it followed."""
+    from rclpy.serialization import serialize_message
+
+    from drillstring_analysis.live.stick_slip_monitor import SpeedStickSlip
+    from drillstring_analysis.recording.mcap import BagWriter, qos_dict
+    t, w = _speed()
+    node, path, published = SpeedStickSlip(FIELD), tmp_path / 'late.mcap', 0
+    with BagWriter(path) as bag:
+        for topic, kind in ((SPEED_TOPIC, 'sensor_msgs/msg/JointState'), (interface.STICK_SLIP_SEVERITY,
+                            'std_msgs/msg/Float64'), (interface.STICK_SLIP, 'std_msgs/msg/Bool')):
+            bag.add_topic(topic, kind, [qos_dict('unknown', 0, 'reliable', 'volatile')])
+        for i in range(len(t)):
+            msg, log_ns = _joint_msg(t[i], w[i]), 10**9 + i * 50_000_000
+            bag.write(SPEED_TOPIC, serialize_message(msg), log_ns)
+            update = node.feed_message(msg, 0.0)
+            if update is None or not update.estimate.ready:
+                continue
+            value = update.estimate.severity + (0.25 if published == 30 else 0.0)
+            if published >= 5:
+                bag.write(interface.STICK_SLIP_SEVERITY, serialize_message(Float64(data=value)), log_ns + 1000)
+            if update.changed:
+                bag.write(interface.STICK_SLIP, serialize_message(Bool(data=update.flag)), log_ns + 2000)
+            published += 1
+    result = _speed_replay(path)
+    a = result.stick_slip.agreement()
+    assert (a['aligned_at'], a['compared'], a['equal'], a['replayed_severities']) == (5, published - 5, published - 6,
+                                                                                       published)
+    assert a['max_difference'] == pytest.approx(0.25, rel=1e-12)
+    assert [(c['t'], c['flag']) for c in a['recorded_changes']] == [(c['t'], c['flag']) for c in a['replayed_changes']]
+    assert [c['flag'] for c in a['replayed_changes']] == [True, False]
+    lines = agreement_lines(a)
+    assert lines == [f'stick-slip: replayed severity equals the recorded one in {published - 6} of {published - 5} '
+                     f'updates (max difference 0.25; {published - 5} recorded from replayed update 5 of {published}); '
+                     'flag changes at the same sample times']
