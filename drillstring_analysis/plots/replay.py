@@ -15,6 +15,9 @@ from drillstring_analysis.chaos import spectrum
 def replay_figure(result, path) -> None:
     """λ vs simulated time with the flag and rpm, Poincaré map, spectrum, midspan orbit (and
     the bit speed, the severity and the flag of the stick-slip path)."""
+    if result.stick_slip and result.source == 'measured':
+        _measured_speed_figure(result, path)
+        return
     rows = 3 if result.stick_slip else 2
     fig, axes = pyplot().subplots(rows, 2, figsize=(13, 4.5 * rows))
     _lambda_panel(axes[0, 0], result)
@@ -98,6 +101,35 @@ def _orbit_panel(ax, lateral) -> None:
     ax.set_xlabel('midspan x [mm]')
     ax.set_ylabel('midspan y [mm]')
     ax.set_title('midspan orbit (last samples)')
+
+
+def _measured_speed_figure(result, path) -> None:
+    """``--source measured --kind speed`` (no model panels): the data path's lambda, the speed,
+    the severity and the stick fraction and period."""
+    fig, axes = pyplot().subplots(2, 2, figsize=(13, 9))
+    _lambda_panel(axes[0, 0], result)
+    _measured_lambda(axes[0, 0], result)
+    _speed_panel(axes[0, 1], result.stick_slip)
+    _severity_panel(axes[1, 0], result.stick_slip)
+    _cycle_panel(axes[1, 1], result.stick_slip)
+    save_figure(fig, path, dpi=110)
+
+
+def _cycle_panel(ax, path) -> None:
+    """Stick fraction and cycle period per update (the period only where whole cycles were found)."""
+    updates = path.updates
+    ax.plot([u.t for u in updates], [u.stick_fraction for u in updates], lw=1, color='C0')
+    ax.set_ylim(0, 1)
+    ax.set_ylabel('stick fraction', color='C0')
+    twin = ax.twinx()
+    cycles = [u for u in updates if u.period_s is not None]
+    twin.plot([u.t for u in cycles], [u.period_s for u in cycles], '.', ms=3, color='C1')
+    if cycles:
+        twin.set_ylim(0, 1.3 * max(u.period_s for u in cycles))
+    twin.set_ylabel('cycle period [s]', color='C1')
+    _flag_shading(ax, path)
+    ax.set_xlabel('time [s]')
+    ax.set_title('stick fraction and period')
 
 
 def _flag_shading(ax, path) -> None:
