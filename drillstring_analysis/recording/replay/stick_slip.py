@@ -73,7 +73,7 @@ class StickSlipPath:
 
     def __init__(self, speed_field: str):
         self.speed = SpeedStickSlip(speed_field)
-        self.samples: list = []         # (t [s], speed) as the monitor read them
+        self.samples: list = []         # (t [s], speed) of every message with the field, for --csv/--plot
         self.updates: list = []         # SpeedUpdate
         self.recorded = Recorded()
 
