@@ -211,14 +211,14 @@ def test_publish_replays_onto_dds_with_the_recorded_qos(tmp_path):
     with Probe('listener') as probe:
         hook = probe.collect('/rig/hookload', Float64, QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE))
         clocks = probe.collect(interface.CLOCK, Clock, 100)
-        with start(['-m', 'drillstring_analysis.recording.replay', str(path), '--publish', '--rate', '1.0', '--delay', '3']) as proc:
+        with start(['-m', 'drillstring_analysis.recording.replay', str(path), '--publish', '--rate', '1.0', '--delay', '6']) as proc:
             t0 = time.monotonic()
-            proc.popen.wait(30)
+            proc.popen.wait(60)
             elapsed = time.monotonic() - t0
             assert proc.popen.returncode == 0, proc.output()
         assert probe.wait_for(lambda: len(hook) == 40, 5), f'{len(hook)} of 40 received'
         assert [m.data for m in hook] == [float(i) for i in range(40)]
-        assert elapsed >= 4.0   # 1 s of recording at rate 1 after the 3 s discovery delay
+        assert elapsed >= 7.0   # 1 s of recording at rate 1 after the 6 s discovery delay (a loaded machine's)
         # no /clock in the file: one from the log time (last message at 2.975 s)
         assert clocks and clocks[-1].clock.sec == 2
 
