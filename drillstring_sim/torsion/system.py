@@ -36,7 +36,8 @@ from scipy.optimize import brentq
 from .bit_friction import BitFriction
 from .chain import TorsionalChain
 
-__all__ = ["TorsionalSystem", "from_chain", "from_config", "torsional_matrices", "rpm_to_rad_s"]
+__all__ = ["TorsionalSystem", "TorsionalBasis", "from_chain", "from_config", "torsional_basis", "speed_slice",
+           "torsional_matrices", "rpm_to_rad_s"]
 
 
 def rpm_to_rad_s(rpm: float) -> float:
@@ -127,12 +128,25 @@ def stiffness_damping_s(cfg, K: np.ndarray, M: np.ndarray) -> float:
     return 2.0 * cfg.torsional_damping_ratio / omega1
 
 
-def from_config(cfg, rpm: float) -> TorsionalSystem:
-    """The FE torsional string of ``cfg`` at set speed ``rpm``, reduced to
-    ``cfg.torsional_modes`` elastic modes (see the module docstring)."""
+@dataclass(frozen=True)
+class TorsionalBasis:
+    """The retained torsional modes of ``cfg``'s FE string (see the module docstring).
+
+    ``shapes`` (n_nodes, n_rigid + n_el) holds each mode's rotation [rad per modal unit] at every
+    node of the mesh, top node first (its row is zero with a kinematic top, which is fixed in
+    the frame turning at the set speed); mass-normalised, the rigid mode (inertia top) first.
+    """
+    omega: np.ndarray       # (n_el,) elastic frequencies [rad/s]
+    shapes: np.ndarray      # (n_nodes, n_rigid + n_el)
+    beta_s: float           # C = beta K [s]
+    n_rigid: int            # 1 with an inertia top (its rigid rotation), else 0
+
+
+def torsional_basis(cfg) -> TorsionalBasis:
+    """The first ``cfg.torsional_modes`` elastic torsional modes (and the rigid one with an
+    inertia top) of ``cfg``'s FE string."""
     if cfg.torsional_modes < 1:
         raise ValueError("torsional_modes: must be >= 1 for a torsional model, got 0")
-    from drillstring_sim.model.config import bit_friction
     K, M = torsional_matrices(cfg)
     inertia = cfg.top_drive == "inertia"
     beta = stiffness_damping_s(cfg, K, M)
@@ -146,10 +160,29 @@ def from_config(cfg, rpm: float) -> TorsionalSystem:
         raise ValueError(f"torsional_modes: at most {len(omega2) - n_rigid} with this mesh, got {n_el}")
     omega = np.sqrt(np.maximum(omega2[n_rigid:n_rigid + n_el], 0.0))
     shapes = phi[:, :n_rigid + n_el]          # rigid (if any) then elastic, mass-normalised
+    if not inertia:
+        shapes = np.vstack([np.zeros((1, n_el)), shapes])
+    return TorsionalBasis(omega, shapes, beta, n_rigid)
+
+
+def speed_slice(basis: TorsionalBasis) -> slice:
+    """The modal speeds' entries (rigid, then elastic) in the state of :func:`from_config`."""
+    n_el = len(basis.omega)
+    return slice(n_el, n_el + basis.n_rigid + n_el)
+
+
+def from_config(cfg, rpm: float) -> TorsionalSystem:
+    """The FE torsional string of ``cfg`` at set speed ``rpm``, reduced to
+    ``cfg.torsional_modes`` elastic modes (see the module docstring)."""
+    from drillstring_sim.model.config import bit_friction
+    basis = torsional_basis(cfg)
+    omega, shapes, beta = basis.omega, basis.shapes, basis.beta_s
+    inertia = basis.n_rigid == 1
+    n_el, n_rigid = len(omega), basis.n_rigid
     nv = n_rigid + n_el
     dim = n_el + nv + n_rigid
     A, c, g, h = np.zeros((dim, dim)), np.zeros(dim), np.zeros(dim), np.zeros(dim)
-    q, v = slice(0, n_el), slice(n_el, n_el + nv)
+    q, v = slice(0, n_el), speed_slice(basis)
     v_el = slice(n_el + n_rigid, n_el + nv)
     A[q, v_el] = np.eye(n_el)
     A[v_el, q] = -np.diag(omega ** 2)
