@@ -1,0 +1,352 @@
+"""Coupled lateral-torsional equations of motion (issue 20): the thesis's lateral modes beside the
+FE string's torsional modes, the spin seen by the forces being the local rotation rate.
+
+State (length 2 N + n_t + 1)::
+
+    z = [y_1 .. y_N, y'_1 .. y'_N, x_t (n_t), theta]
+
+``y`` the lateral modal coordinates of :class:`~drillstring_sim.dynamics.modal_system.ModalSystem`,
+``x_t`` the torsional state of :func:`drillstring_sim.torsion.system.from_config` (elastic modal
+angles, modal speeds -- the top drive's rigid mode first with an inertia top --, and the PI
+integral), ``theta`` the reference angle: ``Omega t`` with a kinematic top (the torsional modes
+live in the frame turning at ``Omega``), the rigid rotation with an inertia top.  The tangent
+space is the first 2 N + n_t entries (theta is driven by x_t and enters only through cos/sin of the
+imbalance, so like the thesis model it carries no perturbation).
+
+Local kinematics at point p (midspan, upper, lower stabilizer, bit), with psi_p the torsional
+mode shapes there:
+
+    phi_dot_p  = Omega_0 + psi_p . v_t          (Omega_0 = Omega kinematic, 0 inertia)
+    phi_p      = theta + psi_p,el . q_t         (midspan only: the imbalance's angle)
+    phi_ddot_p = psi_p . v_t'
+
+Forces:
+
+* imbalance at midspan: m e (phi_dot^2 (cos phi, sin phi) + phi_ddot (-sin phi, cos phi)); its
+  reaction moment on the torsion, of order m e^2 phi_ddot, is neglected (m e^2 / J ~ 1e-6);
+* stabilizer friction with the slip velocity r omega_whirl + R phi_dot_p (``friction_velocity
+  = "slip"``; the whirl-speed law is not a sliding velocity, so its moment would not dissipate,
+  and the coupled model refuses it by name);
+* wall-friction moment on the torsional rows: M_s = R F_t = -R mu F_n tanh(slip / scale) at each
+  stabilizer in contact, entering the speeds' rows as psi_s M_s (mass-normalised modes);
+* bit torque: the NL&C law of :mod:`drillstring_sim.torsion.bit_friction` with the Karnopp stick
+  as a discrete mode (0 stuck, +/-1 slipping), as in :mod:`drillstring_sim.integration.torsional_kernel`;
+  stuck, the friction is the reaction that holds phi_dot_bit' = 0, now including the wall moments.
+
+With ``spin_coupling`` off the lateral forces see the imposed spin (phi_dot = Omega, phi =
+theta) and with ``moment_coupling`` off the torsion sees no wall moment: the two halves are then
+the thesis model and the torsional model side by side (the tests' reference).
+"""
+from __future__ import annotations
+
+import math
+from collections import namedtuple
+from dataclasses import dataclass
+from functools import cached_property
+
+import numpy as np
+from numba import njit
+
+from drillstring_sim.model.config import ModelConfig, bit_friction
+from drillstring_sim.torsion.system import from_config as torsion_from_config
+from drillstring_sim.torsion.system import rpm_to_rad_s, speed_slice, torsional_basis
+
+from . import forces
+from .forces import JIT, JIT_INLINE
+from .modal_system import N_STABILIZERS, ModalSystem, _load
+
+__all__ = ["CoupledSystem", "CoupledArrays", "coupled_rhs_row", "STUCK", "BIT"]
+
+STUCK = 0
+#: Row of the bit in ``CoupledArrays.speed`` (rows 0..2 are the lateral force points).
+BIT = 3
+
+# Indices into the packed torsional parameters CoupledArrays.pt (a tuple of floats).
+(PT_SPEED0, PT_RATE0, PT_SCALE, PT_MU_CB, PT_MU_SB, PT_GAMMA, PT_VF, PT_TS, PT_SPIN, PT_MOMENT,
+ PT_OMEGA_REF) = range(11)
+
+#: What the compiled coupled field reads: the lateral arrays (as ``ModalSystem.arrays``), the
+#: torsional ``A`` (n_t, n_t) and ``c`` (n_t,), ``speed`` (4, n_t) rows giving the local spin at
+#: midspan, upper and lower stabilizer and bit, ``angle`` (n_t,) the midspan's elastic angle row,
+#: ``rate`` (n_t,) theta's rate row, and the packed parameters ``pt``.
+CoupledArrays = namedtuple("CoupledArrays", "omega2 damping maps p A c speed angle rate pt")
+
+
+def _rows_at(basis, node_x: np.ndarray, x: float) -> np.ndarray:
+    """The torsional mode shapes (all columns) at position x [m], linear between nodes (the
+    torsion element's interpolation)."""
+    return np.array([np.interp(x, node_x, basis.shapes[:, j]) for j in range(basis.shapes.shape[1])])
+
+
+@dataclass(frozen=True, eq=False)
+class CoupledSystem:
+    """The coupled model of ``cfg`` at set speed ``rpm``, built once (see the module docstring)."""
+
+    cfg: ModelConfig
+    rpm: float
+    lateral: ModalSystem
+    arrays: CoupledArrays
+
+    @classmethod
+    def from_config(cls, cfg: ModelConfig, rpm: float, spin_coupling: bool = True,
+                    moment_coupling: bool = True) -> "CoupledSystem":
+        if cfg.friction and cfg.contact and cfg.friction_velocity != "slip":
+            raise ValueError(f"friction_velocity: the coupled model's wall-friction moment needs the slip "
+                             f"velocity r w + R phi_dot ('slip'), got {cfg.friction_velocity!r}")
+        lateral = ModalSystem.from_config(cfg.replace(torsional_modes=0, top_drive="kinematic"))
+        torsion = torsion_from_config(cfg, rpm)
+        basis = torsional_basis(cfg)
+        fe = lateral.model.fe
+        n_t, v = torsion.dim, speed_slice(basis)
+        speed = np.zeros((4, n_t))
+        for row, x in enumerate((fe.midspan_x, *fe.stabilizer_x)):
+            speed[row, v] = _rows_at(basis, fe.node_x, x)
+        speed[BIT] = torsion.h
+        angle = np.zeros(n_t)
+        n_el = len(basis.omega)
+        angle[:n_el] = _rows_at(basis, fe.node_x, fe.midspan_x)[basis.n_rigid:]
+        rate = np.zeros(n_t)
+        inertia = basis.n_rigid == 1
+        if inertia:
+            rate[v.start] = basis.shapes[0, 0]       # the rigid mode's (uniform) rotation
+        omega = rpm_to_rad_s(rpm)
+        bit = bit_friction(cfg)
+        pt = (torsion.h0, 0.0 if inertia else omega, bit.torque_scale_nm, bit.mu_cb, bit.mu_sb, bit.gamma_b,
+              bit.v_f_rad_s, bit.static_limit_nm, float(spin_coupling), float(moment_coupling), omega)
+        la = lateral.arrays
+        arrays = CoupledArrays(la.omega2, la.damping, la.maps, la.p, np.ascontiguousarray(torsion.A),
+                               np.ascontiguousarray(torsion.c), speed, angle, rate, pt)
+        return cls(cfg, rpm, lateral, arrays)
+
+    @property
+    def n_modes(self) -> int:
+        """Lateral modes N."""
+        return self.lateral.n_modes
+
+    @property
+    def n_torsion(self) -> int:
+        """Torsional state size n_t."""
+        return self.arrays.c.size
+
+    @property
+    def state_size(self) -> int:
+        return 2 * self.n_modes + self.n_torsion + 1
+
+    @property
+    def tangent_size(self) -> int:
+        return 2 * self.n_modes + self.n_torsion
+
+    @property
+    def torsion_slice(self) -> slice:
+        return slice(2 * self.n_modes, 2 * self.n_modes + self.n_torsion)
+
+    @cached_property
+    def torsion(self):
+        """The torsional part alone (:class:`~drillstring_sim.torsion.system.TorsionalSystem`)."""
+        return torsion_from_config(self.cfg, self.rpm)
+
+    def initial_state(self) -> np.ndarray:
+        """Collar on the axis at rest, string untwisted, bit at rest (the torsional kernel's
+        start-up: the bit's modal speed cancels the set speed)."""
+        z = np.zeros(self.state_size)
+        tor = self.torsion
+        z[self.torsion_slice] = -tor.h * tor.h0 / float(tor.h @ tor.h)
+        return z
+
+    def local_speeds(self, z: np.ndarray) -> np.ndarray:
+        """phi_dot [rad/s] at midspan, upper and lower stabilizer and bit for states (..., size)."""
+        return np.asarray(z)[..., self.torsion_slice] @ self.arrays.speed.T + self.arrays.pt[PT_SPEED0]
+
+    def bit_speed(self, z: np.ndarray) -> np.ndarray:
+        return self.local_speeds(z)[..., BIT]
+
+    def rhs(self, z: np.ndarray, flags, mode: int) -> np.ndarray:
+        """dz/dt of state z with contact ``flags`` (2,) and bit ``mode`` (a new array)."""
+        out = np.zeros((1, self.state_size))
+        coupled_rhs_row(np.asarray(z, dtype=float), np.asarray(flags, np.int64), int(mode), self.arrays, out, 0)
+        return out[0]
+
+    def wall_moments(self, z: np.ndarray, flags) -> np.ndarray:
+        """Wall-friction moment [N m] at each stabilizer (0 out of contact)."""
+        n, a = self.n_modes, self.arrays
+        speeds = self.local_speeds(z)
+        out = np.zeros(N_STABILIZERS)
+        for s in range(N_STABILIZERS):
+            ux, uy = a.maps[s + 1] @ z[:n]
+            vx, vy = a.maps[s + 1] @ z[n:2 * n]
+            if forces.is_in_contact(int(flags[s]), ux, uy, a.p):
+                out[s] = wall_moment(ux, uy, vx, vy, speeds[s + 1], a.p)
+        return out
+
+
+# ---------------------------------------------------------------------------------------------
+# Compiled field.  Arrays are indexed, never sliced (see modal_system).
+# ---------------------------------------------------------------------------------------------
+@njit(**JIT_INLINE)
+def wall_moment(ux, uy, vx, vy, spin, p):
+    """Moment [N m] of the wall friction about the collar axis at a stabilizer in contact:
+    R F_t with F_t = -mu F_n tanh(slip / scale), the tangential force of
+    :func:`forces.contact_force` (same argument)."""
+    mu, kb = p[forces.P_FRICTION], p[forces.P_WELL_STIFFNESS]
+    if mu == 0.0 or kb == 0.0:
+        return 0.0
+    r = forces.norm2(ux, uy)
+    normal = kb * (r - p[forces.P_CLEARANCE])
+    return -p[forces.P_STAB_RADIUS] * mu * normal * math.tanh(forces.friction_argument(ux, uy, vx, vy, spin, p))
+
+
+@njit(**JIT_INLINE)
+def _row_dot(a, r, z, off, m):
+    s = 0.0
+    for i in range(m):
+        s += a[r, i] * z[off + i]
+    return s
+
+
+@njit(**JIT_INLINE)
+def _vec_dot(a, z, off, m):
+    s = 0.0
+    for i in range(m):
+        s += a[i] * z[off + i]
+    return s
+
+
+@njit(**JIT)
+def bit_torque(z, mode, arrays, out, row):
+    """The bit friction torque [N m] (slipping law or, stuck, the reaction) given the
+    torsional rows of ``out[row]`` without it (written by :func:`coupled_rhs_row`)."""
+    pt, speed = arrays.pt, arrays.speed
+    n = arrays.omega2.size
+    m = arrays.c.size
+    off = 2 * n
+    if mode == STUCK:
+        hg = 0.0
+        for i in range(m):
+            hg -= speed[BIT, i] * speed[BIT, i]
+        return -_row_dot(speed, BIT, out[row], off, m) / hg
+    w = pt[PT_SPEED0] + _row_dot(speed, BIT, z, off, m)
+    e = math.exp(-pt[PT_GAMMA] * abs(w) / pt[PT_VF])
+    return pt[PT_SCALE] * (pt[PT_MU_CB] + (pt[PT_MU_SB] - pt[PT_MU_CB]) * e) * mode
+
+
+@njit(**JIT)
+def torsion_rows_without_bit(z, flags, arrays, out, row):
+    """out[row, 2N:2N+n_t] = A x_t + c + sum_s psi_s M_s (the wall moments, if coupled)."""
+    omega2, maps, p, A, c, speed, pt = (arrays.omega2, arrays.maps, arrays.p, arrays.A, arrays.c,
+                                        arrays.speed, arrays.pt)
+    n = omega2.size
+    m = c.size
+    off = 2 * n
+    for i in range(m):
+        out[row, off + i] = c[i] + _row_dot(A, i, z, off, m)
+    if pt[PT_MOMENT] == 0.0:
+        return
+    for s in range(N_STABILIZERS):
+        ux = uy = vx = vy = 0.0
+        for i in range(n):
+            ux += maps[s + 1, 0, i] * z[i]
+            uy += maps[s + 1, 1, i] * z[i]
+            vx += maps[s + 1, 0, i] * z[n + i]
+            vy += maps[s + 1, 1, i] * z[n + i]
+        if not forces.is_in_contact(flags[s], ux, uy, p):
+            continue
+        spin = pt[PT_SPEED0] + _row_dot(speed, s + 1, z, off, m)
+        moment = wall_moment(ux, uy, vx, vy, spin, p)
+        for i in range(m):
+            out[row, off + i] += speed[s + 1, i] * moment
+
+
+@njit(**JIT)
+def coupled_rhs_row(z, flags, mode, arrays, out, row):
+    """dz/dt of the coupled state z into out[row, :2N+n_t+1]: contact ``flags`` (2,) (1/0
+    located, -1 read off the state), bit ``mode`` (0 stuck, +/-1 slipping)."""
+    omega2, damping, maps, p, speed, angle, rate, pt = (arrays.omega2, arrays.damping, arrays.maps, arrays.p,
+                                                       arrays.speed, arrays.angle, arrays.rate, arrays.pt)
+    n = omega2.size
+    m = arrays.c.size
+    off = 2 * n
+    # Torsion first: the imbalance needs the midspan's angular acceleration.
+    torsion_rows_without_bit(z, flags, arrays, out, row)
+    torque = bit_torque(z, mode, arrays, out, row)
+    for i in range(m):
+        out[row, off + i] -= speed[BIT, i] * torque
+    theta = z[off + m]
+    if pt[PT_SPIN] != 0.0:
+        spin0 = pt[PT_SPEED0] + _row_dot(speed, 0, z, off, m)
+        spin1 = pt[PT_SPEED0] + _row_dot(speed, 1, z, off, m)
+        spin2 = pt[PT_SPEED0] + _row_dot(speed, 2, z, off, m)
+        accel0 = _row_dot(speed, 0, out[row], off, m)
+        phi0 = theta + _vec_dot(angle, z, off, m)
+    else:
+        spin0 = spin1 = spin2 = pt[PT_OMEGA_REF]
+        accel0 = 0.0
+        phi0 = theta
+    u0x = u0y = v0x = v0y = u1x = u1y = v1x = v1y = u2x = u2y = v2x = v2y = 0.0
+    for i in range(n):
+        q, v = z[i], z[n + i]
+        a, b = maps[0, 0, i], maps[0, 1, i]
+        u0x += a * q
+        u0y += b * q
+        v0x += a * v
+        v0y += b * v
+        a, b = maps[1, 0, i], maps[1, 1, i]
+        u1x += a * q
+        u1y += b * q
+        v1x += a * v
+        v1y += b * v
+        a, b = maps[2, 0, i], maps[2, 1, i]
+        u2x += a * q
+        u2y += b * q
+        v2x += a * v
+        v2y += b * v
+    f0x, f0y = forces.midspan_force(u0x, u0y, v0x, v0y, phi0, spin0, p)
+    if accel0 != 0.0:
+        tangential = p[forces.P_IMBALANCE] * accel0
+        f0x -= tangential * math.sin(phi0)
+        f0y += tangential * math.cos(phi0)
+    f1x, f1y = forces.stabilizer_force(u1x, u1y, v1x, v1y, spin1, forces.is_in_contact(flags[0], u1x, u1y, p), p)
+    f2x, f2y = forces.stabilizer_force(u2x, u2y, v2x, v2y, spin2, forces.is_in_contact(flags[1], u2x, u2y, p), p)
+    for i in range(n):
+        out[row, i] = z[n + i]
+        out[row, n + i] = (-damping[i] * z[n + i] - omega2[i] * z[i]
+                           + _load(maps, i, f0x, f0y, f1x, f1y, f2x, f2y))
+    out[row, off + m] = pt[PT_RATE0] + _vec_dot(rate, z, off, m)
+
+
+@njit(**JIT)
+def switching_value(z, flags, mode, arrays, scratch):
+    """The bit mode's switching function (a switch is its rise through 0): slipping in direction
+    s, -s phi_dot_bit; stuck, |T_r| - T_s with T_r the reaction (``scratch`` (1, size) work row)."""
+    pt, speed = arrays.pt, arrays.speed
+    n = arrays.omega2.size
+    m = arrays.c.size
+    if mode != STUCK:
+        return -mode * (pt[PT_SPEED0] + _row_dot(speed, BIT, z, 2 * n, m))
+    torsion_rows_without_bit(z, flags, arrays, scratch, 0)
+    return abs(bit_torque(z, STUCK, arrays, scratch, 0)) - pt[PT_TS]
+
+
+@njit(**JIT)
+def mode_after(z, flags, before, arrays, scratch):
+    """The bit mode after a located switch out of ``before``: a slipping bit sticks if the
+    reaction is within the static limit, else reverses; a stuck bit breaks free along T_r."""
+    n = arrays.omega2.size
+    torsion_rows_without_bit(z, flags, arrays, scratch, 0)
+    t_r = bit_torque(z, STUCK, arrays, scratch, 0)
+    if before != STUCK:
+        return STUCK if abs(t_r) <= arrays.pt[PT_TS] else -before
+    return 1 if t_r > 0.0 else -1
+
+
+@njit(**JIT)
+def project_stuck(z, arrays):
+    """Project the torsional state onto phi_dot_bit = 0 (along the bit's shape row)."""
+    speed = arrays.speed
+    n = arrays.omega2.size
+    m = arrays.c.size
+    w = arrays.pt[PT_SPEED0] + _row_dot(speed, BIT, z, 2 * n, m)
+    hh = 0.0
+    for i in range(m):
+        hh += speed[BIT, i] * speed[BIT, i]
+    for i in range(m):
+        z[2 * n + i] -= speed[BIT, i] * w / hh
