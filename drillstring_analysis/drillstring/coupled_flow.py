@@ -1,0 +1,29 @@
+"""The coupled lateral-torsional kernel as a :class:`~drillstring_analysis.chaos.lyapunov.TangentFlow`.
+
+The adapter of :class:`drillstring_sim.integration.coupled_kernel.CoupledKernel` (state and tangent
+vectors through every contact change and stick/slip switch, with the saltation jump at the bit)
+to the generic Lyapunov estimator.  The tangent space is the lateral modal coordinates and
+velocities and the torsional state; the reference angle theta (last entry) is carried, not
+perturbed.  The contact flags and the bit mode are recovered from the state at each call (contact
+from the displacement, the bit by Karnopp: a stuck bit is projected onto zero speed), so the flow
+holds no hidden state.
+"""
+from __future__ import annotations
+
+from drillstring_sim.integration.coupled_kernel import CoupledKernel
+
+from drillstring_analysis.chaos.lyapunov import TangentFlow
+
+
+class CoupledTangentFlow(TangentFlow):
+    """A :class:`CoupledKernel` as a TangentFlow (``dim`` = 2 N + n_t)."""
+
+    def __init__(self, kernel: CoupledKernel):
+        self.kernel, self.dim = kernel, kernel.system.tangent_size
+        self.switch_count = 0
+
+    def advance(self, t, x, Q, dt):
+        run = self.kernel.run(x, dt, Q if Q.shape[1] else None, t0=t)
+        self.switch_count += run.n_events
+        Q_new = run.Q_end if Q.shape[1] else Q
+        return run.z_end, Q_new

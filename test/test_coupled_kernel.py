@@ -1,0 +1,169 @@
+"""The coupled lateral-torsional kernel (drillstring_sim.integration.coupled_kernel, issue 20).
+
+* Coupling off: the torsional half reproduces the torsional kernel (an RK4 integrator of its
+  own) at the field preset -- stick times and bit peak within 1e-6 (measured 1.5e-11, 2.4e-11)
+  -- and the lateral half the thesis kernel within 1e-7 over 6 revolutions at 45 rpm (measured
+  9.4e-10; the horizon keeps tolerance times growth far below the bound);
+* the wall-friction power: what the friction takes from the lateral modes and the torsional
+  modes, plus the kinematic top's share Omega M, equals the closed form
+  -mu F_n tanh(slip / scale) slip from the stabilizers' kinematics, sample by sample and over
+  a run (the coupling's sign), and it is dissipative;
+* at the field preset, 150 kN and 30 rpm: the bit sticks and slips, and the collar's lateral
+  speed follows the local spin (small while the bit is stuck, large in the slip phase) where
+  the uncoupled model's does not;
+* the tangent vectors (central differences of the field, saltation at the bit) against
+  finite differences of the state-only flow over a horizon with stick/slip and contact switches.
+"""
+import numpy as np
+import pytest
+
+from drillstring_sim.dynamics import forces
+from drillstring_sim.dynamics.coupled_system import BIT, STUCK, CoupledSystem
+from drillstring_sim.dynamics.modal_system import ModalSystem
+from drillstring_sim.integration import stepper
+from drillstring_sim.integration.coupled_kernel import EVENT_BIT, CoupledKernel
+from drillstring_sim.integration.torsional_kernel import STUCK as TORSION_STUCK
+from drillstring_sim.integration.torsional_kernel import TorsionalKernel
+from drillstring_sim.model.config import ModelConfig
+from drillstring_sim.model.presets import field_string
+
+TIGHT = dict(rtol=1e-11, atol=1e-13)
+
+
+def _sticks(run):
+    return run.event_t[(run.event_kind == EVENT_BIT) & (run.event_after == STUCK)]
+
+
+def test_uncoupled_torsion_reproduces_the_torsional_kernel():
+    """Field preset at 60 rpm, no imbalance (the collar stays on the axis: no contact, no wall
+    moment), coupling off: from the untwisted string with the bit at rest, 120 s (14 sticks)."""
+    cfg = field_string(friction_velocity="slip", imbalance=False)
+    system = CoupledSystem.from_config(cfg, 60.0, spin_coupling=False, moment_coupling=False)
+    kernel = CoupledKernel(system)
+    reference = TorsionalKernel(system.torsion, step_fraction=0.001)
+    n_steps, dt = reference.grid(120.0)
+    ref = reference.run(system.initial_state()[system.torsion_slice], 120.0)
+    run = kernel.run(system.initial_state(), 120.0, control=kernel.control._replace(**TIGHT), sample_dt_s=dt)
+    assert np.all(run.z[:, :2 * system.n_modes] == 0.0)
+    ref_sticks = ref.event_t[ref.event_after == TORSION_STUCK]
+    assert len(ref_sticks) == len(_sticks(run)) >= 10
+    np.testing.assert_allclose(_sticks(run), ref_sticks, rtol=1e-6)
+    assert np.diff(_sticks(run))[-1] == pytest.approx(np.diff(ref_sticks)[-1], rel=1e-6)
+    late = ref.t > 60.0
+    peak = system.bit_speed(run.z[1:])[late].max()
+    assert peak == pytest.approx((ref.x[late] @ system.torsion.h + system.torsion.h0).max(), rel=1e-6)
+    assert peak > 3.0 * system.arrays.pt[0]       # the slip phase's overshoot of the set speed
+
+
+def test_uncoupled_lateral_half_reproduces_the_thesis_kernel():
+    """The thesis collar (slip-velocity friction) at 45 rpm with 3 torsional modes beside it,
+    coupling off: the lateral coordinates against the thesis kernel at the same tolerance over
+    6 revolutions (8 s, 42 contact changes).  The two take different steps, so they differ by the
+    tolerance grown over the horizon: 1e-10 e^{lambda 8 s} stays below 1e-7 for lambda < 0.8/s."""
+    cfg = ModelConfig().replace(friction_velocity="slip", torsional_modes=3, rtol=1e-10, atol=1e-13)
+    system = CoupledSystem.from_config(cfg, 45.0, spin_coupling=False, moment_coupling=False)
+    run = CoupledKernel(system).run(system.initial_state(), 8.0, sample_dt_s=0.01)
+    thesis = stepper.simulate(ModalSystem.from_config(cfg.replace(torsional_modes=0)), 45.0, duration_s=8.0,
+                              sampling="rate", sample_rate_hz=100.0)
+    n = system.n_modes
+    assert run.stats["contact_events"] == thesis.stats["contact_events"] > 10
+    lateral, ref = run.z[:, :2 * n], thesis.states[:, :2 * n]
+    assert np.abs(lateral - ref).max() < 1e-7 * np.abs(ref).max()
+    np.testing.assert_allclose(run.z[:, -1], thesis.states[:, -1], rtol=1e-12)
+
+
+def _friction_power(system, frictionless, z, flags):
+    """(modal power of the friction, closed form) [W] at state z: the friction's share of the
+    lateral and torsional accelerations dotted with the modal velocities, plus Omega M (the
+    kinematic top's share); and -sum_s mu F_n tanh(slip / scale) slip over the stabilizers."""
+    n, tor = system.n_modes, system.torsion_slice
+    delta = system.rhs(z, flags, 1) - frictionless.rhs(z, flags, 1)
+    modal = z[n:2 * n] @ delta[n:2 * n] + z[tor] @ delta[tor]
+    moments = system.wall_moments(z, flags)
+    modal += system.arrays.pt[0] * moments.sum()
+    p, spins = system.arrays.p, system.local_speeds(z)
+    closed = 0.0
+    for s in range(2):
+        (ux, uy), (vx, vy) = system.arrays.maps[s + 1] @ z[:n], system.arrays.maps[s + 1] @ z[n:2 * n]
+        r = np.hypot(ux, uy)
+        if flags[s] == 1:
+            slip = (ux * vy - uy * vx) / r + p[forces.P_STAB_RADIUS] * spins[s + 1]
+            normal = p[forces.P_WELL_STIFFNESS] * (r - p[forces.P_CLEARANCE])
+            closed -= p[forces.P_FRICTION] * normal * np.tanh(slip / p[forces.P_FRICTION_SCALE]) * slip
+    return modal, closed, moments
+
+
+def test_wall_friction_power_is_the_closed_form_and_dissipates():
+    """Field preset at 60 rpm from start-up, 20 s sampled every 40 ms (bit slipping, both
+    stabilizers in contact most of the time): sample by sample and integrated over the run."""
+    system = CoupledSystem.from_config(field_string(friction_velocity="slip"), 60.0)
+    frictionless = CoupledSystem.from_config(system.cfg.replace(friction_coefficient=0.0), system.rpm)
+    run = CoupledKernel(system).run(system.initial_state(), 20.0, sample_dt_s=0.04)
+    slipping = run.flags[:, 2] != STUCK
+    modal, closed, torsion_work = [], [], []
+    for z, flags in zip(run.z[slipping], run.flags[slipping]):
+        m, c, moments = _friction_power(system, frictionless, z, flags)
+        modal.append(m)
+        closed.append(c)
+        torsion_work.append(moments @ system.local_speeds(z)[1:3])
+    modal, closed = np.array(modal), np.array(closed)
+    assert np.count_nonzero(closed) > 100
+    np.testing.assert_allclose(modal, closed, rtol=1e-9, atol=1e-9 * np.abs(closed).max())
+    assert np.all(closed <= 0.0)
+    work = np.trapezoid(closed, run.t[slipping])
+    assert np.trapezoid(modal, run.t[slipping]) == pytest.approx(work, rel=1e-9)
+    assert work < -1e4                                         # J over the run
+    # The moment works against the spin: the collar turns forward faster than it whirls.
+    assert np.trapezoid(torsion_work, run.t[slipping]) < 0.0
+
+
+@pytest.mark.chaotic
+def test_stick_slip_phase_drives_the_lateral_motion():
+    """150 kN at 30 rpm: the bit sticks and slips through 80 s for 3 starts 1e-9 apart, and the
+    collar's mean lateral speed at midspan is under half as large while the bit is stuck as in
+    the slip phase at 3-10 rad/s local spin (measured 0.08 against 0.40 m/s): the imbalance
+    m e phi_dot^2 follows the local spin.  Coupling off, the stuck intervals are not quieter."""
+    cfg = field_string(friction_velocity="slip")
+    for coupled in (True, False):
+        system = CoupledSystem.from_config(cfg, 30.0, spin_coupling=coupled, moment_coupling=coupled)
+        kernel, n = CoupledKernel(system), system.n_modes
+        for kick in (0.0, 1e-9, -1e-9):
+            z0 = system.initial_state()
+            z0[0] += kick
+            run = kernel.run(z0, 80.0, sample_dt_s=0.01)
+            late = run.t > 30.0
+            assert len(_sticks(run)[_sticks(run) > 30.0]) >= 3
+            speed = np.hypot(*(run.z[:, n:2 * n] @ system.arrays.maps[0].T).T)
+            spin = system.local_speeds(run.z)[:, 0]
+            stuck = late & (run.flags[:, 2] == STUCK)
+            slipping = late & (spin > 3.0) & (spin < 10.0)
+            ratio = speed[stuck].mean() / speed[slipping].mean()
+            assert (ratio < 0.5) if coupled else (ratio > 0.7)
+
+
+def test_tangent_vectors_match_finite_differences_of_the_flow_through_switches():
+    """Field preset at 30 rpm, 150 kN, 2 s from a state 40 s after start-up chosen to hold a
+    bit switch and contact changes: the tangent integration (central differences of the field,
+    saltation at the bit switch) against central differences of the state-only flow map along
+    3 directions mixing lateral and torsional coordinates."""
+    system = CoupledSystem.from_config(field_string(friction_velocity="slip"), 30.0)
+    kernel = CoupledKernel(system)
+    control = kernel.control._replace(rtol=1e-10, atol=1e-12)
+    z0 = kernel.run(system.initial_state(), 40.0).z_end
+    rng = np.random.default_rng(20)
+    m = system.tangent_size
+    Q0 = rng.standard_normal((m, 3))
+    Q0 /= np.linalg.norm(Q0, axis=0)
+    horizon = 2.0
+    run = kernel.run(z0, horizon, Q0, control=control)
+    assert run.stats["bit_events"] >= 1 and run.stats["contact_events"] >= 1
+    flags0 = kernel.initial_flags(z0)
+    for j in range(3):
+        step = 1e-6 * np.abs(z0[:m]).max()
+        ends = []
+        for sign in (1.0, -1.0):
+            z = z0.copy()
+            z[:m] += sign * step * Q0[:, j]
+            ends.append(kernel.run(z, horizon, control=control, flags=flags0).z_end[:m])
+        fd = (ends[0] - ends[1]) / (2.0 * step)
+        np.testing.assert_allclose(run.Q_end[:, j], fd, atol=1e-4 * np.abs(fd).max())
