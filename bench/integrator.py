@@ -82,6 +82,9 @@ def parse_args(argv=None) -> argparse.Namespace:
     parser.add_argument("--accuracy-revolutions", type=int, default=5, help="span of the accuracy runs")
     parser.add_argument("--torsion-seconds", type=float, default=3600.0,
                         help="simulated span of the torsional kernel at the field preset [s]")
+    parser.add_argument("--coupled-seconds", type=float, default=300.0,
+                        help="simulated span of the coupled lateral-torsional kernel at the field preset [s]")
+    parser.add_argument("--coupled-only", action="store_true", help="run only the coupled section")
     parser.add_argument("--hybrid-seconds", type=float, default=200.0,
                         help="simulated span of the Python event-driven baseline on the NL&C chain [s]")
     parser.add_argument("--torsion-only", action="store_true", help="run only the torsional section")
@@ -408,8 +411,46 @@ def torsion_section(args) -> bool:
     return ok
 
 
+def coupled_section(args) -> bool:
+    """Real-time factor of the coupled lateral-torsional kernel at the field preset (slip-velocity
+    friction, 10 lateral + 3 torsional modes, kinematic top at 60 rpm, 150 kN, from start-up:
+    string untwisted, bit at rest, collar on the axis), state only and with 3 tangent vectors;
+    the baseline in the same process is the thesis kernel on the same lateral modes at 60 rpm
+    (imposed spin) over the same span."""
+    from drillstring_sim.dynamics.coupled_system import CoupledSystem
+    from drillstring_sim.integration.coupled_kernel import CoupledKernel
+    from drillstring_sim.model.presets import field_string
+
+    cfg = field_string(friction_velocity="slip")
+    system = CoupledSystem.from_config(cfg, 60.0)
+    kernel = CoupledKernel(system)
+    z0, Q0 = system.initial_state(), np.eye(system.tangent_size)[:, :3]
+    kernel.run(z0, 1.0, Q0)  # compile / load the cache
+    span = args.coupled_seconds
+    run, wall = _timed(kernel.run, z0, span)
+    tan_span = span / 10.0
+    _, tan_wall = _timed(kernel.run, z0, tan_span, Q0)
+    stepper.simulate(system.lateral, 60.0, duration_s=1.0, sampling="none")
+    _, base_wall = _timed(stepper.simulate, system.lateral, 60.0, duration_s=span, sampling="none")
+    real_time = span / wall
+    print(f"coupled: field preset ({cfg.modes} lateral + {cfg.torsional_modes} torsional modes, 60 rpm, "
+          f"wob {cfg.wob_n / 1e3:g} kN), {span:g} s simulated: {wall:.2f} s wall, {real_time:.0f}x real time "
+          f"({run.stats['steps']:.0f} steps, {run.stats['contact_events']:.0f} contact and "
+          f"{run.stats['bit_events']:.0f} stick/slip switches)")
+    print(f"coupled: with 3 tangent vectors over {tan_span:g} s: {tan_span / tan_wall:.0f}x real time")
+    print(f"coupled: baseline thesis kernel, same lateral modes at 60 rpm imposed: {span / base_wall:.0f}x real "
+          f"time; coupled / thesis wall time {wall / base_wall:.2f}")
+    ok = real_time >= TARGET_TORSION_REAL_TIME_FACTOR
+    print(f"coupled verdict: {'PASS' if ok else 'FAIL'} -- {real_time:.0f}x real time (state only) at the "
+          f"field preset (target >= {TARGET_TORSION_REAL_TIME_FACTOR:.0f}x)")
+    return ok
+
+
 def main(argv=None) -> int:
     args = parse_args(argv)
+    if args.coupled_only:
+        coupled_section(args)
+        return 0
     if args.torsion_only:
         torsion_section(args)
         return 0
@@ -428,6 +469,8 @@ def main(argv=None) -> int:
     print_verdict(rows, args)
     print()
     torsion_section(args)
+    print()
+    coupled_section(args)
     return 0
 
 

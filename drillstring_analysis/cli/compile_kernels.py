@@ -16,9 +16,12 @@ import time
 import numpy as np
 
 from drillstring_sim.dynamics.modal_system import ModalSystem
+from drillstring_sim.dynamics.coupled_system import CoupledSystem
+from drillstring_sim.integration.coupled_kernel import CoupledKernel
 from drillstring_sim.integration.stepper import simulate
 from drillstring_sim.integration.torsional_kernel import TorsionalKernel
 from drillstring_sim.model.config import ModelConfig
+from drillstring_sim.model.presets import field_string
 from drillstring_sim.realtime import SimulationCore
 from drillstring_sim.torsion.chain import nlc_2007_chain
 from drillstring_sim.torsion.system import from_chain
@@ -40,6 +43,8 @@ def compile_kernels(cfg: ModelConfig = ModelConfig()) -> None:
     core.contact_forces(core.run_until(0.2))
     chain = nlc_2007_chain()
     TorsionalKernel(from_chain(chain)).run(np.zeros(chain.dim), 10.0, np.eye(chain.dim))
+    coupled = CoupledSystem.from_config(field_string(friction_velocity="slip"), 60.0)
+    CoupledKernel(coupled).run(coupled.initial_state(), 1.0, np.eye(coupled.tangent_size)[:, :1], sample_dt_s=0.5)
 
 
 def main() -> int:
