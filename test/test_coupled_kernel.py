@@ -11,8 +11,8 @@
 * at the field preset, 150 kN and 30 rpm: the bit sticks and slips, and the collar's lateral
   speed follows the local spin (small while the bit is stuck, large in the slip phase) where
   the uncoupled model's does not;
-* the tangent vectors (central differences of the field) against finite differences of the
-  state-only flow over a smooth horizon (through switches: open, see the test's docstring).
+* the tangent vectors (central differences of the field, saltation at the bit) against
+  finite differences of the state-only flow over a horizon with stick and contact switches.
 """
 import numpy as np
 import pytest
@@ -162,32 +162,34 @@ def test_stick_slip_phase_drives_the_lateral_motion():
                 assert abs(correlation) < 0.3
 
 
-def test_tangent_vectors_match_finite_differences_of_the_smooth_flow():
-    """Field preset at 30 rpm, 150 kN, 0.1 s from 14.5 s after start-up (bit slipping, both
-    stabilizers in contact, no switch): the tangent integration (central differences of the
-    compiled field: every cross block, the local spin in the imbalance and friction, the wall
-    moment on the torsion) against central differences of the state-only flow map along 3
-    directions mixing lateral and torsional coordinates, within 1e-8 of the largest entry
-    (measured 5e-11).  Over horizons with switches the two differ (1e-3 through contact
-    changes, 2.5e-3 through a stick): open, see the issue note."""
+def test_tangent_vectors_match_finite_differences_of_the_flow_through_switches():
+    """Field preset at 30 rpm, 150 kN, 1 s from 15.4 s after start-up (the end of the first slip
+    phase: 19 contact changes and the bit sticking): the tangent integration (central
+    differences of the compiled field: every cross block; the saltation at the stick) against
+    central differences of the state-only flow map along 3 directions mixing lateral and
+    torsional coordinates, within 1e-6 of the largest entry (measured 1.3e-7 along one).
+    The contact hysteresis is tightened with the tolerance (gap_tol = rtol s0): a contact
+    change located gap_tol past the surface misses a jump of order k_b gap_tol / gap rate in
+    the tangent vectors (with the thesis's gap_tol 2e-5 s0, 5e-3 of them over 5 changes)."""
     system = CoupledSystem.from_config(field_string(friction_velocity="slip"), 30.0)
     kernel = CoupledKernel(system)
-    control = kernel.control._replace(rtol=1e-10, atol=1e-12)
-    z0 = kernel.run(system.initial_state(), 14.5).z_end
+    control = kernel.control._replace(rtol=1e-10, atol=1e-12, gap_tol=1e-10 * system.cfg.clearance)
+    z0 = kernel.run(system.initial_state(), 15.4).z_end
     rng = np.random.default_rng(20)
     m = system.tangent_size
     Q0 = rng.standard_normal((m, 3))
     Q0 /= np.linalg.norm(Q0, axis=0)
-    horizon = 0.1
+    horizon = 1.0
     run = kernel.run(z0, horizon, Q0, control=control)
-    assert run.stats["bit_events"] == 0 and run.stats["contact_events"] == 0
+    assert run.stats["bit_events"] == 1 and run.stats["contact_events"] >= 10
+    assert run.flags_end[2] == STUCK
     flags0 = kernel.initial_flags(z0)
     for j in range(3):
-        step = 1e-6 * np.abs(z0[:m]).max()
+        step = 1e-8 * np.abs(z0[:m]).max()
         ends = []
         for sign in (1.0, -1.0):
             z = z0.copy()
             z[:m] += sign * step * Q0[:, j]
             ends.append(kernel.run(z, horizon, control=control, flags=flags0).z_end[:m])
         fd = (ends[0] - ends[1]) / (2.0 * step)
-        np.testing.assert_allclose(run.Q_end[:, j], fd, atol=1e-8 * np.abs(fd).max())
+        np.testing.assert_allclose(run.Q_end[:, j], fd, atol=1e-6 * np.abs(fd).max())
