@@ -193,3 +193,24 @@ def test_tangent_vectors_match_finite_differences_of_the_flow_through_switches()
             ends.append(kernel.run(z, horizon, control=control, flags=flags0).z_end[:m])
         fd = (ends[0] - ends[1]) / (2.0 * step)
         np.testing.assert_allclose(run.Q_end[:, j], fd, atol=1e-6 * np.abs(fd).max())
+
+
+@pytest.mark.slow
+def test_lyapunov_exponents_of_the_coupled_stick_slip_cycle():
+    """The field preset's stick-slip cycle at 60 rpm, 150 kN, without the imbalance (the collar
+    stays on the axis, so the cycle is periodic) through the coupled kernel and its saltations,
+    3 starts: lambda_1's interval contains 0 (the direction along the cycle) and lambda_2 < 0."""
+    from drillstring_analysis.chaos.lyapunov import lyapunov_spectrum
+    from drillstring_analysis.drillstring.coupled_flow import CoupledTangentFlow
+
+    system = CoupledSystem.from_config(field_string(friction_velocity="slip", imbalance=False), 60.0)
+    flow = CoupledTangentFlow(CoupledKernel(system))
+    tor = system.torsion_slice
+    for kick in (0.0, 1e-3, -1e-3):
+        z0 = system.initial_state()
+        z0[tor.start] += kick
+        res = lyapunov_spectrum(flow, z0, settle_time=300.0, n_intervals=100, interval=2.0, k=3,
+                                align_intervals=64)
+        assert res.ci_low[0] <= 0.0 <= res.ci_high[0]
+        assert res.ci_high[1] < 0.0
+    assert flow.switch_count > 0

@@ -55,7 +55,7 @@ from . import forces
 from .forces import JIT, JIT_INLINE
 from .modal_system import N_STABILIZERS, ModalSystem, _load
 
-__all__ = ["CoupledSystem", "CoupledArrays", "coupled_rhs_row", "STUCK", "BIT"]
+__all__ = ["CoupledSystem", "CoupledArrays", "coupled_rhs_row", "field_row", "reaction_torque", "STUCK", "BIT"]
 
 STUCK = 0
 #: Row of the bit in ``CoupledArrays.speed`` (rows 0..2 are the lateral force points).
@@ -63,7 +63,7 @@ BIT = 3
 
 # Indices into the packed torsional parameters CoupledArrays.pt (a tuple of floats).
 (PT_SPEED0, PT_RATE0, PT_SCALE, PT_MU_CB, PT_MU_SB, PT_GAMMA, PT_VF, PT_TS, PT_SPIN, PT_MOMENT,
- PT_OMEGA_REF) = range(11)
+ PT_OMEGA_REF, PT_HG) = range(12)
 
 #: What the compiled coupled field reads: the lateral arrays (as ``ModalSystem.arrays``), the
 #: torsional ``A`` (n_t, n_t) and ``c`` (n_t,), ``speed`` (4, n_t) rows giving the local spin at
@@ -112,7 +112,8 @@ class CoupledSystem:
         omega = rpm_to_rad_s(rpm)
         bit = bit_friction(cfg)
         pt = (torsion.h0, 0.0 if inertia else omega, bit.torque_scale_nm, bit.mu_cb, bit.mu_sb, bit.gamma_b,
-              bit.v_f_rad_s, bit.static_limit_nm, float(spin_coupling), float(moment_coupling), omega)
+              bit.v_f_rad_s, bit.static_limit_nm, float(spin_coupling), float(moment_coupling), omega,
+              float(torsion.h @ torsion.g))
         la = lateral.arrays
         arrays = CoupledArrays(la.omega2, la.damping, la.maps, la.p, np.ascontiguousarray(torsion.A),
                                np.ascontiguousarray(torsion.c), speed, angle, rate, pt)
@@ -180,7 +181,9 @@ class CoupledSystem:
 
 
 # ---------------------------------------------------------------------------------------------
-# Compiled field.  Arrays are indexed, never sliced (see modal_system).
+# Compiled field.  Arrays are indexed, never sliced, and the helpers of coupled_rhs_row are
+# inlined: a call to a compiled function counts a reference to each array it is passed
+# (atomically), which in the step loop cost more than the arithmetic (see modal_system, kernel).
 # ---------------------------------------------------------------------------------------------
 @njit(**JIT_INLINE)
 def wall_moment(ux, uy, vx, vy, spin, p):
@@ -197,6 +200,7 @@ def wall_moment(ux, uy, vx, vy, spin, p):
 
 @njit(**JIT_INLINE)
 def _row_dot(a, r, z, off, m):
+    """a[r] . z[off:off+m]."""
     s = 0.0
     for i in range(m):
         s += a[r, i] * z[off + i]
@@ -204,83 +208,8 @@ def _row_dot(a, r, z, off, m):
 
 
 @njit(**JIT_INLINE)
-def _vec_dot(a, z, off, m):
-    s = 0.0
-    for i in range(m):
-        s += a[i] * z[off + i]
-    return s
-
-
-@njit(**JIT)
-def bit_torque(z, mode, arrays, out, row):
-    """The bit friction torque [N m] (slipping law or, stuck, the reaction) given the
-    torsional rows of ``out[row]`` without it (written by :func:`coupled_rhs_row`)."""
-    pt, speed = arrays.pt, arrays.speed
-    n = arrays.omega2.size
-    m = arrays.c.size
-    off = 2 * n
-    if mode == STUCK:
-        hg = 0.0
-        for i in range(m):
-            hg -= speed[BIT, i] * speed[BIT, i]
-        return -_row_dot(speed, BIT, out[row], off, m) / hg
-    w = pt[PT_SPEED0] + _row_dot(speed, BIT, z, off, m)
-    e = math.exp(-pt[PT_GAMMA] * abs(w) / pt[PT_VF])
-    return pt[PT_SCALE] * (pt[PT_MU_CB] + (pt[PT_MU_SB] - pt[PT_MU_CB]) * e) * mode
-
-
-@njit(**JIT)
-def torsion_rows_without_bit(z, flags, arrays, out, row):
-    """out[row, 2N:2N+n_t] = A x_t + c + sum_s psi_s M_s (the wall moments, if coupled)."""
-    omega2, maps, p, A, c, speed, pt = (arrays.omega2, arrays.maps, arrays.p, arrays.A, arrays.c,
-                                        arrays.speed, arrays.pt)
-    n = omega2.size
-    m = c.size
-    off = 2 * n
-    for i in range(m):
-        out[row, off + i] = c[i] + _row_dot(A, i, z, off, m)
-    if pt[PT_MOMENT] == 0.0:
-        return
-    for s in range(N_STABILIZERS):
-        ux = uy = vx = vy = 0.0
-        for i in range(n):
-            ux += maps[s + 1, 0, i] * z[i]
-            uy += maps[s + 1, 1, i] * z[i]
-            vx += maps[s + 1, 0, i] * z[n + i]
-            vy += maps[s + 1, 1, i] * z[n + i]
-        if not forces.is_in_contact(flags[s], ux, uy, p):
-            continue
-        spin = pt[PT_SPEED0] + _row_dot(speed, s + 1, z, off, m)
-        moment = wall_moment(ux, uy, vx, vy, spin, p)
-        for i in range(m):
-            out[row, off + i] += speed[s + 1, i] * moment
-
-
-@njit(**JIT)
-def coupled_rhs_row(z, flags, mode, arrays, out, row):
-    """dz/dt of the coupled state z into out[row, :2N+n_t+1]: contact ``flags`` (2,) (1/0
-    located, -1 read off the state), bit ``mode`` (0 stuck, +/-1 slipping)."""
-    omega2, damping, maps, p, speed, angle, rate, pt = (arrays.omega2, arrays.damping, arrays.maps, arrays.p,
-                                                       arrays.speed, arrays.angle, arrays.rate, arrays.pt)
-    n = omega2.size
-    m = arrays.c.size
-    off = 2 * n
-    # Torsion first: the imbalance needs the midspan's angular acceleration.
-    torsion_rows_without_bit(z, flags, arrays, out, row)
-    torque = bit_torque(z, mode, arrays, out, row)
-    for i in range(m):
-        out[row, off + i] -= speed[BIT, i] * torque
-    theta = z[off + m]
-    if pt[PT_SPIN] != 0.0:
-        spin0 = pt[PT_SPEED0] + _row_dot(speed, 0, z, off, m)
-        spin1 = pt[PT_SPEED0] + _row_dot(speed, 1, z, off, m)
-        spin2 = pt[PT_SPEED0] + _row_dot(speed, 2, z, off, m)
-        accel0 = _row_dot(speed, 0, out[row], off, m)
-        phi0 = theta + _vec_dot(angle, z, off, m)
-    else:
-        spin0 = spin1 = spin2 = pt[PT_OMEGA_REF]
-        accel0 = 0.0
-        phi0 = theta
+def _point_states(z, n, maps):
+    """(ux, uy, vx, vy) of the three force points (12 values), one pass over the coordinates."""
     u0x = u0y = v0x = v0y = u1x = u1y = v1x = v1y = u2x = u2y = v2x = v2y = 0.0
     for i in range(n):
         q, v = z[i], z[n + i]
@@ -299,6 +228,96 @@ def coupled_rhs_row(z, flags, mode, arrays, out, row):
         u2y += b * q
         v2x += a * v
         v2y += b * v
+    return u0x, u0y, v0x, v0y, u1x, u1y, v1x, v1y, u2x, u2y, v2x, v2y
+
+
+@njit(**JIT_INLINE)
+def _torsion_rows(z, flags, A, c, speed, p, pt, out, row, off, m, u1x, u1y, v1x, v1y, u2x, u2y, v2x, v2y):
+    """out[row, off:off+m] = A x_t + c + sum_s psi_s M_s (the wall moments, if coupled), given
+    the stabilizers' motion.  No helper taking an array is called inside a branch (numba would
+    count references there)."""
+    for i in range(m):
+        acc = c[i]
+        for j in range(m):
+            acc += A[i, j] * z[off + j]
+        out[row, off + i] = acc
+    spin1 = spin2 = pt[PT_SPEED0]
+    for i in range(m):
+        spin1 += speed[1, i] * z[off + i]
+        spin2 += speed[2, i] * z[off + i]
+    # The contact states outside any branch (an inlined helper called in a branch makes numba
+    # count references there).
+    in1 = forces.is_in_contact(flags[0], u1x, u1y, p) and pt[PT_MOMENT] != 0.0
+    in2 = forces.is_in_contact(flags[1], u2x, u2y, p) and pt[PT_MOMENT] != 0.0
+    moment1 = wall_moment(u1x, u1y, v1x, v1y, spin1, p) if in1 else 0.0
+    moment2 = wall_moment(u2x, u2y, v2x, v2y, spin2, p) if in2 else 0.0
+    for i in range(m):
+        out[row, off + i] += speed[1, i] * moment1 + speed[2, i] * moment2
+
+
+@njit(**JIT_INLINE)
+def _bit_torque(z, mode, speed, pt, out, row, off, m):
+    """The bit friction torque [N m] (slipping law or, stuck, the reaction h . f / -(h . g))
+    given the torsional rows of ``out[row]`` without it."""
+    w = pt[PT_SPEED0]
+    hf = 0.0
+    for i in range(m):
+        w += speed[BIT, i] * z[off + i]
+        hf += speed[BIT, i] * out[row, off + i]
+    # One exit: an inlined helper that returns from a branch makes numba count references to
+    # its array arguments there.
+    torque = -hf / pt[PT_HG]
+    if mode != STUCK:
+        e = math.exp(-pt[PT_GAMMA] * abs(w) / pt[PT_VF])
+        torque = pt[PT_SCALE] * (pt[PT_MU_CB] + (pt[PT_MU_SB] - pt[PT_MU_CB]) * e) * mode
+    return torque
+
+
+@njit(**JIT)
+def reaction_torque(z, flags, arrays, scratch):
+    """The stuck bit's reaction T_r [N m]: the friction that holds phi_dot_bit' = 0 (``scratch``
+    a (1, size) work row)."""
+    n, m = arrays.omega2.size, arrays.c.size
+    _, _, _, _, u1x, u1y, v1x, v1y, u2x, u2y, v2x, v2y = _point_states(z, n, arrays.maps)
+    _torsion_rows(z, flags, arrays.A, arrays.c, arrays.speed, arrays.p, arrays.pt, scratch, 0, 2 * n, m,
+                  u1x, u1y, v1x, v1y, u2x, u2y, v2x, v2y)
+    return _bit_torque(z, STUCK, arrays.speed, arrays.pt, scratch, 0, 2 * n, m)
+
+
+@njit(**JIT)
+def coupled_rhs_row(z, flags, mode, arrays, out, row):
+    """dz/dt of the coupled state z into out[row, :2N+n_t+1]: contact ``flags`` (2,) (1/0
+    located, -1 read off the state), bit ``mode`` (0 stuck, +/-1 slipping); ``arrays`` a
+    :data:`CoupledArrays`."""
+    field_row(z, flags, mode, arrays.omega2, arrays.damping, arrays.maps, arrays.p, arrays.A, arrays.c,
+              arrays.speed, arrays.angle, arrays.rate, arrays.pt, out, row)
+
+
+@njit(**JIT)
+def field_row(z, flags, mode, omega2, damping, maps, p, A, c, speed, angle, rate, pt, out, row):
+    """:func:`coupled_rhs_row` from the arrays one by one: a call-free leaf, so numba counts no
+    reference in it (the integration kernel's form, as modal_system.rhs_row)."""
+    n = omega2.size
+    m = c.size
+    off = 2 * n
+    u0x, u0y, v0x, v0y, u1x, u1y, v1x, v1y, u2x, u2y, v2x, v2y = _point_states(z, n, maps)
+    # Torsion first: the imbalance needs the midspan's angular acceleration.
+    _torsion_rows(z, flags, A, c, speed, p, pt, out, row, off, m, u1x, u1y, v1x, v1y, u2x, u2y, v2x, v2y)
+    torque = _bit_torque(z, mode, speed, pt, out, row, off, m)
+    spin0 = spin1 = spin2 = pt[PT_SPEED0]
+    accel0 = 0.0
+    phi0 = z[off + m]
+    for i in range(m):
+        out[row, off + i] -= speed[BIT, i] * torque
+        spin0 += speed[0, i] * z[off + i]
+        spin1 += speed[1, i] * z[off + i]
+        spin2 += speed[2, i] * z[off + i]
+        accel0 += speed[0, i] * out[row, off + i]
+        phi0 += angle[i] * z[off + i]
+    if pt[PT_SPIN] == 0.0:
+        spin0 = spin1 = spin2 = pt[PT_OMEGA_REF]
+        accel0 = 0.0
+        phi0 = z[off + m]
     f0x, f0y = forces.midspan_force(u0x, u0y, v0x, v0y, phi0, spin0, p)
     if accel0 != 0.0:
         tangential = p[forces.P_IMBALANCE] * accel0
@@ -306,11 +325,14 @@ def coupled_rhs_row(z, flags, mode, arrays, out, row):
         f0y += tangential * math.cos(phi0)
     f1x, f1y = forces.stabilizer_force(u1x, u1y, v1x, v1y, spin1, forces.is_in_contact(flags[0], u1x, u1y, p), p)
     f2x, f2y = forces.stabilizer_force(u2x, u2y, v2x, v2y, spin2, forces.is_in_contact(flags[1], u2x, u2y, p), p)
+    rate_t = pt[PT_RATE0]
+    for i in range(m):
+        rate_t += rate[i] * z[off + i]
     for i in range(n):
         out[row, i] = z[n + i]
         out[row, n + i] = (-damping[i] * z[n + i] - omega2[i] * z[i]
                            + _load(maps, i, f0x, f0y, f1x, f1y, f2x, f2y))
-    out[row, off + m] = pt[PT_RATE0] + _vec_dot(rate, z, off, m)
+    out[row, off + m] = rate_t
 
 
 @njit(**JIT)
@@ -322,17 +344,14 @@ def switching_value(z, flags, mode, arrays, scratch):
     m = arrays.c.size
     if mode != STUCK:
         return -mode * (pt[PT_SPEED0] + _row_dot(speed, BIT, z, 2 * n, m))
-    torsion_rows_without_bit(z, flags, arrays, scratch, 0)
-    return abs(bit_torque(z, STUCK, arrays, scratch, 0)) - pt[PT_TS]
+    return abs(reaction_torque(z, flags, arrays, scratch)) - pt[PT_TS]
 
 
 @njit(**JIT)
 def mode_after(z, flags, before, arrays, scratch):
     """The bit mode after a located switch out of ``before``: a slipping bit sticks if the
     reaction is within the static limit, else reverses; a stuck bit breaks free along T_r."""
-    n = arrays.omega2.size
-    torsion_rows_without_bit(z, flags, arrays, scratch, 0)
-    t_r = bit_torque(z, STUCK, arrays, scratch, 0)
+    t_r = reaction_torque(z, flags, arrays, scratch)
     if before != STUCK:
         return STUCK if abs(t_r) <= arrays.pt[PT_TS] else -before
     return 1 if t_r > 0.0 else -1

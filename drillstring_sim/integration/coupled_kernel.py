@@ -38,15 +38,16 @@ import numpy as np
 from numba import njit
 
 from drillstring_sim.dynamics import forces
-from drillstring_sim.dynamics.coupled_system import (PT_TS, STUCK, bit_torque, coupled_rhs_row, mode_after,
-                                                     project_stuck, switching_value, torsion_rows_without_bit)
+from drillstring_sim.dynamics.coupled_system import (BIT, PT_SPEED0, PT_TS, STUCK, coupled_rhs_row, field_row, mode_after,
+                                                     project_stuck, reaction_torque, switching_value)
 from drillstring_sim.torsion.system import rpm_to_rad_s
 from drillstring_sim.dynamics.forces import JIT, JIT_INLINE
 from drillstring_sim.dynamics.modal_system import N_STABILIZERS
 
 from .kernel import (A2, A3, A4, A5, A6, B, ERR_OLD_START, EVENT_REFINEMENTS, FAC_MAX, FAC_MIN, GRAZE_CHECKS,
                      MIN_STEP_RELATIVE, PI_BETA, ROOT_ITERATIONS, SAFETY, STATUS_BUFFER_FULL, STATUS_DONE,
-                     STATUS_NON_FINITE, STATUS_STEP_TOO_SMALL, _dense, _first_crossing, _local_error, _stage)
+                     STATUS_NON_FINITE, STATUS_STEP_TOO_SMALL, _all_finite, _dense, _dense_coefficients,
+                     _dense_value, _first_crossing, _local_error, _stage)
 
 __all__ = ["CoupledKernel", "CoupledRun", "CoupledControl", "CoupledWork", "make_work", "integrate_coupled", "FD_RELATIVE",
            "EVENT_BIT", "STATUS_DONE", "STATUS_BUFFER_FULL", "STATUS_NON_FINITE", "STATUS_STEP_TOO_SMALL"]
@@ -87,7 +88,8 @@ def _fd_step(y, nz, m, k, j):
 @njit(**JIT)
 def _rhs(y, ntan, flags, mode, arrays, out, row, zp, zm, rows):
     """out[row] = d/dt of y (state and ntan tangent vectors)."""
-    coupled_rhs_row(y, flags, mode, arrays, out, row)
+    omega2, damping, maps, p, A, c, speed, angle, rate, pt = arrays
+    field_row(y, flags, mode, omega2, damping, maps, p, A, c, speed, angle, rate, pt, out, row)
     if ntan == 0:
         return
     nz = zp.size
@@ -104,8 +106,8 @@ def _rhs(y, ntan, flags, mode, arrays, out, row, zp, zm, rows):
         for i in range(m):
             zp[i] += d * y[nz + i * ntan + j]
             zm[i] -= d * y[nz + i * ntan + j]
-        coupled_rhs_row(zp, flags, mode, arrays, rows, 0)
-        coupled_rhs_row(zm, flags, mode, arrays, rows, 1)
+        field_row(zp, flags, mode, omega2, damping, maps, p, A, c, speed, angle, rate, pt, rows, 0)
+        field_row(zm, flags, mode, omega2, damping, maps, p, A, c, speed, angle, rate, pt, rows, 1)
         for i in range(m):
             out[row, nz + i * ntan + j] = (rows[0, i] - rows[1, i]) / (2.0 * d)
 
@@ -156,28 +158,44 @@ def _error_norm(y, ynew, st, h, n, nz, ntan, atol, rtol):
     return err
 
 
-@njit(**JIT_INLINE)
-def _all_finite(y):
-    for i in range(y.size):
-        if not math.isfinite(y[i]):
-            return False
-    return True
-
-
 # ---------------------------------------------------------------------------------------------
 # Bit switches
 # ---------------------------------------------------------------------------------------------
 @njit(**JIT)
 def _switch_at(y, ynew, st, h, theta, flags, mode, arrays, w):
     """The bit mode's switching value at fraction theta of the last step (dense output)."""
+    if mode != STUCK:
+        # Slipping, the value is linear in the torsional state: -mode * phi_dot_bit from the
+        # bit's projected dense coefficients (w.dense[:, 0], filled by _bit_crossing).
+        c = w.dense
+        return -mode * (arrays.pt[PT_SPEED0] + _dense_value(c[0, 0], c[1, 0], c[2, 0], c[3, 0], c[4, 0], theta))
     _dense(y, ynew, st, h, theta, w.zd)
     return switching_value(w.zd, flags, mode, arrays, w.rows)
 
 
 @njit(**JIT)
+def _project_bit_dense(y, ynew, st, h, arrays, c):
+    """c[:, 0] = the dense-output coefficients of psi_bit . v_t over the last step."""
+    speed = arrays.speed
+    off = 2 * arrays.omega2.size
+    for k in range(5):
+        c[k, 0] = 0.0
+    for i in range(arrays.c.size):
+        wgt = speed[BIT, i]
+        if wgt == 0.0:
+            continue
+        r = _dense_coefficients(y, ynew, st, h, off + i)
+        for k in range(5):
+            c[k, 0] += wgt * r[k]
+
+
+@njit(**JIT)
 def _bit_crossing(y, ynew, st, h, flags, mode, arrays, w):
     """Earliest fraction of the step (its far side, to ~1e-15) where the bit's switching value
-    rises through 0, or 2.0 if it does not within the step."""
+    rises through 0, or 2.0 if it does not within the step.  Called after the contact search,
+    whose coefficients in w.dense it overwrites."""
+    if mode != STUCK:
+        _project_bit_dense(y, ynew, st, h, arrays, w.dense)
     prev = switching_value(y, flags, mode, arrays, w.rows)
     lo, hi, elo, ehi = 0.0, -1.0, prev, 0.0
     for m in range(1, GRAZE_CHECKS + 2):
@@ -445,9 +463,7 @@ class CoupledKernel:
         if abs(w) >= band:
             flags[2] = 1 if w > 0.0 else -1
             return flags
-        rows = np.zeros((1, s.state_size))
-        torsion_rows_without_bit(np.asarray(z, float), flags, s.arrays, rows, 0)
-        t_r = bit_torque(np.asarray(z, float), STUCK, s.arrays, rows, 0)
+        t_r = reaction_torque(np.asarray(z, float), flags, s.arrays, np.zeros((1, s.state_size)))
         ts = s.arrays.pt[PT_TS]
         flags[2] = STUCK if abs(t_r) <= ts else (1 if t_r > 0.0 else -1)
         return flags
