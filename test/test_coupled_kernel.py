@@ -199,7 +199,10 @@ def test_tangent_vectors_match_finite_differences_of_the_flow_through_switches()
 def test_lyapunov_exponents_of_the_coupled_stick_slip_cycle():
     """The field preset's stick-slip cycle at 60 rpm, 150 kN, without the imbalance (the collar
     stays on the axis, so the cycle is periodic) through the coupled kernel and its saltations,
-    3 starts: lambda_1's interval contains 0 (the direction along the cycle) and lambda_2 < 0."""
+    3 starts: lambda_1's interval contains 0 (the direction along the cycle), and lambda_2 and
+    lambda_3 that of the collar's slowest lateral mode pair, -(2 zeta omega)_1 / 2 = -5.5e-5 1/s
+    (the lateral modes of the 2 km string are very lightly damped; the torsion's second Floquet
+    exponent, -0.24 1/s, lies far below)."""
     from drillstring_analysis.chaos.lyapunov import lyapunov_spectrum
     from drillstring_analysis.drillstring.coupled_flow import CoupledTangentFlow
 
@@ -212,5 +215,7 @@ def test_lyapunov_exponents_of_the_coupled_stick_slip_cycle():
         res = lyapunov_spectrum(flow, z0, settle_time=300.0, n_intervals=100, interval=2.0, k=3,
                                 align_intervals=64)
         assert res.ci_low[0] <= 0.0 <= res.ci_high[0]
-        assert res.ci_high[1] < 0.0
+        lateral = -0.5 * system.arrays.damping.min()
+        for i in (1, 2):
+            assert res.ci_low[i] <= lateral <= res.ci_high[i]
     assert flow.switch_count > 0

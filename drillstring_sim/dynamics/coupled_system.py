@@ -318,11 +318,13 @@ def field_row(z, flags, mode, omega2, damping, maps, p, A, c, speed, angle, rate
         spin0 = spin1 = spin2 = pt[PT_OMEGA_REF]
         accel0 = 0.0
         phi0 = z[off + m]
-    f0x, f0y = forces.midspan_force(u0x, u0y, v0x, v0y, phi0, spin0, p)
-    if accel0 != 0.0:
-        tangential = p[forces.P_IMBALANCE] * accel0
-        f0x -= tangential * math.sin(phi0)
-        f0y += tangential * math.cos(phi0)
+    # The imbalance m e (phi_dot^2 e_r + phi_ddot e_t) at the local angle; with the spin
+    # uncoupled (phi_ddot = 0) the same operations as forces.midspan_force.
+    cos0, sin0 = math.cos(phi0), math.sin(phi0)
+    radial, tangential = p[forces.P_IMBALANCE] * spin0 * spin0, p[forces.P_IMBALANCE] * accel0
+    dx, dy = forces.drag_force(u0x, u0y, v0x, v0y, p)
+    f0x = (radial * cos0 - tangential * sin0) + dx
+    f0y = (radial * sin0 + tangential * cos0) + dy
     f1x, f1y = forces.stabilizer_force(u1x, u1y, v1x, v1y, spin1, forces.is_in_contact(flags[0], u1x, u1y, p), p)
     f2x, f2y = forces.stabilizer_force(u2x, u2y, v2x, v2y, spin2, forces.is_in_contact(flags[1], u2x, u2y, p), p)
     rate_t = pt[PT_RATE0]

@@ -117,6 +117,36 @@ def _step(y, h, ntan, flags, mode, arrays, tol, nz, w):
     """One DP5 step of size h from y with stages[0] = f(y); returns the error norm.  On return
     ynew holds the 5th-order solution and stages[6] = f(ynew) (FSAL)."""
     st, yt, ynew, zp, zm, rows = w.stages, w.yt, w.ynew, w.zp, w.zm, w.rows
+    if ntan == 0:
+        omega2, damping, maps, p, A, c, speed, angle, rate, pt = arrays
+        _state_stages(y, h, flags, mode, omega2, damping, maps, p, A, c, speed, angle, rate, pt, st, yt, ynew)
+    else:
+        _tangent_stages(y, h, ntan, flags, mode, arrays, st, yt, ynew, zp, zm, rows)
+    return _error_norm(y, ynew, st, h, arrays.omega2.size, nz, ntan, tol[0], tol[1])
+
+
+# The stages twice, as in kernel.py: without tangent vectors each stage calls the call-free
+# field_row directly (no reference counting per stage); with them, _rhs.
+@njit(**JIT)
+def _state_stages(y, h, flags, mode, omega2, damping, maps, p, A, c, speed, angle, rate, pt, st, yt, ynew):
+    """stages[1..6] and ynew of a step of the state alone."""
+    _stage(y, st, h, A2, yt)
+    field_row(yt, flags, mode, omega2, damping, maps, p, A, c, speed, angle, rate, pt, st, 1)
+    _stage(y, st, h, A3, yt)
+    field_row(yt, flags, mode, omega2, damping, maps, p, A, c, speed, angle, rate, pt, st, 2)
+    _stage(y, st, h, A4, yt)
+    field_row(yt, flags, mode, omega2, damping, maps, p, A, c, speed, angle, rate, pt, st, 3)
+    _stage(y, st, h, A5, yt)
+    field_row(yt, flags, mode, omega2, damping, maps, p, A, c, speed, angle, rate, pt, st, 4)
+    _stage(y, st, h, A6, yt)
+    field_row(yt, flags, mode, omega2, damping, maps, p, A, c, speed, angle, rate, pt, st, 5)
+    _stage(y, st, h, B, ynew)
+    field_row(ynew, flags, mode, omega2, damping, maps, p, A, c, speed, angle, rate, pt, st, 6)
+
+
+@njit(**JIT)
+def _tangent_stages(y, h, ntan, flags, mode, arrays, st, yt, ynew, zp, zm, rows):
+    """stages[1..6] and ynew of a step of the state and ntan tangent vectors."""
     _stage(y, st, h, A2, yt)
     _rhs(yt, ntan, flags, mode, arrays, st, 1, zp, zm, rows)
     _stage(y, st, h, A3, yt)
@@ -129,7 +159,6 @@ def _step(y, h, ntan, flags, mode, arrays, tol, nz, w):
     _rhs(yt, ntan, flags, mode, arrays, st, 5, zp, zm, rows)
     _stage(y, st, h, B, ynew)
     _rhs(ynew, ntan, flags, mode, arrays, st, 6, zp, zm, rows)
-    return _error_norm(y, ynew, st, h, arrays.omega2.size, nz, ntan, tol[0], tol[1])
 
 
 @njit(**JIT_INLINE)
