@@ -191,45 +191,36 @@ def _error_norm(y, ynew, st, h, n, nz, ntan, atol, rtol):
 # Bit switches
 # ---------------------------------------------------------------------------------------------
 @njit(**JIT)
-def _switch_at(y, ynew, st, h, theta, flags, mode, arrays, w):
-    """The bit mode's switching value at fraction theta of the last step (dense output)."""
-    if mode != STUCK:
-        # Slipping, the value is linear in the torsional state: -mode * phi_dot_bit from the
-        # bit's projected dense coefficients (w.dense[:, 0], filled by _bit_crossing).
-        c = w.dense
-        return -mode * (arrays.pt[PT_SPEED0] + _dense_value(c[0, 0], c[1, 0], c[2, 0], c[3, 0], c[4, 0], theta))
+def _stuck_value_at(y, ynew, st, h, theta, flags, arrays, w):
+    """The stuck bit's switching value |T_r| - T_s at fraction theta of the last step."""
     _dense(y, ynew, st, h, theta, w.zd)
-    return switching_value(w.zd, flags, mode, arrays, w.rows)
+    return switching_value(w.zd, flags, STUCK, arrays, w.rows)
 
 
 @njit(**JIT)
-def _project_bit_dense(y, ynew, st, h, arrays, c):
-    """c[:, 0] = the dense-output coefficients of psi_bit . v_t over the last step."""
-    speed = arrays.speed
-    off = 2 * arrays.omega2.size
+def _slip_crossing(y, ynew, st, h, mode, speed, speed0, off, m, c):
+    """Earliest fraction of the last step (its far side, to ~1e-15) where a slipping bit's
+    switching value rises through 0, or 2.0 if it does not.  The value, -mode * phi_dot_bit, is
+    linear in the torsional state, so it is the polynomial of the bit speed's projected dense coefficients
+    (into c[:, 0]).  A leaf: no call (so no reference counting) in the per-step search."""
     for k in range(5):
         c[k, 0] = 0.0
-    for i in range(arrays.c.size):
+    for i in range(m):
         wgt = speed[BIT, i]
-        if wgt == 0.0:
-            continue
-        r = _dense_coefficients(y, ynew, st, h, off + i)
-        for k in range(5):
-            c[k, 0] += wgt * r[k]
-
-
-@njit(**JIT)
-def _bit_crossing(y, ynew, st, h, flags, mode, arrays, w):
-    """Earliest fraction of the step (its far side, to ~1e-15) where the bit's switching value
-    rises through 0, or 2.0 if it does not within the step.  Called after the contact search,
-    whose coefficients in w.dense it overwrites."""
-    if mode != STUCK:
-        _project_bit_dense(y, ynew, st, h, arrays, w.dense)
-    prev = switching_value(y, flags, mode, arrays, w.rows)
+        if wgt != 0.0:
+            r0, r1, r2, r3, r4 = _dense_coefficients(y, ynew, st, h, off + i)
+            c[0, 0] += wgt * r0
+            c[1, 0] += wgt * r1
+            c[2, 0] += wgt * r2
+            c[3, 0] += wgt * r3
+            c[4, 0] += wgt * r4
+    c0, c1, c2, c3, c4 = c[0, 0], c[1, 0], c[2, 0], c[3, 0], c[4, 0]
+    sign = -float(mode)
+    prev = sign * (speed0 + c0)
     lo, hi, elo, ehi = 0.0, -1.0, prev, 0.0
-    for m in range(1, GRAZE_CHECKS + 2):
-        th = m / (GRAZE_CHECKS + 1.0)
-        e = _switch_at(y, ynew, st, h, th, flags, mode, arrays, w)
+    for k in range(1, GRAZE_CHECKS + 2):
+        th = k / (GRAZE_CHECKS + 1.0)
+        e = sign * (speed0 + _dense_value(c0, c1, c2, c3, c4, th))
         if prev < 0.0 and e >= 0.0:
             hi, ehi = th, e
             break
@@ -243,7 +234,43 @@ def _bit_crossing(y, ynew, st, h, flags, mode, arrays, w):
         mid = (lo * ehi - hi * elo) / (ehi - elo) if ehi != elo else 0.5 * (lo + hi)
         if not lo < mid < hi:
             mid = 0.5 * (lo + hi)
-        e = _switch_at(y, ynew, st, h, mid, flags, mode, arrays, w)
+        e = sign * (speed0 + _dense_value(c0, c1, c2, c3, c4, mid))
+        if e >= 0.0:
+            hi, ehi = mid, e
+            if side == 1:
+                elo *= 0.5
+            side = 1
+        else:
+            lo, elo = mid, e
+            if side == -1:
+                ehi *= 0.5
+            side = -1
+    return hi
+
+
+@njit(**JIT)
+def _stuck_crossing(y, ynew, st, h, flags, arrays, w):
+    """The same for a stuck bit, whose value |T_r| - T_s comes from the dense state (T_r depends on the
+    lateral motion through the wall moments)."""
+    prev = switching_value(y, flags, STUCK, arrays, w.rows)
+    lo, hi, elo, ehi = 0.0, -1.0, prev, 0.0
+    for k in range(1, GRAZE_CHECKS + 2):
+        th = k / (GRAZE_CHECKS + 1.0)
+        e = _stuck_value_at(y, ynew, st, h, th, flags, arrays, w)
+        if prev < 0.0 and e >= 0.0:
+            hi, ehi = th, e
+            break
+        lo, elo, prev = th, e, e
+    if hi < 0.0:
+        return 2.0
+    side = 0
+    for _ in range(ROOT_ITERATIONS):
+        if hi - lo <= 1e-15:
+            break
+        mid = (lo * ehi - hi * elo) / (ehi - elo) if ehi != elo else 0.5 * (lo + hi)
+        if not lo < mid < hi:
+            mid = 0.5 * (lo + hi)
+        e = _stuck_value_at(y, ynew, st, h, mid, flags, arrays, w)
         if e >= 0.0:
             hi, ehi = mid, e
             if side == 1:
@@ -327,7 +354,8 @@ def integrate_coupled(arrays, control, y, flags, clock, stats, t_end, samples, e
     ev_t, ev_kind, ev_after, ev_count = events
     nz = w.zp.size
     ntan = (y.size - nz) // (nz - 1)
-    maps, p = arrays.maps, arrays.p
+    maps, p, speed = arrays.maps, arrays.p, arrays.speed
+    speed0, off, n_t = arrays.pt[PT_SPEED0], 2 * arrays.omega2.size, arrays.c.size
     t = clock[0]
     h = clock[1] if clock[1] > 0.0 else h_contact
     err_old = clock[2]
@@ -363,7 +391,11 @@ def integrate_coupled(arrays, control, y, flags, clock, stats, t_end, samples, e
             stats[1] += 1
             continue
         theta, which = _first_crossing(y, ynew, st, h, flags, maps, p, w.dense, gap_tol)
-        theta_b = _bit_crossing(y, ynew, st, h, flags, mode, arrays, w)
+        # The bit after the contacts (the search overwrites w.dense).
+        if mode != STUCK:
+            theta_b = _slip_crossing(y, ynew, st, h, mode, speed, speed0, off, n_t, w.dense)
+        else:
+            theta_b = _stuck_crossing(y, ynew, st, h, flags, arrays, w)
         if theta_b < theta:
             theta, which = theta_b, EVENT_BIT
         event = which >= 0
@@ -385,7 +417,10 @@ def integrate_coupled(arrays, control, y, flags, clock, stats, t_end, samples, e
                 stats[4] += 6
                 h = h_event
                 th2, wh2 = _first_crossing(y, ynew, st, h, flags, maps, p, w.dense, gap_tol)
-                thb = _bit_crossing(y, ynew, st, h, flags, mode, arrays, w)
+                if mode != STUCK:
+                    thb = _slip_crossing(y, ynew, st, h, mode, speed, speed0, off, n_t, w.dense)
+                else:
+                    thb = _stuck_crossing(y, ynew, st, h, flags, arrays, w)
                 if thb < th2:
                     th2, wh2 = thb, EVENT_BIT
                 if wh2 < 0 or th2 * h <= tiny or th2 >= 1.0:
