@@ -33,8 +33,8 @@ Forces:
   as a discrete mode (0 stuck, +/-1 slipping), as in :mod:`drillstring_sim.integration.torsional_kernel`;
   stuck, the friction is the reaction that holds phi_dot_bit' = 0, now including the wall moments.
 
-With ``spin_coupling`` off the lateral forces see the imposed spin (phi_dot = Omega, phi =
-theta) and with ``moment_coupling`` off the torsion sees no wall moment: the two halves are then
+With ``spin_coupling`` off the lateral forces (and a wall moment) see the imposed spin
+(phi_dot = Omega, phi = theta) and with ``moment_coupling`` off the torsion sees no wall moment: the two halves are then
 the thesis model and the torsional model side by side (the tests' reference).
 """
 from __future__ import annotations
@@ -175,8 +175,8 @@ class CoupledSystem:
         for s in range(N_STABILIZERS):
             ux, uy = a.maps[s + 1] @ z[:n]
             vx, vy = a.maps[s + 1] @ z[n:2 * n]
-            if forces.is_in_contact(int(flags[s]), ux, uy, a.p):
-                out[s] = wall_moment(ux, uy, vx, vy, speeds[s + 1], a.p)
+            in_contact = forces.is_in_contact(int(flags[s]), ux, uy, a.p)
+            out[s] = stabilizer_force_and_moment(ux, uy, vx, vy, speeds[s + 1], in_contact, a.p)[2]
         return out
 
 
@@ -186,16 +186,27 @@ class CoupledSystem:
 # (atomically), which in the step loop cost more than the arithmetic (see modal_system, kernel).
 # ---------------------------------------------------------------------------------------------
 @njit(**JIT_INLINE)
-def wall_moment(ux, uy, vx, vy, spin, p):
-    """Moment [N m] of the wall friction about the collar axis at a stabilizer in contact:
-    R F_t with F_t = -mu F_n tanh(slip / scale), the tangential force of
-    :func:`forces.contact_force` (same argument)."""
-    mu, kb = p[forces.P_FRICTION], p[forces.P_WELL_STIFFNESS]
-    if mu == 0.0 or kb == 0.0:
-        return 0.0
-    r = forces.norm2(ux, uy)
-    normal = kb * (r - p[forces.P_CLEARANCE])
-    return -p[forces.P_STAB_RADIUS] * mu * normal * math.tanh(forces.friction_argument(ux, uy, vx, vy, spin, p))
+def stabilizer_force_and_moment(ux, uy, vx, vy, spin, in_contact, p):
+    """forces.stabilizer_force [N] (the same operations) and the wall friction's moment [N m]
+    about the collar axis, R F_t with F_t = -mu F_n tanh(slip / scale) the contact force's
+    tangential part, sharing its tanh: (fx, fy, moment)."""
+    c = p[forces.P_STAB_DAMPING]
+    fx, fy = -c * vx, -c * vy
+    moment = 0.0
+    kb = p[forces.P_WELL_STIFFNESS]
+    if in_contact and kb != 0.0:
+        r = forces.norm2(ux, uy)
+        spring = kb * (1.0 - p[forces.P_CLEARANCE] / r)          # F_normal / r
+        cx, cy = -spring * ux, -spring * uy
+        mu = p[forces.P_FRICTION]
+        if mu != 0.0:
+            a = mu * spring * math.tanh(forces.friction_argument(ux, uy, vx, vy, spin, p))
+            cx += a * uy
+            cy -= a * ux
+            moment = -p[forces.P_STAB_RADIUS] * a * r
+        fx += cx
+        fy += cy
+    return fx, fy, moment
 
 
 @njit(**JIT_INLINE)
@@ -232,27 +243,34 @@ def _point_states(z, n, maps):
 
 
 @njit(**JIT_INLINE)
-def _torsion_rows(z, flags, A, c, speed, p, pt, out, row, off, m, u1x, u1y, v1x, v1y, u2x, u2y, v2x, v2y):
-    """out[row, off:off+m] = A x_t + c + sum_s psi_s M_s (the wall moments, if coupled), given
-    the stabilizers' motion.  No helper taking an array is called inside a branch (numba would
-    count references there)."""
-    for i in range(m):
-        acc = c[i]
-        for j in range(m):
-            acc += A[i, j] * z[off + j]
-        out[row, off + i] = acc
+def _stabilizers(z, flags, speed, p, pt, off, m, u1x, u1y, v1x, v1y, u2x, u2y, v2x, v2y):
+    """Both stabilizers' forces and wall moments (f1x, f1y, f2x, f2y, M1, M2), with the local
+    spin (or the imposed one if the spin is uncoupled); the moments 0 if uncoupled.  Contact
+    states outside any branch (an inlined helper called in a branch makes numba count
+    references there)."""
     spin1 = spin2 = pt[PT_SPEED0]
     for i in range(m):
         spin1 += speed[1, i] * z[off + i]
         spin2 += speed[2, i] * z[off + i]
-    # The contact states outside any branch (an inlined helper called in a branch makes numba
-    # count references there).
-    in1 = forces.is_in_contact(flags[0], u1x, u1y, p) and pt[PT_MOMENT] != 0.0
-    in2 = forces.is_in_contact(flags[1], u2x, u2y, p) and pt[PT_MOMENT] != 0.0
-    moment1 = wall_moment(u1x, u1y, v1x, v1y, spin1, p) if in1 else 0.0
-    moment2 = wall_moment(u2x, u2y, v2x, v2y, spin2, p) if in2 else 0.0
+    if pt[PT_SPIN] == 0.0:
+        spin1 = spin2 = pt[PT_OMEGA_REF]
+    in1 = forces.is_in_contact(flags[0], u1x, u1y, p)
+    in2 = forces.is_in_contact(flags[1], u2x, u2y, p)
+    f1x, f1y, moment1 = stabilizer_force_and_moment(u1x, u1y, v1x, v1y, spin1, in1, p)
+    f2x, f2y, moment2 = stabilizer_force_and_moment(u2x, u2y, v2x, v2y, spin2, in2, p)
+    if pt[PT_MOMENT] == 0.0:
+        moment1 = moment2 = 0.0
+    return f1x, f1y, f2x, f2y, moment1, moment2
+
+
+@njit(**JIT_INLINE)
+def _torsion_rows(z, A, c, speed, out, row, off, m, moment1, moment2):
+    """out[row, off:off+m] = A x_t + c + sum_s psi_s M_s."""
     for i in range(m):
-        out[row, off + i] += speed[1, i] * moment1 + speed[2, i] * moment2
+        acc = c[i]
+        for j in range(m):
+            acc += A[i, j] * z[off + j]
+        out[row, off + i] = acc + speed[1, i] * moment1 + speed[2, i] * moment2
 
 
 @njit(**JIT_INLINE)
@@ -278,10 +296,12 @@ def reaction_torque(z, flags, arrays, scratch):
     """The stuck bit's reaction T_r [N m]: the friction that holds phi_dot_bit' = 0 (``scratch``
     a (1, size) work row)."""
     n, m = arrays.omega2.size, arrays.c.size
+    off = 2 * n
     _, _, _, _, u1x, u1y, v1x, v1y, u2x, u2y, v2x, v2y = _point_states(z, n, arrays.maps)
-    _torsion_rows(z, flags, arrays.A, arrays.c, arrays.speed, arrays.p, arrays.pt, scratch, 0, 2 * n, m,
-                  u1x, u1y, v1x, v1y, u2x, u2y, v2x, v2y)
-    return _bit_torque(z, STUCK, arrays.speed, arrays.pt, scratch, 0, 2 * n, m)
+    _, _, _, _, moment1, moment2 = _stabilizers(z, flags, arrays.speed, arrays.p, arrays.pt, off, m,
+                                                u1x, u1y, v1x, v1y, u2x, u2y, v2x, v2y)
+    _torsion_rows(z, arrays.A, arrays.c, arrays.speed, scratch, 0, off, m, moment1, moment2)
+    return _bit_torque(z, STUCK, arrays.speed, arrays.pt, scratch, 0, off, m)
 
 
 @njit(**JIT)
@@ -301,21 +321,21 @@ def field_row(z, flags, mode, omega2, damping, maps, p, A, c, speed, angle, rate
     m = c.size
     off = 2 * n
     u0x, u0y, v0x, v0y, u1x, u1y, v1x, v1y, u2x, u2y, v2x, v2y = _point_states(z, n, maps)
-    # Torsion first: the imbalance needs the midspan's angular acceleration.
-    _torsion_rows(z, flags, A, c, speed, p, pt, out, row, off, m, u1x, u1y, v1x, v1y, u2x, u2y, v2x, v2y)
+    f1x, f1y, f2x, f2y, moment1, moment2 = _stabilizers(z, flags, speed, p, pt, off, m,
+                                                        u1x, u1y, v1x, v1y, u2x, u2y, v2x, v2y)
+    # Torsion before the imbalance, which needs the midspan's angular acceleration.
+    _torsion_rows(z, A, c, speed, out, row, off, m, moment1, moment2)
     torque = _bit_torque(z, mode, speed, pt, out, row, off, m)
-    spin0 = spin1 = spin2 = pt[PT_SPEED0]
+    spin0 = pt[PT_SPEED0]
     accel0 = 0.0
     phi0 = z[off + m]
     for i in range(m):
         out[row, off + i] -= speed[BIT, i] * torque
         spin0 += speed[0, i] * z[off + i]
-        spin1 += speed[1, i] * z[off + i]
-        spin2 += speed[2, i] * z[off + i]
         accel0 += speed[0, i] * out[row, off + i]
         phi0 += angle[i] * z[off + i]
     if pt[PT_SPIN] == 0.0:
-        spin0 = spin1 = spin2 = pt[PT_OMEGA_REF]
+        spin0 = pt[PT_OMEGA_REF]
         accel0 = 0.0
         phi0 = z[off + m]
     # The imbalance m e (phi_dot^2 e_r + phi_ddot e_t) at the local angle; with the spin
@@ -325,8 +345,6 @@ def field_row(z, flags, mode, omega2, damping, maps, p, A, c, speed, angle, rate
     dx, dy = forces.drag_force(u0x, u0y, v0x, v0y, p)
     f0x = (radial * cos0 - tangential * sin0) + dx
     f0y = (radial * sin0 + tangential * cos0) + dy
-    f1x, f1y = forces.stabilizer_force(u1x, u1y, v1x, v1y, spin1, forces.is_in_contact(flags[0], u1x, u1y, p), p)
-    f2x, f2y = forces.stabilizer_force(u2x, u2y, v2x, v2y, spin2, forces.is_in_contact(flags[1], u2x, u2y, p), p)
     rate_t = pt[PT_RATE0]
     for i in range(m):
         rate_t += rate[i] * z[off + i]
