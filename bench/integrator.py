@@ -34,6 +34,13 @@ Torsion (issue 20; ``--torsion-only`` runs just this section): the compiled tors
 tangent vectors; and, as the baseline in the same process, the Python event-driven integrator
 (``torsion.hybrid``, scipy DOP853 with events) against the kernel on the NL&C 2007 chain over
 ``--hybrid-seconds``.  Target: >= 200x real time at the preset.
+
+Coupled (issue 20; ``--coupled-only`` runs just this section): the compiled coupled
+lateral-torsional kernel (``drillstring_sim.integration.coupled_kernel``) on the field preset
+with slip-velocity wall friction, 10 lateral + 3 torsional modes, kinematic top at 60 rpm,
+150 kN, from start-up, over ``--coupled-seconds`` simulated (state only; and a tenth of it with 3
+tangent vectors); the baseline in the same process is the thesis kernel on the same lateral
+modes at the imposed 60 rpm.  Target: >= 200x real time (state only).
 """
 from __future__ import annotations
 
@@ -411,12 +418,16 @@ def torsion_section(args) -> bool:
     return ok
 
 
+#: Timing repetitions of the coupled section (the best is reported).
+COUPLED_REPEATS = 3
+
+
 def coupled_section(args) -> bool:
     """Real-time factor of the coupled lateral-torsional kernel at the field preset (slip-velocity
     friction, 10 lateral + 3 torsional modes, kinematic top at 60 rpm, 150 kN, from start-up:
     string untwisted, bit at rest, collar on the axis), state only and with 3 tangent vectors;
     the baseline in the same process is the thesis kernel on the same lateral modes at 60 rpm
-    (imposed spin) over the same span."""
+    (imposed spin) over the same span.  Each timing is the best of COUPLED_REPEATS runs."""
     from drillstring_sim.dynamics.coupled_system import CoupledSystem
     from drillstring_sim.integration.coupled_kernel import CoupledKernel
     from drillstring_sim.model.presets import field_string
@@ -426,12 +437,17 @@ def coupled_section(args) -> bool:
     kernel = CoupledKernel(system)
     z0, Q0 = system.initial_state(), np.eye(system.tangent_size)[:, :3]
     kernel.run(z0, 1.0, Q0)  # compile / load the cache
-    span = args.coupled_seconds
-    run, wall = _timed(kernel.run, z0, span)
-    tan_span = span / 10.0
-    _, tan_wall = _timed(kernel.run, z0, tan_span, Q0)
+    span, tan_span = args.coupled_seconds, args.coupled_seconds / 10.0
     stepper.simulate(system.lateral, 60.0, duration_s=1.0, sampling="none")
-    _, base_wall = _timed(stepper.simulate, system.lateral, 60.0, duration_s=span, sampling="none")
+    # Best of COUPLED_REPEATS, interleaved: on a shared machine a single run's wall time can
+    # double when another process takes the core.
+    wall = tan_wall = base_wall = math.inf
+    for _ in range(COUPLED_REPEATS):
+        run, w = _timed(kernel.run, z0, span)
+        wall = min(wall, w)
+        tan_wall = min(tan_wall, _timed(kernel.run, z0, tan_span, Q0)[1])
+        base_wall = min(base_wall, _timed(stepper.simulate, system.lateral, 60.0, duration_s=span,
+                                          sampling="none")[1])
     real_time = span / wall
     print(f"coupled: field preset ({cfg.modes} lateral + {cfg.torsional_modes} torsional modes, 60 rpm, "
           f"wob {cfg.wob_n / 1e3:g} kN), {span:g} s simulated: {wall:.2f} s wall, {real_time:.0f}x real time "

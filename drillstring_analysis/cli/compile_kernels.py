@@ -44,7 +44,10 @@ def compile_kernels(cfg: ModelConfig = ModelConfig()) -> None:
     chain = nlc_2007_chain()
     TorsionalKernel(from_chain(chain)).run(np.zeros(chain.dim), 10.0, np.eye(chain.dim))
     coupled = CoupledSystem.from_config(field_string(friction_velocity="slip"), 60.0)
-    CoupledKernel(coupled).run(coupled.initial_state(), 1.0, np.eye(coupled.tangent_size)[:, :1], sample_dt_s=0.5)
+    run = CoupledKernel(coupled).run(coupled.initial_state(), 1.0, np.eye(coupled.tangent_size)[:, :1],
+                                     sample_dt_s=0.5)
+    coupled.rhs(run.z_end, run.flags_end, run.flags_end[2])
+    coupled.wall_moments(run.z_end, run.flags_end)
 
 
 def main() -> int:
