@@ -197,6 +197,22 @@ def _stuck_value_at(y, ynew, st, h, theta, flags, arrays, w):
     return switching_value(w.zd, flags, STUCK, arrays, w.rows)
 
 
+@njit(**JIT_INLINE)
+def _illinois_point(lo, hi, elo, ehi):
+    """The regula falsi point of the bracket [lo, hi] (values elo < 0 <= ehi), bisection if it
+    falls outside."""
+    mid = (lo * ehi - hi * elo) / (ehi - elo) if ehi != elo else 0.5 * (lo + hi)
+    return mid if lo < mid < hi else 0.5 * (lo + hi)
+
+
+@njit(**JIT_INLINE)
+def _illinois_update(lo, hi, elo, ehi, side, mid, e):
+    """The bracket after the value e at mid (Illinois: the end kept twice is halved)."""
+    if e >= 0.0:
+        return lo, mid, elo * 0.5 if side == 1 else elo, e, 1
+    return mid, hi, e, ehi * 0.5 if side == -1 else ehi, -1
+
+
 @njit(**JIT)
 def _slip_crossing(y, ynew, st, h, mode, speed, speed0, off, m, c):
     """Earliest fraction of the last step (its far side, to ~1e-15) where a slipping bit's
@@ -231,20 +247,9 @@ def _slip_crossing(y, ynew, st, h, mode, speed, speed0, off, m, c):
     for _ in range(ROOT_ITERATIONS):
         if hi - lo <= 1e-15:
             break
-        mid = (lo * ehi - hi * elo) / (ehi - elo) if ehi != elo else 0.5 * (lo + hi)
-        if not lo < mid < hi:
-            mid = 0.5 * (lo + hi)
+        mid = _illinois_point(lo, hi, elo, ehi)
         e = sign * (speed0 + _dense_value(c0, c1, c2, c3, c4, mid))
-        if e >= 0.0:
-            hi, ehi = mid, e
-            if side == 1:
-                elo *= 0.5
-            side = 1
-        else:
-            lo, elo = mid, e
-            if side == -1:
-                ehi *= 0.5
-            side = -1
+        lo, hi, elo, ehi, side = _illinois_update(lo, hi, elo, ehi, side, mid, e)
     return hi
 
 
@@ -267,20 +272,9 @@ def _stuck_crossing(y, ynew, st, h, flags, arrays, w):
     for _ in range(ROOT_ITERATIONS):
         if hi - lo <= 1e-15:
             break
-        mid = (lo * ehi - hi * elo) / (ehi - elo) if ehi != elo else 0.5 * (lo + hi)
-        if not lo < mid < hi:
-            mid = 0.5 * (lo + hi)
+        mid = _illinois_point(lo, hi, elo, ehi)
         e = _stuck_value_at(y, ynew, st, h, mid, flags, arrays, w)
-        if e >= 0.0:
-            hi, ehi = mid, e
-            if side == 1:
-                elo *= 0.5
-            side = 1
-        else:
-            lo, elo = mid, e
-            if side == -1:
-                ehi *= 0.5
-            side = -1
+        lo, hi, elo, ehi, side = _illinois_update(lo, hi, elo, ehi, side, mid, e)
     return hi
 
 
