@@ -499,7 +499,12 @@ class CoupledKernel:
 
     Step control: the thesis kernel's (:func:`stepper.step_control`: tolerances, the revolution
     and stiffest lateral mode, the contact period after a switch), the largest step also at most
-    ``max_step_fraction`` of the period of the fastest torsional eigenvalue.
+    ``max_step_fraction`` of the period of the fastest torsional eigenvalue.  The contact
+    hysteresis is the thesis kernel's, ``gap_tol = rtol s0``: a contact change is located up to
+    gap_tol past the surface, where the field's smooth extension differs by k_b gap_tol, so the
+    tangent vectors carry an error of order k_b gap_tol / (gap rate) per change (5e-3 of them
+    over 5 changes at the field preset); pass ``control`` with a smaller gap_tol when the
+    tangent vectors must follow the flow's derivative closely (test_coupled_kernel).
     """
 
     def __init__(self, system):
