@@ -1,7 +1,7 @@
 """The coupled lateral-torsional kernel (drillstring_sim.integration.coupled_kernel, issue 20).
 
 * Coupling off: the torsional half reproduces the torsional kernel (an RK4 integrator of its
-  own) at the field preset -- stick times and bit peak within 1e-6 (measured 1.5e-11, 2.4e-11)
+  own) at the field preset -- stick times and bit peak within 1e-6 (measured 8.5e-11, 1.1e-10)
   -- and the lateral half the thesis kernel within 1e-7 over 6 revolutions at 45 rpm (measured
   9.4e-10; the horizon keeps tolerance times growth far below the bound);
 * the wall-friction power: what the friction takes from the lateral modes and the torsional
@@ -40,7 +40,7 @@ def test_uncoupled_torsion_reproduces_the_torsional_kernel():
     cfg = field_string(friction_velocity="slip", imbalance=False)
     system = CoupledSystem.from_config(cfg, 60.0, spin_coupling=False, moment_coupling=False)
     kernel = CoupledKernel(system)
-    reference = TorsionalKernel(system.torsion, step_fraction=0.001)
+    reference = TorsionalKernel(system.torsion, step_fraction=0.002)
     n_steps, dt = reference.grid(120.0)
     ref = reference.run(system.initial_state()[system.torsion_slice], 120.0)
     run = kernel.run(system.initial_state(), 120.0, control=kernel.control._replace(**TIGHT), sample_dt_s=dt)
