@@ -1,7 +1,7 @@
 """The coupled lateral-torsional kernel (drillstring_sim.integration.coupled_kernel, issue 20).
 
 * Coupling off: the torsional half reproduces the torsional kernel (an RK4 integrator of its
-  own) at the field preset -- stick times and bit peak within 1e-6 (measured 8.5e-11, 1.1e-10)
+  own) at the field preset -- stick times and bit peak within 1e-6 (measured about 1e-10; the inertia top too, slow)
   -- and the lateral half the thesis kernel within 1e-7 over 6 revolutions at 45 rpm (measured
   9.4e-10; the horizon keeps tolerance times growth far below the bound);
 * the wall-friction power: what the friction takes from the lateral modes and the torsional
@@ -26,6 +26,7 @@ from drillstring_sim.integration.torsional_kernel import STUCK as TORSION_STUCK
 from drillstring_sim.integration.torsional_kernel import TorsionalKernel
 from drillstring_sim.model.config import ModelConfig
 from drillstring_sim.model.presets import field_string
+from drillstring_sim.torsion.system import rpm_to_rad_s
 
 TIGHT = dict(rtol=1e-11, atol=1e-13)
 
@@ -34,25 +35,27 @@ def _sticks(run):
     return run.event_t[(run.event_kind == EVENT_BIT) & (run.event_after == STUCK)]
 
 
-def test_uncoupled_torsion_reproduces_the_torsional_kernel():
+@pytest.mark.parametrize("top_drive", ["kinematic", pytest.param("inertia", marks=pytest.mark.slow)])
+def test_uncoupled_torsion_reproduces_the_torsional_kernel(top_drive):
     """Field preset at 60 rpm, no imbalance (the collar stays on the axis: no contact, no wall
-    moment), coupling off: from the untwisted string with the bit at rest, 120 s (14 sticks)."""
-    cfg = field_string(friction_velocity="slip", imbalance=False)
+    moment), coupling off: from the untwisted string with the bit at rest, 70 s (8 sticks);
+    with the top drive's inertia and PI loop as well (measured 3.7e-11 apart)."""
+    cfg = field_string(friction_velocity="slip", imbalance=False, top_drive=top_drive)
     system = CoupledSystem.from_config(cfg, 60.0, spin_coupling=False, moment_coupling=False)
     kernel = CoupledKernel(system)
     reference = TorsionalKernel(system.torsion, step_fraction=0.002)
-    n_steps, dt = reference.grid(120.0)
-    ref = reference.run(system.initial_state()[system.torsion_slice], 120.0)
-    run = kernel.run(system.initial_state(), 120.0, control=kernel.control._replace(**TIGHT), sample_dt_s=dt)
+    n_steps, dt = reference.grid(70.0)
+    ref = reference.run(system.initial_state()[system.torsion_slice], 70.0)
+    run = kernel.run(system.initial_state(), 70.0, control=kernel.control._replace(**TIGHT), sample_dt_s=dt)
     assert np.all(run.z[:, :2 * system.n_modes] == 0.0)
     ref_sticks = ref.event_t[ref.event_after == TORSION_STUCK]
-    assert len(ref_sticks) == len(_sticks(run)) >= 10
+    assert len(ref_sticks) == len(_sticks(run)) >= 7
     np.testing.assert_allclose(_sticks(run), ref_sticks, rtol=1e-6)
     assert np.diff(_sticks(run))[-1] == pytest.approx(np.diff(ref_sticks)[-1], rel=1e-6)
-    late = ref.t > 60.0
+    late = ref.t > 35.0
     peak = system.bit_speed(run.z[1:])[late].max()
     assert peak == pytest.approx((ref.x[late] @ system.torsion.h + system.torsion.h0).max(), rel=1e-6)
-    assert peak > 3.0 * system.arrays.pt[0]       # the slip phase's overshoot of the set speed
+    assert peak > 3.0 * rpm_to_rad_s(60.0)        # the slip phase's overshoot of the set speed
 
 
 def test_uncoupled_lateral_half_reproduces_the_thesis_kernel():
