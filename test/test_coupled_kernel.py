@@ -1,9 +1,10 @@
 """The coupled lateral-torsional kernel (drillstring_sim.integration.coupled_kernel, issue 20).
 
 * Coupling off: the torsional half reproduces the torsional kernel (an RK4 integrator of its
-  own) at the field preset -- stick times and bit peak within 1e-6 (measured about 1e-10; the inertia top too, slow)
-  -- and the lateral half the thesis kernel within 1e-7 over 6 revolutions at 45 rpm (measured
-  9.4e-10; the horizon keeps tolerance times growth far below the bound);
+  own) at the field preset -- stick times and bit peak within 1e-6 (measured about 1e-10;
+  with the inertia top too, slow) -- and the lateral half the thesis kernel within 1e-7 over
+  6 revolutions at 45 rpm (measured 9.4e-10; the horizon keeps tolerance times growth far
+  below the bound);
 * the wall-friction power: what the friction takes from the lateral modes and the torsional
   modes, plus the kinematic top's share Omega M, equals the closed form
   -mu F_n tanh(slip / scale) slip from the stabilizers' kinematics, sample by sample and over
@@ -18,7 +19,7 @@ import numpy as np
 import pytest
 
 from drillstring_sim.dynamics import forces
-from drillstring_sim.dynamics.coupled_system import BIT, STUCK, CoupledSystem
+from drillstring_sim.dynamics.coupled_system import STUCK, CoupledSystem
 from drillstring_sim.dynamics.modal_system import ModalSystem
 from drillstring_sim.integration import stepper
 from drillstring_sim.integration.coupled_kernel import EVENT_BIT, CoupledKernel

@@ -37,20 +37,18 @@ from collections import namedtuple
 import numpy as np
 from numba import njit
 
-from drillstring_sim.dynamics import forces
-from drillstring_sim.dynamics.coupled_system import (BIT, PT_SPEED0, PT_TS, STUCK, coupled_rhs_row, field_row, mode_after,
-                                                     project_stuck, reaction_torque, switching_value)
+from drillstring_sim.dynamics.coupled_system import (BIT, PT_SPEED0, PT_TS, STUCK, coupled_rhs_row, field_row,
+                                                     mode_after, project_stuck, reaction_torque, switching_value)
 from drillstring_sim.torsion.system import rpm_to_rad_s
 from drillstring_sim.dynamics.forces import JIT, JIT_INLINE
-from drillstring_sim.dynamics.modal_system import N_STABILIZERS
 
 from .kernel import (A2, A3, A4, A5, A6, B, ERR_OLD_START, EVENT_REFINEMENTS, FAC_MAX, FAC_MIN, GRAZE_CHECKS,
                      MIN_STEP_RELATIVE, PI_BETA, ROOT_ITERATIONS, SAFETY, STATUS_BUFFER_FULL, STATUS_DONE,
                      STATUS_NON_FINITE, STATUS_STEP_TOO_SMALL, _all_finite, _dense, _dense_coefficients,
                      _dense_value, _first_crossing, _local_error, _stage)
 
-__all__ = ["CoupledKernel", "CoupledRun", "CoupledControl", "CoupledWork", "make_work", "integrate_coupled", "FD_RELATIVE",
-           "EVENT_BIT", "STATUS_DONE", "STATUS_BUFFER_FULL", "STATUS_NON_FINITE", "STATUS_STEP_TOO_SMALL"]
+__all__ = ["CoupledKernel", "CoupledRun", "CoupledControl", "CoupledWork", "make_work", "integrate_coupled",
+           "FD_RELATIVE", "EVENT_BIT", "STATUS_DONE", "STATUS_BUFFER_FULL", "STATUS_NON_FINITE", "STATUS_STEP_TOO_SMALL"]
 
 #: Relative size of the central-difference perturbation of the tangent field.
 FD_RELATIVE = 1e-7
@@ -550,7 +548,8 @@ class CoupledKernel:
         if k:
             y[nz:] = np.asarray(Q0, dtype=np.float64).reshape(m * k)
         control = (self.control if control is None else control)._replace(sample_dt=float(sample_dt_s))
-        cap = int(math.floor((t0 + duration_s) / sample_dt_s) - math.ceil(t0 / sample_dt_s) + 2) if sample_dt_s > 0 else 0
+        cap = (int(math.floor((t0 + duration_s) / sample_dt_s) - math.ceil(t0 / sample_dt_s) + 2)
+               if sample_dt_s > 0 else 0)
         samples = (np.zeros(cap), np.zeros((cap, nz)), np.zeros((cap, 3), np.int64), np.zeros(1, np.int64))
         events = (np.zeros(max_events), np.zeros(max_events, np.int64), np.zeros(max_events, np.int64),
                   np.zeros(1, np.int64))
