@@ -113,3 +113,46 @@ def test_messages_fields_flag_and_agreement():
     assert values["agreement"] == "disagree"
     assert core.diagnostics((2, "chaotic", {}, "chaotic"))[2]["agreement"] == "agree"
     assert core.diagnostics((1, "settling", {}, "settling"))[2]["agreement"] == "unknown"
+
+
+@pytest.mark.chaotic
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_gaps_are_counted_and_the_window_restarts_after_them(seed):
+    """Henon every 0.5 s (stamps exact in binary) with 1, 2 and 5 samples lost and then a jump of
+    the stamps: the lost samples are counted exactly, the jump once, and the window holds only
+    the contiguous tail after the last gap, unchanged by the resampling (interpolating over a
+    gap would join two pieces of orbit: a Henon window with one such point gives a lower
+    lambda).  lambda of the tail (2000 iterations): within 10 %, the batch target at 2000."""
+    dt = 0.5
+    x = henon_x(5000, seed)
+    lost = {700, 1500, 1501} | set(range(2200, 2205))
+    core = MeasuredChaosCore(MeasuredSettings(window_s=5000.0, min_window_s=200.0))
+    for i, v in enumerate(x[:3000]):
+        if i not in lost:
+            assert core.feed(i * dt, [v]) is None
+    assert core.dropped == {"lost": 8}
+    values, step = core.window()
+    assert step == dt and np.array_equal(values[:, 0], x[2205:3000])
+    jump_s = 37.3                                      # > JUMP_INTERVALS sample intervals
+    feed_all(core, x[3000:], dt, 3000 * dt + jump_s)
+    assert core.dropped == {"lost": 8, "time jump": 1} and core.received == 5000 - 8
+    values, _ = core.window()
+    assert np.array_equal(values[:, 0], x[3000:])
+    v = core.update()
+    assert v.verdict == "chaotic" and v.samples == 2000, v.reasons
+    assert v.max_lyapunov * dt == pytest.approx(0.4192, rel=0.10)
+    values = core.diagnostics()[2]
+    assert values["dropped_measured.lost"] == "8" and values["dropped_measured.time jump"] == "1"
+    assert values["samples_dropped"] == "9" and values["samples_received"] == str(4992)
+
+
+def test_a_hole_in_a_jittered_stream_is_a_time_jump():
+    """Stamps at receive time jitter, so single lost samples cannot be told from jitter there;
+    a hole of many intervals still restarts the window (counted as one time jump)."""
+    rng = np.random.default_rng(0)
+    core = MeasuredChaosCore(MeasuredSettings(window_s=1000.0, min_window_s=10.0))
+    t = np.arange(400) * 0.1 + rng.uniform(-0.002, 0.002, 400)
+    t[200:] += 3.0                                     # 30 intervals without a sample
+    for ti in t:
+        assert core.feed(ti, [np.sin(ti)]) is None
+    assert core.dropped == {"time jump": 1} and len(core.samples) == 200

@@ -23,11 +23,17 @@ from test_data_chaos_cli import henon_x
 
 STATUS = live.DIAGNOSTIC_NAME
 DT = 0.25                                       # s between the rig samples (header stamps)
+CHUNK = 40                                      # messages published before the node confirms them
 
 
 def latest(diagnostics):
     statuses = [s for d in diagnostics for s in d.status if s.name == STATUS]
     return ({kv.key: kv.value for kv in statuses[-1].values}, statuses[-1]) if statuses else (None, None)
+
+
+def counts(values):
+    """The sample counts and window of a measured status (what a failed wait shows)."""
+    return {k: v for k, v in (values or {}).items() if k.startswith(("samples", "dropped", "window"))}
 
 
 def joint_msg(i, value):
@@ -53,12 +59,18 @@ def test_measured_source_publishes_the_data_verdict():
         lyapunov = probe.collect(interface.MAX_LYAPUNOV, Float64, 100)
         diagnostics = probe.collect(interface.DIAGNOSTICS, DiagnosticArray, 100)
         pub = probe.node.create_publisher(JointState, "/rig/joints", RELIABLE_STREAM_QOS)
-        assert probe.wait_for(lambda: pub.get_subscription_count() > 0, 30, proc), proc.output()
+        # (the node's start under load: discovery took > 30 s once with 4 busy processes on 2 cores)
+        assert probe.wait_for(lambda: pub.get_subscription_count() > 0, 60, proc), proc.output()
         assert probe.wait_for(lambda: (latest(diagnostics)[0] or {}).get("verdict") == "waiting", 10, proc)
-        for i, v in enumerate(x):
-            pub.publish(joint_msg(i, v))
-            if i % 5 == 0:
-                time.sleep(0.005)        # ~1000 messages/s: a KEEP_LAST writer outrun would drop some
+        # Paced by the node: at most CHUNK messages in flight, well inside the subscription's
+        # KEEP_LAST depth, however long an update holds the node under load (a lost sample would
+        # restart the window -- counted, not interpolated -- and this test wants the whole record).
+        for start_i in range(0, len(x), CHUNK):
+            for i in range(start_i, min(start_i + CHUNK, len(x))):
+                pub.publish(joint_msg(i, x[i]))
+            received = str(min(start_i + CHUNK, len(x)))
+            assert probe.wait_for(lambda: (latest(diagnostics)[0] or {}).get("samples_received") == received, 30, proc), \
+                (received, counts(latest(diagnostics)[0]))
         bad = JointState()
         bad.name, bad.position = ["torque"], [1.0]          # no accel_x: counted and skipped
         pub.publish(bad)
@@ -77,6 +89,7 @@ def test_measured_source_publishes_the_data_verdict():
         assert values["source"] == "measured" and values["verdict"] == "chaotic"
         assert status.level == bytes([2])
         assert float(values["update_cpu_s"]) < 1.0
+        assert values["samples_received"] == "800" and "dropped_measured.lost" not in values
         assert "rpm" not in values                       # no model path in this mode
         rc, took = stop(proc, signal.SIGINT)
         assert rc == 0 and took < 2.0

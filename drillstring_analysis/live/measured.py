@@ -2,7 +2,8 @@
 
 :class:`MeasuredChaosCore` is what the analysis node runs for ``source:=measured`` (and what
 tests and the replay drive without DDS): ``feed(t, values)`` per received sample (malformed or
-out-of-order samples are counted and skipped), ``feed_message(msg, now_s)`` does the same for a decoded message and the configured field
+out-of-order samples are counted and skipped; a gap -- samples lost on the way, or a jump in
+the stamps -- is counted and restarts the window, so the analysis never bridges it), ``feed_message(msg, now_s)`` does the same for a decoded message and the configured field
 paths (``data``, ``linear_acceleration.x``, ``position[0]``, a JointState name); ``update()``
 every ``update_period_s`` analyses
 the last ``window_s`` seconds with :data:`LIVE_SETTINGS` (a smaller analysis than the batch
@@ -24,10 +25,19 @@ from drillstring_sim.interface import DiagnosticLevel, diagnostic_text, message_
 from drillstring_analysis.chaos import regimes
 from drillstring_analysis.chaos.data.analysis import DataChaosSettings, analyse
 
+from .timeline import SampleTimeline
+
 #: The analysis per update: fewer references, points and surrogate samples than the batch default.
 LIVE_SETTINGS = DataChaosSettings(n_ref=500, min_points=2000, max_points=4000, surrogate_length=1024,
                                   zero_one_max_points=2000, max_dimension=8)
 
+
+#: A forward step longer than this many mean sample intervals of the window is a jump in time (a
+#: stalled sensor, a restarted recording), also on a stream stamped at receive time, whose
+#: jittered spacing the timeline never learns and so never reports single lost samples.
+JUMP_INTERVALS = 20.0
+#: Keys of the gap counts in ``dropped``: samples lost (as many as the stamps' spacing says), jumps.
+LOST, TIME_JUMP = "lost", "time jump"
 
 #: The /diagnostics level of a measured verdict (the rest: WARN).
 VERDICT_LEVELS = {regimes.CHAOTIC: DiagnosticLevel.ERROR, regimes.REGULAR: DiagnosticLevel.OK}
@@ -97,6 +107,8 @@ class MeasuredChaosCore:
         self.analysis = analysis
         self.samples: deque[tuple[float, np.ndarray]] = deque()
         self.dropped: dict[str, int] = {}
+        self.received = 0                       # samples accepted into a window
+        self.timeline = SampleTimeline()
         self.last: MeasuredVerdict | None = None
         self._flag: bool | None = None
 
@@ -116,23 +128,45 @@ class MeasuredChaosCore:
         return reason
 
     def feed(self, t: float, values) -> str | None:
-        """Add one sample at time ``t`` [s]; returns the reason when it is skipped (and counts it)."""
+        """Add one sample at time ``t`` [s]; returns the reason when it is skipped (and counts it).
+        A sample after a gap is kept and starts a new window (the gap is counted)."""
         v = np.asarray(values, dtype=float).ravel()
-        reason = None
-        if not math.isfinite(t):
-            reason = "non-finite time"
-        elif len(v) != self.settings.channels:
-            reason = f"{len(v)} values for {self.settings.channels} channels"
-        elif not np.all(np.isfinite(v)):
-            reason = "non-finite value"
-        elif self.samples and t <= self.samples[-1][0]:
-            reason = "out of order"
+        reason = self._invalid(t, v)
         if reason:
             return self._drop(reason)
+        check = self.timeline.check(t, JUMP_INTERVALS * self._mean_interval(), True)
+        if check.kind in ("duplicate", "out_of_order"):
+            return self._drop("out of order")
+        if check.kind != "ok":
+            self._restart_window(check)
+        self.timeline.last_t = t
+        self.received += 1
         self.samples.append((float(t), v))
         while self.samples and self.samples[0][0] < t - self.settings.window_s:
             self.samples.popleft()
         return None
+
+    def _invalid(self, t: float, v: np.ndarray) -> str | None:
+        if not math.isfinite(t):
+            return "non-finite time"
+        if len(v) != self.settings.channels:
+            return f"{len(v)} values for {self.settings.channels} channels"
+        if not np.all(np.isfinite(v)):
+            return "non-finite value"
+        return None
+
+    def _mean_interval(self) -> float:
+        """The window's mean sample interval [s] (inf before two samples)."""
+        return self.span_s / (len(self.samples) - 1) if len(self.samples) > 1 else math.inf
+
+    def _restart_window(self, check) -> None:
+        """Samples are missing before this one (``check.kind`` lost) or time jumped: counted, and
+        the window starts again, as the model path's estimate restarts after lost samples --
+        interpolating over the gap would analyse two pieces of orbit as one."""
+        key, count = (LOST, check.missing) if check.kind == "lost" else (TIME_JUMP, 1)
+        self.dropped[key] = self.dropped.get(key, 0) + count
+        self.samples.clear()
+        self.timeline.forget_spacing()
 
     @property
     def span_s(self) -> float:
@@ -140,7 +174,7 @@ class MeasuredChaosCore:
 
     def window(self) -> tuple[np.ndarray, float]:
         """The window on a uniform grid at the median sample interval (linear interpolation
-        over the jitter and gaps of live delivery): (values (n, channels), dt [s])."""
+        over the jitter of live delivery; it holds no gap): (values (n, channels), dt [s])."""
         t = np.array([s[0] for s in self.samples])
         v = np.array([s[1] for s in self.samples])
         dt = float(np.median(np.diff(t)))
@@ -188,6 +222,7 @@ class MeasuredChaosCore:
                 f", max Lyapunov exponent {diagnostic_text(v.max_lyapunov, '+.3f')} 1/s, "
                 f"K = {diagnostic_text(v.zero_one_K, '.2f')}")
             values = v.key_values()
+        values["samples_received"] = str(self.received)
         values["samples_dropped"] = str(sum(self.dropped.values()))
         values.update({f"dropped_measured.{k}": str(n) for k, n in sorted(self.dropped.items())})
         if model is None:

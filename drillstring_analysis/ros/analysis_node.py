@@ -104,8 +104,8 @@ class AnalysisNode(Node):
     def _wire_measured(self, p) -> MeasuredChaosCore:
         """source:=measured|both: subscribe the configured topic, analyse every update_period_s."""
         core = MeasuredChaosCore(MeasuredSettings(p["window_s"], p["min_window_s"], measured_fields(p["measured_field"])))
-        self.create_subscription(MEASURED_MSG_TYPES[p["measured_type"]], p["measured_topic"], self._on_measured,
-                                 support.ANALYSIS_STREAM_QOS)
+        self.measured_sub = self.create_subscription(MEASURED_MSG_TYPES[p["measured_type"]], p["measured_topic"],
+                                                     self._on_measured, support.ANALYSIS_STREAM_QOS)
         self.create_timer(p["update_period_s"], self._update_measured)
         self.measured_flag: bool | None = None
         self.get_logger().info(f"source {self.source}: {p['measured_type']} {p['measured_topic']} "
@@ -211,10 +211,17 @@ class AnalysisNode(Node):
             self._publish(self.core.feed_lateral_state(t, msg.name, msg.position, msg.velocity, msg.effort))
 
     def _on_measured(self, msg) -> None:
-        reason = self.measured.feed_message(msg, self.get_clock().now().nanoseconds * 1e-9)
-        if reason:
-            self.get_logger().warning(f"skipped measured message ({reason}); {sum(self.measured.dropped.values())} "
-                                      "skipped so far", throttle_duration_sec=DROP_LOG_PERIOD_S)
+        """This message and those waiting behind it (up to the history's depth): the executor
+        hands a subscription one message per wait, so with updates holding the node for a second
+        under load it would fall one sample per update behind until the history overflowed."""
+        for _ in range(interface.ANALYSIS_STREAM_QOS.depth):
+            reason = self.measured.feed_message(msg, self.get_clock().now().nanoseconds * 1e-9)
+            if reason:
+                self.get_logger().warning(f"skipped measured message ({reason}); {sum(self.measured.dropped.values())} "
+                                          "skipped so far", throttle_duration_sec=DROP_LOG_PERIOD_S)
+            msg = support.take_waiting(self.measured_sub)
+            if msg is None:
+                return
 
     def _update_measured(self) -> None:
         v = self.measured.update()
