@@ -3,6 +3,7 @@
     python bench/data_chaos.py                 # labelled benchmark: confusion matrix and lambda table
     python bench/data_chaos.py --speed         # speed: 50,000 samples, ratios against baselines
     python bench/data_chaos.py --sweep         # Fig. 4.9d sweep: data verdict vs model lambda
+    python bench/data_chaos.py --spread        # a record's own lambda: spread over trajectories
 
 Labelled benchmark: every series of data_chaos.reference_series (the literature source of each
 lambda is given there) at several lengths (10 to 1000 mean periods at 40 samples per period) and
@@ -11,6 +12,12 @@ Printed: the confusion matrix (label x verdict), the lambda error of every chaot
 chaotic, the "limit cycle" detail of the regular ones, the verdicts by length and rate, and the
 issue's three cases (an 18 s stick-slip record at 1 kHz, its 4 s window, Rossler at 60 samples
 per period).
+
+The lambda table marks "rough" the chaotic calls whose lambda has a standard error above 10 %
+(analysis.LAMBDA_SPREAD_MAX); they count as misses of the 15 % target.  ``--spread`` shows why
+no estimator meets that target on every short record: from the equations (tangent vector, RK4,
+``--trajectories`` trajectories on the attractor) the finite-time lambda of a record of 50, 100
+and 200 median periods, against the asymptotic value.
 
 Speed: the full analysis (Cao, Rosenstein, Kantz, 0-1 test, 19 IAAFT surrogates) of a 50,000
 sample Lorenz x series (dt 0.01 s) and of white noise (the worst case for KD-trees), timed
@@ -230,9 +237,10 @@ def labelled(args) -> None:
             err = s["max_lyapunov"] / series.lambda_max - 1
             low, high = s["max_lyapunov_range"]
             lam_rows.append((name, periods, rate, s["max_lyapunov"], series.lambda_max, err,
-                             low <= series.lambda_max <= high))
-            if abs(err) > LAMBDA_TOL:
-                failures.append(f"lambda off {name} {periods}x{rate}: {s['max_lyapunov']:.4f} vs {series.lambda_max}")
+                             low <= series.lambda_max <= high, s["lambda_rough"], s["lambda_spread"]))
+            if abs(err) > LAMBDA_TOL or s["lambda_rough"]:
+                failures.append(f"lambda {'rough' if s['lambda_rough'] else 'off'} {name} {periods}x{rate}: "
+                                f"{s['max_lyapunov']:.4f} vs {series.lambda_max}")
         cycle = s.get("limit_cycle")
         if series.label == REGULAR and verdict == REGULAR and cycle:
             regular_rows.append((name, periods, rate, cycle))
@@ -244,17 +252,24 @@ def labelled(args) -> None:
         print(f"{label:10s}" + "".join(f"{row[v]:14d}" for v in DATA_VERDICTS))
     alarms = confusion[REGULAR][CHAOTIC] + confusion[NOISE][CHAOTIC]
     share = 100 * target[CHAOTIC] / max(1, target["n"])
-    print(f"false alarms (regular or noise called chaotic): {alarms} (target 0)")
+    print(f"false alarms (regular or noise called chaotic): {alarms} (target 0) -> {'met' if alarms == 0 else 'NOT met'}")
     print(f"chaotic series called chaotic at >= {TARGET_PERIODS} periods (maps: >= {10 * TARGET_PERIODS} iterations): "
-          f"{target['chaotic']}/{target['n']} = {share:.0f} % (target >= 90 %)")
+          f"{target['chaotic']}/{target['n']} = {share:.0f} % (target >= 90 %) -> {'met' if share >= 90 else 'NOT met'}")
     print("\nlambda of every chaotic series called chaotic (per time unit or per iteration)")
-    print(f"{'system':14s}{'periods':>8s}{'rate':>6s}{'lambda':>10s}{'literature':>12s}{'error':>8s}  in range")
-    for name, periods, rate, lam, ref, err, inside in lam_rows:
-        print(f"{name:14s}{periods:8d}{rate:6d}{lam:10.4f}{ref:12.4f}{100 * err:+7.1f}%  {'yes' if inside else 'no'}")
+    print(f"{'system':14s}{'periods':>8s}{'rate':>6s}{'lambda':>10s}{'literature':>12s}{'error':>8s}  in range"
+          f"  std. error")
+    for name, periods, rate, lam, ref, err, inside, rough, spread in lam_rows:
+        print(f"{name:14s}{periods:8d}{rate:6d}{lam:10.4f}{ref:12.4f}{100 * err:+7.1f}%  {'yes' if inside else 'no ':3s}"
+              f"       {_fmt(None if spread is None else 100 * spread, '5.1f')} %" + ("  rough (a miss)" if rough else ""))
     worst = max((abs(r[5]) for r in lam_rows), default=float("nan"))
-    within = sum(abs(r[5]) <= LAMBDA_TOL for r in lam_rows)
-    print(f"largest |error|: {100 * worst:.1f} % (target <= {100 * LAMBDA_TOL:.0f} %); within {100 * LAMBDA_TOL:.0f} %: "
-          f"{within}/{len(lam_rows)}; literature value inside the reported range: {sum(r[6] for r in lam_rows)}/{len(lam_rows)}")
+    within = sum(abs(r[5]) <= LAMBDA_TOL and not r[7] for r in lam_rows)
+    rough = sum(r[7] for r in lam_rows)
+    off = sum(abs(r[5]) > LAMBDA_TOL and not r[7] for r in lam_rows)
+    print(f"largest |error|: {100 * worst:.1f} % (target <= {100 * LAMBDA_TOL:.0f} %); within {100 * LAMBDA_TOL:.0f} % "
+          f"and not rough: {within}/{len(lam_rows)} (target: all) -> {'met' if within == len(lam_rows) else 'NOT met'}; "
+          f"misses: {rough} rough (reported with the reason; {sum(abs(r[5]) > LAMBDA_TOL and r[7] for r in lam_rows)} "
+          f"of them off by > {100 * LAMBDA_TOL:.0f} %), {off} off by > {100 * LAMBDA_TOL:.0f} % and not rough; "
+          f"literature value inside the reported range: {sum(r[6] for r in lam_rows)}/{len(lam_rows)}")
     print("\nlimit cycles (regular verdicts): period, amplitude, cycle-to-cycle variation")
     for name, periods, rate, c in regular_rows:
         print(f"{name:14s}{periods:8d}{rate:6d}  period {c['period_s']:.4g}, amplitude {c['amplitude']:.4g}, "
@@ -288,6 +303,84 @@ def issue_cases() -> None:
         print("    " + "\n    ".join(s["reasons"]))
 
 
+def _tangent_lorenz(u, v):
+    x, y, z = u
+    a, b, c = v
+    return (np.array([10 * (y - x), x * (28 - z) - y, x * y - 8 / 3 * z]),
+            np.array([10 * (b - a), (28 - z) * a - b - x * c, y * a + x * b - 8 / 3 * c]))
+
+
+def _tangent_chua(u, v):
+    x, y, z = u
+    a, b, c = v
+    m0, m1 = -8 / 7, -5 / 7
+    f = m1 * x + 0.5 * (m0 - m1) * (np.abs(x + 1) - np.abs(x - 1))
+    slope = np.where(np.abs(x) < 1, m0, m1)
+    return (np.array([9 * (y - x - f), x - y + z, -100 / 7 * y]),
+            np.array([9 * (b - a - slope * a), a - b + c, -100 / 7 * b]))
+
+
+def _tangent_ueda(u, v):
+    x, y, phase = u
+    a, b, _ = v
+    return (np.array([y, -0.05 * y - x ** 3 + 7.5 * np.sin(phase), np.ones_like(x)]),
+            np.array([b, -0.05 * b - 3 * x * x * a, np.zeros_like(a)]))
+
+
+def _tangent_rossler(u, v):
+    x, y, z = u
+    a, b, c = v
+    return (np.array([-y - z, x + 0.2 * y, 0.2 + z * (x - 5.7)]),
+            np.array([-b - c, a + 0.2 * b, z * a + (x - 5.7) * c]))
+
+
+def finite_time_lambdas(rhs, u0, period, h, periods, n, seed=0) -> dict[int, np.ndarray]:
+    """{P: finite-time lambda_max over P median periods of ``n`` trajectories}: RK4 of the state
+    and a tangent vector (renormalised every 0.5 time units) after 300 time units of transient."""
+    rng = np.random.default_rng(seed)
+    u = np.asarray(u0, float)[:, None] + 1e-2 * rng.normal(size=(3, n))
+    v = rng.normal(size=(3, n))
+    if rhs is _tangent_ueda:
+        u[2], v[2] = rng.uniform(0, 2 * np.pi, n), 0.0
+
+    def step(u, v):
+        k1 = rhs(u, v)
+        k2 = rhs(u + h / 2 * k1[0], v + h / 2 * k1[1])
+        k3 = rhs(u + h / 2 * k2[0], v + h / 2 * k2[1])
+        k4 = rhs(u + h * k3[0], v + h * k3[1])
+        return (u + h / 6 * (k1[0] + 2 * k2[0] + 2 * k3[0] + k4[0]), v + h / 6 * (k1[1] + 2 * k2[1] + 2 * k3[1] + k4[1]))
+    for _ in range(int(300 / h)):
+        u, v = step(u, v)
+        v /= np.linalg.norm(v, axis=0)
+    marks = {int(p * period / h): p for p in periods}
+    logs, every, out = np.zeros(n), max(1, int(0.5 / h)), {}
+    for i in range(1, max(marks) + 1):
+        u, v = step(u, v)
+        if i % every == 0:
+            norm = np.linalg.norm(v, axis=0)
+            logs, v = logs + np.log(norm), v / norm
+        if i in marks:
+            out[marks[i]] = (logs + np.log(np.linalg.norm(v, axis=0))) / (i * h)
+    return out
+
+
+def record_spread(args) -> None:
+    """The spread of a record's own lambda: why lambda within 15 % cannot hold on every short record."""
+    from drillstring_analysis.chaos.data import reference_series as rs
+    systems = (("lorenz", _tangent_lorenz, (1, 1, 20), rs.LORENZ_PERIOD, 0.005),
+               ("chua", _tangent_chua, (0.7, 0, 0), rs.CHUA_PERIOD, 0.01),
+               ("ueda", _tangent_ueda, (2.5, 0, 0), rs.UEDA_PERIOD, 0.01),
+               ("rossler", _tangent_rossler, (1, 1, 0), rs.ROSSLER_PERIOD, 0.01))
+    print(f"finite-time lambda_max over a record, {args.trajectories} trajectories (RK4 tangent vector), against the literature")
+    for name, rhs, u0, period, h in systems:
+        ref = rs.BY_NAME[name].lambda_max
+        for p, lam in sorted(finite_time_lambdas(rhs, u0, period, h, (50, 100, 200), args.trajectories, args.seed).items()):
+            e = lam / ref - 1
+            print(f"  {name:8s} {p:4d} periods: mean {100 * e.mean():+5.1f} %, standard deviation {100 * e.std():4.1f} %, "
+                  f"5-95 % {100 * np.percentile(e, 5):+5.1f} .. {100 * np.percentile(e, 95):+5.1f} %, "
+                  f"within 15 %: {100 * np.mean(np.abs(e) <= 0.15):.0f} %", flush=True)
+
+
 def _fmt(value, spec: str) -> str:
     return "n/a" if value is None else format(value, spec)
 
@@ -302,8 +395,12 @@ def main() -> None:
     parser.add_argument("--revolutions", type=float, default=600.0)
     parser.add_argument("--snr-db", type=float, default=30.0)
     parser.add_argument("--workers", type=int, default=2)
+    parser.add_argument("--spread", action="store_true", help="the spread of a record's own lambda instead")
+    parser.add_argument("--trajectories", type=int, default=100, help="--spread: trajectories per system")
     args = parser.parse_args()
-    if args.sweep:
+    if args.spread:
+        record_spread(args)
+    elif args.sweep:
         sweep(args)
     elif args.speed:
         speed(args.samples)

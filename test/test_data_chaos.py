@@ -93,6 +93,8 @@ def test_henon_lambda_within_10_percent_at_2000_and_15_at_500_iterations(seed):
     assert r.max_lyapunov == pytest.approx(HENON_LAMBDA, rel=0.10)
     assert r.delay_s == 1.0 and r.embedding_dimension == 2
     assert r.zero_one_K > 0.95
+    assert not r.details["lambda_rough"] and r.details["lambda_spread"] < 0.05
+    assert not any(reason.startswith("lambda rough") for reason in r.reasons)
     short = analyse(henon_x(500, seed), 1.0)
     assert short.verdict == "chaotic" and short.max_lyapunov == pytest.approx(HENON_LAMBDA, rel=0.15)
 
@@ -225,6 +227,33 @@ def test_local_jacobians_of_maps_with_known_exponents(seed):
     h = henon_x(5000, seed)
     assert jacobian.local_jacobian_lambda((h - h.mean()) / h.std(), 1, 2, 1.0, 0) == pytest.approx(0.4192, rel=0.05)
     assert np.isnan(jacobian.local_jacobian_lambda(h[:30], 1, 2, 1.0, 0))      # too short for the fit
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_lambda_standard_error_falls_as_one_over_root_length(seed):
+    """Henon in two coordinates: the batch-means standard error of the local growth rates' mean
+    falls like 1 / sqrt(steps): 500 -> 4000 steps is sqrt(8) = 2.83 (2.5-3.3 at seeds 0-3), and
+    at 4000 it is 1-2 % of lambda."""
+    h = henon_x(4020, seed)
+    unit = lambda v: (v - v.mean()) / v.std()
+    lam_short, error_short = jacobian.local_jacobian_growth(unit(h[-520:]), 1, 2, 1.0, 0)
+    lam, error = jacobian.local_jacobian_growth(unit(h), 1, 2, 1.0, 0)
+    assert 1.8 < error_short / error < 4.5
+    assert 0.003 < error / lam < 0.04 and lam == pytest.approx(0.4192, rel=0.05)
+
+
+@pytest.mark.slow
+@pytest.mark.chaotic
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_a_short_forced_oscillator_record_gives_a_rough_lambda(seed):
+    """Ueda at 30 mean periods: the record's own finite-time lambda spreads ~22 % there (17 % at
+    50 periods from the equations, bench/data_chaos.py --spread), so a chaotic verdict must say
+    lambda is rough, with its standard error, instead of passing it off as within 15 %."""
+    r, _, _ = bench("ueda", seed, periods=30, rate=40)
+    assert r.verdict in ("chaotic", "undetermined"), r.reasons
+    if r.verdict == "chaotic":
+        assert r.details["lambda_rough"] and r.details["lambda_spread"] > 0.10
+        assert r.reasons[-1].startswith("lambda rough: standard error +-")
 
 
 def test_lorenz_at_30_db_still_chaotic(lorenz):

@@ -37,6 +37,11 @@ FLOW_SAMPLES_PER_PERIOD = 8.0
 #: exponents of the fit, a curve without a clean region) and the divergence slope, the verdict's
 #: own, stays.
 JACOBIAN_AGREEMENT = (0.7, 1.45)
+#: lambda of a chaotic verdict is "rough" when its standard error (of the local growth rates' time
+#: average, jacobian.local_jacobian_growth: the fit's noise and the record's own finite-time
+#: spread) exceeds this share of it: 1.5 standard errors already reach the 15 % the benchmark
+#: asks for.  Below, the verdict stands and lambda is reported with the reason.
+LAMBDA_SPREAD_MAX = 0.10
 
 
 @dataclass(frozen=True)
@@ -149,7 +154,9 @@ def analyse(series, dt: float, settings: DataChaosSettings = DataChaosSettings()
     horizon = int(min(len(x) // 5, max(20, settings.horizon_periods * period)))
     curves = _divergence_curves(x, dta, delays, m, theiler, horizon, settings)
     lam_div, lam_range, region = _combine_slopes(curves, m)
-    lam, lam_method = _refined_lambda(lam_div, x, dta, delays[0], m * x.shape[1], theiler, period)
+    fits = _jacobian_fits(lam_div, x, dta, delays[0], m * x.shape[1], theiler)
+    lam, lam_method = _refined_lambda(lam_div, fits, period)
+    spread = fits[0][1] / fits[0][0] if fits else float("nan")
     sur = surrogates.surrogate_test(x[:, 0], delays[0], min(m, 6), max(1, delays[0]), settings.n_surrogates,
                                     settings.seed, settings.surrogate_length)
     phi, zstep = zero_one.band_limited(raw[:, 0], dt, f_mean, settings.zero_one_samples_per_period)
@@ -158,9 +165,13 @@ def analyse(series, dt: float, settings: DataChaosSettings = DataChaosSettings()
     k = zo.k if zo else float("nan")
     t_mean = 1.0 / f_mean
     verdict, reasons = decide(Evidence(lam_div * t_mean, lam_range[0] * t_mean, region, cao, sur, k, cyc, len(phi)))
+    rough = verdict == regimes.CHAOTIC and not spread <= LAMBDA_SPREAD_MAX
+    if rough:
+        reasons.append(_rough_reason(spread, len(raw) * f_mean * dt))
     details = {"mean_period_s": t_mean, "analysis_dt_s": dta, "delays_s": [d * dta for d in delays],
                "channels": x.shape[1], "dimension_per_channel": m, "theiler_s": theiler * dta,
                "lambda_method": lam_method, "lambda_divergence": lam_div,
+               "lambda_spread": spread, "lambda_rough": rough,
                "cao_e1": cao.e1.tolist(), "cao_e2": cao.e2.tolist(), "cao_e2_deviation": cao.e2_deviation,
                "cao_stochastic": cao.stochastic, "scaling_region": region,
                "prediction_error": sur.error, "surrogate_errors": sur.surrogate_errors.tolist(),
@@ -237,23 +248,34 @@ def _combine_slopes(curves, m) -> tuple[float, tuple[float, float], bool]:
     return float(lam), (float(np.min(slopes)), float(np.max(slopes))), region
 
 
-def _refined_lambda(lam_div, x, dt, delay, m, theiler, period) -> tuple[float, str]:
-    """(lambda [1/s], the method it came from): the local-Jacobian estimate of a sampled flow
-    where it agrees with the divergence slope ``lam_div`` within JACOBIAN_AGREEMENT, else
-    ``lam_div``.  Channel 0 is fitted in m - 1 and m coordinates (m: the embedding's total) and
-    the smaller estimate kept: both ways the fit goes wrong overestimate -- spurious exponents in
-    more coordinates than the dynamics needs, false neighbours in fewer -- and Cao's m is one
-    more than needed on some records (Lorenz at 100-400 samples per period: m = 4, where 3 gives
-    lambda within 6 %).  Only a positive slope is refined: whether the divergence is exponential
-    is the curves' call, not the fit's."""
-    if not (np.isfinite(lam_div) and lam_div > 0 and period >= FLOW_SAMPLES_PER_PERIOD):
-        return lam_div, "divergence"
-    fits = [jacobian.local_jacobian_lambda(x[:, 0], delay, dim, dt, theiler) for dim in sorted({max(2, m - 1), m})]
-    positive = [lam for lam in fits if np.isfinite(lam) and lam > 0]
+def _jacobian_fits(lam_div, x, dt, delay, m, theiler) -> list[tuple[float, float]]:
+    """(lambda [1/s], its standard error) of the local-Jacobian fits of channel 0 in m - 1 and m
+    coordinates (m: the embedding's total) with a positive lambda, the smaller lambda first:
+    both ways the fit goes wrong overestimate -- spurious exponents in more coordinates than the
+    dynamics needs, false neighbours in fewer -- and Cao's m is one more than needed on some
+    records (Lorenz at 100-400 samples per period: m = 4, where 3 gives lambda within 6 %).
+    Only a positive divergence slope is fitted: whether the divergence is exponential is the
+    curves' call, not the fit's."""
+    if not (np.isfinite(lam_div) and lam_div > 0):
+        return []
+    fits = [jacobian.local_jacobian_growth(x[:, 0], delay, dim, dt, theiler) for dim in sorted({max(2, m - 1), m})]
+    return sorted(fit for fit in fits if np.isfinite(fit[0]) and fit[0] > 0)
+
+
+def _refined_lambda(lam_div, fits, period) -> tuple[float, str]:
+    """(lambda [1/s], the method it came from): the smallest local-Jacobian estimate of a
+    sampled flow (``period`` >= FLOW_SAMPLES_PER_PERIOD analysis samples) where it agrees with
+    the divergence slope ``lam_div`` within JACOBIAN_AGREEMENT, else ``lam_div``."""
     low, high = JACOBIAN_AGREEMENT
-    if positive and low <= min(positive) / lam_div <= high:
-        return min(positive), "local Jacobians"
+    if fits and period >= FLOW_SAMPLES_PER_PERIOD and low <= fits[0][0] / lam_div <= high:
+        return fits[0][0], "local Jacobians"
     return lam_div, "divergence"
+
+
+def _rough_reason(spread: float, periods: float) -> str:
+    what = f"+-{100 * spread:.0f} %" if np.isfinite(spread) else "unknown (no local-Jacobian fit)"
+    return (f"lambda rough: standard error {what} from the local growth rates over {periods:.0f} mean "
+            f"periods (> {100 * LAMBDA_SPREAD_MAX:.0f} %): lambda within 15 % needs a longer record")
 
 
 @dataclass(frozen=True)

@@ -30,18 +30,32 @@ NEIGHBOURS_PER_DIMENSION = 4
 ALIGNMENT_STEPS = 20
 #: Largest number of steps along the trajectory (the estimate's spread is ~1 % by then).
 MAX_STEPS = 4000
+#: Batches of the log growth for its standard error (>= 10 steps each on the shortest records).
+BATCHES = 16
 
 
 def local_jacobian_lambda(x: np.ndarray, delay: int, m: int, dt: float, theiler: int) -> float:
     """lambda_max [1 / time unit of ``dt``] of a scalar series ``x`` (unit variance) embedded with
     ``delay`` samples in ``m`` coordinates; NaN when the series is too short for the fit."""
+    return local_jacobian_growth(x, delay, m, dt, theiler)[0]
+
+
+def local_jacobian_growth(x: np.ndarray, delay: int, m: int, dt: float, theiler: int) -> tuple[float, float]:
+    """(lambda_max, its standard error) [1 / time unit of ``dt``], see :func:`local_jacobian_lambda`.
+
+    The error is that of the time average of the tangent vector's log growth, from batch means
+    (BATCHES batches along the trajectory, each much longer than the growth's correlation time).
+    It holds the fit's noise and the spread a finite record's own lambda has around the
+    asymptotic one, which no estimator removes: from the equations, one standard deviation of
+    the finite-time lambda is 17 % on the forced Ueda oscillator at 50 mean periods, 9 % at 200,
+    14 % / 6.5 % on Rossler, 2.5 % / 0.9 % on Lorenz (``python bench/data_chaos.py --spread``)."""
     y = embed(x[:, None], (delay,), m)
     new = x[m * delay:]                      # x_{i + m delay}: the coordinate the map adds
     n = len(new)
     n_steps = min(MAX_STEPS + ALIGNMENT_STEPS, (n - 1) // delay)
     k = NEIGHBOURS_PER_DIMENSION * m + 2
     if n_steps <= 2 * ALIGNMENT_STEPS or n - 2 * theiler - 1 < k:
-        return float("nan")
+        return float("nan"), float("nan")
     refs = np.arange(n_steps) * delay
     gradients = _fitted_gradients(y[:n], new, refs, theiler, k)
     v = np.full(m, 1.0 / np.sqrt(m))
@@ -51,7 +65,10 @@ def local_jacobian_lambda(x: np.ndarray, delay: int, m: int, dt: float, theiler:
         norm = np.linalg.norm(v)
         logs[step] = np.log(norm)
         v /= norm
-    return float(np.mean(logs[ALIGNMENT_STEPS:]) / (delay * dt))
+    growth = logs[ALIGNMENT_STEPS:] / (delay * dt)
+    batches = np.array_split(growth, BATCHES)
+    error = np.std([b.mean() for b in batches], ddof=1) / np.sqrt(BATCHES)
+    return float(np.mean(growth)), float(error)
 
 
 def _fitted_gradients(y: np.ndarray, new: np.ndarray, refs: np.ndarray, theiler: int, k: int) -> np.ndarray:
