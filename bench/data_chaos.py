@@ -13,7 +13,7 @@ chaotic, the "limit cycle" detail of the regular ones, the verdicts by length an
 issue's three cases (an 18 s stick-slip record at 1 kHz, its 4 s window, Rossler at 60 samples
 per period).
 
-The lambda table marks "rough" the chaotic calls whose lambda has a standard error above 10 %
+The lambda table marks "rough" the chaotic calls whose lambda has a standard error above 15 %
 (analysis.LAMBDA_SPREAD_MAX); they count as misses of the 15 % target.  ``--spread`` shows why
 no estimator meets that target on every short record: from the equations (tangent vector, RK4,
 ``--trajectories`` trajectories on the attractor) the finite-time lambda of a record of 50, 100

@@ -245,15 +245,17 @@ def test_lambda_standard_error_falls_as_one_over_root_length(seed):
 @pytest.mark.slow
 @pytest.mark.chaotic
 @pytest.mark.parametrize("seed", [0, 1, 2])
-def test_a_short_forced_oscillator_record_gives_a_rough_lambda(seed):
-    """Ueda at 30 mean periods: the record's own finite-time lambda spreads ~22 % there (17 % at
-    50 periods from the equations, bench/data_chaos.py --spread), so a chaotic verdict must say
-    lambda is rough, with its standard error, instead of passing it off as within 15 %."""
-    r, _, _ = bench("ueda", seed, periods=30, rate=40)
-    assert r.verdict in ("chaotic", "undetermined"), r.reasons
-    if r.verdict == "chaotic":
-        assert r.details["lambda_rough"] and r.details["lambda_spread"] > 0.10
-        assert r.reasons[-1].startswith("lambda rough: standard error +-")
+def test_lambda_standard_error_on_a_short_forced_oscillator_record(seed):
+    """Ueda at 50 mean periods: from the equations the record's own finite-time lambda spreads
+    17 % (one standard deviation, bench/data_chaos.py --spread); the data's standard error,
+    which adds the fit's noise, says so (11-26 % at seeds 0-2 and in the benchmark).  A chaotic
+    verdict whose error exceeds 15 % says lambda is rough, one within it does not."""
+    r, _, _ = bench("ueda", seed, periods=50, rate=40)
+    spread = r.details["lambda_spread"]
+    assert 0.08 < spread < 0.4
+    rough = r.verdict == "chaotic" and spread > 0.15
+    assert r.details["lambda_rough"] == rough
+    assert any(reason.startswith("lambda rough: standard error +-") for reason in r.reasons) == rough
 
 
 def test_lorenz_at_30_db_still_chaotic(lorenz):

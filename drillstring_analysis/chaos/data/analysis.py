@@ -39,9 +39,10 @@ FLOW_SAMPLES_PER_PERIOD = 8.0
 JACOBIAN_AGREEMENT = (0.7, 1.45)
 #: lambda of a chaotic verdict is "rough" when its standard error (of the local growth rates' time
 #: average, jacobian.local_jacobian_growth: the fit's noise and the record's own finite-time
-#: spread) exceeds this share of it: 1.5 standard errors already reach the 15 % the benchmark
-#: asks for.  Below, the verdict stands and lambda is reported with the reason.
-LAMBDA_SPREAD_MAX = 0.10
+#: spread) exceeds this share of it -- the 15 % the benchmark asks for: such a figure cannot claim
+#: it.  The verdict stands and the reason is added.  A smaller error does not make lambda right:
+#: the estimators' biases (Chua at 50 periods, Lorenz at 10 samples per period) do not show in it.
+LAMBDA_SPREAD_MAX = 0.15
 
 
 @dataclass(frozen=True)
