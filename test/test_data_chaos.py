@@ -247,7 +247,7 @@ def test_lambda_standard_error_falls_as_one_over_root_length(seed):
 @pytest.mark.parametrize("seed", [0, 1, 2])
 def test_lambda_standard_error_on_a_short_forced_oscillator_record(seed):
     """Ueda at 50 mean periods: from the equations the record's own finite-time lambda spreads
-    17 % (one standard deviation, bench/data_chaos.py --spread); the data's standard error,
+    16 % (one standard deviation, bench/data_chaos.py --spread); the data's standard error,
     which adds the fit's noise, says so (11-26 % at seeds 0-2 and in the benchmark).  A chaotic
     verdict whose error exceeds 15 % says lambda is rough, one within it does not."""
     r, _, _ = bench("ueda", seed, periods=50, rate=40)

@@ -47,8 +47,8 @@ def local_jacobian_growth(x: np.ndarray, delay: int, m: int, dt: float, theiler:
     (BATCHES batches along the trajectory, each much longer than the growth's correlation time).
     It holds the fit's noise and the spread a finite record's own lambda has around the
     asymptotic one, which no estimator removes: from the equations, one standard deviation of
-    the finite-time lambda is 17 % on the forced Ueda oscillator at 50 mean periods, 9 % at 200,
-    14 % / 6.5 % on Rossler, 2.5 % / 0.9 % on Lorenz (``python bench/data_chaos.py --spread``)."""
+    the finite-time lambda is 16 % on the forced Ueda oscillator at 50 mean periods, 8.5 % at 200,
+    14 % / 6 % on Rossler, 2.4 % / 0.9 % on Lorenz (``python bench/data_chaos.py --spread``)."""
     y = embed(x[:, None], (delay,), m)
     new = x[m * delay:]                      # x_{i + m delay}: the coordinate the map adds
     n = len(new)
