@@ -53,7 +53,7 @@ from drillstring_sim.torsion.system import rpm_to_rad_s, speed_slice, torsional_
 
 from . import forces
 from .forces import JIT, JIT_INLINE
-from .modal_system import N_STABILIZERS, ModalSystem, _load
+from .modal_system import N_STABILIZERS, ModalSystem, _load, point_states
 
 __all__ = ["CoupledSystem", "CoupledArrays", "coupled_rhs_row", "field_row", "reaction_torque", "STUCK", "BIT"]
 
@@ -219,30 +219,6 @@ def _row_dot(a, r, z, off, m):
 
 
 @njit(**JIT_INLINE)
-def _point_states(z, n, maps):
-    """(ux, uy, vx, vy) of the three force points (12 values), one pass over the coordinates."""
-    u0x = u0y = v0x = v0y = u1x = u1y = v1x = v1y = u2x = u2y = v2x = v2y = 0.0
-    for i in range(n):
-        q, v = z[i], z[n + i]
-        a, b = maps[0, 0, i], maps[0, 1, i]
-        u0x += a * q
-        u0y += b * q
-        v0x += a * v
-        v0y += b * v
-        a, b = maps[1, 0, i], maps[1, 1, i]
-        u1x += a * q
-        u1y += b * q
-        v1x += a * v
-        v1y += b * v
-        a, b = maps[2, 0, i], maps[2, 1, i]
-        u2x += a * q
-        u2y += b * q
-        v2x += a * v
-        v2y += b * v
-    return u0x, u0y, v0x, v0y, u1x, u1y, v1x, v1y, u2x, u2y, v2x, v2y
-
-
-@njit(**JIT_INLINE)
 def _stabilizers(z, flags, speed, p, pt, off, m, u1x, u1y, v1x, v1y, u2x, u2y, v2x, v2y):
     """Both stabilizers' forces and wall moments (f1x, f1y, f2x, f2y, M1, M2), with the local
     spin (or the imposed one if the spin is uncoupled); the moments 0 if uncoupled.  Contact
@@ -297,7 +273,7 @@ def reaction_torque(z, flags, arrays, scratch):
     a (1, size) work row)."""
     n, m = arrays.omega2.size, arrays.c.size
     off = 2 * n
-    _, _, _, _, u1x, u1y, v1x, v1y, u2x, u2y, v2x, v2y = _point_states(z, n, arrays.maps)
+    _, _, _, _, u1x, u1y, v1x, v1y, u2x, u2y, v2x, v2y = point_states(z, n, arrays.maps)
     _, _, _, _, moment1, moment2 = _stabilizers(z, flags, arrays.speed, arrays.p, arrays.pt, off, m,
                                                 u1x, u1y, v1x, v1y, u2x, u2y, v2x, v2y)
     _torsion_rows(z, arrays.A, arrays.c, arrays.speed, scratch, 0, off, m, moment1, moment2)
@@ -320,7 +296,7 @@ def field_row(z, flags, mode, omega2, damping, maps, p, A, c, speed, angle, rate
     n = omega2.size
     m = c.size
     off = 2 * n
-    u0x, u0y, v0x, v0y, u1x, u1y, v1x, v1y, u2x, u2y, v2x, v2y = _point_states(z, n, maps)
+    u0x, u0y, v0x, v0y, u1x, u1y, v1x, v1y, u2x, u2y, v2x, v2y = point_states(z, n, maps)
     f1x, f1y, f2x, f2y, moment1, moment2 = _stabilizers(z, flags, speed, p, pt, off, m,
                                                         u1x, u1y, v1x, v1y, u2x, u2y, v2x, v2y)
     # Torsion before the imbalance, which needs the midspan's angular acceleration.

@@ -281,10 +281,8 @@ def _map_point(maps, pt, z, n):
 
 
 @njit(**JIT_INLINE)
-def _point_forces(z, n, omega, flags, maps, p):
-    """Forces [N] at midspan (imbalance, drag) and at both stabilizers (damper and, in contact,
-    wellbore spring and friction): (f0x, f0y, f1x, f1y, f2x, f2y).  One pass over the
-    coordinates for the three point states."""
+def point_states(z, n, maps):
+    """(ux, uy, vx, vy) of the three force points (12 values), one pass over the coordinates."""
     u0x = u0y = v0x = v0y = u1x = u1y = v1x = v1y = u2x = u2y = v2x = v2y = 0.0
     for i in range(n):
         q, v = z[i], z[n + i]
@@ -303,6 +301,15 @@ def _point_forces(z, n, omega, flags, maps, p):
         u2y += b * q
         v2x += a * v
         v2y += b * v
+    return u0x, u0y, v0x, v0y, u1x, u1y, v1x, v1y, u2x, u2y, v2x, v2y
+
+
+@njit(**JIT_INLINE)
+def _point_forces(z, n, omega, flags, maps, p):
+    """Forces [N] at midspan (imbalance, drag) and at both stabilizers (damper and, in contact,
+    wellbore spring and friction): (f0x, f0y, f1x, f1y, f2x, f2y).  One pass over the
+    coordinates for the three point states."""
+    u0x, u0y, v0x, v0y, u1x, u1y, v1x, v1y, u2x, u2y, v2x, v2y = point_states(z, n, maps)
     f0x, f0y = forces.midspan_force(u0x, u0y, v0x, v0y, z[2 * n], omega, p)
     f1x, f1y = forces.stabilizer_force(u1x, u1y, v1x, v1y, omega,
                                        forces.is_in_contact(flags[0], u1x, u1y, p), p)
