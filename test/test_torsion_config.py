@@ -29,8 +29,8 @@ def test_bad_value_error_names_the_field(name, value):
 
 @pytest.mark.parametrize("name, value", [("torsional_modes", 3), ("top_drive", "inertia")])
 def test_the_lateral_model_refuses_torsion_it_cannot_run(name, value):
-    """Until the coupled model exists the lateral simulator (sim_node, simulate, sweeps) spins
-    kinematically: a torsional field is an error naming it, not silently ignored."""
+    """The lateral simulator (sim_node, simulate, sweeps) spins kinematically: a torsional field
+    is an error naming it and pointing at the coupled model, not silently ignored."""
     from drillstring_sim.dynamics.modal_system import ModalSystem
-    with pytest.raises(ValueError, match=f"^{name}: the lateral model spins kinematically"):
+    with pytest.raises(ValueError, match=f"^{name}: the lateral model spins kinematically.*CoupledSystem"):
         ModalSystem.from_config(ModelConfig().replace(**{name: value}))

@@ -492,11 +492,13 @@ class PhysicalSystem:
 
 def _require_kinematic_spin(cfg: ModelConfig) -> None:
     """The lateral model spins at the imposed rpm: torsional modes and a top-drive inertia belong
-    to the torsional kernel (drillstring_sim.integration.torsional_kernel) until the coupled model
-    exists, so asking this one for them is an error naming the field, not a silent no-op."""
+    to the coupled model (drillstring_sim.dynamics.coupled_system.CoupledSystem), so asking this
+    one for them is an error naming the field and pointing there, not a silent no-op."""
     if cfg.torsional_modes:
         raise ValueError(f"torsional_modes: the lateral model spins kinematically (0 torsional modes); "
-                         f"got {cfg.torsional_modes} -- the coupled lateral-torsional model is not built yet")
+                         f"got {cfg.torsional_modes} -- use the coupled lateral-torsional model, "
+                         f"drillstring_sim.dynamics.coupled_system.CoupledSystem.from_config(cfg, rpm)")
     if cfg.top_drive != "kinematic":
         raise ValueError(f"top_drive: the lateral model spins kinematically; got {cfg.top_drive!r} -- "
-                         f"a top-drive inertia needs the coupled model, not built yet")
+                         f"a top-drive inertia needs the coupled model, "
+                         f"drillstring_sim.dynamics.coupled_system.CoupledSystem.from_config(cfg, rpm)")
