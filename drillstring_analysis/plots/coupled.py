@@ -29,11 +29,8 @@ def regime_map_figure(points, chaos_growth: float, path: Path) -> None:
     fig, ax = pyplot().subplots(figsize=(9.0, 5.0))
     ax.imshow(grid, origin="lower", cmap=ListedColormap(COLOURS), vmin=-0.5, vmax=len(REGIMES) - 0.5,
               aspect="auto")
-    boundary = [(rpms.index(r), wobs.index(w) - 0.5) for r, w in stick_slip_boundary(points).items()
-                if w is not None]
-    if boundary:
-        xs, ys = zip(*boundary)
-        ax.step(xs, ys, "k-", where="mid", lw=2, label="stick-slip boundary")
+    _boundary_line(ax, [(rpms.index(r), wobs.index(w) - 0.5) for r, w in stick_slip_boundary(points).items()
+                        if w is not None])
     twins = [(rpms.index(p.rpm), wobs.index(p.wob_kn)) for p in points if p.twin_growth >= chaos_growth]
     if twins:
         ax.plot(*zip(*twins), "kx", ms=7, label="twin runs diverge")
@@ -44,6 +41,18 @@ def regime_map_figure(points, chaos_growth: float, path: Path) -> None:
     handles = [Patch(color=c, label=r) for c, r in zip(COLOURS, REGIMES)] + ax.get_legend_handles_labels()[0]
     ax.legend(handles=handles, loc="center left", bbox_to_anchor=(1.01, 0.5), fontsize=8)
     save_figure(fig, path, dpi=100)
+
+
+def _boundary_line(ax, cells) -> None:
+    """The lower edge of the stick-slip cells (column, edge height), joined column to column."""
+    xs, ys = [], []
+    for column, edge in cells:
+        if xs and xs[-1] != column - 0.5:     # a column without stick-slip breaks the line
+            xs.append(np.nan), ys.append(np.nan)
+        xs += [column - 0.5, column + 0.5]
+        ys += [edge, edge]
+    if xs:
+        ax.plot(xs, ys, "k-", lw=2, label="stick-slip boundary")
 
 
 def cycle_figure(cycle, path: Path) -> None:
