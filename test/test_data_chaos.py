@@ -9,6 +9,7 @@ properties that hold for any seed, at three seeds; the drill-string checks (slow
 the tangent-space lambda of the model itself.
 """
 import json
+import warnings
 from pathlib import Path
 
 import numpy as np
@@ -215,6 +216,18 @@ def test_forced_oscillator_lambda_from_local_jacobians(seed):
     assert r.max_lyapunov == pytest.approx(series.lambda_max, rel=0.45)
     low, high = r.max_lyapunov_range
     assert low <= r.details["lambda_divergence"] <= high and low <= r.max_lyapunov <= high
+
+
+def test_local_jacobians_of_a_series_held_exactly_flat_give_nan_without_warnings():
+    """A stuck phase held exactly (a pulse train: flat between pulses) fits a flat local map, which
+    annihilates the tangent vector: no growth rate exists, and log(0) must not reach the caller."""
+    x = np.zeros(4000)
+    x[::50] = 1.0
+    x = (x - x.mean()) / x.std()
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        lam, error = jacobian.local_jacobian_growth(x, 5, 3, 0.01, 20)
+    assert np.isnan(lam) and np.isnan(error)
 
 
 @pytest.mark.parametrize("seed", [0, 1, 2])

@@ -36,7 +36,8 @@ BATCHES = 16
 
 def local_jacobian_lambda(x: np.ndarray, delay: int, m: int, dt: float, theiler: int) -> float:
     """lambda_max [1 / time unit of ``dt``] of a scalar series ``x`` (unit variance) embedded with
-    ``delay`` samples in ``m`` coordinates; NaN when the series is too short for the fit."""
+    ``delay`` samples in ``m`` coordinates; NaN when the series is too short for the fit, or
+    when a fitted map is flat there (the tangent vector is annihilated: no growth rate exists)."""
     return local_jacobian_growth(x, delay, m, dt, theiler)[0]
 
 
@@ -63,6 +64,8 @@ def local_jacobian_growth(x: np.ndarray, delay: int, m: int, dt: float, theiler:
     for step, g in enumerate(gradients):
         v = np.append(v[1:], g @ v)
         norm = np.linalg.norm(v)
+        if not norm > 0.0:          # a flat neighbourhood (a stuck phase held exactly) annihilates it
+            return float("nan"), float("nan")
         logs[step] = np.log(norm)
         v /= norm
     growth = logs[ALIGNMENT_STEPS:] / (delay * dt)
