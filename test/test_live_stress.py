@@ -134,7 +134,7 @@ def assert_kept_going(run: live_monitor.LiveRun) -> None:
     assert run.changes and run.changes[0][2], run.changes
     assert any(math.isfinite(lam) for _, lam in run.lyapunov), run.log
     rpm_55 = [v for _, v in run.analysis if v.get("forecast_rpm") == "55.000" and v.get("forecast_regime")
-              not in ("running", "failed", interface.NOT_AVAILABLE)]
+              not in ("starting", "running", "failed", interface.NOT_AVAILABLE)]
     assert rpm_55 and run.forecasts, run.log
     assert run.returncode == 0 and run.exit_s < 2.0, (run.returncode, run.exit_s)
 
