@@ -2,8 +2,9 @@
 
 The node asks :class:`LoadShedder` what to do with each stream message (analyse it, shed the
 backlog, thin the lateral stream) and :class:`StallWatchdog` whether the analysis stands still;
-the node only takes the waiting messages and re-creates subscriptions.  May import: nothing of
-the package (plain numbers in, plain answers out).
+the node only takes the waiting messages and re-creates subscriptions.  May import: the wire
+contract (``drillstring_sim.interface``) and the event types of ``.events``; no rclpy (plain
+numbers in, plain answers out).
 """
 from __future__ import annotations
 
@@ -105,15 +106,19 @@ class LoadShedder:
         self.clock_t: float | None = None
         self._catch_up = False      # a loss was seen: jump to the newest sample
 
+    def _clock_minus_analysed_s(self) -> float | None:
+        analysed = self.core.analysed_time
+        return None if self.clock_t is None or analysed is None else self.clock_t - analysed
+
     def behind_s(self) -> float:
         """How far the analysed samples are behind /clock [s simulated] (0 before both are known)."""
-        analysed = self.core.analysed_time
-        return 0.0 if self.clock_t is None or analysed is None else self.clock_t - analysed
+        behind = self._clock_minus_analysed_s()
+        return 0.0 if behind is None else behind
 
     def lag_s(self) -> float | None:
         """The lag for /diagnostics [s] (>= 0), or None before both times are known."""
-        analysed = self.core.analysed_time
-        return None if self.clock_t is None or analysed is None else max(0.0, self.clock_t - analysed)
+        behind = self._clock_minus_analysed_s()
+        return None if behind is None else max(0.0, behind)
 
     def backlog_due(self) -> bool:
         """Whether the modal backlog is to be shed before this modal state is analysed."""
