@@ -17,6 +17,7 @@
 """
 import numpy as np
 import pytest
+from scipy.integrate import trapezoid          # numpy 1.26 (Ubuntu 24.04) has no np.trapezoid
 
 from drillstring_sim.dynamics import forces
 from drillstring_sim.dynamics.coupled_system import STUCK, CoupledSystem
@@ -124,11 +125,11 @@ def test_wall_friction_power_is_the_closed_form_and_dissipates():
     assert np.count_nonzero(closed) > 100
     np.testing.assert_allclose(modal, closed, rtol=1e-9, atol=1e-9 * np.abs(closed).max())
     assert np.all(closed <= 0.0)
-    work = np.trapezoid(closed, run.t[slipping])
-    assert np.trapezoid(modal, run.t[slipping]) == pytest.approx(work, rel=1e-9)
+    work = trapezoid(closed, run.t[slipping])
+    assert trapezoid(modal, run.t[slipping]) == pytest.approx(work, rel=1e-9)
     assert work < -1e4                                         # J over the run
     # The moment works against the spin: the collar turns forward faster than it whirls.
-    assert np.trapezoid(torsion_work, run.t[slipping]) < 0.0
+    assert trapezoid(torsion_work, run.t[slipping]) < 0.0
 
 
 @pytest.mark.chaotic
