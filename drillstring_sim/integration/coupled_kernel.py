@@ -442,7 +442,9 @@ def integrate_coupled(arrays, control, y, flags, clock, stats, t_end, samples, e
             _record(events, t, which, flags[which])
             _rhs(y, ntan, flags, mode, arrays, st, 0, w.zp, w.zm, w.rows)
             err_old = ERR_OLD_START
-            h = min(h_step, h_contact) if h_step > 0.0 else h_contact
+            # A bit switch located at the step's start leaves a step below the time resolution:
+            # continuing from it would stop the run (h <= tiny), so restart from h_contact.
+            h = min(h_step, h_contact) if h_step > tiny else h_contact
             in_step += 1
             if in_step > MAX_EVENTS_PER_STEP:
                 raise RuntimeError("coupled kernel: more than MAX_EVENTS_PER_STEP switches at one time")
