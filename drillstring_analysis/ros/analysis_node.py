@@ -110,8 +110,12 @@ class AnalysisNode(Node):
     def _wire_measured(self, p) -> MeasuredChaosCore:
         """source:=measured|both: subscribe the configured topic, analyse every update_period_s."""
         core = MeasuredChaosCore(MeasuredSettings(p["window_s"], p["min_window_s"], measured_fields(p["measured_field"])))
-        self.measured_sub = self.create_subscription(MEASURED_MSG_TYPES[p["measured_type"]], p["measured_topic"],
-                                                     self._on_measured, support.ANALYSIS_STREAM_QOS)
+        # Batched: the executor hands a subscription one message per wait, so with updates holding
+        # the node for a second under load it would fall one sample per update behind until the
+        # history overflowed; each call also takes what waits behind it (up to the history's depth).
+        support.create_batched_subscription(self, MEASURED_MSG_TYPES[p["measured_type"]], p["measured_topic"],
+                                            self._on_measured, support.ANALYSIS_STREAM_QOS,
+                                            max_batch=interface.ANALYSIS_STREAM_QOS.depth)
         self.create_timer(p["update_period_s"], self._update_measured)
         self.measured_flag: bool | None = None
         self.get_logger().info(f"source {self.source}: {p['measured_type']} {p['measured_topic']} "
@@ -222,20 +226,13 @@ class AnalysisNode(Node):
             self._publish(self.core.feed_lateral_state(t, msg.name, msg.position, msg.velocity, msg.effort))
 
     def _on_measured(self, msg) -> None:
-        """This message and those waiting behind it (up to the history's depth): the executor
-        hands a subscription one message per wait, so with updates holding the node for a second
-        under load it would fall one sample per update behind until the history overflowed."""
-        for _ in range(interface.ANALYSIS_STREAM_QOS.depth):
-            now_s = self.get_clock().now().nanoseconds * 1e-9
-            reason = self.measured.feed_message(msg, now_s)
-            if reason:
-                self.get_logger().warning(f"skipped measured message ({reason}); {sum(self.measured.dropped.values())} "
-                                          "skipped so far", throttle_duration_sec=DROP_LOG_PERIOD_S)
-            if self.stick_slip is not None:
-                self._publish_stick_slip(self.stick_slip.feed_message(msg, now_s))
-            msg = support.take_waiting(self.measured_sub)
-            if msg is None:
-                return
+        now_s = self.get_clock().now().nanoseconds * 1e-9
+        reason = self.measured.feed_message(msg, now_s)
+        if reason:
+            self.get_logger().warning(f"skipped measured message ({reason}); {sum(self.measured.dropped.values())} "
+                                      "skipped so far", throttle_duration_sec=DROP_LOG_PERIOD_S)
+        if self.stick_slip is not None:
+            self._publish_stick_slip(self.stick_slip.feed_message(msg, now_s))
 
     def _publish_stick_slip(self, update) -> None:
         if update is None or not update.estimate.ready:
