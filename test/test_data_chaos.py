@@ -210,15 +210,54 @@ def test_rossler_at_60_samples_per_period(seed):
 @pytest.mark.parametrize("seed", SEEDS)
 def test_forced_oscillator_lambda_from_local_jacobians(seed):
     """Ueda's oscillator at 200 periods x 40 samples, three initial conditions: chaotic, lambda
-    from the local Jacobians where they agree with the divergence slope, and a positive figure
-    near Sprott's 0.1034.  Not within 15 %: over trajectories (seeds 0-2, OPENBLAS_CORETYPE unset
-    and Sandybridge) it lies at -35 .. +1 %, so 200 periods are not enough for this flow."""
+    from the local Jacobians (the mean of the companion and the full fit) where they agree with
+    the divergence slope, near Sprott's 0.1034.  The bound is not 15 %: the record's own
+    finite-time lambda has a standard deviation of 8.5 % at 200 periods (bench/data_chaos.py
+    --spread), and the estimate lay at -18 .. -4 % over seeds 0-2 in the benchmark (the
+    companion form alone: -35 .. +1 %)."""
     r, _, series = bench("ueda", seed, periods=200, rate=40)
     assert r.verdict == "chaotic", r.reasons
     assert r.details["lambda_method"] == "local Jacobians"
-    assert r.max_lyapunov == pytest.approx(series.lambda_max, rel=0.45)
+    assert r.max_lyapunov == pytest.approx(series.lambda_max, rel=0.3)
+    assert r.max_lyapunov == pytest.approx(np.mean([r.details["lambda_jacobian_companion"],
+                                                    r.details["lambda_jacobian_full"]]), rel=1e-12)
     low, high = r.max_lyapunov_range
     assert low <= r.details["lambda_divergence"] <= high and low <= r.max_lyapunov <= high
+
+
+@pytest.mark.chaotic
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_full_jacobians_give_the_exponents_of_a_map_and_a_flow(seed):
+    """The full m x m Jacobian of the one-sample map: Henon in two delay coordinates, 0.4192
+    (Sprott 2003; its shift row is fitted too, not given); Lorenz x at 40 samples per period in
+    three, 0.9056 -- Lorenz's own finite-time lambda varies by 0.9 % at 200 periods, the estimate
+    by -10 .. +1 % over seeds in the benchmark."""
+    h = henon_x(5000, seed)
+    assert jacobian.full_jacobian_growth((h - h.mean()) / h.std(), 1, 2, 1.0, 0)[0] == pytest.approx(0.4192, rel=0.05)
+    x, dt = reference_series.lorenz(200, 40, seed)
+    lam, error = jacobian.full_jacobian_growth((x - x.mean()) / x.std(), (3,), 3, dt, 40)
+    assert lam == pytest.approx(0.9056, rel=0.15) and 0.0 < error < 0.1 * lam
+    assert np.isnan(jacobian.full_jacobian_growth(h[:30], 1, 2, 1.0, 0)[0])      # too short for the fit
+
+
+@pytest.mark.chaotic
+@pytest.mark.parametrize("seed", [0, pytest.param(1, marks=pytest.mark.slow), pytest.param(2, marks=pytest.mark.slow)])
+def test_a_record_coarser_than_its_fast_band_is_interpolated(seed):
+    """Chua's circuit at 40 samples per median period has 90 % of its power below 6.4 times
+    the median frequency, so 6 samples per cycle of its spiral: the analysis interpolates it
+    (band-limited) to FAST_BAND_SAMPLES per such cycle, and lambda comes within 20 % of Sprott's
+    0.3271 (-1 .. +10 % over seeds; without the interpolation the fits gave -40 .. +25 % and
+    the divergence slopes were 22-25 % low).  An aliased record (the Henon map, white noise)
+    is analysed as it is."""
+    r, dt, series = bench("chua", seed, periods=200, rate=40)
+    assert r.details["upsampled"] and r.details["analysis_dt_s"] < dt
+    assert r.verdict == "chaotic", r.reasons
+    assert r.max_lyapunov == pytest.approx(series.lambda_max, rel=0.2)
+    assert r.details["lambda_trusted_record"]                   # 40 recorded samples per period
+    f_mean, f_fast, _ = analysis.power_quantiles(reference_series.BY_NAME["chua"].make(200, 40, seed)[0], dt)
+    assert f_fast / f_mean > 4.0
+    for x in (henon_x(5000, seed), np.random.default_rng(seed).normal(size=5000)):
+        assert not analyse(x, 1.0).details.get("upsampled", False)
 
 
 def test_local_jacobians_of_a_series_held_exactly_flat_give_nan_without_warnings():
@@ -278,25 +317,25 @@ def test_lambda_standard_error_on_a_short_forced_oscillator_record(seed):
 # ----------------------------------------------------------------------------- when lambda is rough
 
 def test_rough_reasons_name_the_length_the_rate_and_the_error():
-    """lambda of a chaotic call is rough below TRUSTED_PERIODS mean periods, on a flow sampled
-    below TRUSTED_SAMPLES_PER_PERIOD, with a standard error above 15 %, or with fewer than two
-    divergence curves with a scaling region, each with its reason; a map (a sample per
-    iteration, < 8 per period) is not held to the flow's rate."""
-    rough = lambda spread, periods, period, regions=(6, 6): analysis._rough_reasons(spread, periods, period, regions)
+    """lambda of a chaotic call is rough below TRUSTED_PERIODS mean periods, on a flow recorded
+    below TRUSTED_SAMPLES_PER_PERIOD (interpolated or not), with a standard error above 15 %, or
+    with fewer than two divergence curves with a scaling region, each with its reason; a map (a
+    sample per iteration, < 8 per period) is not held to the flow's rate."""
+    rough = lambda spread, periods, coarse=None, regions=(6, 6): analysis._rough_reasons(spread, periods, coarse, regions)
     assert analysis.TRUSTED_PERIODS == 150 and analysis.TRUSTED_SAMPLES_PER_PERIOD == 20
-    assert rough(0.05, 1000.0, 32.0) == [] and rough(0.05, 150.0, 20.0) == [] and rough(0.05, 1000.0, 3.0) == []
-    assert rough(0.05, 1000.0, 32.0, (2, 6)) == []
-    (short,) = rough(0.05, 149.0, 32.0)
+    assert rough(0.05, 1000.0) == [] and rough(0.05, 150.0) == [] and rough(0.05, 1000.0, regions=(2, 6)) == []
+    (short,) = rough(0.05, 149.0)
     assert short.startswith("lambda rough: record shorter than 150 mean periods (149)") and short.endswith("+-5 %")
     (coarse,) = rough(0.05, 1000.0, 10.0)
     assert coarse == "lambda rough: 10 samples per mean period, lambda of a flow needs >= 20"
-    (noisy,) = rough(0.2, 1000.0, 32.0)
+    (noisy,) = rough(0.2, 1000.0)
     assert noisy.startswith("lambda rough: standard error +-20 % from the local growth rates over 1000")
-    (single,) = rough(0.05, 1000.0, 32.0, (1, 6))
+    (single,) = rough(0.05, 1000.0, regions=(1, 6))
     assert single.startswith("lambda rough: 1 of 6 divergence curves have a scaling region")
     assert len(rough(float("nan"), 50.0, 10.0, (0, 6))) == 4 and "unknown" in rough(float("nan"), 50.0, 10.0)[0]
-    assert analysis._trusted_record(150.0, 20.0) and analysis._trusted_record(500.0, 3.0)
-    assert not analysis._trusted_record(149.0, 32.0) and not analysis._trusted_record(500.0, 19.0)
+    coarse_flow = analysis._coarse_flow           # (analysis samples per period, recorded ones)
+    assert coarse_flow(10.0, 10.0) and coarse_flow(32.0, 10.0)        # interpolated from 10: still coarse
+    assert not coarse_flow(32.0, 20.0) and not coarse_flow(3.0, 3.0)  # fine enough; a map is no flow
 
 
 @pytest.mark.chaotic

@@ -32,11 +32,16 @@ MIN_PERIODS = 20
 #: near their period give it too few samples per nonlinear time scale).
 FLOW_SAMPLES_PER_PERIOD = 8.0
 #: The Jacobian estimate replaces the divergence slope when their ratio lies in this band: the
-#: divergence slope of a flow is biased low by up to ~35 % and high by up to ~40 % on records of
-#: 50 periods (bench/data_chaos.py); outside it one of them is off for another reason (spurious
-#: exponents of the fit, a curve without a clean region) and the divergence slope, the verdict's
-#: own, stays.
-JACOBIAN_AGREEMENT = (0.7, 1.45)
+#: median divergence slope of a flow is biased low by 20-36 % (Rossler, Ueda on every record of
+#: bench/data_chaos.py), so a right lambda lies up to 1 / 0.64 = 1.56 times above it, and high by
+#: up to ~40 % on records of 50 periods; outside it one of them is off for another reason
+#: (spurious exponents of the fit, a curve without a clean region) and the divergence slope, the
+#: verdict's own, stays.
+JACOBIAN_AGREEMENT = (0.7, 1.6)
+#: The full one-sample Jacobian is fitted only from this many analysis samples per mean period:
+#: on coarser records the map over one sample is far from linear over a neighbourhood (Lorenz at
+#: 10 per period: +95 .. +110 %, the companion form +25 .. +35 %).
+FULL_JACOBIAN_SAMPLES_PER_PERIOD = 20
 #: lambda of a chaotic verdict is "rough" when its standard error (of the local growth rates' time
 #: average, jacobian.local_jacobian_growth: the fit's noise and the record's own finite-time
 #: spread) exceeds this share of it -- the 15 % the benchmark asks for: such a figure cannot claim
@@ -56,6 +61,24 @@ TRUSTED_PERIODS = 150
 #: neighbourhood's size), at 40-400 the flows' errors are those of 1000 periods at 40.  Maps (a
 #: sample per iteration) have no finer sampling and are not held to it.
 TRUSTED_SAMPLES_PER_PERIOD = 20
+
+
+#: The analysis resolves the fast band too: at least FAST_BAND_SAMPLES samples per cycle of the
+#: frequency below which FAST_BAND_SHARE of the power lies.  Chua's circuit has its median
+#: frequency at the lobe switching and 90 % of its power below 6.4 times it: at 32 samples per
+#: median period its spiral has 5 per turn, the delay-map fits fail (lambda -10 .. -55 %, and
+#: -40 .. +25 % over seeds at 40 given) and the divergence slopes are 22-25 % low; at 64 both are
+#: within 4-20 % (bench/data_chaos.py).  Lorenz (2.9), Rossler (1.05), Ueda (2.4) stay at 32.
+FAST_BAND_SHARE = 0.9
+FAST_BAND_SAMPLES = 10.0
+#: Only a record whose spectrum ends well below its Nyquist frequency (BAND_EDGE_SHARE of the power
+#: below BAND_EDGE_NYQUIST of it) is held to that, and interpolated (band-limited) if coarser; with
+#: broadband sensor noise the decimation's low-pass to the settings' rate stays.  Interpolation
+#: adds no information (lambda's trust is judged on the rate as given) but gives the fits and the
+#: divergence curves the points the fast band needs; an aliased record (maps, white noise, Lorenz
+#: at 10 per period) is left as it is.
+BAND_EDGE_SHARE = 0.99
+BAND_EDGE_NYQUIST = 0.8
 
 
 #: details["lambda_method"] of a lambda from the local Jacobians (else "divergence").
@@ -121,14 +144,27 @@ class DataChaosResult:
         return json_safe(out)
 
 
-def median_frequency(x: np.ndarray, dt: float) -> float:
-    """The frequency [Hz] below which half the power of a scalar series lies.  Its period sets the
-    Theiler window and the decimation; unlike the spectral peak it is not fooled by the
-    low-frequency end of 1/f noise or the lobe switching of Lorenz, unlike the mean it hardly
-    moves when broadband sensor noise is added."""
+def power_quantiles(x: np.ndarray, dt: float, shares=(0.5, FAST_BAND_SHARE, BAND_EDGE_SHARE)) -> tuple[float, ...]:
+    """The frequencies [Hz] below which ``shares`` of the power of a scalar series lie.  The
+    median one's period sets the Theiler window and the decimation; unlike the spectral peak it
+    is not fooled by the low-frequency end of 1/f noise or the lobe switching of Lorenz, unlike
+    the mean it hardly moves when broadband sensor noise is added."""
     f, pxx = signal.welch(x - x.mean(), fs=1.0 / dt, nperseg=min(len(x), 4096))
     cum = np.cumsum(pxx)
-    return float(max(f[np.searchsorted(cum, 0.5 * cum[-1])], f[1]))
+    return tuple(float(max(f[min(len(f) - 1, np.searchsorted(cum, q * cum[-1]))], f[1])) for q in shares)
+
+
+def median_frequency(x: np.ndarray, dt: float) -> float:
+    """The frequency [Hz] below which half the power of a scalar series lies (power_quantiles)."""
+    return power_quantiles(x, dt, (0.5,))[0]
+
+
+def upsampled(x: np.ndarray, dt: float, factor: int) -> tuple[np.ndarray, float]:
+    """Band-limited interpolation ``factor`` times finer (polyphase FIR, scipy.signal.resample_poly):
+    exact for a series whose spectrum lies below its Nyquist frequency, which the caller checks."""
+    if factor <= 1:
+        return x, dt
+    return signal.resample_poly(x, factor, 1, axis=0), dt / factor
 
 
 def decimate(x: np.ndarray, dt: float, band_step: float, step: int) -> tuple[np.ndarray, float]:
@@ -155,13 +191,16 @@ def analyse(series, dt: float, settings: DataChaosSettings = DataChaosSettings()
     scale = float(np.std(given.reshape(len(given), -1)[:, 0]))
     if len(raw) < MIN_SAMPLES:
         return _too_short(f"too short: {len(raw)} samples, a verdict needs >= {MIN_SAMPLES}", {"n_samples": len(raw)})
-    f_mean = median_frequency(raw[:, 0], dt)
+    quantiles = power_quantiles(raw[:, 0], dt)
+    f_mean = quantiles[0]
     short = _length_check(len(raw), f_mean * dt)
     if short:
         return _too_short(short, {"n_samples": len(raw), "mean_period_s": 1.0 / f_mean})
-    band_step = 1.0 / (f_mean * dt * settings.samples_per_period)
-    step = int(max(1, min(band_step, len(raw) / settings.min_points)))
-    xd, dta = decimate(raw, dt, band_step, step)
+    given_period = 1.0 / (f_mean * dt)                        # mean period as recorded [samples]
+    fine, dtf, rate = _resolving_fast_band(raw, dt, quantiles, settings.samples_per_period)
+    band_step = 1.0 / (f_mean * dtf * rate)
+    step = int(max(1, min(band_step, len(fine) / settings.min_points)))
+    xd, dta = decimate(fine, dtf, band_step, step)
     cyc = cycles.cycle_statistics(xd[:, 0])
     x = embedding.as_channels(xd[-settings.max_points:])
     period = 1.0 / (f_mean * dta)                              # mean period [analysis samples]
@@ -172,10 +211,12 @@ def analyse(series, dt: float, settings: DataChaosSettings = DataChaosSettings()
     horizon = int(min(len(x) // 5, max(20, settings.horizon_periods * period)))
     curves = _divergence_curves(x, dta, delays, m, theiler, horizon, settings)
     lam_div, lam_range, region = _combine_slopes(curves, m)
-    fits = _jacobian_fits(lam_div, x, dta, delays[0], m * x.shape[1], theiler)
+    fits = _jacobian_fits(lam_div, x, dta, delays, m, theiler, period >= FULL_JACOBIAN_SAMPLES_PER_PERIOD)
     consensus = _divergence_consensus(curves)
-    lam, lam_method = _refined_lambda(lam_div, consensus[0], fits, period)
-    spread = fits[0][1] / fits[0][0] if fits else float("nan")
+    nan2 = (float("nan"), float("nan"))
+    lam_jac, lam_jac_error = fits.get("lambda", nan2)
+    lam, lam_method = _refined_lambda(lam_div, consensus[0], lam_jac, period)
+    spread = lam_jac_error / lam_jac
     periods = len(raw) * f_mean * dt
     sur = surrogates.surrogate_test(x[:, 0], delays[0], min(m, 6), max(1, delays[0]), settings.n_surrogates,
                                     settings.seed, settings.surrogate_length)
@@ -187,17 +228,20 @@ def analyse(series, dt: float, settings: DataChaosSettings = DataChaosSettings()
     region = _exponential(region, lam_method, curves)
     verdict, reasons = decide(Evidence(lam_div * t_mean, lam_range[0] * t_mean, region, cao, sur, k, cyc, len(phi)))
     regions = (sum(c.has_region for c in curves), len(curves))
-    rough_reasons = _rough_reasons(spread, periods, period, regions) if verdict == regimes.CHAOTIC else []
+    coarse = given_period if _coarse_flow(period, given_period) else None
+    rough_reasons = _rough_reasons(spread, periods, coarse, regions) if verdict == regimes.CHAOTIC else []
     reasons += rough_reasons
     rough = bool(rough_reasons)
     details = {"mean_period_s": t_mean, "analysis_dt_s": dta, "delays_s": [d * dta for d in delays],
                "channels": x.shape[1], "dimension_per_channel": m, "theiler_s": theiler * dta,
                "lambda_method": lam_method, "lambda_divergence": lam_div,
                "lambda_spread": spread, "lambda_rough": rough,
-               "lambda_jacobian": fits[0][0] if fits else float("nan"),
-               "lambda_jacobian_error": fits[0][1] if fits else float("nan"),
+               "lambda_jacobian": lam_jac, "lambda_jacobian_error": lam_jac_error,
+               "lambda_jacobian_companion": fits.get("companion", nan2)[0],
+               "lambda_jacobian_full": fits.get("full", nan2)[0],
                "lambda_divergence_median": consensus[0], "lambda_divergence_error": consensus[1],
-               "lambda_trusted_record": _trusted_record(periods, period),
+               "lambda_trusted_record": periods >= TRUSTED_PERIODS and coarse is None,
+               "upsampled": dta < dt,
                "cao_e1": cao.e1.tolist(), "cao_e2": cao.e2.tolist(), "cao_e2_deviation": cao.e2_deviation,
                "cao_stochastic": cao.stochastic, "scaling_region": region,
                "prediction_error": sur.error, "surrogate_errors": sur.surrogate_errors.tolist(),
@@ -285,25 +329,40 @@ def _exponential(region: bool, lam_method: str, curves) -> bool:
     return region or (lam_method == JACOBIANS and any(c.has_region for c in curves))
 
 
-def _jacobian_fits(lam_div, x, dt, delay, m, theiler) -> list[tuple[float, float]]:
-    """(lambda [1/s], its standard error) of the local-Jacobian fits of channel 0 in m - 1 and m
-    coordinates (m: the embedding's total) with a positive lambda, the smaller lambda first:
-    on long records both ways the fit goes wrong overestimate -- spurious exponents in more
-    coordinates than the dynamics needs, false neighbours in fewer -- and Cao's m is one more
-    than needed on some records (Lorenz at 100-400 samples per period: m = 4, where 3 gives
-    lambda within 6 %).  On short records more coordinates underestimate instead (sparser
-    neighbourhoods: Chua at 50 periods -10 % in 3, -30 % in 4, -63 % in 5), which the agreement
-    band and the rough rules catch, not this choice.
+def _jacobian_fits(lam_div, x, dt, delays, m, theiler, fine_flow: bool) -> dict[str, tuple[float, float]]:
+    """{"companion", "full", "lambda"}: (lambda [1/s], its standard error) of the local-Jacobian
+    fits that give a positive lambda (``m`` coordinates per channel, ``delays`` per channel).
+
+    "companion" (one channel, or not ``fine_flow``: channel 0 alone): the delay map's companion
+    form in M - 1 and M coordinates (M = m x channels), the smaller lambda: on long records both
+    ways that fit goes wrong overestimate -- spurious exponents in more coordinates than the
+    dynamics needs, false neighbours in fewer -- and Cao's m is one more than needed on some
+    records (Lorenz at 100-400 samples per period: m = 4, where 3 gives lambda within 6 %).
+    "full" (``fine_flow``: FULL_JACOBIAN_SAMPLES_PER_PERIOD): the one-sample map's full Jacobian
+    in the embedding of every channel.  "lambda": the mean of those there are (jacobian's
+    docstring: their errors differ in source; over 4 seeds x 4 flows x 4 trusted records the
+    largest error is 21 % for the companion form alone, 17 % for the full one, 16 % for the mean).
+    On several channels the companion form of channel 0 alone is over-embedded (Lorenz x, y:
+    +84 %) and only the full fit is made.
     Only a positive divergence slope is fitted: whether the divergence is exponential is the
     curves' call, not the fit's."""
     if not (np.isfinite(lam_div) and lam_div > 0):
-        return []
-    fits = [jacobian.local_jacobian_growth(x[:, 0], delay, dim, dt, theiler) for dim in sorted({max(2, m - 1), m})]
-    return sorted(fit for fit in fits if np.isfinite(fit[0]) and fit[0] > 0)
+        return {}
+    positive = lambda fits: sorted(f for f in fits if np.isfinite(f[0]) and f[0] > 0)
+    out = {}
+    if x.shape[1] == 1 or not fine_flow:
+        dims = sorted({max(2, m * x.shape[1] - 1), m * x.shape[1]})
+        out.update(("companion", f) for f in positive(
+            jacobian.local_jacobian_growth(x[:, 0], delays[0], dim, dt, theiler) for dim in dims)[:1])
+    if fine_flow:
+        out.update(("full", f) for f in positive([jacobian.full_jacobian_growth(x, delays, m, dt, theiler)]))
+    if out:
+        out["lambda"] = tuple(float(np.mean(v)) for v in zip(*out.values()))
+    return out
 
 
-def _refined_lambda(lam_div, lam_median, fits, period) -> tuple[float, str]:
-    """(lambda [1/s], the method it came from): the smallest local-Jacobian estimate of a
+def _refined_lambda(lam_div, lam_median, lam_jac, period) -> tuple[float, str]:
+    """(lambda [1/s], the method it came from): the local-Jacobian estimate ``lam_jac`` of a
     sampled flow (``period`` >= FLOW_SAMPLES_PER_PERIOD analysis samples) where it agrees with
     the divergence slopes within JACOBIAN_AGREEMENT, else the divergence slope ``lam_div``.
     The Jacobian is held against ``lam_median``, the median slope over embeddings and radii,
@@ -311,8 +370,8 @@ def _refined_lambda(lam_div, lam_median, fits, period) -> tuple[float, str]:
     periods, seed 1: the smallest Kantz radius 46 % low, the other curves 21-35 %)."""
     low, high = JACOBIAN_AGREEMENT
     against = lam_median if np.isfinite(lam_median) else lam_div
-    if fits and period >= FLOW_SAMPLES_PER_PERIOD and low <= fits[0][0] / against <= high:
-        return fits[0][0], JACOBIANS
+    if np.isfinite(lam_jac) and period >= FLOW_SAMPLES_PER_PERIOD and low <= lam_jac / against <= high:
+        return lam_jac, JACOBIANS
     return lam_div, "divergence"
 
 
@@ -326,15 +385,29 @@ def _divergence_consensus(curves) -> tuple[float, float]:
     return float(np.median(slopes)), float(np.std(slopes, ddof=1))
 
 
-def _trusted_record(periods: float, period: float) -> bool:
-    """Whether a record of ``periods`` mean periods at ``period`` analysis samples each is as long
-    and as finely sampled as the benchmark trusts lambda to 15 % (TRUSTED_PERIODS, and
-    TRUSTED_SAMPLES_PER_PERIOD for a sampled flow)."""
-    coarse_flow = FLOW_SAMPLES_PER_PERIOD <= period < TRUSTED_SAMPLES_PER_PERIOD
-    return periods >= TRUSTED_PERIODS and not coarse_flow
+def _resolving_fast_band(raw: np.ndarray, dt: float, quantiles: tuple[float, float, float],
+                         samples_per_period: float) -> tuple[np.ndarray, float, float]:
+    """(series, dt [s], analysis samples per median period): on a record whose spectrum ends
+    below BAND_EDGE_NYQUIST of its Nyquist frequency the analysis rate resolves the fast band as
+    well as the median period (FAST_BAND_SAMPLES per cycle of the FAST_BAND_SHARE power
+    frequency), interpolated to it if the record is coarser.  Any other record (broadband sensor
+    noise, an aliased record, a map) keeps the settings' rate ``samples_per_period``: there the
+    decimation's low-pass is what removes the noise.  ``quantiles``: power_quantiles [Hz]."""
+    f_mean, f_fast, f_edge = quantiles
+    if f_edge * dt > 0.5 * BAND_EDGE_NYQUIST:
+        return raw, dt, samples_per_period
+    rate = max(samples_per_period, FAST_BAND_SAMPLES * f_fast / f_mean)
+    return (*upsampled(raw, dt, int(np.ceil(rate * f_mean * dt))), rate)
 
 
-def _rough_reasons(spread: float, periods: float, period: float, regions: tuple[int, int]) -> list[str]:
+def _coarse_flow(period: float, given_period: float) -> bool:
+    """A sampled flow (>= FLOW_SAMPLES_PER_PERIOD analysis samples per mean period) recorded with
+    fewer than TRUSTED_SAMPLES_PER_PERIOD: lambda is not trusted to 15 % (interpolation does
+    not restore what the record did not sample)."""
+    return period >= FLOW_SAMPLES_PER_PERIOD and given_period < TRUSTED_SAMPLES_PER_PERIOD
+
+
+def _rough_reasons(spread: float, periods: float, coarse: float | None, regions: tuple[int, int]) -> list[str]:
     """Why the lambda of a chaotic verdict cannot claim 15 % (none: it can, as far as the data
     show).  ``regions``: (curves with a scaling region, curves) -- a slope found on one curve only
     is not confirmed over embeddings and radii (Kantz 1994), whatever the verdict made of it."""
@@ -347,8 +420,8 @@ def _rough_reasons(spread: float, periods: float, period: float, regions: tuple[
         out.append(f"lambda rough: record shorter than {TRUSTED_PERIODS} mean periods ({periods:.0f}): there a "
                    f"record's own lambda can lie more than 15 % from the asymptotic one; standard error "
                    + (f"+-{100 * spread:.0f} %" if np.isfinite(spread) else "unknown"))
-    if FLOW_SAMPLES_PER_PERIOD <= period < TRUSTED_SAMPLES_PER_PERIOD:
-        out.append(f"lambda rough: {period:.0f} samples per mean period, lambda of a flow needs >= "
+    if coarse is not None:
+        out.append(f"lambda rough: {coarse:.0f} samples per mean period, lambda of a flow needs >= "
                    f"{TRUSTED_SAMPLES_PER_PERIOD}")
     if regions[0] < 2:
         out.append(f"lambda rough: {regions[0]} of {regions[1]} divergence curves have a scaling region, the slope "

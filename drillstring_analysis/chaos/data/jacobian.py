@@ -15,13 +15,21 @@ Jacobian estimate is not.  Its own failure is the opposite sign: in more delay c
 the dynamics needs, spurious exponents from the fit can exceed lambda_max (maps embedded in more
 than their dimension: +20 .. +70 %).  The analysis therefore uses it only where the two
 estimators agree to within their known biases (:data:`analysis.JACOBIAN_AGREEMENT`).
+
+Two fits of the same tangent dynamics are offered.  :func:`local_jacobian_growth` fits the
+companion form of the map over one delay (Sano & Sawada): one row, but the map spans a delay,
+over which the neighbourhood's curvature biases the slope (the forced Ueda oscillator: -10 %
+on average over seeds, bench/data_chaos.py).  :func:`full_jacobian_growth` fits the whole m x m
+Jacobian of the map over one sample (Eckmann et al.): m rows, nearly linear over a neighbourhood,
+but every row's noise enters the product (Lorenz: -5 % on average, one record of 16 at -17 %).
+Their errors differ in source and sign often enough that the analysis averages them.
 """
 from __future__ import annotations
 
 import numpy as np
 from scipy.spatial import cKDTree
 
-from .embedding import embed, neighbours_outside
+from .embedding import as_channels, embed, neighbours_outside
 
 #: Neighbours per fitted coefficient (k = NEIGHBOURS_PER_DIMENSION m + 2): fewer make the
 #: slope noisy, more make it average over the curvature of F.
@@ -42,7 +50,8 @@ def local_jacobian_lambda(x: np.ndarray, delay: int, m: int, dt: float, theiler:
 
 
 def local_jacobian_growth(x: np.ndarray, delay: int, m: int, dt: float, theiler: int) -> tuple[float, float]:
-    """(lambda_max, its standard error) [1 / time unit of ``dt``], see :func:`local_jacobian_lambda`.
+    """(lambda_max, its standard error) [1 / time unit of ``dt``] from the companion form of the
+    delay map over one delay, see :func:`local_jacobian_lambda`.
 
     The error is that of the time average of the tangent vector's log growth, from batch means
     (BATCHES batches along the trajectory, each much longer than the growth's correlation time).
@@ -58,26 +67,50 @@ def local_jacobian_growth(x: np.ndarray, delay: int, m: int, dt: float, theiler:
     if n_steps <= 2 * ALIGNMENT_STEPS or n - 2 * theiler - 1 < k:
         return float("nan"), float("nan")
     refs = np.arange(n_steps) * delay
-    gradients = _fitted_gradients(y[:n], new, refs, theiler, k)
+    gradients = _fitted_maps(y[:n], new[:, None], refs, theiler, k)[..., 0]
+    return _tangent_growth(lambda v, g: np.append(v[1:], g @ v), gradients, m, delay * dt)
+
+
+def full_jacobian_growth(x: np.ndarray, delays, m: int, dt: float, theiler: int) -> tuple[float, float]:
+    """(lambda_max, its standard error) [1 / time unit of ``dt``] from the full Jacobian of the
+    delay vectors' map over one sample, fitted over the same neighbourhoods as
+    :func:`local_jacobian_growth` and along as much of the record (MAX_STEPS delays).  ``x``
+    (n,) or (n, channels), ``delays``: one per channel [samples], ``m`` coordinates per channel:
+    the embedding the divergence curves use, so several channels need no scalar stand-in."""
+    delays = tuple(np.atleast_1d(delays).astype(int))
+    y = embed(as_channels(x), delays, m)
+    n, dim = len(y) - 1, y.shape[1]
+    n_steps = min((MAX_STEPS + ALIGNMENT_STEPS) * max(delays), n - 1)
+    k = NEIGHBOURS_PER_DIMENSION * dim + 2
+    if n_steps <= 2 * ALIGNMENT_STEPS * max(delays) or n - 2 * theiler - 1 < k:
+        return float("nan"), float("nan")
+    jacobians = _fitted_maps(y[:n], y[1:n + 1], np.arange(n_steps), theiler, k)
+    return _tangent_growth(lambda v, jac: v @ jac, jacobians, dim, dt, ALIGNMENT_STEPS * max(delays))
+
+
+def _tangent_growth(push, maps, m: int, dt_step: float, alignment: int = ALIGNMENT_STEPS) -> tuple[float, float]:
+    """(mean, standard error) of a tangent vector's log growth per time unit under ``push(v,
+    map)`` along ``maps`` (one per step of ``dt_step``), the first ``alignment`` steps discarded;
+    NaN when a map annihilates it (a flat neighbourhood: a stuck phase held exactly)."""
     v = np.full(m, 1.0 / np.sqrt(m))
-    logs = np.empty(n_steps)
-    for step, g in enumerate(gradients):
-        v = np.append(v[1:], g @ v)
+    logs = np.empty(len(maps))
+    for step, a in enumerate(maps):
+        v = push(v, a)
         norm = np.linalg.norm(v)
-        if not norm > 0.0:          # a flat neighbourhood (a stuck phase held exactly) annihilates it
+        if not norm > 0.0:
             return float("nan"), float("nan")
         logs[step] = np.log(norm)
         v /= norm
-    growth = logs[ALIGNMENT_STEPS:] / (delay * dt)
+    growth = logs[alignment:] / dt_step
     batches = np.array_split(growth, BATCHES)
     error = np.std([b.mean() for b in batches], ddof=1) / np.sqrt(BATCHES)
     return float(np.mean(growth)), float(error)
 
 
-def _fitted_gradients(y: np.ndarray, new: np.ndarray, refs: np.ndarray, theiler: int, k: int) -> np.ndarray:
-    """grad F at each reference (n_ref, m): affine least squares of new[j] - new[i] on
-    y[j] - y[i] over the k nearest neighbours j of y[i] (a tiny ridge keeps a degenerate
-    neighbourhood solvable)."""
+def _fitted_maps(y: np.ndarray, out: np.ndarray, refs: np.ndarray, theiler: int, k: int) -> np.ndarray:
+    """The local linear maps at each reference (n_ref, m, outputs): affine least squares of
+    out[j] - out[i] on y[j] - y[i] over the k nearest neighbours j of y[i] (a tiny ridge keeps
+    a degenerate neighbourhood solvable); ``out`` (n, outputs)."""
     j, _ = neighbours_outside(y, refs, theiler, k=k, tree=cKDTree(y))
     j = np.where(j >= 0, j, refs[:, None])
     dy = y[j] - y[refs][:, None, :]
@@ -85,5 +118,5 @@ def _fitted_gradients(y: np.ndarray, new: np.ndarray, refs: np.ndarray, theiler:
     gram = np.einsum("nki,nkj->nij", design, design)
     m1 = gram.shape[1]
     gram += 1e-10 * (np.einsum("nii->n", gram) / m1)[:, None, None] * np.eye(m1)
-    rhs = np.einsum("nki,nk->ni", design, new[j] - new[refs][:, None])
-    return np.linalg.solve(gram, rhs[..., None])[:, :m1 - 1, 0]
+    rhs = np.einsum("nki,nkl->nil", design, out[j] - out[refs][:, None, :])
+    return np.linalg.solve(gram, rhs)[:, :m1 - 1, :]
