@@ -100,6 +100,9 @@ drillstring_analysis:
     min_window_s: 30.0  # measured signal needed before the first verdict [s], read-only
     update_period_s: 5.0  # period of the measured-signal verdict [s], read-only
     stick_slip_agreement_tol: 0.2  # source:=both with measured_kind:=speed: the model's and the measured stick-slip agree when their torsional regimes are the same and their severities differ by at most this (absolute; 0.2 is well inside the 0.3 between the flag's off and on thresholds), read-only
+    whirl_window_s: 10.0  # span of lateral_state the whirl direction, frequency and the lower stabilizer's contact are estimated over (while the torsional regime is stick-slip: whole cycles, see whirl_stick_slip_cycles) [s], read-only
+    whirl_stick_slip_cycles: 2  # while the model's torsional regime is stick-slip the whirl window spans the fewest whole cycles of its period at least whirl_window_s long and at least this many, so lateral_regime describes the whole cycle, not its phase, read-only
+    whirl_hold_s: 10.0  # sample time a new lateral whirl word (stable, forward or backward whirl) must hold before lateral_regime reports it (chaotic lateral follows the chaos flag's own hold) [s], read-only
     advice: true  # publish /drillstring/rpm_advice: the periodic rpm bands around the current rpm, recomputed on a model change, when the rpm leaves the scan, or on ~/advise, read-only
     dask_scheduler: ""  # where the advice runs: empty = an embedded LocalCluster at the lowest OS priority (nice 19), or a dask scheduler address tcp://HOST:8786, read-only
     advice_workers: 0  # advice: worker processes of the embedded LocalCluster (0 = one per core; at nice 19 they only take the CPU time the live nodes leave idle), read-only

@@ -5,7 +5,9 @@ Closed forms: the relaxation cycle of ``test_stick_slip`` (stuck 3 s, a half-sin
 rad/s over 2 s: SSI = pi T / (4 T_p) = 5 pi / 8 = 1.963, period 5 s) as the ``bit`` joint's
 velocity of a /drillstring/torsional_state JointState; circular midspan orbits ``r e^{+-i 2 pi f
 t}`` (forward / backward whirl at +-f) with the lower stabilizer on the wall (nonzero contact
-force) or off it.  No chaotic motion is integrated here.
+force) or off it; a stick-slip cycle whose slip bursts put the stabilizer on the wall 5.5 s of
+every 12 s, for the steadiness of the lateral word.  One slow test integrates the coupled model
+(chaotic stick-slip) and asserts only what holds for four starts.
 """
 import io
 import math
@@ -141,6 +143,130 @@ def test_whirl_of_a_thinned_stream_without_contact_forces():
     assert updates[-1].midspan.frequency_hz == pytest.approx(1.3, abs=0.05)     # 8 s window, 0.125 Hz bins
     values = monitor.key_values(chaotic=False)
     assert values["stabilizer_contact_fraction"] == "n/a" and values["lateral_regime"] == "stable"
+
+
+#: A stick-slip cycle of the live system's shape (README, "Coupled behaviour": 30 rpm, 150 kN, a
+#: cycle of about 12 s): stuck 6.5 s, slipping 5.5 s; while it slips the lower stabilizer rolls
+#: backward on the wall at -2 Hz, while it sticks the string is still on the axis.
+STICK_S, SLIP_S, CYCLE_S = 6.5, 5.5, 12.0
+#: Lateral sample interval of the cycle runs [s] (50 Hz: the -2 Hz whirl is well resolved).
+CYCLE_LATERAL_DT = 0.02
+
+
+def _cycle_then_whirl(d, t_change, t_end, follow=True):
+    """Feed ``d`` the cycle until ``t_change``, then steady rotation (the bit at 20 rad/s) with the
+    stabilizer rolling on the wall throughout; the torsional state (every DT) reaches the whirl
+    through Dysfunctions.feed_model_speed unless ``follow`` is False.  [(t, lateral word, window
+    span [s])] at each update."""
+    t_tors = np.arange(0.0, t_end, DT)
+    w = np.where(t_tors < t_change, relaxation(t_tors, STICK_S, SLIP_S, 20.0), 20.0)
+    words, j = [], 0
+    for t in np.arange(0.0, t_end, CYCLE_LATERAL_DT):
+        while follow and j < len(t_tors) and t_tors[j] <= t:
+            d.feed_model_speed(torsional_state(t_tors[j], w[j]), 0.0)
+            j += 1
+        slipping = t >= t_change or np.mod(t, CYCLE_S) > STICK_S
+        position, effort = lateral_sample(t, -2.0) if slipping else (np.zeros(6), np.zeros(6))
+        if d.whirl.feed_state(t, LATERAL_NAMES, position, position, effort):
+            words.append((t, d.whirl.regime(chaotic=False), d.whirl.window_s))
+    return words
+
+
+def _changes(words, after=-math.inf):
+    """The (t, new word) of every change of word after ``after`` [s]."""
+    return [(t, w) for (t, w, _), (_, before, _) in zip(words[1:], words) if w != before and t > after]
+
+
+def test_whirl_word_is_steady_over_stick_slip_cycles_and_follows_a_change_of_motion():
+    """The cycle above: the stabilizer is on the wall 5.5 / 12 = 0.458 of every whole cycle, below
+    the 0.5 contact threshold, so the steady motion is ``stable``; a fixed 10 s window sees between
+    3.5 and 5.5 s of slip (0.35 to 0.55), so without the torsional state and without a hold the
+    word flips twice a cycle.  With the model's bit speed followed (the flag sets about 20 s in,
+    the 12 s period once two cycles are in the stick-slip window) the window spans two whole cycles
+    (24 s) and the word does not change once settled; when the bit turns steadily with the
+    stabilizer rolling on the wall from 120 s, the word changes once, to backward whirl, within
+    one 24 s window and the 10 s hold of the change."""
+    bare = Dysfunctions(whirl=LateralWhirl(WhirlMonitorSettings(hold_s=0.0)))
+    flips = _changes(_cycle_then_whirl(bare, 60.0, 60.0, follow=False))
+    assert len(flips) >= 2 * 4 and {w for _, w in flips} == {"stable", "backward whirl"}
+    d = Dysfunctions(SpeedStickSlip(MODEL_BIT_SPEED_FIELD), whirl=LateralWhirl())
+    words = _cycle_then_whirl(d, 120.0, 170.0)
+    settled = 40.0
+    assert d.model_speed.flag is False and {t: w for t, w, _ in words}[settled] == "stable"
+    assert {round(window, 6) for t, _, window in words if settled <= t < 120.0} == {2 * CYCLE_S}
+    (t_change, word), = _changes(words, after=settled)
+    assert word == "backward whirl" and 120.0 + 10.0 < t_change < 120.0 + 2 * CYCLE_S + 10.0 + 1.0
+    assert d.whirl.key_values(chaotic=False)["whirl_window_s"] == "10"        # stick-slip over: window_s again
+
+
+def test_whirl_parameters_reach_the_monitor_and_bad_values_are_named():
+    """The node's whirl_* parameters at their defaults give the monitor's defaults; a value out of
+    the settings' range is refused naming the parameter; a hold of 0 s reports a new word at once."""
+    from drillstring_analysis.ros.analysis_parameters import WHIRL_SPECS, whirl_settings
+    defaults = {spec.name: spec.default for spec in WHIRL_SPECS}
+    assert whirl_settings(defaults) == WhirlMonitorSettings()
+    assert whirl_settings(dict(defaults, whirl_hold_s=3.0)).hold_s == 3.0
+    with pytest.raises(ValueError, match="^whirl_hold_s: "):
+        whirl_settings(dict(defaults, whirl_hold_s=-1.0))
+    with pytest.raises(ValueError, match="^whirl_stick_slip_cycles: "):
+        whirl_settings(dict(defaults, whirl_stick_slip_cycles=0))
+
+
+def _coupled_legs(kick, legs, rate_hz=50.0):
+    """The coupled model at the field preset from start-up at 30 rpm, the collar's x moved by
+    ``kick`` of the clearance; ``legs`` [(until [s], wob [N], rpm)]: per leg (t, lateral_state
+    position, effort, torsional_state messages) as the sim node publishes them."""
+    from drillstring_sim.model.presets import field_string
+    from drillstring_sim.realtime import SimulationCore
+    core = SimulationCore(field_string(friction_velocity="slip", wob_n=legs[0][1]), rpm=30.0, sample_rate_hz=rate_hz)
+    z0 = core.state
+    z0[0] += kick * core.cfg.clearance
+    core.set_state(z0)
+    for until, wob_n, rpm in legs:
+        core.set_model(core.cfg.replace(wob_n=wob_n)) if wob_n != core.cfg.wob_n else None
+        core.set_rpm(rpm) if rpm != core.target_rpm else None
+        s = core.run_until(until)
+        points = core.point_states(s)
+        position = np.hstack([points[f"{p}_displacement"] for p in ("midspan", "upper_stabilizer", "lower_stabilizer")])
+        effort = np.hstack([np.zeros((len(s), 2)), core.contact_forces(s).reshape(len(s), 4)])
+        torsional = [SimpleNamespace(header=SimpleNamespace(stamp=SimpleNamespace(sec=sec, nanosec=ns)),
+                                     name=list(TORSIONAL_NAMES), position=list(a), velocity=list(w), effort=list(q))
+                     for sec, ns, a, w, q in zip(*interface.split_stamps(s.t), *core.torsional_state(s))]
+        yield s.t, position, effort, torsional
+
+
+@pytest.mark.slow
+@pytest.mark.chaotic
+def test_lateral_word_of_the_coupled_model_is_steady_in_stick_slip_and_changes_with_the_motion():
+    """Field preset, 30 rpm (the stick-slip demo's operating point, README "Coupled behaviour"):
+    20 kN for 40 s (after the start-up the bit turns steadily and the lower stabilizer rolls on
+    the wall in backward whirl), 150 kN until 400 s (stick-slip, a cycle of about 12 s, the
+    stabilizer on the wall in the slip bursts only), then 60 rpm until 480 s (out of stick-slip:
+    the coupled map).  The stick-slip motion is chaotic, so what is asserted is what holds for
+    four starts 1e-9 of the clearance apart: backward whirl at 40 s; once the stick-slip has
+    settled (the torsional flag set and, mostly, two cycles in the whirl's window: a cycle with
+    two slips measures half the period, from 80 s) the word
+    changes at most once until the rpm step, and it is backward whirl again at the end with the
+    torsional regime stable.  (Measured: no change at all from 57 s, when it becomes stable, to
+    the rpm step at any of the four; the 10 s window without a hold, fed the same samples, flips
+    between stable and backward whirl 2 to 6 times from 200 s to 400 s.)"""
+    legs = [(40.0, 20_000.0, 30.0), (400.0, 150_000.0, 30.0), (480.0, 150_000.0, 60.0)]
+    for kick in (0.0, 1e-9, -1e-9, 2e-9):
+        d = Dysfunctions(SpeedStickSlip(MODEL_BIT_SPEED_FIELD), whirl=LateralWhirl())
+        words, flags = [], []
+        for t, position, effort, torsional in _coupled_legs(kick, legs):
+            for ti, p, e, msg in zip(t, position, effort, torsional):
+                d.feed_model_speed(msg, 0.0)
+                if d.whirl.feed_state(ti, LATERAL_NAMES, p, p, e):
+                    words.append((ti, d.whirl.regime(chaotic=False), d.whirl.window_s))
+                    flags.append((ti, d.model_speed.flag))
+        at = {round(t): w for t, w, _ in words}
+        assert at[40] == "backward whirl", (kick, _changes(words))
+        assert all(f for t, f in flags if 80.0 <= t < 400.0), kick
+        windows = [window for t, _, window in words if 80.0 <= t < 400.0]     # two whole cycles of about 12 s
+        assert min(windows) >= WhirlMonitorSettings().window_s and np.median(windows) > 20.0, kick
+        assert len([t for t, _ in _changes(words, after=80.0) if t < 400.0]) <= 1, (kick, _changes(words))
+        assert at[479] == "backward whirl" and d.model_speed.flag is False, (kick, _changes(words))
 
 
 def _speed_after(w_of_t, t_end=40.0):

@@ -14,10 +14,12 @@
 * **lateral** (``lateral_regime``: ``stable`` / ``forward whirl`` / ``backward whirl`` /
   ``chaotic lateral`` / ``waiting``; ``whirl_direction``, ``whirl_frequency_hz``,
   ``whirl_period_s``, the lower stabilizer's contact, ...) from
-  :class:`~.whirl_monitor.LateralWhirl` and the live chaos flag (model and both).
+  :class:`~.whirl_monitor.LateralWhirl` and the live chaos flag (model and both); while the
+  model's torsional regime is stick-slip the whirl's window spans whole cycles of its period
+  (:meth:`Dysfunctions.feed_model_speed`).
 
 A whirl regime raises the level to WARN, as the stick-slip flag does (chaos is already ERROR).
-May import: ``drillstring_sim.interface``, this package's monitors; no rclpy.
+May import: ``drillstring_sim.interface``, ``drillstring_analysis.drillstring``, this package's monitors; no rclpy.
 """
 from __future__ import annotations
 
@@ -25,6 +27,7 @@ from dataclasses import dataclass
 
 from drillstring_sim.interface import DiagnosticLevel
 
+from drillstring_analysis.drillstring.stick_slip import StickSlipUpdate
 from drillstring_analysis.drillstring.whirl import BACKWARD_WHIRL, FORWARD_WHIRL
 
 from .stick_slip_monitor import SpeedStickSlip, torsional_agreement
@@ -39,6 +42,14 @@ class Dysfunctions:
     measured_speed: SpeedStickSlip | None = None
     whirl: LateralWhirl | None = None
     agreement_tol: float = 0.2      # torsional_agreement_tol (absolute severity difference)
+
+    def feed_model_speed(self, msg, now_s: float) -> StickSlipUpdate | None:
+        """A /drillstring/torsional_state message to the model's bit speed (its time: the stamp,
+        or ``now_s`` [s]); the whirl's window follows the torsional verdict and period."""
+        update = self.model_speed.feed_message(msg, now_s)
+        if update is not None and self.whirl is not None:
+            self.whirl.follow_torsion(update.flag, update.estimate.period_s)
+        return update
 
     @property
     def published_speed(self) -> SpeedStickSlip | None:

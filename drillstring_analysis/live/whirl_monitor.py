@@ -11,13 +11,23 @@ sample time it returns a :class:`WhirlUpdate` over the last ``window_s``:
   (the lateral_state effort, x and y) is nonzero; sustained at the whirl settings'
   ``sustained_fraction`` of the window.  Its own direction is reported as well.
 
-The lateral regime word (:func:`lateral_regime`): ``chaotic lateral`` while the chaos flag is
-set; else ``forward whirl`` / ``backward whirl`` when the midspan whirls in that direction *and*
-the lower stabilizer is in contact for at least ``contact_threshold`` of the window (a whirl
-that keeps the string on the wall -- the synchronous forward orbit of the imbalance without
-contact is the normal motion, not a dysfunction; the rule and the 0.5 of the coupled map's
-classifier, :mod:`drillstring_analysis.studies.coupled_point`, so the live word and the map's
-agree); else ``stable``; ``waiting`` before the first estimate.
+The lateral regime word (:meth:`LateralWhirl.regime`): ``chaotic lateral`` while the chaos flag
+is set; else the held whirl word of the estimates: ``forward whirl`` / ``backward whirl`` when
+the midspan whirls in that direction *and* the lower stabilizer is in contact for at least
+``contact_threshold`` of the window (a whirl that keeps the string on the wall -- the
+synchronous forward orbit of the imbalance without contact is the normal motion, not a
+dysfunction; the rule and the 0.5 of the coupled map's classifier,
+:mod:`drillstring_analysis.studies.coupled_point`, so the live word and the map's agree), else
+``stable`` (:func:`whirl_word`); ``waiting`` before the first estimate.
+
+One steady motion gets one steady word.  During stick-slip the lateral motion follows the
+torsional cycle (still while the bit sticks, a whirl burst while it slips), so a window of a
+fixed span would see a varying share of slip and its word would follow the cycle's phase.
+While the torsional state shows stick-slip (:meth:`LateralWhirl.follow_torsion`, fed by
+:class:`~.dysfunctions.Dysfunctions`) the window therefore spans whole cycles of its period:
+the fewest at least ``window_s`` and at least ``stick_slip_cycles``.  And the word reported
+changes only once a new word has held for ``hold_s`` of sample time (the first estimate's word
+is reported at once), as the stick-slip flag holds its change; the chaos flag has its own hold.
 
 The window is resampled onto a uniform grid at the median sample interval (the thinning under
 load leaves uneven spacing); a gap longer than ``max_gap_s`` restarts it (counted as ``gap``).
@@ -55,6 +65,8 @@ class WhirlMonitorSettings:
     update_period_s: float = 1.0    # sample time between estimates [s]
     max_gap_s: float = 1.0          # a longer gap between samples restarts the window [s]
     contact_threshold: float = 0.5  # lower-stabilizer contact fraction that makes a whirl a regime
+    stick_slip_cycles: int = 2      # during stick-slip the window spans at least this many whole cycles
+    hold_s: float = 10.0            # a new whirl word is reported once it has held this long [s]
     whirl: WhirlSettings = WhirlSettings()
 
     def __post_init__(self) -> None:
@@ -62,6 +74,10 @@ class WhirlMonitorSettings:
             value = getattr(self, name)
             if not (isinstance(value, (int, float)) and math.isfinite(value) and value > 0):
                 raise ValueError(f"{name}: must be a finite number > 0 s, got {value!r}")
+        if not (isinstance(self.hold_s, (int, float)) and math.isfinite(self.hold_s) and self.hold_s >= 0):
+            raise ValueError(f"hold_s: must be a finite number >= 0 s, got {self.hold_s!r}")
+        if not (isinstance(self.stick_slip_cycles, int) and self.stick_slip_cycles >= 1):
+            raise ValueError(f"stick_slip_cycles: must be an integer >= 1, got {self.stick_slip_cycles!r}")
         if not self.min_span_s <= self.window_s:
             raise ValueError(f"min_span_s: must be <= window_s ({self.window_s}), got {self.min_span_s!r}")
         if not (math.isfinite(self.contact_threshold) and 0.0 < self.contact_threshold <= 1.0):
@@ -81,16 +97,39 @@ class WhirlUpdate:
         return 1.0 / f if self.midspan.regime and f > 0 else None
 
 
-def lateral_regime(update: WhirlUpdate | None, chaotic: bool | None, contact_threshold: float) -> str:
-    """The lateral regime word (module docstring); ``chaotic``: the live chaos flag."""
-    if chaotic:
-        return CHAOTIC_LATERAL
-    if update is None:
-        return regimes.WAITING
+def whirl_word(update: WhirlUpdate, contact_threshold: float) -> str:
+    """The whirl word of one estimate (module docstring): a whirl with the lower stabilizer in
+    contact for at least ``contact_threshold`` of the window, else stable."""
     contact = update.stabilizer.contact_fraction
     if contact is not None and contact >= contact_threshold and update.midspan.regime:
         return update.midspan.regime
     return STABLE
+
+
+class HeldWord:
+    """A word that changes only once a new one has been seen for ``hold_s`` of sample time
+    without interruption; the first word is taken at once.  :attr:`value` is None before it."""
+
+    def __init__(self, hold_s: float):
+        self.hold_s = float(hold_s)
+        self.value: str | None = None
+        self._pending: str | None = None    # the new word waiting out its hold
+        self._since = 0.0                   # sample time it was first seen [s]
+
+    def update(self, t: float, word: str) -> bool:
+        """Account the word of the estimate at ``t`` [s]; True when :attr:`value` changed."""
+        if self.value is None or (word != self.value and self.hold_s == 0.0):
+            self.value, self._pending = word, None
+            return True
+        if word == self.value:
+            self._pending = None
+            return False
+        if word != self._pending:
+            self._pending, self._since = word, float(t)
+        if t - self._since < self.hold_s:
+            return False
+        self.value, self._pending = word, None
+        return True
 
 
 class LateralWhirl:
@@ -105,6 +144,25 @@ class LateralWhirl:
         # stabilizer x, y, contact 0/1 (nan: no contact force in the samples)
         self._columns: tuple[deque[float], ...] = tuple(deque() for _ in range(6))
         self._next_update: float | None = None
+        self._cycle_s: float | None = None      # the stick-slip period the window follows [s]
+        self.word = HeldWord(settings.hold_s)
+
+    def follow_torsion(self, stick_slip: bool | None, period_s: float | None) -> None:
+        """The torsional state's verdict: while it is stick-slip the window spans whole cycles of
+        the last period measured (``period_s`` None: keep the last); otherwise ``window_s``."""
+        if not stick_slip:
+            self._cycle_s = None
+        elif period_s is not None and math.isfinite(period_s) and period_s > 0:
+            self._cycle_s = float(period_s)
+
+    @property
+    def window_s(self) -> float:
+        """The span analysed now [s]: ``window_s``, or during stick-slip the fewest whole cycles
+        at least that long and at least ``stick_slip_cycles``."""
+        s, cycle = self.settings, self._cycle_s
+        if cycle is None:
+            return s.window_s
+        return cycle * max(s.stick_slip_cycles, math.ceil(s.window_s / cycle - 1e-9))
 
     def _skip(self, reason: str) -> None:
         self.dropped[reason] = self.dropped.get(reason, 0) + 1
@@ -135,7 +193,7 @@ class LateralWhirl:
         contact = float(effort[STABILIZER_X] != 0.0 or effort[STABILIZER_Y] != 0.0) if len(effort) else math.nan
         for column, value in zip(self._columns, (float(t), *position[KEPT].tolist(), contact)):
             column.append(value)
-        while times[0] < t - self.settings.window_s:
+        while times[0] < t - self.window_s:
             for c in self._columns:
                 c.popleft()
         if self._next_update is None:
@@ -156,6 +214,7 @@ class LateralWhirl:
         s = self.settings.whirl
         self.last = WhirlUpdate(times[-1], whirl(xy[:, 0], xy[:, 1], dt, settings=s),
                                 whirl(xy[:, 2], xy[:, 3], dt, contact, settings=s))
+        self.word.update(self.last.t, whirl_word(self.last, self.settings.contact_threshold))
         return self.last
 
     def _uniform_window(self) -> tuple[np.ndarray, np.ndarray | None, float]:
@@ -170,7 +229,10 @@ class LateralWhirl:
         return columns, contact, dt
 
     def regime(self, chaotic: bool | None) -> str:
-        return lateral_regime(self.last, chaotic, self.settings.contact_threshold)
+        """The lateral regime word (module docstring); ``chaotic``: the live chaos flag."""
+        if chaotic:
+            return CHAOTIC_LATERAL
+        return regimes.WAITING if self.word.value is None else self.word.value
 
     def key_values(self, chaotic: bool | None) -> dict[str, str]:
         """/diagnostics key values (strings; NOT_AVAILABLE for what is not known yet)."""
@@ -185,6 +247,7 @@ class LateralWhirl:
                   "stabilizer_whirl_direction": stab.direction if stab and stab.ready else NOT_AVAILABLE,
                   "stabilizer_contact_fraction": diagnostic_text(stab.contact_fraction if stab else None, ".3f"),
                   "stabilizer_sustained_contact": str(bool(stab and stab.sustained_contact)).lower(),
-                  "whirl_status": "ok" if mid and mid.ready else (mid.reason if mid else "collecting")}
+                  "whirl_status": "ok" if mid and mid.ready else (mid.reason if mid else "collecting"),
+                  "whirl_window_s": f"{self.window_s:.4g}"}
         values.update({f"dropped_whirl.{k}": str(n) for k, n in sorted(self.dropped.items())})
         return values

@@ -37,7 +37,9 @@ flag go on the two stick-slip topics (under ``both`` the measured speed's go to 
 as ``measured_*`` with ``torsional_agreement``); a lateral-only model publishes no torsional
 state, and then nothing goes on them.  The lateral_state samples also feed
 :class:`drillstring_analysis.live.whirl_monitor.LateralWhirl`: whirl direction, frequency and
-the lower stabilizer's contact, and with the chaos flag the ``lateral_regime`` on /diagnostics.
+the lower stabilizer's contact, and with the chaos flag the ``lateral_regime`` on /diagnostics
+(``whirl_window_s``, ``whirl_stick_slip_cycles``, ``whirl_hold_s``: during stick-slip the window spans
+whole torsional cycles and a new word is held before it is reported).
 
 Under load (README, "Under load"): the streams are read best effort; beyond ``max_backlog_s`` of lag
 behind /clock the waiting samples are shed (counted as ``overload``; the lateral ones first) and the
@@ -73,7 +75,8 @@ from drillstring_analysis.live.stick_slip_monitor import MODEL_BIT_SPEED_FIELD, 
 from drillstring_analysis.live.whirl_monitor import LateralWhirl
 from drillstring_analysis.studies.advisor import AdviceProcess, AdviceProcessSettings
 
-from .analysis_parameters import MEASURED_TYPES, advice_settings, analysis_specs, measured_fields, settings_from
+from .analysis_parameters import (MEASURED_TYPES, advice_settings, analysis_specs, measured_fields, settings_from,
+                                  whirl_settings)
 
 #: Shortest interval between two log lines about skipped messages [s].
 DROP_LOG_PERIOD_S = 5.0
@@ -103,7 +106,7 @@ class AnalysisNode(Node):
         self.source = p["source"]
         model = self.source != "measured"
         self.dysfunctions = Dysfunctions(SpeedStickSlip(MODEL_BIT_SPEED_FIELD) if model else None,
-                                         whirl=LateralWhirl() if model else None,
+                                         whirl=LateralWhirl(whirl_settings(p)) if model else None,
                                          agreement_tol=p["stick_slip_agreement_tol"])
         self.measured = None if self.source == "model" else self._wire_measured(p)
         self._wire_stick_slip_topics()
@@ -259,8 +262,8 @@ class AnalysisNode(Node):
 
     def _on_torsional(self, msg: JointState) -> None:
         """The model's bit speed (a message without the ``bit`` joint is counted and skipped)."""
-        speed = self.dysfunctions.model_speed
-        self._publish_stick_slip(speed, speed.feed_message(msg, self.get_clock().now().nanoseconds * 1e-9))
+        update = self.dysfunctions.feed_model_speed(msg, self.get_clock().now().nanoseconds * 1e-9)
+        self._publish_stick_slip(self.dysfunctions.model_speed, update)
 
     def _publish_stick_slip(self, speed: SpeedStickSlip, update) -> None:
         """An update of ``speed`` onto the topics, if it is the published speed (source:=both:

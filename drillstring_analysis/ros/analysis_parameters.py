@@ -5,6 +5,9 @@ The estimator, verdict and forecast settings are the fields of
 change of the estimator's interval, settling, section phase or buffer sizes restarts the
 estimate). The worker kind and the diagnostics period are fixed at start.
 
+The whirl's parameters (``whirl_*``, :class:`drillstring_analysis.live.whirl_monitor.WhirlMonitorSettings`)
+are fixed at start.
+
 The rpm advisor's parameters (``advice``, ``dask_scheduler``, ``advice_*``) are fixed at start
 too; its points use the forecast's Lyapunov intervals (``forecast_intervals``, ``forecast_interval_revolutions``)
 after ``advice_settle_revolutions``.
@@ -19,6 +22,7 @@ from drillstring_sim.parameters import ParameterSpec
 
 from drillstring_analysis import live
 from drillstring_analysis.drillstring.operating_point import AnalysisSettings
+from drillstring_analysis.live.whirl_monitor import WhirlMonitorSettings
 
 FORECAST_WORKERS = ("process", "thread", "none")
 SOURCES = ("model", "measured", "both")
@@ -110,6 +114,33 @@ MEASURED_SPECS = (
 )
 
 
+#: The live whirl (source:=model|both): ``whirl_<field>`` sets WhirlMonitorSettings.<field>.
+_WHIRL_AT_START = "the whirl monitor is created at start"
+_WHIRL = WhirlMonitorSettings()
+WHIRL_SPECS = (
+    ParameterSpec("whirl_window_s", _WHIRL.window_s, "span of lateral_state the whirl direction, frequency and "
+                  "the lower stabilizer's contact are estimated over (while the torsional regime is stick-slip: "
+                  "whole cycles, see whirl_stick_slip_cycles)", "s", 2.0, 600.0,
+                  read_only=True, read_only_reason=_WHIRL_AT_START),
+    ParameterSpec("whirl_stick_slip_cycles", _WHIRL.stick_slip_cycles, "while the model's torsional regime is "
+                  "stick-slip the whirl window spans the fewest whole cycles of its period at least whirl_window_s "
+                  "long and at least this many, so lateral_regime describes the whole cycle, not its phase",
+                  "", 1, 20, read_only=True, read_only_reason=_WHIRL_AT_START),
+    ParameterSpec("whirl_hold_s", _WHIRL.hold_s, "sample time a new lateral whirl word (stable, forward or "
+                  "backward whirl) must hold before lateral_regime reports it (chaotic lateral follows the "
+                  "chaos flag's own hold)", "s", 0.0, 600.0, read_only=True, read_only_reason=_WHIRL_AT_START),
+)
+
+
+def whirl_settings(values: dict) -> WhirlMonitorSettings:
+    """WhirlMonitorSettings from the ``whirl_*`` parameter values (ValueError naming the parameter)."""
+    try:
+        return WhirlMonitorSettings(window_s=values["whirl_window_s"], hold_s=values["whirl_hold_s"],
+                                    stick_slip_cycles=values["whirl_stick_slip_cycles"])
+    except ValueError as err:
+        raise ValueError(f"whirl_{err}") from None
+
+
 #: The rpm advisor (drillstring_analysis.studies.advisor): periodic bands around the current rpm.
 _ADVICE_AT_START = "the advice worker is started with the node"
 ADVICE_SPECS = (
@@ -158,7 +189,7 @@ def settings_specs() -> tuple[ParameterSpec, ...]:
 
 def analysis_specs() -> dict[str, ParameterSpec]:
     """Every parameter of the analysis node, by name."""
-    return {s.name: s for s in settings_specs() + NODE_SPECS + MEASURED_SPECS + ADVICE_SPECS}
+    return {s.name: s for s in settings_specs() + NODE_SPECS + MEASURED_SPECS + WHIRL_SPECS + ADVICE_SPECS}
 
 
 def settings_from(values: dict) -> live.LiveSettings:

@@ -148,7 +148,7 @@ class StickSlipOperator(Operator):
         self.severity = None
         self.sticking = {}          # rpm -> last stick-slip flag at that rpm
         self.torsional_regime = None
-        self.lateral_regime = None  # not printed: the whirl word follows the contact share each second
+        self.lateral_regime = None  # not printed: the story is the torsional one
         self.advices = {}           # rpm the advice was computed for -> advice dict
         node.create_subscription(Bool, interface.STICK_SLIP, self._stick_slip, LATCHED_QOS)
         node.create_subscription(Float64, interface.STICK_SLIP_SEVERITY, self._severity, ANALYSIS_STREAM_QOS)
