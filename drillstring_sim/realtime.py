@@ -69,12 +69,12 @@ BASIS_REASON = "it changes the modal basis; restart the node with the new value"
 
 def live_fields(cfg: ModelConfig) -> frozenset:
     """The fields of ``cfg`` that change while running (the rest define a basis)."""
-    return COUPLED_LIVE_FIELDS if cfg.torsional_modes > 0 else LIVE_FIELDS
+    return COUPLED_LIVE_FIELDS if cfg.coupled else LIVE_FIELDS
 
 
 def build_system(cfg: ModelConfig, rpm: float) -> ModalSystem | CoupledSystem:
     """The thesis model, or the coupled one when ``cfg`` retains torsional modes."""
-    return CoupledSystem.from_config(cfg, rpm) if cfg.torsional_modes > 0 else ModalSystem.from_config(cfg)
+    return CoupledSystem.from_config(cfg, rpm) if cfg.coupled else ModalSystem.from_config(cfg)
 
 
 class CoupledBuffer(SampleBuffer):
@@ -267,7 +267,7 @@ class SimulationCore:
     @property
     def coupled(self) -> bool:
         """The coupled lateral-torsional model runs (``torsional_modes`` > 0)."""
-        return self.cfg.torsional_modes > 0
+        return self.cfg.coupled
 
     @property
     def lateral(self) -> ModalSystem:

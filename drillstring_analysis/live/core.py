@@ -121,7 +121,7 @@ def same_speed(a: float, b: float) -> bool:
 def system_for(cfg: ModelConfig) -> ModalSystem | CoupledSystem:
     """The model ``cfg`` describes: the coupled one (at :data:`COUPLED_BUILD_RPM`) when
     ``torsional_modes`` > 0, else the lateral one."""
-    if cfg.torsional_modes > 0:
+    if cfg.coupled:
         return CoupledSystem.from_config(cfg, COUPLED_BUILD_RPM)
     return ModalSystem.from_config(cfg)
 

@@ -4,7 +4,7 @@ model, which (rpm, WOB) nearby is free of stick-slip and chaos?
     advice = advise_rpm(cfg, 55.0)                   # rpm 40..70 at 0.5, independent starts
     advice.text()                                   # "<= 49.5, 61.0-70.0"
     advice.to_dict()                                # bands, lambda and regime per point, model hash, time
-    advice = advise(cfg, 30.0)                      # cfg.torsional_modes > 0: the (rpm, WOB) scan
+    advice = advise(cfg, 30.0)                      # cfg.coupled: the (rpm, WOB) scan
     advice.text()                                   # "raise rpm to 40 or lower WOB to 75 kN"
 
 :func:`advise` picks the advice from the model: with ``torsional_modes`` > 0 it scans rpm x WOB
@@ -318,7 +318,7 @@ def advise(cfg: ModelConfig, rpm: float, engine: Engine | None = None, settings:
            coupled: OperatingAdviceSettings = OperatingAdviceSettings()) -> RpmAdvice | OperatingAdvice:
     """The advice for the model: (rpm, WOB) when it is coupled (``torsional_modes`` > 0; the WOB
     is ``cfg.wob_n``), else the periodic rpm bands."""
-    if cfg.torsional_modes > 0:
+    if cfg.coupled:
         return advise_operating_point(cfg, rpm, engine, coupled, cache, cancel)
     return advise_rpm(cfg, rpm, engine, settings, half_width, step, cache, cancel)
 
@@ -358,7 +358,7 @@ class _AdviceRequests:
         return True
 
     def _note_asked(self, cfg: ModelConfig, rpm: float) -> None:
-        if cfg.torsional_modes > 0:   # the advice is a move from this rpm: any other rpm asks again
+        if cfg.coupled:   # the advice is a move from this rpm: any other rpm asks again
             self._asked = (cfg, (rpm, rpm))
             return
         rpms = advice_rpms(rpm, self.half_width, self.step)

@@ -94,7 +94,7 @@ def is_free(point: MapPoint) -> bool:
 
 def check_coupled(cfg: ModelConfig) -> None:
     """A coupled point needs retained torsional modes (refused by name otherwise)."""
-    if cfg.torsional_modes <= 0:
+    if not cfg.coupled:
         raise ValueError(f"torsional_modes: a coupled point needs torsional_modes > 0, got {cfg.torsional_modes}")
 
 

@@ -133,7 +133,7 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def grid_from_args(args: argparse.Namespace, cfg: ModelConfig) -> Grid:
-    if cfg.torsional_modes > 0:      # the coupled model: its points are classified, not analysed
+    if cfg.coupled:      # the coupled model: its points are classified, not analysed
         settings = CoupledSettings()
     else:
         settings = settings_from_args(args, spectrum_revolutions=args.spectrum_revolutions,

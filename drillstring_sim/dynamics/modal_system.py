@@ -501,7 +501,7 @@ def _require_kinematic_spin(cfg: ModelConfig) -> None:
     """The lateral model spins at the imposed rpm: torsional modes and a top-drive inertia belong
     to the coupled model (drillstring_sim.dynamics.coupled_system.CoupledSystem), so asking this
     one for them is an error naming the field and pointing there, not a silent no-op."""
-    if cfg.torsional_modes:
+    if cfg.coupled:
         raise ValueError(f"torsional_modes: the lateral model spins kinematically (0 torsional modes); "
                          f"got {cfg.torsional_modes} -- use the coupled lateral-torsional model, "
                          f"drillstring_sim.dynamics.coupled_system.CoupledSystem.from_config(cfg, rpm)")

@@ -137,6 +137,12 @@ class ModelConfig:
     def has_drillpipe(self) -> bool:
         return self.drillpipe_length > 0.0
 
+    @property
+    def coupled(self) -> bool:
+        """The coupled lateral-torsional model (``torsional_modes`` > 0), not the lateral one
+        spinning kinematically at the imposed rpm."""
+        return self.torsional_modes > 0
+
     # --- serialisation --------------------------------------------------------------------
     def to_dict(self) -> dict[str, Any]:
         return dataclasses.asdict(self)
