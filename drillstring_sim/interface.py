@@ -87,6 +87,14 @@ def coupled_modal_names(n_modes: int, n_torsion: int) -> tuple[str, ...]:
             + (BIT_MODE_NAME,))
 
 
+def modal_state_names(n_modes: int, n_torsion: int = 0) -> tuple[str, ...]:
+    """Joint names of ``/drillstring/modal_state`` for ``n_modes`` lateral modes: the coupled
+    model's (:func:`coupled_modal_names`) when it has ``n_torsion`` > 0 torsional state entries,
+    else the lateral model's (:func:`modal_names`).  The sim node publishes these and the
+    analysis reads them."""
+    return coupled_modal_names(n_modes, n_torsion) if n_torsion > 0 else modal_names(n_modes)
+
+
 # --- QoS ----------------------------------------------------------------------------------------
 @dataclass(frozen=True)
 class QosSpec:

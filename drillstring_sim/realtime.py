@@ -42,26 +42,28 @@ import numpy as np
 from numba import njit
 
 from drillstring_sim.dynamics.coupled_system import (PT_OMEGA_REF, PT_SPEED0, PT_SPIN, PT_TS, STUCK, CoupledSystem,
-                                                     project_stuck, reaction_torque, stabilizer_force_and_moment)
+                                                     build_system, project_stuck, reaction_torque,
+                                                     stabilizer_force_and_moment)
 from drillstring_sim.dynamics.modal_system import N_STABILIZERS, ModalSystem, _point_state, point_states
 from drillstring_sim.integration.coupled_kernel import (STATUS_BUFFER_FULL, STATUS_DONE, STATS, CoupledKernel,
                                                         integrate_coupled, make_work)
 from drillstring_sim.integration.kernel import ERR_OLD_START
 from drillstring_sim.integration.stepper import (IntegrationError, IntegratorState, SampleBuffer, Stepper,
                                                  check_rpm, rpm_to_rad_s)
-from drillstring_sim.model.config import ModelConfig
-from drillstring_sim.model.config import FORCE_AND_NUMERICS_FIELDS
+from drillstring_sim.model.config import BIT_FRICTION_FIELDS, FORCE_AND_NUMERICS_FIELDS, ModelConfig
 
 from .dynamics import forces
 
 #: ModelConfig fields that only change force coefficients or the integration tolerances, so
 #: the modal basis survives a change.  Every other field is read-only while running.
 LIVE_FIELDS = frozenset(FORCE_AND_NUMERICS_FIELDS)
-#: With the coupled model (``torsional_modes`` > 0) these change live as well: they enter only
-#: the bit law and the PI loop, not the lateral or torsional bases (the bit radius, a geometry,
-#: stays read-only).
-COUPLED_LIVE_FIELDS = LIVE_FIELDS | {"wob_n", "mu_cb", "mu_sb", "gamma_b", "v_f_rad_s", "stick_band_rad_s",
-                                     "top_drive_kp", "top_drive_ki"}
+#: With the coupled model (``cfg.coupled``) these change live as well: the bit law's fields and
+#: the top drive's PI gains, which enter only the bit torque and the PI loop, not the lateral or
+#: torsional bases.  The bit radius is kept out although it too enters only the bit law: it is
+#: the bit's size, which changes only when the string is tripped for another bit -- a new model,
+#: not an operating change.
+COUPLED_LIVE_FIELDS = (LIVE_FIELDS | (frozenset(BIT_FRICTION_FIELDS) - {"bit_radius_m"})
+                       | {"top_drive_kp", "top_drive_ki"})
 #: Samples taken in one integrator call at a steady rpm (the budget is checked between calls).
 CHUNK_SAMPLES = 256
 BASIS_REASON = "it changes the modal basis; restart the node with the new value"
@@ -70,11 +72,6 @@ BASIS_REASON = "it changes the modal basis; restart the node with the new value"
 def live_fields(cfg: ModelConfig) -> frozenset:
     """The fields of ``cfg`` that change while running (the rest define a basis)."""
     return COUPLED_LIVE_FIELDS if cfg.coupled else LIVE_FIELDS
-
-
-def build_system(cfg: ModelConfig, rpm: float) -> ModalSystem | CoupledSystem:
-    """The thesis model, or the coupled one when ``cfg`` retains torsional modes."""
-    return CoupledSystem.from_config(cfg, rpm) if cfg.coupled else ModalSystem.from_config(cfg)
 
 
 class CoupledBuffer(SampleBuffer):

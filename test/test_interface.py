@@ -30,6 +30,10 @@ def test_a_zero_stamp_is_a_time_and_a_missing_header_the_fallback():
 def test_modal_names_are_the_modes_then_spindle_then_contacts():
     assert interface.modal_names(2) == ("mode_1", "mode_2", "spindle", "contact_top", "contact_bottom")
     assert len(set(interface.LATERAL_NAMES)) == 6
+    # the coupled model's modal state (the sim node's and the analysis's names): then its torsional entries
+    assert interface.modal_state_names(2) == interface.modal_names(2)
+    assert interface.modal_state_names(2, 3) == interface.modal_names(2) + ("torsion_1", "torsion_2", "torsion_3",
+                                                                            "bit_mode")
 
 
 def test_every_topic_is_absolute_and_once():

@@ -22,11 +22,11 @@ from typing import Sequence
 
 import numpy as np
 
-from drillstring_sim.dynamics.coupled_system import CoupledSystem
+from drillstring_sim.dynamics.coupled_system import CoupledSystem, build_system
 from drillstring_sim.dynamics.modal_system import ModalSystem
 from drillstring_sim.integration import stepper
 from drillstring_sim.integration.coupled_kernel import CoupledKernel
-from drillstring_sim.interface import LATERAL_NAMES, coupled_modal_names, modal_names
+from drillstring_sim.interface import LATERAL_NAMES, modal_state_names
 from drillstring_sim.model.config import ModelConfig
 
 from drillstring_analysis.chaos import regimes
@@ -118,21 +118,6 @@ def same_speed(a: float, b: float) -> bool:
     return abs(a - b) <= RPM_CHANGE_REL_TOL * max(abs(a), abs(b))
 
 
-def system_for(cfg: ModelConfig) -> ModalSystem | CoupledSystem:
-    """The model ``cfg`` describes: the coupled one (at :data:`COUPLED_BUILD_RPM`) when
-    ``torsional_modes`` > 0, else the lateral one."""
-    if cfg.coupled:
-        return CoupledSystem.from_config(cfg, COUPLED_BUILD_RPM)
-    return ModalSystem.from_config(cfg)
-
-
-def state_names(system: ModalSystem | CoupledSystem) -> tuple[str, ...]:
-    """Joint names of the model's ``/drillstring/modal_state``."""
-    if isinstance(system, CoupledSystem):
-        return coupled_modal_names(system.n_modes, system.n_torsion)
-    return modal_names(system.n_modes)
-
-
 class AnalysisCore:
     """Live analysis of a stream of modal and lateral states (see the package docstring)."""
 
@@ -165,11 +150,12 @@ class AnalysisCore:
             cfg = ModelConfig.from_json(text)
             if cfg == self.model:
                 return []
-            system = system_for(cfg)
+            system = build_system(cfg, COUPLED_BUILD_RPM)
         except (ValueError, TypeError, AttributeError, ArithmeticError, np.linalg.LinAlgError) as err:
             return [self._drop("model", "invalid_model", str(err))]
         self.model, self.model_json, self._system = cfg, cfg.to_json(), system
-        self._modal_names = NameMap(state_names(system))
+        n_torsion = system.n_torsion if isinstance(system, CoupledSystem) else 0
+        self._modal_names = NameMap(modal_state_names(system.n_modes, n_torsion))
         self.segment = None
         self._pending_reason = "model" if self._seen_sample else "start"
         return []

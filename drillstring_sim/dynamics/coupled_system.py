@@ -282,6 +282,13 @@ class CoupledSystem:
         return out
 
 
+def build_system(cfg: ModelConfig, rpm: float) -> ModalSystem | CoupledSystem:
+    """The model ``cfg`` describes: the coupled one (:attr:`ModelConfig.coupled`) at the set
+    speed ``rpm`` (another set speed is :meth:`CoupledSystem.with_rpm`, no FE rebuild), else the
+    thesis lateral one, which spins at whatever rpm it is driven at."""
+    return CoupledSystem.from_config(cfg, rpm) if cfg.coupled else ModalSystem.from_config(cfg)
+
+
 # ---------------------------------------------------------------------------------------------
 # Compiled field.  Arrays are indexed, never sliced, and the helpers of coupled_rhs_row are
 # inlined: a call to a compiled function counts a reference to each array it is passed

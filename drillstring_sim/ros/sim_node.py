@@ -66,7 +66,7 @@ class SimNode(Node):
                                    p["real_time_factor"])
         n = self.core.lateral.n_modes
         n_t = self.core.system.n_torsion if self.core.coupled else 0
-        self.modal_names = list(interface.coupled_modal_names(n, n_t) if n_t else interface.modal_names(n))
+        self.modal_names = list(interface.modal_state_names(n, n_t))
         width = len(self.modal_names)
         self._modal_cdr = JointStateEncoder(self.modal_names, width, width, 0)
         self._lateral_cdr = JointStateEncoder(interface.LATERAL_NAMES, 6, 6, 6)
