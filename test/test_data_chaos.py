@@ -228,7 +228,7 @@ def test_forced_oscillator_lambda_from_local_jacobians(seed):
 @pytest.mark.chaotic
 @pytest.mark.parametrize("seed", [0, 1, 2])
 def test_full_jacobians_give_the_exponents_of_a_map_and_a_flow(seed):
-    """The full m x m Jacobian of the one-sample map: Henon in two delay coordinates, 0.4192
+    """The full m x m Jacobian of the map over half a delay (one sample when the delay is 1): Henon in two delay coordinates, 0.4192
     (Sprott 2003; its shift row is fitted too, not given); Lorenz x at 40 samples per period in
     three, 0.9056 -- Lorenz's own finite-time lambda varies by 0.9 % at 200 periods, the estimate
     by -10 .. +1 % over seeds in the benchmark."""

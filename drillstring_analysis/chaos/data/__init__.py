@@ -21,12 +21,16 @@ Steps (numpy/scipy only; modules in brackets):
    median period, followed 40 median periods (or four times the saturation time when the
    curve saturates sooner); the linear scaling region of each curve is found automatically.
    lambda is the slope of the curve whose region spans the most e-folds (the small-neighbourhood
-   limit) [divergence].  On a sampled flow the local-Jacobian estimate (affine fits of the delay
-   map, Sano & Sawada 1985) replaces it where the two agree within 0.7-1.45x: the divergence
-   slopes of flows are biased low [jacobian].  ``max_lyapunov_range`` spans both and every
-   curve with a scaling region.  A chaotic call's lambda is "rough" (a reason says why, the
-   verdict stands) below 200 median periods, on a flow sampled below 20 times per period, or
-   with a standard error above 15 % [analysis].
+   limit) [divergence].  On a sampled flow the local-Jacobian estimate (the mean of the delay
+   map's companion form, Sano & Sawada 1985, and its full Jacobian over half a delay, Eckmann
+   et al. 1986) replaces it where the two agree within 0.7-1.6x: the divergence slopes of
+   flows are biased low [jacobian].  ``max_lyapunov_range`` spans both and every curve with a
+   scaling region.  A chaotic call's lambda is "rough" (a reason says why, the verdict stands)
+   below 150 median periods, on a flow recorded below 20 samples per period, or with a
+   standard error above 15 % [analysis].
+   The analysis rate is 32 samples per median period, or 10 per cycle of the 90 % power
+   frequency where the spectrum ends well below Nyquist (Chua's spiral); a coarser such record
+   is interpolated (band-limited) to it [analysis].
 5. The 0-1 test (modified K_c, median over 100 random c) on the signal band-limited and
    decimated to 6 samples per median period; below 100 decimated samples it is not run [zero_one].
 6. Surrogate test: the nonlinear prediction error of the data against 19 IAAFT surrogates;

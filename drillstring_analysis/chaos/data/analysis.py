@@ -32,14 +32,14 @@ MIN_PERIODS = 20
 #: near their period give it too few samples per nonlinear time scale).
 FLOW_SAMPLES_PER_PERIOD = 8.0
 #: The Jacobian estimate replaces the divergence slope when their ratio lies in this band: the
-#: median divergence slope of a flow is biased low by 20-36 % (Rossler, Ueda on every record of
+#: median divergence slope of a flow is biased low by 10-36 % (Rossler, Ueda on every record of
 #: bench/data_chaos.py), so a right lambda lies up to 1 / 0.64 = 1.56 times above it, and high by
 #: up to ~40 % on records of 50 periods; outside it one of them is off for another reason
 #: (spurious exponents of the fit, a curve without a clean region) and the divergence slope, the
 #: verdict's own, stays.
 JACOBIAN_AGREEMENT = (0.7, 1.6)
-#: The full one-sample Jacobian is fitted only from this many analysis samples per mean period:
-#: on coarser records the map over one sample is far from linear over a neighbourhood (Lorenz at
+#: The full Jacobian is fitted only from this many analysis samples per mean period:
+#: on coarser records the map over a step is far from linear over a neighbourhood (Lorenz at
 #: 10 per period: +95 .. +110 %, the companion form +25 .. +35 %).
 FULL_JACOBIAN_SAMPLES_PER_PERIOD = 20
 #: lambda of a chaotic verdict is "rough" when its standard error (of the local growth rates' time
@@ -338,8 +338,8 @@ def _jacobian_fits(lam_div, x, dt, delays, m, theiler, fine_flow: bool) -> dict[
     ways that fit goes wrong overestimate -- spurious exponents in more coordinates than the
     dynamics needs, false neighbours in fewer -- and Cao's m is one more than needed on some
     records (Lorenz at 100-400 samples per period: m = 4, where 3 gives lambda within 6 %).
-    "full" (``fine_flow``: FULL_JACOBIAN_SAMPLES_PER_PERIOD): the one-sample map's full Jacobian
-    in the embedding of every channel.  "lambda": the mean of those there are (jacobian's
+    "full" (``fine_flow``: FULL_JACOBIAN_SAMPLES_PER_PERIOD): the full Jacobian of the map over
+    half a delay, in the embedding of every channel.  "lambda": the mean of those there are (jacobian's
     docstring: their errors differ in source; over 4 seeds x 4 flows x 4 trusted records the
     largest error is 21 % for the companion form alone, 17 % for the full one, 16 % for the mean).
     On several channels the companion form of channel 0 alone is over-embedded (Lorenz x, y:

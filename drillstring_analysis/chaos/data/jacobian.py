@@ -20,8 +20,8 @@ Two fits of the same tangent dynamics are offered.  :func:`local_jacobian_growth
 companion form of the map over one delay (Sano & Sawada): one row, but the map spans a delay,
 over which the neighbourhood's curvature biases the slope (the forced Ueda oscillator: -10 %
 on average over seeds, bench/data_chaos.py).  :func:`full_jacobian_growth` fits the whole m x m
-Jacobian of the map over one sample (Eckmann et al.): m rows, nearly linear over a neighbourhood,
-but every row's noise enters the product (Lorenz: -5 % on average, one record of 16 at -17 %).
+Jacobian of the map over half a delay (Eckmann et al.): m rows, nearly linear over a
+neighbourhood, but every row's noise enters the product (Lorenz: -5 % on average, -17 % at worst).
 Their errors differ in source and sign often enough that the analysis averages them.
 """
 from __future__ import annotations
@@ -73,19 +73,23 @@ def local_jacobian_growth(x: np.ndarray, delay: int, m: int, dt: float, theiler:
 
 def full_jacobian_growth(x: np.ndarray, delays, m: int, dt: float, theiler: int) -> tuple[float, float]:
     """(lambda_max, its standard error) [1 / time unit of ``dt``] from the full Jacobian of the
-    delay vectors' map over one sample, fitted over the same neighbourhoods as
-    :func:`local_jacobian_growth` and along as much of the record (MAX_STEPS delays).  ``x``
-    (n,) or (n, channels), ``delays``: one per channel [samples], ``m`` coordinates per channel:
-    the embedding the divergence curves use, so several channels need no scalar stand-in."""
+    delay vectors' map over half the longest delay (at least one sample), fitted over the same
+    neighbourhoods as :func:`local_jacobian_growth` and along as much of the record (MAX_STEPS
+    delays).  ``x`` (n,) or (n, channels), ``delays``: one per channel [samples], ``m``
+    coordinates per channel: the embedding the divergence curves use, so several channels need
+    no scalar stand-in.  Why half a delay: the map over one sample is nearly the identity, and on
+    weak chaos its fit's errors, not the dynamics, grow the product (Rossler, 0.01 nats per
+    sample: +13 .. +33 % over one sample on some records, within 10 % over half a delay)."""
     delays = tuple(np.atleast_1d(delays).astype(int))
+    step = max(1, max(delays) // 2)
     y = embed(as_channels(x), delays, m)
-    n, dim = len(y) - 1, y.shape[1]
-    n_steps = min((MAX_STEPS + ALIGNMENT_STEPS) * max(delays), n - 1)
+    n, dim = len(y) - step, y.shape[1]
+    n_steps = min((MAX_STEPS + ALIGNMENT_STEPS) * max(delays) // step, (n - 1) // step)
     k = NEIGHBOURS_PER_DIMENSION * dim + 2
-    if n_steps <= 2 * ALIGNMENT_STEPS * max(delays) or n - 2 * theiler - 1 < k:
+    if n_steps <= 2 * ALIGNMENT_STEPS or n - 2 * theiler - 1 < k:
         return float("nan"), float("nan")
-    jacobians = _fitted_maps(y[:n], y[1:n + 1], np.arange(n_steps), theiler, k)
-    return _tangent_growth(lambda v, jac: v @ jac, jacobians, dim, dt, ALIGNMENT_STEPS * max(delays))
+    jacobians = _fitted_maps(y[:n], y[step:n + step], np.arange(n_steps) * step, theiler, k)
+    return _tangent_growth(lambda v, jac: v @ jac, jacobians, dim, step * dt, ALIGNMENT_STEPS * max(delays) // step)
 
 
 def _tangent_growth(push, maps, m: int, dt_step: float, alignment: int = ALIGNMENT_STEPS) -> tuple[float, float]:
