@@ -27,7 +27,6 @@ does not answer gets one SIGKILL to its process group).
 from __future__ import annotations
 
 import json
-import logging
 import multiprocessing
 import multiprocessing.util
 import os
@@ -434,9 +433,7 @@ class AdviceWorker(_AdviceRequests):
         with self._cond:
             engine = self._engine
         if engine is not None:
-            for name in ("distributed", "tornado.application"):   # closed connections are expected now
-                logging.getLogger(name).setLevel(logging.CRITICAL)
-            engine.abandon()            # kills busy workers, also a cluster still starting
+            engine.abandon()            # kills busy workers, also a cluster still starting (and quiets their logs)
         self._thread.join(timeout_s)
 
     def _engine_now(self) -> Engine:

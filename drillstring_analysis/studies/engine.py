@@ -163,6 +163,14 @@ def _kill_worker_processes(cluster) -> None:
                 pass
 
 
+def _silence_closed_connections() -> None:
+    """Quiet distributed's own logs for good: once the engine is abandoned its closed
+    connections and killed workers are expected, and a Ctrl-C during the workers' start would
+    otherwise print a nanny's "failed to start" traceback under the user's prompt."""
+    for name in ("distributed", "tornado.application"):
+        logging.getLogger(name).setLevel(logging.CRITICAL)
+
+
 def _stop_now(client, cluster) -> None:
     """Kill an embedded cluster's workers, then close client and cluster with short timeouts."""
     if cluster is None:
@@ -280,6 +288,8 @@ class Engine:
         with self._lock:
             self._abandoned = True
             client, cluster, self.client, self.cluster = self.client, self.cluster, None, None
+        if client is not None or cluster is not None:
+            _silence_closed_connections()
         _stop_now(client, cluster)
 
     def worker_count(self) -> int:
