@@ -154,11 +154,6 @@ def power_quantiles(x: np.ndarray, dt: float, shares=(0.5, FAST_BAND_SHARE, BAND
     return tuple(float(max(f[min(len(f) - 1, np.searchsorted(cum, q * cum[-1]))], f[1])) for q in shares)
 
 
-def median_frequency(x: np.ndarray, dt: float) -> float:
-    """The frequency [Hz] below which half the power of a scalar series lies (power_quantiles)."""
-    return power_quantiles(x, dt, (0.5,))[0]
-
-
 def upsampled(x: np.ndarray, dt: float, factor: int) -> tuple[np.ndarray, float]:
     """Band-limited interpolation ``factor`` times finer (polyphase FIR, scipy.signal.resample_poly):
     exact for a series whose spectrum lies below its Nyquist frequency, which the caller checks."""
