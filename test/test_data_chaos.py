@@ -241,6 +241,26 @@ def test_full_jacobians_give_the_exponents_of_a_map_and_a_flow(seed):
 
 
 @pytest.mark.chaotic
+@pytest.mark.parametrize("seed", SEEDS)
+def test_local_jacobians_step_out_of_an_embedding_with_false_neighbours(seed):
+    """Ueda's x (attractor dimension 2.67) in 3 delay coordinates folds the attractor onto
+    itself: fits across the fold make lambda many times Sprott's 0.1034 (x 9.5 .. 10.3 for the
+    full fit over seeds 0-4).  Held against a divergence slope 30 % low (as Ueda's are), the
+    fits step up while a coordinate more divides lambda by FALSE_NEIGHBOUR_DROP, to 5, where
+    both lie within 25 % of it (-22 .. -1 % over seeds 0-4).  A fit inside the agreement band
+    is kept as it is."""
+    x, dt = reference_series.ueda(200, 40, seed)
+    x = (x - x.mean()) / x.std()
+    folded = jacobian.full_jacobian_growth(x, (6,), 3, dt, 40)[0]
+    assert folded > 4 * 0.1034
+    fits = analysis._jacobian_fits(0.7 * 0.1034, x[:, None], dt, (6,), 3, 40, True)
+    assert fits["full"][0] == pytest.approx(0.1034, rel=0.25)
+    assert fits["companion"][0] == pytest.approx(0.1034, rel=0.25)
+    trusting = analysis._jacobian_fits(folded, x[:, None], dt, (6,), 3, 40, True)
+    assert trusting["full"][0] == folded
+
+
+@pytest.mark.chaotic
 @pytest.mark.parametrize("seed", [0, pytest.param(1, marks=pytest.mark.slow), pytest.param(2, marks=pytest.mark.slow)])
 def test_a_record_coarser_than_its_fast_band_is_interpolated(seed):
     """Chua's circuit at 40 samples per median period has 90 % of its power below 6.4 times
@@ -441,6 +461,16 @@ def test_delay_and_cao():
     lorenz = embedding.as_channels(lorenz_record(5000))
     tau, _ = embedding.first_minimum_delay(lorenz[:, 0], 100)
     assert 15 <= tau <= 18                          # 0.15-0.18 s, the usual first minimum for Lorenz x
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_every_benchmark_map_is_embedded_with_a_delay_of_one_iteration(seed):
+    """The delay the literature uses for maps, also for Lozi's x, which alternates from one
+    iteration to the next (autocorrelation -0.5 at lag 1, so |autocorrelation| stays above 1/e
+    there): at a delay of 2 its delay vectors spanned 4 iterations, in one coordinate more."""
+    for name in ("henon", "lozi", "ikeda", "logistic"):
+        x, _ = reference_series.BY_NAME[name].make(2000, 1, seed)
+        assert embedding.first_minimum_delay((x - x.mean()) / x.std(), 50)[0] == 1, name
 
 
 def test_iaaft_keeps_distribution_and_spectrum(lorenz):

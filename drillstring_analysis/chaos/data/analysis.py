@@ -42,6 +42,15 @@ JACOBIAN_AGREEMENT = (0.7, 1.6)
 #: on coarser records the map over a step is far from linear over a neighbourhood (Lorenz at
 #: 10 per period: +95 .. +110 %, the companion form +25 .. +35 %).
 FULL_JACOBIAN_SAMPLES_PER_PERIOD = 20
+#: A local-Jacobian lambda that one more delay coordinate divides by at least this much came from
+#: false neighbours (the embedding folds the attractor onto itself and the fits span the fold),
+#: and the fit in one more coordinate is taken: Cao's m was 4 on one Ueda record (seed 2, 200
+#: periods at 400 per period), where the fits gave +94 / +164 % and at m = 5 -19 / -7 %.  Without
+#: false neighbours the ratio lies in 0.64-1.53 over 3 seeds x 4 flows x 6 records; across Ueda's
+#: fold (m = 4 -> 5) in 2.1-2.5 over 5 seeds.
+FALSE_NEIGHBOUR_DROP = 1.75
+#: ... going up by at most this many coordinates (Ueda's x in 3: +880 %, 4: +160 %, 5: -7 %).
+UNFOLD_COORDINATES = 3
 #: lambda of a chaotic verdict is "rough" when its standard error (of the local growth rates' time
 #: average, jacobian.local_jacobian_growth: the fit's noise and the record's own finite-time
 #: spread) exceeds this share of it -- the 15 % the benchmark asks for: such a figure cannot claim
@@ -206,11 +215,12 @@ def analyse(series, dt: float, settings: DataChaosSettings = DataChaosSettings()
     horizon = int(min(len(x) // 5, max(20, settings.horizon_periods * period)))
     curves = _divergence_curves(x, dta, delays, m, theiler, horizon, settings)
     lam_div, lam_range, region = _combine_slopes(curves, m)
-    fits = _jacobian_fits(lam_div, x, dta, delays, m, theiler, period >= FULL_JACOBIAN_SAMPLES_PER_PERIOD)
     consensus = _divergence_consensus(curves)
+    against = consensus[0] if np.isfinite(consensus[0]) else lam_div     # what the fits are held to
+    fits = _jacobian_fits(against, x, dta, delays, m, theiler, period >= FULL_JACOBIAN_SAMPLES_PER_PERIOD)
     nan2 = (float("nan"), float("nan"))
     lam_jac, lam_jac_error = fits.get("lambda", nan2)
-    lam, lam_method = _refined_lambda(lam_div, consensus[0], lam_jac, period)
+    lam, lam_method = _refined_lambda(lam_div, against, lam_jac, period)
     spread = lam_jac_error / lam_jac
     periods = len(raw) * f_mean * dt
     sur = surrogates.surrogate_test(x[:, 0], delays[0], min(m, 6), max(1, delays[0]), settings.n_surrogates,
@@ -324,7 +334,7 @@ def _exponential(region: bool, lam_method: str, curves) -> bool:
     return region or (lam_method == JACOBIANS and any(c.has_region for c in curves))
 
 
-def _jacobian_fits(lam_div, x, dt, delays, m, theiler, fine_flow: bool) -> dict[str, tuple[float, float]]:
+def _jacobian_fits(against, x, dt, delays, m, theiler, fine_flow: bool) -> dict[str, tuple[float, float]]:
     """{"companion", "full", "lambda"}: (lambda [1/s], its standard error) of the local-Jacobian
     fits that give a positive lambda (``m`` coordinates per channel, ``delays`` per channel).
 
@@ -334,37 +344,61 @@ def _jacobian_fits(lam_div, x, dt, delays, m, theiler, fine_flow: bool) -> dict[
     dynamics needs, false neighbours in fewer -- and Cao's m is one more than needed on some
     records (Lorenz at 100-400 samples per period: m = 4, where 3 gives lambda within 6 %).
     "full" (``fine_flow``: FULL_JACOBIAN_SAMPLES_PER_PERIOD): the full Jacobian of the map over
-    half a delay, in the embedding of every channel.  "lambda": the mean of those there are (jacobian's
-    docstring: their errors differ in source; over 4 seeds x 4 flows x 4 trusted records the
-    largest error is 21 % for the companion form alone, 17 % for the full one, 16 % for the mean).
-    On several channels the companion form of channel 0 alone is over-embedded (Lorenz x, y:
-    +84 %) and only the full fit is made.
+    half a delay, in the embedding of every channel.  A fit above the agreement band around
+    ``against`` (the divergence slope [1/s] the fits are held against, :func:`_refined_lambda`)
+    is checked for false neighbours, :func:`_unfolded`.  "lambda": the mean of those
+    there are (jacobian's docstring: their errors differ in source; over 4 seeds x 4 flows x 4
+    trusted records the largest error is 21 % for the companion form alone, 17 % for the full
+    one, 16 % for the mean).  On several channels the companion form of channel 0 alone is
+    over-embedded (Lorenz x, y: +84 %) and only the full fit is made.
     Only a positive divergence slope is fitted: whether the divergence is exponential is the
     curves' call, not the fit's."""
-    if not (np.isfinite(lam_div) and lam_div > 0):
+    if not (np.isfinite(against) and against > 0):
         return {}
-    positive = lambda fits: sorted(f for f in fits if np.isfinite(f[0]) and f[0] > 0)
+    ceiling = JACOBIAN_AGREEMENT[1] * against
     out = {}
     if x.shape[1] == 1 or not fine_flow:
-        dims = sorted({max(2, m * x.shape[1] - 1), m * x.shape[1]})
-        out.update(("companion", f) for f in positive(
-            jacobian.local_jacobian_growth(x[:, 0], delays[0], dim, dt, theiler) for dim in dims)[:1])
+        big = m * x.shape[1]
+        companion = lambda dim: jacobian.local_jacobian_growth(x[:, 0], delays[0], dim, dt, theiler)
+        best = _positive([companion(dim) for dim in sorted({max(2, big - 1), big})])[:1]
+        out.update(("companion", _unfolded(f, companion, big, ceiling)) for f in best)
     if fine_flow:
-        out.update(("full", f) for f in positive([jacobian.full_jacobian_growth(x, delays, m, dt, theiler)]))
+        full = lambda dim: jacobian.full_jacobian_growth(x, delays, dim, dt, theiler)
+        out.update(("full", _unfolded(f, full, m, ceiling)) for f in _positive([full(m)]))
     if out:
         out["lambda"] = tuple(float(np.mean(v)) for v in zip(*out.values()))
     return out
 
 
-def _refined_lambda(lam_div, lam_median, lam_jac, period) -> tuple[float, str]:
+def _positive(fits):
+    """The fits (lambda, error) with a positive lambda, smallest first."""
+    return sorted(f for f in fits if np.isfinite(f[0]) and f[0] > 0)
+
+
+def _unfolded(fit, fit_in, dim: int, ceiling: float):
+    """``fit`` (made in ``dim`` coordinates), or, while its lambda is above ``ceiling`` [1/s], the
+    fit ``fit_in(d)`` in d = dim + 1, dim + 2, ... for as long as each divides the last one's
+    lambda by FALSE_NEIGHBOUR_DROP or more: each extra coordinate unfolded false neighbours.  At
+    most UNFOLD_COORDINATES more.  (A fit within the band is not re-made: across 3 seeds x 4
+    flows x 6 records none that was would have changed, and a fit costs ~10 % of an analysis.)"""
+    for more in range(dim + 1, dim + 1 + UNFOLD_COORDINATES):
+        if fit[0] <= ceiling:
+            break
+        next_fit = fit_in(more)
+        if not (_positive([next_fit]) and fit[0] >= FALSE_NEIGHBOUR_DROP * next_fit[0]):
+            break
+        fit = next_fit
+    return fit
+
+
+def _refined_lambda(lam_div, against, lam_jac, period) -> tuple[float, str]:
     """(lambda [1/s], the method it came from): the local-Jacobian estimate ``lam_jac`` of a
     sampled flow (``period`` >= FLOW_SAMPLES_PER_PERIOD analysis samples) where it agrees with
     the divergence slopes within JACOBIAN_AGREEMENT, else the divergence slope ``lam_div``.
-    The Jacobian is held against ``lam_median``, the median slope over embeddings and radii,
-    where there is one: the single curve ``lam_div`` comes from may be the one off (Ueda at 200
-    periods, seed 1: the smallest Kantz radius 46 % low, the other curves 21-35 %)."""
+    ``against``: the median slope over embeddings and radii where there is one, else ``lam_div``
+    -- the single curve ``lam_div`` comes from may be the one off (Ueda at 200 periods, seed 1:
+    the smallest Kantz radius 46 % low, the other curves 21-35 %)."""
     low, high = JACOBIAN_AGREEMENT
-    against = lam_median if np.isfinite(lam_median) else lam_div
     if np.isfinite(lam_jac) and period >= FLOW_SAMPLES_PER_PERIOD and low <= lam_jac / against <= high:
         return lam_jac, JACOBIANS
     return lam_div, "divergence"

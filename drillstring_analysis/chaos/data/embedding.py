@@ -53,11 +53,14 @@ def mutual_information(x: np.ndarray, max_lag: int, bins: int | None = None) -> 
 
 
 def autocorrelation_time(x: np.ndarray, max_lag: int) -> int:
-    """The first lag [samples] where |autocorrelation| falls below 1/e (max_lag if it never does)."""
+    """The first lag [samples] where the autocorrelation falls below 1/e (max_lag if it never
+    does).  Signed: an anti-correlation at lag 1 is a series that alternates from sample to
+    sample (the Lozi map: -0.54), decorrelated for an embedding; on a sampled flow the two
+    readings differ only below 4 samples per oscillation."""
     n = len(x)
     spec = np.fft.rfft(x - x.mean(), 2 * n)
     acf = np.fft.irfft(spec * np.conj(spec))[:max_lag + 1]
-    below = np.nonzero(np.abs(acf / acf[0]) < 1.0 / np.e)[0]
+    below = np.nonzero(acf / acf[0] < 1.0 / np.e)[0]
     return int(below[0]) if len(below) else max_lag
 
 
