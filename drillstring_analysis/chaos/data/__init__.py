@@ -12,7 +12,8 @@ Steps (numpy/scipy only; modules in brackets):
    Nyquist frequency of ``samples_per_period`` (32) samples per median period (the frequency
    halving the power) and decimated as far as ``min_points`` allows [analysis].
 2. Delay per channel: the first minimum of the average mutual information, no later than the
-   1/e decay of the autocorrelation [embedding].
+   lag where the autocorrelation (signed: an alternating map is decorrelated) falls below 1/e
+   [embedding].
 3. Dimension m per channel by Cao's method (first d with E1(d) >= 0.9); E2(d) within 0.1 of 1
    for every d flags a stochastic series.  Several channels are embedded together, m delay
    coordinates each [embedding].
@@ -24,7 +25,8 @@ Steps (numpy/scipy only; modules in brackets):
    limit) [divergence].  On a sampled flow the local-Jacobian estimate (the mean of the delay
    map's companion form, Sano & Sawada 1985, and its full Jacobian over half a delay, Eckmann
    et al. 1986) replaces it where the two agree within 0.7-1.6x: the divergence slopes of
-   flows are biased low [jacobian].  ``max_lyapunov_range`` spans both and every curve with a
+   flows are biased low [jacobian].  A fit above that band is re-made in more coordinates while
+   each divides its lambda by 1.75 or more (false neighbours) [analysis].  ``max_lyapunov_range`` spans both and every curve with a
    scaling region.  A chaotic call's lambda is "rough" (a reason says why, the verdict stands)
    below 150 median periods, on a flow recorded below 20 samples per period, or with a
    standard error above 15 % [analysis].
