@@ -26,8 +26,8 @@ Steps (numpy/scipy only; modules in brackets):
    map's companion form, Sano & Sawada 1985, and its full Jacobian over half a delay, Eckmann
    et al. 1986) replaces it where the two agree within 0.7-1.6x: the divergence slopes of
    flows are biased low [jacobian].  A fit above that band is re-made in more coordinates while
-   each divides its lambda by 1.75 or more (false neighbours) [analysis].  ``max_lyapunov_range`` spans both and every curve with a
-   scaling region.  A chaotic call's lambda is "rough" (a reason says why, the verdict stands)
+   each divides its lambda by 1.75 or more (false neighbours) [analysis].
+   ``max_lyapunov_range`` spans both and every curve with a scaling region.  A chaotic call's lambda is "rough" (a reason says why, the verdict stands)
    below 150 median periods, on a flow recorded below 20 samples per period, or with a
    standard error above 15 % [analysis].
    The analysis rate is 32 samples per median period, or 10 per cycle of the 90 % power

@@ -370,9 +370,14 @@ def _jacobian_fits(against, x, dt, delays, m, theiler, fine_flow: bool) -> dict[
     return out
 
 
+def _grows(fit) -> bool:
+    """Whether a fit (lambda, error) has a positive lambda."""
+    return bool(np.isfinite(fit[0]) and fit[0] > 0)
+
+
 def _positive(fits):
     """The fits (lambda, error) with a positive lambda, smallest first."""
-    return sorted(f for f in fits if np.isfinite(f[0]) and f[0] > 0)
+    return sorted(f for f in fits if _grows(f))
 
 
 def _unfolded(fit, fit_in, dim: int, ceiling: float):
@@ -385,7 +390,7 @@ def _unfolded(fit, fit_in, dim: int, ceiling: float):
         if fit[0] <= ceiling:
             break
         next_fit = fit_in(more)
-        if not (_positive([next_fit]) and fit[0] >= FALSE_NEIGHBOUR_DROP * next_fit[0]):
+        if not (_grows(next_fit) and fit[0] >= FALSE_NEIGHBOUR_DROP * next_fit[0]):
             break
         fit = next_fit
     return fit
