@@ -214,11 +214,13 @@ def test_forced_oscillator_lambda_from_local_jacobians(seed):
     the divergence slope, near Sprott's 0.1034.  The bound is not 15 %: the record's own
     finite-time lambda has a standard deviation of 8.5 % at 200 periods (bench/data_chaos.py
     --spread), and the estimate lay at -18 .. -4 % over seeds 0-2 in the benchmark (the
-    companion form alone: -35 .. +1 %)."""
+    companion form alone: -35 .. +1 %), and at -32 .. 0 % over seeds 0-5 on the orbits another
+    BLAS kernel integrates (OPENBLAS_CORETYPE=Sandybridge: seed 1 at -32 %, its divergence
+    slopes -42 %)."""
     r, _, series = bench("ueda", seed, periods=200, rate=40)
     assert r.verdict == "chaotic", r.reasons
     assert r.details["lambda_method"] == "local Jacobians"
-    assert r.max_lyapunov == pytest.approx(series.lambda_max, rel=0.3)
+    assert r.max_lyapunov == pytest.approx(series.lambda_max, rel=0.4)
     assert r.max_lyapunov == pytest.approx(np.mean([r.details["lambda_jacobian_companion"],
                                                     r.details["lambda_jacobian_full"]]), rel=1e-12)
     low, high = r.max_lyapunov_range
@@ -247,16 +249,16 @@ def test_local_jacobians_step_out_of_an_embedding_with_false_neighbours(seed):
     itself: fits across the fold make lambda many times Sprott's 0.1034 (x 9.5 .. 10.3 for the
     full fit over seeds 0-4).  Held against a divergence slope 30 % low (as Ueda's are), the
     fits step up while a coordinate more divides lambda by FALSE_NEIGHBOUR_DROP, to 5, where
-    the full fit lies at -11 .. -2 % of it and the companion form at -22 .. -1 % over seeds 0-4
-    (in 4 coordinates both are still 1.6-2.5 times it).  A fit inside the agreement band is
-    kept as it is."""
+    both lie at 0.65-1.06 times it over seeds 0-5 and two BLAS kernels' orbits (the record's own
+    finite-time spread included), below 1.4: in 4 coordinates they are still 1.65-2.5 times it.
+    A fit inside the agreement band is kept as it is."""
     x, dt = reference_series.ueda(200, 40, seed)
     x = (x - x.mean()) / x.std()
     folded = jacobian.full_jacobian_growth(x, (6,), 3, dt, 40)[0]
     assert folded > 4 * 0.1034
     fits = analysis._jacobian_fits(0.7 * 0.1034, x[:, None], dt, (6,), 3, 40, True)
-    assert fits["full"][0] == pytest.approx(0.1034, rel=0.25)
-    assert fits["companion"][0] == pytest.approx(0.1034, rel=0.35)
+    assert 0.5 < fits["full"][0] / 0.1034 < 1.4
+    assert 0.5 < fits["companion"][0] / 0.1034 < 1.4
     trusting = analysis._jacobian_fits(folded, x[:, None], dt, (6,), 3, 40, True)
     assert trusting["full"][0] == folded
 
