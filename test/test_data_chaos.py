@@ -272,12 +272,14 @@ def test_a_record_coarser_than_its_fast_band_is_interpolated(seed):
     0.3271 (-1 .. +10 % over seeds; without the interpolation the fits gave -40 .. +25 % and
     the divergence slopes were 22-25 % low).  An aliased record (the Henon map, white noise)
     is analysed as it is."""
-    r, dt, series = bench("chua", seed, periods=200, rate=40)
+    series = reference_series.BY_NAME["chua"]
+    x, dt = series.make(200, 40, seed)
+    r = analyse(x, dt)
     assert r.details["upsampled"] and r.details["analysis_dt_s"] < dt
     assert r.verdict == "chaotic", r.reasons
     assert r.max_lyapunov == pytest.approx(series.lambda_max, rel=0.2)
     assert r.details["lambda_trusted_record"]                   # 40 recorded samples per period
-    f_mean, f_fast, _ = analysis.power_quantiles(reference_series.BY_NAME["chua"].make(200, 40, seed)[0], dt)
+    f_mean, f_fast, _ = analysis.power_quantiles(x, dt)
     assert f_fast / f_mean > 4.0
     for x in (henon_x(5000, seed), np.random.default_rng(seed).normal(size=5000)):
         assert not analyse(x, 1.0).details.get("upsampled", False)

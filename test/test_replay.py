@@ -57,11 +57,17 @@ def live_run(tmp_path_factory):
     return out
 
 
+@pytest.fixture(scope='module')
+def model_replay(live_run):
+    """The model path's replay of the live run at the run's settings (read only: shared by the tests)."""
+    return replay.replay(live_run, replay.parse_settings([json.dumps(ANALYSIS)]), forecaster='none')
+
+
 def _decoded(path, topic, cls):
     return [rclpy_serialization.deserialize_message(m.data, cls) for m in read_messages(path) if m.topic == topic]
 
 
-def test_replay_reproduces_the_live_lambda_and_flags(live_run):
+def test_replay_reproduces_the_live_lambda_and_flags(live_run, model_replay):
     """Same samples, same λ (1e-9) and flag transitions as the live node published.
 
     The live node's first segment starts at the first sample *it* received; the recorder may
@@ -69,8 +75,7 @@ def test_replay_reproduces_the_live_lambda_and_flags(live_run):
     start together. After the rpm change both restart at the same sample: that segment, and
     everything after it, must agree.
     """
-    settings = replay.parse_settings([json.dumps(ANALYSIS)])
-    result = replay.replay(live_run, settings, forecaster='none')
+    result = model_replay
     live_lams = [m.data for m in _decoded(live_run, interface.MAX_LYAPUNOV, Float64)]
     live_flags = [m.data for m in _decoded(live_run, interface.CHAOTIC, Bool)]
     assert [r.reason for r in result.restarts] == ['start', 'rpm']
@@ -103,7 +108,7 @@ def test_replay_reproduces_the_live_lambda_and_flags(live_run):
     assert summary['messages'][interface.MODAL_STATE] > 1000
 
 
-def test_replay_matches_the_core_driven_directly(live_run):
+def test_replay_matches_the_core_driven_directly(live_run, model_replay):
     """The same samples fed by hand to AnalysisCore give the same events (no copy in replay)."""
     settings = replay.parse_settings([json.dumps(ANALYSIS)])
     core = live.AnalysisCore(settings, forecaster='none')
@@ -116,8 +121,7 @@ def test_replay_matches_the_core_driven_directly(live_run):
             msg = rclpy_serialization.deserialize_message(m.data, JointState)
             direct += core.feed_modal_state(replay.header_seconds(msg), msg.name, msg.position, msg.velocity)
     lams = [e.max_lyapunov for e in direct if isinstance(e, live.LyapunovInterval)]
-    result = replay.replay(live_run, settings, forecaster='none')
-    assert lams == [h.max_lyapunov for h in result.history]
+    assert lams == [h.max_lyapunov for h in model_replay.history]
 
 
 def test_cli_json_plot_csv_from_to_and_settings(live_run, tmp_path):
@@ -155,11 +159,11 @@ def test_bad_settings_are_refused_naming_the_field():
     assert replay.parse_settings(['{"lyapunov_threshold": 1}']).lyapunov_threshold == 1.0
 
 
-def test_truncated_and_corrupt_files_are_analysed_as_far_as_readable(live_run, tmp_path):
+def test_truncated_and_corrupt_files_are_analysed_as_far_as_readable(live_run, model_replay, tmp_path):
     data = live_run.read_bytes()
     cut = tmp_path / 'cut.mcap'
     cut.write_bytes(data[:len(data) // 2])
-    full = replay.replay(live_run, replay.parse_settings([json.dumps(ANALYSIS)]), forecaster='none')
+    full = model_replay
     part = replay.replay(cut, replay.parse_settings([json.dumps(ANALYSIS)]), forecaster='none')
     assert not part.report.complete and any('footer' in p or 'truncated' in p for p in part.problems)
     assert 0 < len(part.history) < len(full.history)
@@ -326,13 +330,13 @@ def test_measured_replay_without_the_topic_or_field(rig_recording, tmp_path):
         replay.parse_measured(['update_period_s=0'])
 
 
-def test_both_sources_over_a_live_run_agree_per_segment(live_run):
+def test_both_sources_over_a_live_run_agree_per_segment(live_run, model_replay):
     """--source both: the model path exactly as --source model, plus the measured path on the
     recorded midspan displacement (the node's default topic and fields) and their agreement."""
     settings = replay.parse_settings([json.dumps(ANALYSIS)])
     spec = replay.parse_measured(['window_s=30', 'min_window_s=25', 'update_period_s=5'])
     assert (spec.topic, spec.fields) == (interface.LATERAL_STATE, ('midspan_x', 'midspan_y'))
-    model = replay.replay(live_run, settings, forecaster='none')
+    model = model_replay
     both = replay.replay(live_run, settings, forecaster='none', source='both', measured=spec)
     assert [h.max_lyapunov for h in both.history] == [h.max_lyapunov for h in model.history]
     verdicts = both.measured.verdicts
