@@ -16,6 +16,7 @@ import numpy as np
 import pytest
 
 from drillstring_analysis.chaos.data import analyse, analysis, embedding, jacobian, reference_series, surrogates, zero_one
+from drillstring_analysis.chaos.data import divergence
 from drillstring_analysis.chaos.data.divergence import DivergenceCurve, scaling_region
 
 LORENZ_LAMBDA = 0.906
@@ -283,6 +284,19 @@ def test_a_record_coarser_than_its_fast_band_is_interpolated(seed):
     assert f_fast / f_mean > 4.0
     for x in (henon_x(5000, seed), np.random.default_rng(seed).normal(size=5000)):
         assert not analyse(x, 1.0).details.get("upsampled", False)
+
+
+def test_compiled_separations_are_the_distances_of_the_pairs_steps_later():
+    """The divergence curves' kernel: |y[j + k] - y[i + k]| for every reference i, neighbour j
+    and step k, against numpy's norm of the same pairs (a sum of squares in another order)."""
+    rng = np.random.default_rng(0)
+    y = rng.normal(size=(500, 4))
+    refs, steps = np.arange(0, 400, 7), np.array([0, 1, 5, 40, 99])
+    nbr = rng.integers(0, 400, (len(refs), 3))
+    got = divergence._separations(y, refs, nbr, steps)
+    want = np.linalg.norm(y[nbr[:, :, None] + steps] - y[refs[:, None, None] + steps], axis=-1)
+    assert got.shape == (len(refs), 3, len(steps))
+    np.testing.assert_allclose(got, want, rtol=1e-13, atol=0)
 
 
 def test_local_jacobians_of_a_series_held_exactly_flat_give_nan_without_warnings():

@@ -540,7 +540,7 @@ print(json.dumps([r.max_lyapunov, hashlib.sha1(np.asarray(r.final_state).tobytes
 
 @pytest.mark.slow
 def test_a_fresh_compile_gives_the_same_bits_as_the_cached_build(tmp_path):
-    """A process that compiles the kernels itself (empty NUMBA_CACHE_DIR: ~20 s) and one that loads
+    """A process that compiles the kernels itself (empty NUMBA_CACHE_DIR: ~50 s) and one that loads
     the cached build give the same chaotic orbit bit for bit: what makes a cold remote dask worker
     equal a serial run.  Exact by construction: the same strict-IEEE kernels (no fast-math, so no
     reassociation) on the same inputs on one host; a SHA-1 of the end state is the strictest check

@@ -1,6 +1,6 @@
 """Compile the numba kernels once and cache them, so that later processes start at once.
 
-A process that compiles the kernels itself spends about 20 s on it before its first step; every
+A process that compiles the kernels itself spends about a minute on it before its first step; every
 later process loads numba's cached object code in a second or two. ``make build`` runs this for
 the source tree and for the installed tree (numba caches next to each copy of the sources), so
 that tests, nodes and sweep workers never compile.  The numbers do not depend on it: the
@@ -26,6 +26,7 @@ from drillstring_sim.realtime import SimulationCore
 from drillstring_sim.torsion.chain import nlc_2007_chain
 from drillstring_sim.torsion.system import from_chain
 
+from drillstring_analysis.chaos.data import analyse
 from drillstring_analysis.drillstring.operating_point import AnalysisSettings, analyse_point
 
 #: Just enough of each path to compile it: settling, section, tangent vectors, spectrum.
@@ -52,6 +53,8 @@ def compile_kernels(cfg: ModelConfig = ModelConfig()) -> None:
     samples = live.run_until(0.2)
     live.contact_forces(samples)
     live.torsional_state(samples)
+    cycle = np.sin(0.3 * np.arange(2000)) + 0.1 * np.random.default_rng(0).normal(size=2000)
+    analyse(cycle, 0.01)                                                  # the data path's divergence curves
 
 
 def main() -> int:

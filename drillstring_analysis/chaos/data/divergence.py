@@ -16,6 +16,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+import numba
 import numpy as np
 from scipy.spatial import cKDTree
 
@@ -60,13 +61,18 @@ def reference_points(n_valid: int, n_ref: int) -> np.ndarray:
     return np.unique(np.linspace(0, n_valid - 1, min(n_ref, n_valid)).astype(int))
 
 
+@numba.njit(cache=True)
 def _separations(y: np.ndarray, refs: np.ndarray, nbr: np.ndarray, steps: np.ndarray) -> np.ndarray:
-    """|y_{i+k} - y_{j+k}| for each reference row, neighbour column and step: (n_ref, k, steps),
-    one step at a time so the temporaries stay O(n_ref k dim)."""
-    out = np.empty(nbr.shape + (len(steps),))
-    for col, step in enumerate(steps):
-        diff = y[nbr + step] - y[refs + step][:, None, :]
-        out[:, :, col] = np.sqrt(np.einsum("ijk,ijk->ij", diff, diff))
+    """|y_{i+k} - y_{j+k}| for each reference row, neighbour column and step: (n_ref, k, steps).
+    Compiled: the gathers of numpy's fancy indexing were a third of a live measured update."""
+    out = np.empty((nbr.shape[0], nbr.shape[1], len(steps)))
+    for row in range(nbr.shape[0]):
+        for col in range(nbr.shape[1]):
+            for s, step in enumerate(steps):
+                a, b, acc = refs[row] + step, nbr[row, col] + step, 0.0
+                for d in range(y.shape[1]):
+                    acc += (y[b, d] - y[a, d]) ** 2
+                out[row, col, s] = np.sqrt(acc)
     return out
 
 
