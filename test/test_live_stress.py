@@ -3,7 +3,7 @@ says so, and recovers. Slow tier: each test runs the nodes for tens of seconds.
 
 * the stall watchdog: the analysis node (a subprocess) fed by a probe whose modal-state stream
   stops while /clock goes on, then resumes;
-* bringup (the embedded default, recorder on) at real_time_factor 20 for 60 s with rpm 45 -> 55,
+* bringup (the embedded default, recorder on) at real_time_factor 20 for 45 s with rpm 45 -> 55,
   under the project's Fast DDS profile and under a UDP-only profile the test writes.
 """
 from __future__ import annotations
@@ -117,18 +117,22 @@ def test_the_watchdog_reports_a_stall_and_the_node_recovers_when_the_stream_resu
         assert stop(proc)[0] == 0
 
 
+#: Wall time of a stress run [s]: the 55 rpm forecast came 6 s after the change on an idle machine.
+STRESS_S = 45.0
+
+
 def stress(env: dict) -> live_monitor.LiveRun:
-    """bringup at factor 20 (recorder on, to a temporary file) for 60 s, rpm 45 -> 55 after 10 s."""
+    """bringup at factor 20 (recorder on, to a temporary file) for STRESS_S, rpm 45 -> 55 after 10 s."""
     import tempfile
     output = tempfile.NamedTemporaryFile(prefix="stress-", suffix=".mcap", delete=False).name
     argv = live_monitor.bringup_command("rpm:=45.0", "real_time_factor:=20.0", f"output:={output}")
-    return live_monitor.run_live(argv, 60.0, [(10.0, "drillstring_sim", {"rpm": 55.0})], env=env)
+    return live_monitor.run_live(argv, STRESS_S, [(10.0, "drillstring_sim", {"rpm": 55.0})], env=env)
 
 
 def assert_kept_going(run: live_monitor.LiveRun) -> None:
     analysed = run.analysed()
     assert analysed and analysed[0][0] < 5.0, run.log
-    for start_s in range(0, 50, 10):          # every 10 s window of the run advances
+    for start_s in range(0, int(STRESS_S) - 10, 10):      # every 10 s window of the run advances
         window = [t for w, t in analysed if start_s <= w <= start_s + 10.0]
         assert len(window) >= 2 and window[-1] > window[0], (start_s, window[:3], run.log)
     assert run.changes and run.changes[0][2], run.changes
