@@ -73,7 +73,8 @@ def run_forecast(request: ForecastRequest, systems: dict | None = None) -> Union
 
 
 def _warm_up() -> None:
-    """Load (or compile) the kernels a forecast uses, so the first one takes ~2 s, not the ~1 min of a fresh compile."""
+    """Load (or compile) the kernels a forecast uses, so the first one takes ~2 s, not the
+    minute of a fresh compile."""
     run_forecast(ForecastRequest(0, 0.0, 45.0, ModelConfig().to_json(), ModalSystem.from_config(
         ModelConfig()).initial_state(), np.zeros(N_STABILIZERS, dtype=np.int64),
         AnalysisSettings(settle_revolutions=1.0, intervals=1, poincare_revolutions=0), 0.0))

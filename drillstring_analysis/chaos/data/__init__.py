@@ -6,7 +6,7 @@
 
     python -m drillstring_analysis.cli.data_chaos --csv run.csv --column x --column y --dt 0.005 --json
 
-Steps (numpy/scipy only; modules in brackets):
+Steps (numpy/scipy, and numba for the divergence curves' pair separations; modules in brackets):
 
 1. Channels are scaled to unit variance; the series is low-pass filtered at 0.8 of the
    Nyquist frequency of ``samples_per_period`` (32) samples per median period (the frequency
@@ -27,9 +27,9 @@ Steps (numpy/scipy only; modules in brackets):
    et al. 1986) replaces it where the two agree within 0.7-1.6x: the divergence slopes of
    flows are biased low [jacobian].  A fit above that band is re-made in more coordinates while
    each divides its lambda by 1.75 or more (false neighbours) [analysis].
-   ``max_lyapunov_range`` spans both and every curve with a scaling region.  A chaotic call's lambda is "rough" (a reason says why, the verdict stands)
-   below 150 median periods, on a flow recorded below 20 samples per period, or with a
-   standard error above 15 % [analysis].
+   ``max_lyapunov_range`` spans both and every curve with a scaling region.  A chaotic call's
+   lambda is "rough" (a reason says why, the verdict stands) below 150 median periods, on a
+   flow recorded below 20 samples per period, or with a standard error above 15 % [analysis].
    The analysis rate is 32 samples per median period, or 10 per cycle of the 90 % power
    frequency where the spectrum ends well below Nyquist (Chua's spiral); a coarser such record
    is interpolated (band-limited) to it [analysis].

@@ -64,7 +64,7 @@ def reference_points(n_valid: int, n_ref: int) -> np.ndarray:
 @numba.njit(cache=True)
 def _separations(y: np.ndarray, refs: np.ndarray, nbr: np.ndarray, steps: np.ndarray) -> np.ndarray:
     """|y_{i+k} - y_{j+k}| for each reference row, neighbour column and step: (n_ref, k, steps).
-    Compiled: the gathers of numpy's fancy indexing were a third of a live measured update."""
+    Compiled: numpy's fancy-index gathers were 28 % of a live measured update."""
     out = np.empty((nbr.shape[0], nbr.shape[1], len(steps)))
     for row in range(nbr.shape[0]):
         for col in range(nbr.shape[1]):
