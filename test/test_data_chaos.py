@@ -510,6 +510,22 @@ def test_scaling_region_of_a_synthetic_curve():
     assert not scaling_region(t, flat)[2]
 
 
+def test_scaling_region_of_a_map_starts_after_the_alignment_step():
+    """A map's curve rises less over its first step (the separation turns into the unstable
+    direction), then at lambda: from ``start`` = one step the slope is lambda, from 0 it is low."""
+    t = np.arange(12.0)
+    s = np.minimum(-6.0 + 0.25 * np.minimum(t, 1) + 0.45 * np.maximum(t - 1, 0), -1.5)
+    slope, (a, _), found = scaling_region(t, s, start=1.0)
+    assert found and a >= 1.0 and slope == pytest.approx(0.45, rel=1e-6)
+    assert scaling_region(t, s)[0] < 0.44
+
+
+def test_the_divergence_regions_of_a_map_start_after_one_iteration():
+    r = analyse(henon_x(2000), 1.0)
+    starts = [c.region[0] for c in r.curves if c.has_region]
+    assert len(starts) >= 2 and min(starts) >= analysis.MAP_ALIGNMENT_STEPS
+
+
 def test_multichannel_embedding_of_lorenz_x_and_y():
     r = analyse(lorenz_record(channels=("x", "y")), 0.01)
     assert r.details["channels"] == 2 and r.embedding_dimension % 2 == 0

@@ -27,6 +27,9 @@ pytestmark = pytest.mark.slow
 ANALYSIS = {'settling_revolutions': 10.0, 'judge_after_intervals': 20, 'flag_hold_intervals': 10,
             'forecast': False}
 RTF = 1.0
+#: The wait for the first lambda [s]: with an empty numba cache every node compiles its kernels
+#: first, about a minute each, longer beside another test worker (the rest is timed from there).
+COLD_START_S = 300
 
 
 @pytest.fixture(scope='module')
@@ -43,6 +46,7 @@ def live_run(tmp_path_factory):
             with start(['-m', 'drillstring_sim.ros.sim_node', '--ros-args', '-p', f'real_time_factor:={RTF}',
                         '-p', 'rpm:=45.0']) as sim:
                 lams = probe.collect(interface.MAX_LYAPUNOV, Float64, 1000)
+                assert probe.wait_for(lambda: len(lams) > 0, COLD_START_S, sim), ana.output()
                 assert probe.wait_for(lambda: len(lams) > 150, 120, sim), ana.output()
                 result = probe.set_parameters('drillstring_sim', [Parameter('rpm', value=55.0)])[0]
                 assert result.successful

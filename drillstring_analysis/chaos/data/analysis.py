@@ -31,6 +31,14 @@ MIN_PERIODS = 20
 #: local-Jacobian estimate of lambda is tried beside the divergence slope (maps and series sampled
 #: near their period give it too few samples per nonlinear time scale).
 FLOW_SAMPLES_PER_PERIOD = 8.0
+#: On a map (fewer analysis samples per mean period than that) the divergence curves' scaling
+#: region starts after this many steps: over the first one the pairs' separation turns into the
+#: unstable direction, and the curves rise 0.15-0.3 nats per step less than lambda there (Henon,
+#: Lozi, Ikeda, seeds 0-1, bench/data_chaos.py series), at lambda within noise after it (Kantz &
+#: Schreiber 2004, Sec. 5.3: fit after the initial alignment).  Over seeds 0-2 this moved the
+#: maps' lambda errors at 2000 iterations from -16.0 / -15.5 % to -14.1 / -12.4 % (Ikeda) and
+#: Lozi's from -6.4 .. -1.9 % to -5.2 .. -0.1 %; Henon's (biased high) moved by at most +2 %.
+MAP_ALIGNMENT_STEPS = 1
 #: The Jacobian estimate replaces the divergence slope when their ratio lies in this band: the
 #: median divergence slope of a flow is biased low by 10-36 % (Rossler, Ueda on every record of
 #: bench/data_chaos.py), so a right lambda lies up to 1 / 0.64 = 1.56 times above it, and high by
@@ -213,7 +221,7 @@ def analyse(series, dt: float, settings: DataChaosSettings = DataChaosSettings()
     cao = embedding.cao(x, delays, max(3, settings.max_dimension // x.shape[1]), theiler, settings.n_ref)
     m = max(2, cao.dimension)
     horizon = int(min(len(x) // 5, max(20, settings.horizon_periods * period)))
-    curves = _divergence_curves(x, dta, delays, m, theiler, horizon, settings)
+    curves = _divergence_curves(x, dta, delays, m, theiler, horizon, settings, period)
     lam_div, lam_range, region = _combine_slopes(curves, m)
     consensus = _divergence_consensus(curves)
     against = consensus[0] if np.isfinite(consensus[0]) else lam_div     # what the fits are held to
@@ -278,12 +286,14 @@ def _too_short(reason: str, details: dict) -> DataChaosResult:
                            dict(details, regime=regimes.UNDETERMINED))
 
 
-def _divergence_curves(x, dt, delays, m, theiler, horizon, settings) -> list:
-    """Rosenstein at m - 1, m, m + 1 and Kantz at m, over ``horizon`` samples -- or, when the
+def _divergence_curves(x, dt, delays, m, theiler, horizon, settings, period) -> list:
+    """Rosenstein at m - 1, m, m + 1 and Kantz at m (``period``: the mean period in samples, a
+    map's regions start after MAP_ALIGNMENT_STEPS), over ``horizon`` samples -- or, when the
     curve at m saturates within an eighth of it (strong chaos on the median period's scale,
     e.g. Chua's circuit, whose median period is its lobe switching), over four times its
     saturation time, so the rise is resolved by the curve's points."""
     rng = np.random.default_rng(settings.seed)
+    start = MAP_ALIGNMENT_STEPS * dt if period < FLOW_SAMPLES_PER_PERIOD else 0.0
     y = embedding.embed(x, delays, m)
     t, s = divergence.rosenstein(y, dt, theiler, horizon, settings.n_ref)
     t_sat = divergence.saturation_time(t, s)
@@ -295,12 +305,12 @@ def _divergence_curves(x, dt, delays, m, theiler, horizon, settings) -> list:
         size = divergence.log_typical_distance(y, rng)
         tree = cKDTree(y[:len(y) - horizon])
         t, s = divergence.rosenstein(y, dt, theiler, horizon, settings.n_ref, tree=tree)
-        curves.append(divergence.fitted("rosenstein", dim, None, t, s, size))
+        curves.append(divergence.fitted("rosenstein", dim, None, t, s, size, start))
         if dim == m:
             base = max(np.exp(s[0]), 1e-3)             # geometric mean nearest-neighbour distance
             radii = [f * base for f in settings.kantz_radii]
             t, ks = divergence.kantz(y, dt, theiler, horizon, np.array(radii), settings.n_ref, tree=tree)
-            curves += [divergence.fitted("kantz", dim, float(r), t, s, size) for r, s in zip(radii, ks)]
+            curves += [divergence.fitted("kantz", dim, float(r), t, s, size, start) for r, s in zip(radii, ks)]
     return curves
 
 

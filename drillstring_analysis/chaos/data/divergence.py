@@ -122,8 +122,9 @@ def _mean_log(sep: np.ndarray) -> np.ndarray:
     return np.nanmean(logs, axis=0) if len(logs) else np.full(sep.shape[-1], np.nan)
 
 
-def scaling_region(t: np.ndarray, s: np.ndarray) -> tuple[float, tuple[float, float], bool]:
-    """(slope [1/s], (t_start, t_end) [s], found) of the linear region of a divergence curve.
+def scaling_region(t: np.ndarray, s: np.ndarray, start: float = 0.0) -> tuple[float, tuple[float, float], bool]:
+    """(slope [1/s], (t_start, t_end) [s], found) of the linear region of a divergence curve
+    starting no earlier than ``start`` [s] (after the separations' alignment).
 
     Candidates are windows on a grid of the curve, ending below the saturation plateau (the
     top tenth of the curve's total rise); among those a straight line fits to LINEAR_TOL of
@@ -139,7 +140,7 @@ def scaling_region(t: np.ndarray, s: np.ndarray) -> tuple[float, tuple[float, fl
     a, b = np.meshgrid(grid, grid, indexing="ij")
     slope, icpt, rms = _window_fits(t, s, a.ravel(), b.ravel())
     rise = slope * (t[b.ravel()] - t[a.ravel()])
-    ok = (b.ravel() >= a.ravel() + 2) & (s[b.ravel()] <= ceiling) & (rise > 0) & (rms <= LINEAR_TOL * rise)
+    ok = (b.ravel() >= a.ravel() + 2) & (t[a.ravel()] >= start) & (s[b.ravel()] <= ceiling) & (rise > 0) & (rms <= LINEAR_TOL * rise)
     best = None
     if ok.any():
         w = np.flatnonzero(ok)[np.argmax(rise[ok])]
@@ -186,13 +187,13 @@ def saturation_time(t: np.ndarray, s: np.ndarray, share: float = 0.9) -> float:
 
 
 def fitted(method: str, dimension: int, radius: float | None, t: np.ndarray, s: np.ndarray,
-           log_size: float) -> DivergenceCurve:
-    """The curve with its scaling region.  A curve that never comes within BOUNDED_NATS of the
+           log_size: float, start: float = 0.0) -> DivergenceCurve:
+    """The curve with its scaling region (from ``start`` [s] on, see :func:`scaling_region`).  A curve that never comes within BOUNDED_NATS of the
     attractor's size ``log_size`` over the horizon is bounded divergence (neighbours stay
     neighbours: regular motion); its slope is the long-time one, over the second half."""
     if np.nanmax(s) < log_size - BOUNDED_NATS:
         half = len(t) // 2
         slope = float(np.polyfit(t[half:], s[half:], 1)[0])
         return DivergenceCurve(method, dimension, radius, t, s, slope, (float(t[half]), float(t[-1])), False)
-    slope, region, found = scaling_region(t, s)
+    slope, region, found = scaling_region(t, s, start)
     return DivergenceCurve(method, dimension, radius, t, s, slope, region, found)
