@@ -381,8 +381,8 @@ def test_node_model_path_publishes_the_bit_speed_severity_and_the_whirl_and_repl
     and for the first 12 s a lateral_state forward whirl (1.3 Hz) with the lower stabilizer on
     the wall.  /drillstring/stick_slip_severity carries SSI (1.963), the latched flag goes true
     then false, /diagnostics the torsional and lateral regimes; a torsional_state without
-    ``bit`` is counted.  ``replay FILE`` (default source) reproduces every severity exactly and
-    the flag changes at the sample times the node logged."""
+    ``bit`` is counted.  ``replay FILE`` (default source) reproduces every severity exactly, the
+    flag changes at the sample times the node logged, and the lateral word it reported."""
     import re
     import subprocess
     import sys
@@ -441,6 +441,8 @@ def test_node_model_path_publishes_the_bit_speed_severity_and_the_whirl_and_repl
     agreement = ss.agreement()
     assert agreement["aligned_at"] == 0 and agreement["equal"] == agreement["compared"] == len(severities)
     assert ss.speed.monitor.dropped == {"field not in message": 1}
+    lateral = result.whirl.agreement()
+    assert lateral["recorded_words"] == lateral["replayed_words"] == ["forward whirl"] and lateral["same_order"]
     n = len(severities)
     png = tmp_path / "model.png"
     proc = subprocess.run([sys.executable, "-m", "drillstring_analysis.recording.replay", str(path), "--no-forecast",
@@ -450,6 +452,7 @@ def test_node_model_path_publishes_the_bit_speed_severity_and_the_whirl_and_repl
             f"{n} recorded from replayed update 0 of {n}); flag changes at the same sample times") in proc.stdout
     assert f"stick-slip path: {len(t)} speed samples of velocity[bit], {n} severities, 2 flag changes" in proc.stdout
     assert "but no /drillstring/torsional_state" not in proc.stdout
+    assert "replayed forward whirl: the same words in the same order" in proc.stdout
     assert png.stat().st_size > 20_000
 
 

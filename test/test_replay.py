@@ -144,6 +144,8 @@ def test_cli_json_plot_csv_from_to_and_settings(live_run, tmp_path):
     assert modal[0].split(',')[:4] == ['log_time_ns', 't', 'mode_1.position', 'mode_2.position']
     assert len(modal) - 1 == data['messages'][interface.MODAL_STATE]
     assert (tables / 'replay_history.csv').exists()
+    lateral = (tables / 'replay_lateral_history.csv').read_text().splitlines()
+    assert lateral[0].startswith('t,lateral_regime,') and len(lateral) - 1 == len(data['lateral_history']) > 10
     # --from/--to: only that simulated window; --settings changes the verdict's inputs
     t_mid = data['segments'][1]['t_start']
     part = replay.replay(live_run, replay.parse_settings(settings), t_from=t_mid, forecaster='none')
@@ -155,7 +157,20 @@ def test_cli_json_plot_csv_from_to_and_settings(live_run, tmp_path):
     assert len(longer.history) < len(data['history'])
 
 
+def test_replay_reports_the_lateral_words_the_node_put_on_diagnostics(model_replay):
+    """The live run's lateral words (key lateral_regime of its /diagnostics) come out of the
+    replay's whirl monitor in the same order; at 55 rpm, once the chaos flag is set, the word is
+    chaotic lateral."""
+    a = model_replay.whirl.agreement()
+    assert a['recorded_statuses'] > 10 and a['recorded_words'] and a['same_order'], a
+    assert model_replay.transitions[-1].chaotic and a['replayed_words'][-1] == 'chaotic lateral'
+    assert model_replay.summary()['lateral_agreement'] == a
+
+
 def test_bad_settings_are_refused_naming_the_field():
+    with pytest.raises(ValueError, match='whirl_hold_s'):
+        replay.parse_whirl(['whirl_hold_s=-1'])
+    assert replay.parse_whirl(['whirl_window_s=4', 'window_s=60']).window_s == 4.0
     with pytest.raises(ValueError, match='settling_revolutions'):
         replay.parse_settings(['settling_revolutions=-3'])
     with pytest.raises(ValueError, match="unknown setting 'nope'"):

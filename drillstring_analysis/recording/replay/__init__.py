@@ -25,6 +25,10 @@ both, the ``bit`` velocity of ``/drillstring/torsional_state`` (when the file ha
 lateral-only model has none); with ``--source measured --kind speed`` (the node's
 ``measured_kind``), the first field -- severity, flag and torsional regime per update, and their
 agreement with the recorded ``/drillstring/stick_slip_severity`` and ``/drillstring/stick_slip``.
+With the model (source model or both) the node's whirl monitor runs over the recorded lateral
+states as well (:mod:`.whirl`, the ``whirl_*`` parameters in ``--settings``): the lateral word
+(stable, forward or backward whirl, chaotic lateral) at each estimate, and whether the words the
+node put on ``/diagnostics`` are the same, in the same order.
 Files of a rosbag2 recorder are read as well as our own; a truncated or damaged file is
 analysed as far as it can be read (see :func:`drillstring_analysis.recording.mcap.read_messages`).
 
@@ -33,6 +37,7 @@ Exit status: 0 when messages were read (problems are reported), 1 when nothing c
 
 Modules: ``run`` (:func:`replay`: the file through AnalysisCore), ``measured`` (the measured
 path over recorded time), ``stick_slip`` (the speed path and its agreement with the file),
+``whirl`` (the lateral path and its agreement with the recorded /diagnostics),
 ``result`` (:class:`ReplayResult` and its ``--json`` summary),
 ``settings`` (``--settings``), ``report`` (the printed history), ``tables`` (``--csv``),
 ``cli`` (the executable); the figure is :mod:`drillstring_analysis.plots.replay`.
@@ -41,16 +46,16 @@ May import: ``drillstring_sim.interface``, ``drillstring_analysis.live``, ``.cha
 ROS-free ``drillstring_analysis.ros.analysis_parameters``, ``..mcap`` and this folder; ``plots``
 and the DDS player :mod:`drillstring_analysis.ros.player` only inside ``main``, when asked to.
 
-Public names: replay, ReplayResult, MeasuredInput, parse_settings, parse_measured,
+Public names: replay, ReplayResult, MeasuredInput, parse_settings, parse_measured, parse_whirl,
 print_report, write_csv, header_seconds, main, MODEL, MODAL, LATERAL, ANALYSED.
 """
 from .measured import MeasuredInput
 from .report import print_report
 from .result import ReplayResult
 from .run import ANALYSED, LATERAL, MODAL, MODEL, header_seconds, replay
-from .settings import parse_measured, parse_settings
+from .settings import parse_measured, parse_settings, parse_whirl
 from .tables import write_csv
 from .cli import main  # noqa: E402 - after the names it uses
 
-__all__ = ['replay', 'ReplayResult', 'MeasuredInput', 'parse_settings', 'parse_measured', 'print_report',
+__all__ = ['replay', 'ReplayResult', 'MeasuredInput', 'parse_settings', 'parse_measured', 'parse_whirl', 'print_report',
            'write_csv', 'header_seconds', 'main', 'MODEL', 'MODAL', 'LATERAL', 'ANALYSED']

@@ -13,7 +13,7 @@ from . import __doc__ as DESCRIPTION
 from .measured import MeasuredInput
 from .report import print_report
 from .run import replay
-from .settings import parse_measured, parse_settings
+from .settings import parse_measured, parse_settings, parse_whirl
 from .tables import write_csv, write_result_tables
 
 EXIT_OK, EXIT_NOTHING_READ, EXIT_USAGE = 0, 1, 2
@@ -32,7 +32,8 @@ def build_parser() -> argparse.ArgumentParser:
                         help='last simulated time analysed [s]')
     parser.add_argument('--settings', nargs='+', default=[], metavar='NAME=VALUE|JSON',
                         help='analysis settings (the analysis node parameter names), e.g. settling_revolutions=100 '
-                             'or, for --source measured|both, window_s=60 min_window_s=30 update_period_s=5')
+                             'or, for --source measured|both, window_s=60 min_window_s=30 update_period_s=5, '
+                             'and the whirl monitor\'s, e.g. whirl_hold_s=5')
     parser.add_argument('--source', choices=SOURCES, default='model',
                         help="what the verdict comes from, as the analysis node's source parameter: the "
                              "model (default), a measured signal (--topic/--field), or both with their agreement")
@@ -55,7 +56,7 @@ def main(argv=None) -> int:
     args = build_parser().parse_args(argv)
     path = Path(args.file)
     try:
-        settings, measured = _checked_inputs(args, path)
+        settings, measured, whirl = _checked_inputs(args, path)
     except (ValueError, OSError) as err:
         print(f'error: {err}', file=sys.stderr)
         return EXIT_USAGE
@@ -63,7 +64,7 @@ def main(argv=None) -> int:
         from drillstring_analysis.ros import player   # rclpy is loaded only to publish
         return EXIT_OK if player.publish(path, args.rate, args.t_from, args.t_to, args.delay) else EXIT_NOTHING_READ
     result = replay(path, settings, args.t_from, args.t_to, forecaster='none' if args.no_forecast else 'sync',
-                    source=args.source, measured=measured)
+                    source=args.source, measured=measured, whirl=whirl)
     print_report(result, path, out=sys.stderr if args.json == '-' else sys.stdout)
     _write_outputs(result, path, args)
     if not result.messages:
@@ -73,14 +74,15 @@ def main(argv=None) -> int:
 
 
 def _checked_inputs(args, path: Path):
-    """(LiveSettings, MeasuredInput) from the options; ValueError naming the option."""
+    """(LiveSettings, MeasuredInput, WhirlMonitorSettings) from the options; ValueError naming the option."""
     if not path.is_file():
         raise ValueError(f'{path}: no such file')
     if not args.rate > 0:
         raise ValueError(f'--rate: must be > 0, got {args.rate}')
     if args.kind == 'speed' and args.source == 'model':
         raise ValueError('--kind speed: a measured speed; give --source measured or both')
-    return parse_settings(args.settings), parse_measured(args.settings, args.topic, args.field, args.kind)
+    return (parse_settings(args.settings), parse_measured(args.settings, args.topic, args.field, args.kind),
+            parse_whirl(args.settings))
 
 
 def _write_outputs(result, path: Path, args) -> None:

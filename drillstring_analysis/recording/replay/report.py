@@ -11,6 +11,7 @@ from drillstring_analysis import live
 from .result import ReplayResult
 from .run import MODAL, TORSIONAL
 from .stick_slip import SEVERITY, agreement_lines
+from .whirl import agreement_lines as lateral_agreement_lines
 
 LAMBDA_FMT = '+.4f'   # lambda [1/s] as printed
 
@@ -59,6 +60,8 @@ def print_report(result: ReplayResult, path, out=sys.stdout, every_s: float = 10
     elif result.messages.get(SEVERITY):
         p(f'the file has {SEVERITY} but no {TORSIONAL}: replay with --source measured --kind speed '
           'to reproduce it from a measured speed')
+    if result.whirl and (result.whirl.updates or result.whirl.recorded):
+        _print_lateral(result.whirl, p)
 
 
 def _print_measured(result: ReplayResult, p) -> None:
@@ -102,4 +105,20 @@ def _print_stick_slip(path, p, every_s: float) -> None:
               f'period {period}  {u.regime}' + (f'  flag -> {str(u.flag).lower()}' if u.changed else ''))
             last_printed = u.t
     for line in agreement_lines(path.agreement()):
+        p(line)
+
+
+def _print_lateral(path, p) -> None:
+    """Each change of the lateral word, then the agreement with the recorded /diagnostics."""
+    p(f'lateral path: {len(path.updates)} whirl estimates (window {path.settings.window_s:g} s, '
+      f'hold {path.settings.hold_s:g} s)')
+    last = None
+    for u in path.updates:
+        if u.regime != last:
+            frequency = 'n/a' if u.frequency_hz is None else f'{u.frequency_hz:+.3f} Hz'
+            contact = 'n/a' if u.contact_fraction is None else f'{u.contact_fraction:.2f}'
+            p(f't = {u.t:9.2f} s  lateral -> {u.regime}  (midspan {u.direction}, {frequency}; '
+              f'lower stabilizer contact {contact})')
+            last = u.regime
+    for line in lateral_agreement_lines(path.agreement()):
         p(line)

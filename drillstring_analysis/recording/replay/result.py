@@ -12,6 +12,7 @@ from drillstring_analysis.live.stick_slip_monitor import agreement_word
 from ..mcap import ReadReport
 from .measured import MeasuredPath, measured_entry
 from .stick_slip import StickSlipPath
+from .whirl import WhirlPath
 
 
 @dataclass
@@ -34,6 +35,7 @@ class ReplayResult:
     measured: MeasuredPath | None = None
     stick_slip: StickSlipPath | None = None     # the model's bit speed, or a measured one (--kind speed)
     measured_stick_slip: StickSlipPath | None = None   # --source both --kind speed: the measured speed
+    whirl: WhirlPath | None = None              # the whirl monitor over the lateral states (model, both)
 
     def model_regime_at(self, t: float) -> str:
         """The model path's regime at simulated time ``t`` (its latest interval in that segment)."""
@@ -101,6 +103,8 @@ class ReplayResult:
             'source': self.source,
             **(self._measured_summary() if self.measured else {}),
             **(self._stick_slip_summary() if self.stick_slip else {}),
+            **({'lateral_history': [u.entry() for u in self.whirl.updates],
+                'lateral_agreement': self.whirl.agreement()} if self.whirl else {}),
         }
 
     def _measured_summary(self) -> dict:

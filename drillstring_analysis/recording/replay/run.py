@@ -14,15 +14,17 @@ from drillstring_sim import interface
 
 from drillstring_analysis import live
 from drillstring_analysis.live.stick_slip_monitor import MODEL_BIT_SPEED_FIELD
+from drillstring_analysis.live.whirl_monitor import WhirlMonitorSettings
 from drillstring_analysis.ros.analysis_parameters import SOURCES
 
 from ..mcap import Decoder, read_messages
 from .measured import MeasuredInput, MeasuredPath, measured_problems
 from .result import ReplayResult
 from .stick_slip import FLAG, SEVERITY, Recorded, StickSlipPath, stick_slip_problems
+from .whirl import WhirlPath
 
 MODEL, MODAL, LATERAL = interface.MODEL, interface.MODAL_STATE, interface.LATERAL_STATE
-TORSIONAL = interface.TORSIONAL_STATE
+TORSIONAL, DIAGNOSTICS = interface.TORSIONAL_STATE, interface.DIAGNOSTICS
 ANALYSED = (MODEL, MODAL, LATERAL)
 #: Modal/lateral samples held while waiting for the first model message (the live node had it
 #: latched before its first sample; a recorder may store it a moment after the first states).
@@ -96,11 +98,14 @@ def _speed_source(source: str, measured: MeasuredInput) -> tuple[str | None, str
 
 def replay(path, settings: live.LiveSettings = live.LiveSettings(), t_from: float = -math.inf,
            t_to: float = math.inf, forecaster: str = 'sync', source: str = 'model',
-           measured: MeasuredInput = MeasuredInput()) -> ReplayResult:
+           measured: MeasuredInput = MeasuredInput(), whirl: WhirlMonitorSettings = WhirlMonitorSettings()
+           ) -> ReplayResult:
     """Run :class:`AnalysisCore` (``source`` model or both) and/or the measured path (measured
-    or both) over the file's samples with time in [t_from, t_to]; and the node's stick-slip
+    or both) over the file's samples with time in [t_from, t_to]; the node's stick-slip
     monitor over the speed it published the severity of (:func:`_speed_source`: for the
-    model's, only when the file has a torsional state -- a lateral-only model has none)."""
+    model's, only when the file has a torsional state -- a lateral-only model has none); and,
+    with the model, its whirl monitor (``whirl``: the node's ``whirl_*`` parameters) over the
+    lateral states, with the lateral words of the recorded /diagnostics."""
     if source not in SOURCES:
         raise ValueError(f'--source: one of {", ".join(SOURCES)}, got {source!r}')
     started = time.perf_counter()
@@ -113,7 +118,10 @@ def replay(path, settings: live.LiveSettings = live.LiveSettings(), t_from: floa
         result.measured_stick_slip = StickSlipPath(measured.fields[0])
     model, decode = _ModelPath(result, forecaster, t_from, t_to), Decoder()
     analysed = ANALYSED if source != 'measured' else ()
-    wanted = set(analysed) | {SEVERITY, FLAG, speed_topic} | ({measured.topic} if result.measured else set())
+    whole = t_from == -math.inf and t_to == math.inf
+    result.whirl = WhirlPath(whirl, whole_file=whole) if source != 'measured' else None
+    wanted = set(analysed) | {SEVERITY, FLAG, speed_topic} | ({measured.topic} if result.measured else set()) \
+        | ({DIAGNOSTICS} if result.whirl else set())
     recorded = Recorded()
     try:
         for record in read_messages(path, result.report):
@@ -128,11 +136,17 @@ def replay(path, settings: live.LiveSettings = live.LiveSettings(), t_from: floa
                     result.measured_stick_slip.feed(msg, log_s, t_from, t_to)
             if record.topic == speed_topic:
                 result.stick_slip = result.stick_slip or StickSlipPath(speed_field)
-                result.stick_slip.feed(msg, log_s, t_from, t_to)
+                speed_update = result.stick_slip.feed(msg, log_s, t_from, t_to)
+                if result.whirl:
+                    result.whirl.follow_torsion(speed_update)
             elif record.topic in (SEVERITY, FLAG):
                 recorded.feed(record.topic, msg, log_s)
+            elif record.topic == DIAGNOSTICS and result.whirl:
+                result.whirl.feed_diagnostics(msg, log_s)
             if record.topic in analysed:
                 model.feed(record.topic, msg)
+            if record.topic == LATERAL and result.whirl and t_from <= header_seconds(msg) <= t_to:
+                result.whirl.feed_state(header_seconds(msg), msg, model.core.flag.value)
         model.collect(model.core.poll())
     finally:
         model.core.close()

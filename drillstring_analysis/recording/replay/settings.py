@@ -8,18 +8,22 @@ from pathlib import Path
 import yaml
 
 from drillstring_analysis import live
-from drillstring_analysis.ros.analysis_parameters import analysis_specs, measured_fields, settings_from
+from drillstring_analysis.live.whirl_monitor import WhirlMonitorSettings
+from drillstring_analysis.ros.analysis_parameters import analysis_specs, measured_fields, settings_from, whirl_settings
 
 from .measured import MeasuredInput
 
 #: The analysis node's measured-path parameters that ``--settings`` takes as well.
 MEASURED_SETTINGS = ('window_s', 'min_window_s', 'update_period_s', 'stick_slip_agreement_tol')
+#: ... and its whirl monitor's (the lateral path of source model or both).
+WHIRL_SETTINGS = ('whirl_window_s', 'whirl_hold_s', 'whirl_stick_slip_cycles')
 
 
 def parse_settings(items: list[str], base: live.LiveSettings = live.LiveSettings()) -> live.LiveSettings:
     """``--settings``: a JSON object (text or file) and/or ``name=value`` items (YAML values, as
     ``ros2 param set`` parses them). Raises ValueError naming the field. The measured path's
-    names (:data:`MEASURED_SETTINGS`) are accepted and left to :func:`parse_measured`."""
+    names (:data:`MEASURED_SETTINGS`) and the whirl monitor's (:data:`WHIRL_SETTINGS`) are
+    accepted and left to :func:`parse_measured` and :func:`parse_whirl`."""
     return settings_from(_checked(_setting_values(items), asdict(base)))
 
 
@@ -36,6 +40,12 @@ def parse_measured(items: list[str], topic: str | None = None, field_paths: str 
         raise ValueError('--field: give at least one field path (e.g. data, position[0], midspan_x)')
     spec.core()   # the node's own checks, e.g. min_window_s <= window_s
     return spec
+
+
+def parse_whirl(items: list[str]) -> WhirlMonitorSettings:
+    """The whirl monitor's settings: the ``whirl_*`` items of ``--settings``, else the node's defaults."""
+    specs = analysis_specs()
+    return whirl_settings(_checked(_setting_values(items), {k: specs[k].default for k in WHIRL_SETTINGS}))
 
 
 def _setting_values(items: list[str]) -> dict:
@@ -59,7 +69,7 @@ def _checked(values: dict, base: dict) -> dict:
     """``base`` updated with the ``values`` of its names, each checked against the node's
     parameter spec (the other path's names are skipped; unknown names are refused)."""
     specs = analysis_specs()
-    names = {f.name for f in fields(live.LiveSettings)} | set(MEASURED_SETTINGS)
+    names = {f.name for f in fields(live.LiveSettings)} | set(MEASURED_SETTINGS) | set(WHIRL_SETTINGS)
     merged = dict(base)
     for name, value in values.items():
         if name not in names:

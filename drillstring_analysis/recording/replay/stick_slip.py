@@ -79,10 +79,11 @@ class StickSlipPath:
         self.updates: list = []         # SpeedUpdate
         self.recorded = Recorded()
 
-    def feed(self, msg, log_time_s: float, t_from: float, t_to: float) -> None:
+    def feed(self, msg, log_time_s: float, t_from: float, t_to: float):
+        """One speed message; returns the monitor's update (None: none due, or outside the span)."""
         t = interface.message_seconds(msg, log_time_s)
         if not t_from <= t <= t_to:
-            return
+            return None
         update = self.speed.feed_message(msg, log_time_s)
         try:
             self.samples.append((t, field_value(msg, self.speed.field)))
@@ -92,6 +93,7 @@ class StickSlipPath:
             e = update.estimate
             self.updates.append(SpeedUpdate(e.t, e.severity, e.stick_fraction, e.period_s, e.cycles, e.mean_speed,
                                             update.flag, update.changed, self.speed.regime()))
+        return update
 
     def changes(self) -> list:
         return [u for u in self.updates if u.changed]

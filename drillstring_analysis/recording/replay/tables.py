@@ -70,7 +70,7 @@ def write_result_tables(result: ReplayResult, out_dir) -> None:
     if result.stick_slip:
         summary['stick_slip_speed'] = [{'t': t, 'speed': w} for t, w in result.stick_slip.samples]
     for name in ('history', 'transitions', 'segments', 'measured_history', 'agreement', 'stick_slip_history',
-                 'stick_slip_speed'):
+                 'stick_slip_speed', 'lateral_history'):
         table = summary.get(name)
         if table:
             with open(Path(out_dir) / f'replay_{name}.csv', 'w', newline='') as f:
