@@ -177,15 +177,19 @@ def test_the_operating_point_scan_distance_and_text():
     assert advisor.move_distance(30.0, 150e3, 40.0, 100e3) == pytest.approx(2 ** 0.5)
     # the nearest free point is 40 rpm (1 unit); by WOB alone 75 kN (1.5 units)
     advice = _scan(lambda r, w: r >= 40.0 or w <= 75e3)
-    assert advice.text() == "raise rpm to 40 or lower WOB to 75 kN"
+    assert advice.text() == "raise rpm to 40 (backward whirl there) or lower WOB to 75 kN (backward whirl there)"
+    stable = advisor.OperatingAdvice(30.0, 150e3, [dict(p, regime="stable rotation") if p["free"] else p
+                                                   for p in advice.points])
+    assert stable.text() == "raise rpm to 40 or lower WOB to 75 kN"      # a whirl is named, stable rotation not
     data = json.loads(advice.to_json())
     assert (data["advised_rpm"], data["advised_wob_n"], data["current_regime"]) == (40.0, 150e3, "stick-slip")
     assert data["kind"] == "operating_point" and data["advice"] == advice.text()
     # a tie (40 rpm and 100 kN are both 1 unit away) goes to the smaller WOB change
     assert _scan(lambda r, w: r >= 40.0 or w <= 100e3).nearest["rpm"] == 40.0
     # only a combined move is free
-    assert _scan(lambda r, w: r >= 40.0 and w <= 125e3).text() == "raise rpm to 40 and lower WOB to 125 kN"
-    assert _scan(lambda r, w: True).text() == "keep 30 rpm, 150 kN: no stick-slip, no chaos"
+    assert _scan(lambda r, w: r >= 40.0 and w <= 125e3).text() == \
+        "raise rpm to 40 and lower WOB to 125 kN (backward whirl there)"
+    assert _scan(lambda r, w: True).text() == "keep 30 rpm, 150 kN: no stick-slip, no chaos (backward whirl here)"
     assert _scan(lambda r, w: False).text() == "no point without stick-slip and chaos near 30 rpm, 150 kN"
     with pytest.raises(ValueError, match="^wob_step_n"):
         advisor.OperatingAdviceSettings(wob_step_n=0.0)
@@ -232,10 +236,10 @@ def test_the_coupled_advice_leaves_stick_slip_for_a_point_the_map_calls_free():
         assert best["rpm"] > 30.0 or best["wob_n"] < 150e3, (kick, best)
         data = json.loads(advice.to_json())
         assert data["config_hash"] == config_hash(cfg) and data["wob_n"] == 150e3
-        assert data["advice"].split(" or ")[0] in (f"raise rpm to {best['rpm']:g}",
-                                                   f"lower WOB to {1e-3 * best['wob_n']:g} kN",
-                                                   f"raise rpm to {best['rpm']:g} and lower WOB to "
-                                                   f"{1e-3 * best['wob_n']:g} kN")
+        moves = (f"raise rpm to {best['rpm']:g}", f"lower WOB to {1e-3 * best['wob_n']:g} kN",
+                 f"raise rpm to {best['rpm']:g} and lower WOB to {1e-3 * best['wob_n']:g} kN")
+        note = f" ({best['regime']} there)" if best["regime"] in advisor.WHIRLS else ""
+        assert data["advice"].split(" or ")[0] in tuple(move + note for move in moves)
 
 
 def test_a_coupled_model_is_advised_again_on_any_rpm_change_a_lateral_one_outside_its_scan():
@@ -272,4 +276,4 @@ def test_a_live_rpm_read_back_from_rad_s_is_the_scanned_point(monkeypatch):
     assert rpm != 30.0
     advice = advisor.advise_operating_point(field_config(wob_n=150e3), rpm)
     assert advice.rpm == 30.0 and advice.current["regime"] == "stick-slip"
-    assert advice.text().split(" or ")[0] == "raise rpm to 40"
+    assert advice.text().split(" or ")[0] == "raise rpm to 40 (backward whirl there)"

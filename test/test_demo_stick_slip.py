@@ -38,6 +38,9 @@ def test_the_stick_slip_demo_clears_stick_slip_as_advised(tmp_path):
                          cwd=REPO_ROOT, capture_output=True, text=True, timeout=480)
     assert run.returncode == 0, run.stdout[-4000:] + run.stderr[-4000:]
     assert "Set parameter successful" in run.stdout and "flag changes at the same sample times" in run.stdout
+    # the advised point clears stick-slip but whirls backward: the advice says so, the live word follows
+    assert "raise rpm to 40 (backward whirl there)" in run.stdout, run.stdout[-4000:]
+    assert "lateral     -> backward whirl" in run.stdout and "lateral: recorded stable -> backward whirl" in run.stdout
     messages = _decoded(output, {interface.STICK_SLIP_SEVERITY, interface.STICK_SLIP, interface.RPM_ADVICE,
                                  interface.TORSIONAL_STATE})
     flags = [d.data for topic, _, d in messages if topic == interface.STICK_SLIP]

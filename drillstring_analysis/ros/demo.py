@@ -25,8 +25,11 @@ lateral-torsional model (the field preset: 2000 m of 5 in pipe over 150 m of col
 30 rpm and 150 kN on bit the bit sticks and slips, and the analysis raises its stick-slip flag
 with the severity (SSI) and period; the (rpm, WOB) advice, computed in the background, says
 what to do; the operator raises the rpm to the advised value through the parameter service;
-the flag clears, and the advice at the new rpm says to keep it. The recording's replay must
-reproduce the published severities.
+the flag clears, and the advice at the new rpm says to keep it. The lateral word is printed as
+it changes: at the field preset the advised point is free of stick-slip but whirls backward, as
+the advice says. The recording's replay must reproduce the published severities; it shows the
+lateral words' agreement as well (a node that thinned its lateral samples under load may have
+reported a word a replay of every sample does not give, so that one is not a condition).
 """
 from __future__ import annotations
 
@@ -53,6 +56,7 @@ from drillstring_sim.ros.support import ANALYSIS_STREAM_QOS, DEFAULT_QOS, LATCHE
 from drillstring_analysis.live import DIAGNOSTIC_NAME as ANALYSIS_STATUS
 from drillstring_analysis.recording import replay
 from drillstring_analysis.recording.replay.stick_slip import agreement_lines
+from drillstring_analysis.recording.replay.whirl import agreement_lines as lateral_agreement_lines
 
 from .recorder_node import default_output
 
@@ -148,7 +152,7 @@ class StickSlipOperator(Operator):
         self.severity = None
         self.sticking = {}          # rpm -> last stick-slip flag at that rpm
         self.torsional_regime = None
-        self.lateral_regime = None  # not printed: the story is the torsional one
+        self.lateral_regime = None
         self.advices = {}           # rpm the advice was computed for -> advice dict
         node.create_subscription(Bool, interface.STICK_SLIP, self._stick_slip, LATCHED_QOS)
         node.create_subscription(Float64, interface.STICK_SLIP_SEVERITY, self._severity, ANALYSIS_STREAM_QOS)
@@ -182,7 +186,18 @@ class StickSlipOperator(Operator):
                     f" (severity {values.get('stick_slip_severity')}, period {values.get('stick_slip_period_s')} s, "
                     f"stuck {values.get('stick_fraction')} of the time)")
                 self.say(f"torsional   -> {word}{detail}")
-            self.lateral_regime = values.get("lateral_regime", self.lateral_regime)
+            self._lateral(values)
+
+    def _lateral(self, values: dict) -> None:
+        """The lateral word: stick-slip cleared may leave the collar whirling on the wall."""
+        word = values.get("lateral_regime")
+        if not word or word == self.lateral_regime:
+            return
+        self.lateral_regime = word
+        detail = "" if word == "waiting" else (
+            f" (midspan {values.get('whirl_direction')} at {values.get('whirl_frequency_hz')} Hz, lower "
+            f"stabilizer in contact {values.get('stabilizer_contact_fraction')} of the time)")
+        self.say(f"lateral     -> {word}{detail}")
 
     def advised_rpm(self) -> float:
         """The rpm-only move the advice at the start names (the fallback if it names none)."""
@@ -310,16 +325,27 @@ def summarize_stick_slip(op: StickSlipOperator, ok: bool, new_rpm: float | None,
     }
     for what, good in checks.items():
         print(f"demo: {what:22s} [{'ok' if good else 'UNEXPECTED'}]")
+    print(f"demo: {'lateral at the end':22s} {op.lateral_regime} (the advice's scan: {_regime_at(advice, new_rpm)})")
     good = ok and all(checks.values())
     print(f"demo: done: stick-slip at {start_rpm:g} rpm cleared by raising the rpm to {new_rpm}, as advised"
           if good else f"demo: FAILED (see {log_path})", flush=True)
     return 0 if good else 1
 
 
+def _point_at(advice: dict | None, rpm: float | None) -> dict:
+    """The advice's scan point at (``rpm``, its WOB); {} when it has none."""
+    here = [p for p in (advice or {}).get("points", []) if p["rpm"] == rpm and p["wob_n"] == advice["wob_n"]]
+    return here[0] if here else {}
+
+
+def _regime_at(advice: dict | None, rpm: float | None) -> str | None:
+    """The advice's scan word at (``rpm``, its WOB)."""
+    return _point_at(advice, rpm).get("regime")
+
+
 def _free_at(advice: dict, rpm: float) -> bool | None:
     """Whether the advice's scan classified (rpm, its WOB) free of stick-slip and chaos."""
-    here = [p for p in advice["points"] if p["rpm"] == rpm and p["wob_n"] == advice["wob_n"]]
-    return here[0]["free"] if here else None
+    return _point_at(advice, rpm).get("free")
 
 
 def report_stick_slip_recording(path: str) -> bool:
@@ -333,8 +359,8 @@ def report_stick_slip_recording(path: str) -> bool:
     if result.stick_slip is None:
         print("demo: replay: no /drillstring/torsional_state in the file", flush=True)
         return False
-    agreement = result.stick_slip.agreement()
-    for line in agreement_lines(agreement):
+    agreement, lateral = result.stick_slip.agreement(), result.whirl.agreement()
+    for line in agreement_lines(agreement) + lateral_agreement_lines(lateral):
         print(f"demo: replay (python -m drillstring_analysis.recording.replay {path}): {line}", flush=True)
     recorded = [(c["t"], c["flag"]) for c in agreement["recorded_changes"]]
     replayed = [(c["t"], c["flag"]) for c in agreement["replayed_changes"]]

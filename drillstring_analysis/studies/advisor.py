@@ -5,7 +5,7 @@ model, which (rpm, WOB) nearby is free of stick-slip and chaos?
     advice.text()                                   # "<= 49.5, 61.0-70.0"
     advice.to_dict()                                # bands, lambda and regime per point, model hash, time
     advice = advise(cfg, 30.0)                      # cfg.coupled: the (rpm, WOB) scan
-    advice.text()                                   # "raise rpm to 40 or lower WOB to 75 kN"
+    advice.text()                                   # "raise rpm to 40 (backward whirl there) or ..."
 
 :func:`advise` picks the advice from the model: with ``torsional_modes`` > 0 it scans rpm x WOB
 around (rpm, ``cfg.wob_n``) with coupled points (:mod:`.coupled_point`) and recommends the
@@ -44,6 +44,7 @@ from drillstring_sim.model.config import ModelConfig
 
 from drillstring_analysis.chaos.values import json_safe
 from drillstring_analysis.drillstring.operating_point import AnalysisSettings
+from drillstring_analysis.drillstring.whirl import BACKWARD_WHIRL, FORWARD_WHIRL
 from drillstring_analysis.live import die_with_parent, stop_process
 
 from .cache import PointCache
@@ -217,14 +218,26 @@ def move_distance(rpm: float, wob_n: float, to_rpm: float, to_wob_n: float) -> f
     return float(np.hypot((to_rpm - rpm) / RPM_SCALE, (to_wob_n - wob_n) / WOB_SCALE_N))
 
 
+#: Words of a free point the advice still names: no stick-slip and no chaos, but the string whirls
+#: on the wall there (backward whirl is what breaks PDC cutters and fatigues collars: Brett et al.
+#: 1989), so the driller is told rather than sent there unaware.
+WHIRLS = (FORWARD_WHIRL, BACKWARD_WHIRL)
+
+
 def _move_text(rpm: float, wob_n: float, to: dict) -> str:
-    """'raise rpm to 40', 'lower WOB to 100 kN' or both joined by 'and'."""
+    """'raise rpm to 40', 'lower WOB to 100 kN' or both joined by 'and', with the whirl there
+    (:func:`_whirl_note`)."""
     parts = []
     if to["rpm"] != rpm:
         parts.append(f"{'raise' if to['rpm'] > rpm else 'lower'} rpm to {to['rpm']:g}")
     if to["wob_n"] != wob_n:
         parts.append(f"{'raise' if to['wob_n'] > wob_n else 'lower'} WOB to {1e-3 * to['wob_n']:g} kN")
-    return " and ".join(parts)
+    return " and ".join(parts) + _whirl_note(to, "there")
+
+
+def _whirl_note(point: dict, where: str) -> str:
+    """' (backward whirl there)' for a point whose word is a whirl (:data:`WHIRLS`), else ''."""
+    return f" ({point['regime']} {where})" if point.get("regime") in WHIRLS else ""
 
 
 @dataclass
@@ -265,10 +278,11 @@ class OperatingAdvice:
         return out
 
     def text(self) -> str:
-        """What the driller does: 'raise rpm to 40 or lower WOB to 75 kN'."""
+        """What the driller does: 'raise rpm to 40 or lower WOB to 75 kN', each move with the
+        whirl it leads to, if any ('raise rpm to 40 (backward whirl there) or ...')."""
         here = f"{self.rpm:g} rpm, {1e-3 * self.wob_n:g} kN"
         if self.current is not None and self.current["free"]:
-            return f"keep {here}: no stick-slip, no chaos"
+            return f"keep {here}: no stick-slip, no chaos" + _whirl_note(self.current, "here")
         options = self.options()
         if not options:
             return f"no point without stick-slip and chaos near {here}"
