@@ -15,8 +15,9 @@ issue's three cases (an 18 s stick-slip record at 1 kHz, its 4 s window, Rossler
 per period).
 
 The lambda table marks "rough" the chaotic calls whose lambda the analysis reports as rough (the
-record shorter than analysis.TRUSTED_PERIODS, a flow sampled below TRUSTED_SAMPLES_PER_PERIOD, a
-standard error above 15 %, a single curve with a scaling region); they count as misses of the
+record shorter than analysis.TRUSTED_PERIODS, a map's shorter than TRUSTED_MAP_SAMPLES, a flow
+sampled below TRUSTED_SAMPLES_PER_PERIOD, a standard error above 15 %, a single curve with a
+scaling region); they count as misses of the
 15 % target, which is printed as written and restricted to the records long and fine enough to
 be trusted.  ``--spread`` shows why no estimator meets that target on every short record: from
 the equations (tangent vector, RK4, ``--trajectories`` trajectories on the attractor) the
@@ -52,7 +53,8 @@ import numpy as np
 sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), ".."))
 
 from drillstring_analysis.chaos.data import analyse, embedding  # noqa: E402
-from drillstring_analysis.chaos.data.analysis import TRUSTED_PERIODS, TRUSTED_SAMPLES_PER_PERIOD  # noqa: E402
+from drillstring_analysis.chaos.data.analysis import (TRUSTED_MAP_SAMPLES, TRUSTED_PERIODS,  # noqa: E402
+                                                      TRUSTED_SAMPLES_PER_PERIOD)
 from drillstring_analysis.chaos.reference_systems import lorenz_rhs  # noqa: E402
 from drillstring_analysis.chaos.regimes import (CHAOTIC, DATA_VERDICTS, NOISE, REGULAR,  # noqa: E402
                                                 UNDETERMINED)
@@ -287,7 +289,7 @@ def labelled(args) -> None:
     trusted = [r for r in lam_rows if r[9]]
     held = sum(abs(r[5]) <= LAMBDA_TOL and not r[7] for r in trusted)
     print(f"restricted to records lambda is trusted on (>= {TRUSTED_PERIODS} mean periods; a flow >= "
-          f"{TRUSTED_SAMPLES_PER_PERIOD} samples per period): within {100 * LAMBDA_TOL:.0f} % and not rough "
+          f"{TRUSTED_SAMPLES_PER_PERIOD} samples per period; a map >= {TRUSTED_MAP_SAMPLES} iterations): within {100 * LAMBDA_TOL:.0f} % and not rough "
           f"{held}/{len(trusted)} -> {'met' if held == len(trusted) else 'NOT met'}; largest |error| "
           f"{100 * max((abs(r[5]) for r in trusted), default=float('nan')):.1f} %")
     print("\nlimit cycles (regular verdicts): period, amplitude, cycle-to-cycle variation")

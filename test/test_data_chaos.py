@@ -372,6 +372,11 @@ def test_rough_reasons_name_the_length_the_rate_and_the_error():
     (single,) = rough(0.05, 1000.0, regions=(1, 6))
     assert single.startswith("lambda rough: 1 of 6 divergence curves have a scaling region")
     assert len(rough(float("nan"), 50.0, 10.0, (0, 6))) == 4 and "unknown" in rough(float("nan"), 50.0, 10.0)[0]
+    # a map is held to its sample count, not to its 2-4 sample "periods"
+    assert analysis.TRUSTED_MAP_SAMPLES == 2000
+    assert analysis._rough_reasons(0.05, 200.0, None, (6, 6), map_samples=2000) == []
+    (short_map,) = analysis._rough_reasons(0.05, 200.0, None, (6, 6), map_samples=1999)
+    assert short_map.startswith("lambda rough: a map's record shorter than 2000 samples (1999)")
     coarse_flow = analysis._coarse_flow           # (analysis samples per period, recorded ones)
     assert coarse_flow(10.0, 10.0) and coarse_flow(32.0, 10.0)        # interpolated from 10: still coarse
     assert not coarse_flow(32.0, 20.0) and not coarse_flow(3.0, 3.0)  # fine enough; a map is no flow
@@ -379,15 +384,17 @@ def test_rough_reasons_name_the_length_the_rate_and_the_error():
 
 @pytest.mark.chaotic
 @pytest.mark.parametrize("seed", SEEDS)
-def test_a_short_map_record_is_chaotic_with_a_rough_lambda(seed):
-    """The logistic map at 500 iterations is about 125 mean periods (below the trusted 150): the
-    verdict stays chaotic, lambda is rough with the record's length and its standard error (at
-    2000 iterations, about 500 periods, it is not: test_chaotic_systems_other_than_lorenz_and_henon)."""
-    short, _, series = bench("logistic", seed, 500, 1)
+@pytest.mark.parametrize("name", ["logistic", "lozi"])
+def test_a_short_map_record_is_chaotic_with_a_rough_lambda(name, seed):
+    """A map at 500 iterations (the logistic map about 125 mean periods, Lozi about 220: a map's
+    "period" is no time scale of it) is below the trusted 2000 samples: the verdict stays
+    chaotic, lambda is rough with the record's length and its standard error (at 2000
+    iterations it is not: test_chaotic_systems_other_than_lorenz_and_henon)."""
+    short, _, series = bench(name, seed, 500, 1)
     assert short.verdict == "chaotic", short.reasons
     assert short.details["lambda_rough"] and not short.details["lambda_trusted_record"]
     (reason,) = [r for r in short.reasons if r.startswith("lambda rough")]
-    assert reason.startswith("lambda rough: record shorter than 150 mean periods (1")
+    assert reason.startswith("lambda rough: a map's record shorter than 2000 samples (500)")
     assert reason.endswith(f"+-{100 * short.details['lambda_spread']:.0f} %")
 
 

@@ -72,6 +72,13 @@ LAMBDA_SPREAD_MAX = 0.15
 #: deviation 10.4 / 7.3 %; Lorenz and Chua 100 %), but on 65 / 72 % at 50.  Shorter records keep
 #: their verdict; their lambda is reported "rough" with its standard error.
 TRUSTED_PERIODS = 150
+#: A map's (fewer than FLOW_SAMPLES_PER_PERIOD analysis samples per mean period) lambda is trusted
+#: to 15 % from this many samples instead: its median "period" of 2-4 samples is no time scale of
+#: the dynamics, so TRUSTED_PERIODS admitted Henon and Lozi at 500 iterations (190-220 "periods")
+#: but not Ikeda or the logistic map (117-137).  In the benchmark at 500 iterations 3 of 12 map
+#: records were more than 15 % off (Lozi -17 %, Ikeda -17 / -16 %, seeds 0-2), at 2000 none (the
+#: largest -14 %), so the length measured to hold is the one required.
+TRUSTED_MAP_SAMPLES = 2000
 #: ... and the coarsest sampling of a flow (>= FLOW_SAMPLES_PER_PERIOD analysis samples per period)
 #: it trusts, in samples per mean period: at 10 the local-Jacobian lambda of Lorenz is +28 / +35 %
 #: at seeds 0 / 1 (bench/data_chaos.py; fewer neighbours per fit make it worse, so it is not the
@@ -242,7 +249,8 @@ def analyse(series, dt: float, settings: DataChaosSettings = DataChaosSettings()
     verdict, reasons = decide(Evidence(lam_div * t_mean, lam_range[0] * t_mean, region, cao, sur, k, cyc, len(phi)))
     regions = (sum(c.has_region for c in curves), len(curves))
     coarse = given_period if _coarse_flow(period, given_period) else None
-    rough_reasons = _rough_reasons(spread, periods, coarse, regions) if verdict == regimes.CHAOTIC else []
+    map_samples = len(raw) if period < FLOW_SAMPLES_PER_PERIOD else None
+    rough_reasons = _rough_reasons(spread, periods, coarse, regions, map_samples) if verdict == regimes.CHAOTIC else []
     reasons += rough_reasons
     rough = bool(rough_reasons)
     details = {"mean_period_s": t_mean, "analysis_dt_s": dta, "delays_s": [d * dta for d in delays],
@@ -253,7 +261,7 @@ def analyse(series, dt: float, settings: DataChaosSettings = DataChaosSettings()
                "lambda_jacobian_companion": fits.get("companion", nan2)[0],
                "lambda_jacobian_full": fits.get("full", nan2)[0],
                "lambda_divergence_median": consensus[0], "lambda_divergence_error": consensus[1],
-               "lambda_trusted_record": periods >= TRUSTED_PERIODS and coarse is None,
+               "lambda_trusted_record": _long_enough(periods, map_samples) and coarse is None,
                "upsampled": dta < dt,
                "cao_e1": cao.e1.tolist(), "cao_e2": cao.e2.tolist(), "cao_e2_deviation": cao.e2_deviation,
                "cao_stochastic": cao.stochastic, "scaling_region": region,
@@ -451,19 +459,30 @@ def _coarse_flow(period: float, given_period: float) -> bool:
     return period >= FLOW_SAMPLES_PER_PERIOD and given_period < TRUSTED_SAMPLES_PER_PERIOD
 
 
-def _rough_reasons(spread: float, periods: float, coarse: float | None, regions: tuple[int, int]) -> list[str]:
+def _long_enough(periods: float, map_samples: int | None) -> bool:
+    """Whether the record is long enough for lambda to 15 %: TRUSTED_PERIODS mean periods, or
+    for a map (``map_samples``: its sample count; None for a flow) TRUSTED_MAP_SAMPLES samples."""
+    return periods >= TRUSTED_PERIODS if map_samples is None else map_samples >= TRUSTED_MAP_SAMPLES
+
+
+def _rough_reasons(spread: float, periods: float, coarse: float | None, regions: tuple[int, int],
+                   map_samples: int | None = None) -> list[str]:
     """Why the lambda of a chaotic verdict cannot claim 15 % (none: it can, as far as the data
     show).  ``regions``: (curves with a scaling region, curves) -- a slope found on one curve only
-    is not confirmed over embeddings and radii (Kantz 1994), whatever the verdict made of it."""
+    is not confirmed over embeddings and radii (Kantz 1994), whatever the verdict made of it;
+    ``map_samples``: see :func:`_long_enough`."""
     out = []
+    error = f"+-{100 * spread:.0f} %" if np.isfinite(spread) else "unknown"
     if not spread <= LAMBDA_SPREAD_MAX:
-        what = f"+-{100 * spread:.0f} %" if np.isfinite(spread) else "unknown (no local-Jacobian fit)"
+        what = error if np.isfinite(spread) else "unknown (no local-Jacobian fit)"
         out.append(f"lambda rough: standard error {what} from the local growth rates over {periods:.0f} mean "
                    f"periods (> {100 * LAMBDA_SPREAD_MAX:.0f} %): lambda within 15 % needs a longer record")
-    if periods < TRUSTED_PERIODS:
+    if not _long_enough(periods, map_samples):
         out.append(f"lambda rough: record shorter than {TRUSTED_PERIODS} mean periods ({periods:.0f}): there a "
-                   f"record's own lambda can lie more than 15 % from the asymptotic one; standard error "
-                   + (f"+-{100 * spread:.0f} %" if np.isfinite(spread) else "unknown"))
+                   f"record's own lambda can lie more than 15 % from the asymptotic one; standard error {error}"
+                   if map_samples is None else
+                   f"lambda rough: a map's record shorter than {TRUSTED_MAP_SAMPLES} samples ({map_samples}): "
+                   f"there the divergence slopes were up to 17 % off; standard error {error}")
     if coarse is not None:
         out.append(f"lambda rough: {coarse:.0f} samples per mean period, lambda of a flow needs >= "
                    f"{TRUSTED_SAMPLES_PER_PERIOD}")
