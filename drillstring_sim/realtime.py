@@ -562,6 +562,20 @@ def _coupled_contact_forces(zs, flags, arrays, p, out):
         out[k, 1, 0], out[k, 1, 1] = fx, fy
 
 
+def load_kernels(cfg: ModelConfig, rpm: float = 45.0, sample_rate_hz: float = 200.0) -> None:
+    """Run a throwaway core for a few samples through every output the live simulator uses,
+    so that numba compiles or loads its kernels now.  The sim node calls it while it is built:
+    a signal's KeyboardInterrupt that lands inside llvmlite's object-cache callback (the load,
+    in a node's first tick) crashes the process, seen once as SIGSEGV on a bringup's SIGINT
+    right after its nodes answered.  A node that is up has nothing left to load."""
+    probe = SimulationCore(cfg, rpm, sample_rate_hz)
+    samples = probe.run_until(5.0 / sample_rate_hz)
+    probe.point_states(samples)
+    probe.contact_forces(samples)
+    if probe.coupled:
+        probe.torsional_state(samples)
+
+
 def _positive(name: str, value: float) -> float:
     value = float(value)
     if not (math.isfinite(value) and value > 0.0):

@@ -22,7 +22,7 @@ from drillstring_sim.integration.stepper import simulate
 from drillstring_sim.integration.torsional_kernel import TorsionalKernel
 from drillstring_sim.model.config import ModelConfig
 from drillstring_sim.model.presets import field_string
-from drillstring_sim.realtime import SimulationCore
+from drillstring_sim.realtime import load_kernels
 from drillstring_sim.torsion.chain import nlc_2007_chain
 from drillstring_sim.torsion.system import from_chain
 
@@ -40,8 +40,7 @@ def compile_kernels(cfg: ModelConfig = ModelConfig()) -> None:
     system = ModalSystem.from_config(cfg)
     for sampling in ("none", "steps", "rate", "revolution"):
         simulate(system, 55.0, revolutions=1.0, sampling=sampling)
-    core = SimulationCore(cfg)
-    core.contact_forces(core.run_until(0.2))
+    load_kernels(cfg)                                                     # the live lateral outputs
     chain = nlc_2007_chain()
     TorsionalKernel(from_chain(chain)).run(np.zeros(chain.dim), 10.0, np.eye(chain.dim))
     coupled = CoupledSystem.from_config(field_string(friction_velocity="slip"), 60.0)
@@ -49,10 +48,7 @@ def compile_kernels(cfg: ModelConfig = ModelConfig()) -> None:
                                      sample_dt_s=0.5)
     coupled.rhs(run.z_end, run.flags_end, run.flags_end[2])
     coupled.wall_moments(run.z_end, run.flags_end)
-    live = SimulationCore(field_string(friction_velocity="slip"), 60.0)   # the live coupled outputs
-    samples = live.run_until(0.2)
-    live.contact_forces(samples)
-    live.torsional_state(samples)
+    load_kernels(field_string(friction_velocity="slip"), 60.0)          # the live coupled outputs
     cycle = np.sin(0.3 * np.arange(2000)) + 0.1 * np.random.default_rng(0).normal(size=2000)
     analyse(cycle, 0.01)                                                  # the data path's divergence curves
 

@@ -45,7 +45,7 @@ from std_msgs.msg import String
 from drillstring_sim import interface
 from drillstring_sim.integration.stepper import check_rpm
 from drillstring_sim.model.config import ModelConfig, field_names
-from drillstring_sim.realtime import Samples, SimulationCore
+from drillstring_sim.realtime import Samples, SimulationCore, load_kernels
 
 from . import support
 from .joint_state_cdr import JointStateEncoder
@@ -57,19 +57,6 @@ NODE_NAME = "drillstring_sim"
 TICK_BUDGET_FRACTION = 0.7
 
 
-def _load_kernels(cfg: ModelConfig, rpm: float, sample_rate_hz: float) -> None:
-    """Run a throwaway core for a few samples, so that numba loads its cached kernels here and
-    not in the first tick.  A signal's KeyboardInterrupt that lands inside llvmlite's
-    object-cache callback (the load) crashes the process: seen once as SIGSEGV on a bringup's
-    SIGINT right after its nodes answered.  A node that is up has nothing left to load."""
-    probe = SimulationCore(cfg, rpm, sample_rate_hz)
-    samples = probe.run_until(5.0 / sample_rate_hz)
-    probe.point_states(samples)
-    probe.contact_forces(samples)
-    if probe.coupled:
-        probe.torsional_state(samples)
-
-
 class SimNode(Node):
     def __init__(self, **kwargs):
         super().__init__(NODE_NAME, **kwargs)
@@ -77,7 +64,7 @@ class SimNode(Node):
         cfg = ModelConfig.from_dict({name: p[name] for name in field_names()})
         self.core = SimulationCore(cfg, p["rpm"], p["sample_rate_hz"], p["rpm_ramp_rate"],
                                    p["real_time_factor"])
-        _load_kernels(cfg, p["rpm"], p["sample_rate_hz"])
+        load_kernels(cfg, p["rpm"], p["sample_rate_hz"])   # not in the first tick
         n = self.core.lateral.n_modes
         n_t = self.core.system.n_torsion if self.core.coupled else 0
         self.modal_names = list(interface.modal_state_names(n, n_t))

@@ -145,8 +145,10 @@ def replay(path, settings: live.LiveSettings = live.LiveSettings(), t_from: floa
                 result.whirl.feed_diagnostics(msg, log_s)
             if record.topic in analysed:
                 model.feed(record.topic, msg)
-            if record.topic == LATERAL and result.whirl and t_from <= header_seconds(msg) <= t_to:
-                result.whirl.feed_state(header_seconds(msg), msg, model.core.flag.value)
+            if record.topic == LATERAL and result.whirl:
+                t = header_seconds(msg)
+                if t_from <= t <= t_to:
+                    result.whirl.feed_state(t, msg, model.core.flag.value)
         model.collect(model.core.poll())
     finally:
         model.core.close()
