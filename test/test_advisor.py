@@ -191,6 +191,22 @@ def test_the_operating_point_scan_distance_and_text():
         "raise rpm to 40 and lower WOB to 125 kN (backward whirl there)"
     assert _scan(lambda r, w: True).text() == "keep 30 rpm, 150 kN: no stick-slip, no chaos (backward whirl here)"
     assert _scan(lambda r, w: False).text() == "no point without stick-slip and chaos near 30 rpm, 150 kN"
+    assert advice.without_backward_whirl is None and data["without_backward_whirl"] is None
+    # every move whirls backward, 60 rpm at 150 kN (3 units away) does not: named after them
+    calm = lambda p: dict(p, regime="stable rotation") if (p["rpm"], p["wob_n"]) == (60.0, 150e3) else p
+    mixed = advisor.OperatingAdvice(30.0, 150e3, [calm(p) for p in advice.points])
+    assert mixed.nearest["rpm"] == 40.0 and mixed.without_backward_whirl["rpm"] == 60.0
+    assert mixed.text() == ("raise rpm to 40 (backward whirl there) or lower WOB to 75 kN (backward whirl there); "
+                            "without backward whirl: raise rpm to 60")
+    assert json.loads(mixed.to_json())["without_backward_whirl"] == {"rpm": 60.0, "wob_n": 150e3,
+                                                                     "regime": "stable rotation"}
+    kept = advisor.OperatingAdvice(30.0, 150e3, [calm(p) for p in _scan(lambda r, w: True).points])
+    assert kept.text() == ("keep 30 rpm, 150 kN: no stick-slip, no chaos (backward whirl here); "
+                           "without backward whirl: raise rpm to 60")
+    # one move without backward whirl among the options: nothing added
+    forward = advisor.OperatingAdvice(30.0, 150e3, [dict(p, regime="forward whirl") if p["rpm"] == 40.0 else p
+                                                    for p in mixed.points])
+    assert forward.without_backward_whirl is None and forward.text().endswith("lower WOB to 75 kN (backward whirl there)")
     with pytest.raises(ValueError, match="^wob_step_n"):
         advisor.OperatingAdviceSettings(wob_step_n=0.0)
     with pytest.raises(ValueError, match="^rpm_half_width:"):

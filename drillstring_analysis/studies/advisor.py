@@ -235,6 +235,11 @@ def _move_text(rpm: float, wob_n: float, to: dict) -> str:
     return " and ".join(parts) + _whirl_note(to, "there")
 
 
+def _brief(point: dict) -> dict:
+    """A scanned point as the advice's JSON lists it."""
+    return {"rpm": point["rpm"], "wob_n": point["wob_n"], "regime": point["regime"]}
+
+
 def _whirl_note(point: dict, where: str) -> str:
     """' (backward whirl there)' for a point whose word is a whirl (:data:`WHIRLS`), else ''."""
     return f" ({point['regime']} {where})" if point.get("regime") in WHIRLS else ""
@@ -277,16 +282,34 @@ class OperatingAdvice:
                 out.append(p)
         return out
 
+    @property
+    def keeps(self) -> bool:
+        """Whether the current point is free (the advice is to keep it)."""
+        return self.current is not None and self.current["free"]
+
+    @property
+    def without_backward_whirl(self) -> dict | None:
+        """The nearest free point that does not whirl backward, when the point kept or every
+        option does (None otherwise, or when no free point of the scan is without it)."""
+        advised = [self.current] if self.keeps else self.options()
+        if not advised or any(p["regime"] != BACKWARD_WHIRL for p in advised):
+            return None
+        return self._free(lambda p: p["regime"] != BACKWARD_WHIRL)
+
     def text(self) -> str:
         """What the driller does: 'raise rpm to 40 or lower WOB to 75 kN', each move with the
-        whirl it leads to, if any ('raise rpm to 40 (backward whirl there) or ...')."""
+        whirl it leads to, if any ('raise rpm to 40 (backward whirl there) or ...'); when every
+        move whirls backward, the nearest free point that does not ('...; without backward whirl:
+        raise rpm to 60')."""
         here = f"{self.rpm:g} rpm, {1e-3 * self.wob_n:g} kN"
-        if self.current is not None and self.current["free"]:
-            return f"keep {here}: no stick-slip, no chaos" + _whirl_note(self.current, "here")
-        options = self.options()
-        if not options:
+        if self.keeps:
+            text = f"keep {here}: no stick-slip, no chaos" + _whirl_note(self.current, "here")
+        elif self.options():
+            text = " or ".join(_move_text(self.rpm, self.wob_n, p) for p in self.options())
+        else:
             return f"no point without stick-slip and chaos near {here}"
-        return " or ".join(_move_text(self.rpm, self.wob_n, p) for p in options)
+        calm = self.without_backward_whirl
+        return text + (f"; without backward whirl: {_move_text(self.rpm, self.wob_n, calm)}" if calm else "")
 
     def to_dict(self) -> dict:
         nearest = self.nearest
@@ -295,7 +318,8 @@ class OperatingAdvice:
                 "advised_rpm": None if nearest is None else nearest["rpm"],
                 "advised_wob_n": None if nearest is None else nearest["wob_n"],
                 "advice": self.text(), "distance": f"hypot(d_rpm / {RPM_SCALE:g}, d_WOB / {WOB_SCALE_N:g} N)",
-                "options": [{"rpm": p["rpm"], "wob_n": p["wob_n"], "regime": p["regime"]} for p in self.options()],
+                "options": [_brief(p) for p in self.options()],
+                "without_backward_whirl": None if self.without_backward_whirl is None else _brief(self.without_backward_whirl),
                 "points": self.points, "config_hash": self.config_hash, "computed_at": self.computed_at,
                 "wall_time_s": self.wall_time_s}
 
