@@ -16,9 +16,9 @@ per period).
 
 The lambda table marks "rough" the chaotic calls whose lambda the analysis reports as rough (the
 record shorter than analysis.TRUSTED_PERIODS, a map's shorter than TRUSTED_MAP_SAMPLES, a flow
-sampled below TRUSTED_SAMPLES_PER_PERIOD, a standard error above 15 %, a single curve with a
-scaling region); they count as misses of the
-15 % target, which is printed as written and restricted to the records long and fine enough to
+sampled below TRUSTED_SAMPLES_PER_PERIOD, an expanded uncertainty U (95 %) above 15 %, a single
+curve with a scaling region); they count as misses of the 15 % target, which is printed as
+written, over the lambdas reported sound, and restricted to the records long and fine enough to
 be trusted.  ``--spread`` shows why no estimator meets that target on every short record: from
 the equations (tangent vector, RK4, ``--trajectories`` trajectories on the attractor) the
 finite-time lambda of a record of 50, 100, 150 and 200 median periods, against the asymptotic
@@ -249,7 +249,7 @@ def labelled(args) -> None:
             err = s["max_lyapunov"] / series.lambda_max - 1
             low, high = s["max_lyapunov_range"]
             lam_rows.append((name, periods, rate, s["max_lyapunov"], series.lambda_max, err,
-                             low <= series.lambda_max <= high, s["lambda_rough"], s["lambda_spread"],
+                             low <= series.lambda_max <= high, s["lambda_rough"], s["lambda_uncertainty"],
                              s["lambda_trusted_record"], s))
             if abs(err) > LAMBDA_TOL or s["lambda_rough"]:
                 failures.append(f"lambda {'rough' if s['lambda_rough'] else 'off'} {name} {periods}x{rate}: "
@@ -270,7 +270,7 @@ def labelled(args) -> None:
           f"{target['chaotic']}/{target['n']} = {share:.0f} % (target >= 90 %) -> {'met' if share >= 90 else 'NOT met'}")
     print("\nlambda of every chaotic series called chaotic (per time unit or per iteration)")
     print(f"{'system':14s}{'periods':>8s}{'rate':>6s}{'lambda':>10s}{'literature':>12s}{'error':>8s}  in range"
-          f"  std. error  method      Jacobian  divergence  trusted")
+          f"  U (95 %)    method      Jacobian  divergence  trusted")
     for name, periods, rate, lam, ref, err, inside, rough, spread, trusted, s in lam_rows:
         print(f"{name:14s}{periods:8d}{rate:6d}{lam:10.4f}{ref:12.4f}{100 * err:+7.1f}%  {'yes' if inside else 'no ':3s}"
               f"       {_fmt(None if spread is None else 100 * spread, '5.1f')} %  {s['lambda_method'][:10]:10s}"
@@ -288,6 +288,10 @@ def labelled(args) -> None:
           f"literature value inside the reported range: {sum(r[6] for r in lam_rows)}/{len(lam_rows)}")
     trusted = [r for r in lam_rows if r[9]]
     held = sum(abs(r[5]) <= LAMBDA_TOL and not r[7] for r in trusted)
+    sound = [r for r in lam_rows if not r[7]]
+    print(f"lambda reported sound (not rough: U <= 15 % and none of the other reasons): {len(sound)}/{len(lam_rows)}; "
+          f"within {100 * LAMBDA_TOL:.0f} %: {sum(abs(r[5]) <= LAMBDA_TOL for r in sound)}/{len(sound)}; largest |error| "
+          f"{100 * max((abs(r[5]) for r in sound), default=float('nan')):.1f} %")
     print(f"restricted to records lambda is trusted on (>= {TRUSTED_PERIODS} mean periods; a flow >= "
           f"{TRUSTED_SAMPLES_PER_PERIOD} samples per period; a map >= {TRUSTED_MAP_SAMPLES} iterations): within {100 * LAMBDA_TOL:.0f} % and not rough "
           f"{held}/{len(trusted)} -> {'met' if held == len(trusted) else 'NOT met'}; largest |error| "

@@ -349,11 +349,46 @@ def test_lambda_standard_error_on_a_short_forced_oscillator_record(seed):
     assert 0.08 < spread < 0.4
     chaotic = r.verdict == "chaotic"
     assert r.details["lambda_rough"] == chaotic           # 50 periods: below the trusted length anyway
-    assert any(reason.startswith("lambda rough: standard error +-") for reason in r.reasons) == (chaotic and spread > 0.15)
+    uncertainty = r.details["lambda_uncertainty"]
+    assert uncertainty >= analysis.COVERAGE_FACTOR * spread
+    assert any(reason.startswith("lambda rough: uncertainty +-") for reason in r.reasons) == (chaotic and uncertainty > 0.15)
     assert any(reason.startswith("lambda rough: record shorter than 150 mean periods") for reason in r.reasons) == chaotic
 
 
 # ----------------------------------------------------------------------------- when lambda is rough
+
+def test_expanded_uncertainty_combines_the_standard_error_and_the_fits_difference():
+    """U = 2 sqrt(se^2 + (difference / 2)^2) / lambda when both fits were made (lambda: their
+    mean), 2 se / lambda with one, NaN with none; a divergence slope's adds the slopes' spread."""
+    fits = {"companion": (1.0, 0.03), "full": (1.2, 0.05), "lambda": (1.1, 0.04)}
+    assert analysis._expanded_uncertainty(fits) == pytest.approx(2 * np.hypot(0.04, 0.1) / 1.1, rel=1e-12)
+    assert analysis._expanded_uncertainty({"full": (0.5, 0.02), "lambda": (0.5, 0.02)}) == pytest.approx(0.08)
+    assert np.isnan(analysis._expanded_uncertainty({}))
+    # a divergence slope: the slopes' spread over embeddings and radii instead of the fits' difference
+    assert analysis._expanded_uncertainty(fits, 0.05) == pytest.approx(2 * np.hypot(0.04 / 1.1, 0.05), rel=1e-12)
+    assert analysis._expanded_uncertainty(fits, float("nan")) == pytest.approx(2 * 0.04 / 1.1, rel=1e-12)
+
+
+@pytest.mark.slow
+@pytest.mark.chaotic
+@pytest.mark.parametrize("seed", [0, 1, 2])
+@pytest.mark.parametrize("name", ["ueda", "rossler"])
+def test_a_lambda_not_called_rough_is_within_15_percent(name, seed):
+    """The forced and the phase-coherent oscillator at 200 mean periods, where a record's own
+    lambda spreads 8.5 / 6 % (one standard deviation, bench/data_chaos.py --spread) and one
+    standard error as the bar let -15 .. -24 % through as sound (3 of 20 Ueda records, seeds
+    3-12): chaotic, and lambda within 15 % of the literature or rough with its uncertainty."""
+    r, _, series = bench(name, seed, 200, 40)
+    assert r.verdict == "chaotic", r.reasons
+    uncertainty = r.details["lambda_uncertainty"]
+    assert 0.02 < uncertainty < 0.6
+    if uncertainty > analysis.LAMBDA_UNCERTAINTY_MAX:
+        assert r.details["lambda_rough"]
+    if not r.details["lambda_rough"]:
+        assert r.max_lyapunov == pytest.approx(series.lambda_max, rel=0.15)
+    else:
+        assert any(reason.startswith("lambda rough") for reason in r.reasons)
+
 
 def test_rough_reasons_name_the_length_the_rate_and_the_error():
     """lambda of a chaotic call is rough below TRUSTED_PERIODS mean periods, on a flow recorded
@@ -368,7 +403,9 @@ def test_rough_reasons_name_the_length_the_rate_and_the_error():
     (coarse,) = rough(0.05, 1000.0, 10.0)
     assert coarse == "lambda rough: 10 samples per mean period, lambda of a flow needs >= 20"
     (noisy,) = rough(0.2, 1000.0)
-    assert noisy.startswith("lambda rough: standard error +-20 % from the local growth rates over 1000")
+    assert noisy.startswith("lambda rough: uncertainty +-20 % (95 %: the local growth rates' standard error and "
+                            "the estimator's spread) over 1000 mean periods")
+    assert rough(0.15, 1000.0) == []
     (single,) = rough(0.05, 1000.0, regions=(1, 6))
     assert single.startswith("lambda rough: 1 of 6 divergence curves have a scaling region")
     assert len(rough(float("nan"), 50.0, 10.0, (0, 6))) == 4 and "unknown" in rough(float("nan"), 50.0, 10.0)[0]
@@ -388,14 +425,14 @@ def test_rough_reasons_name_the_length_the_rate_and_the_error():
 def test_a_short_map_record_is_chaotic_with_a_rough_lambda(name, seed):
     """A map at 500 iterations (the logistic map about 125 mean periods, Lozi about 220: a map's
     "period" is no time scale of it) is below the trusted 2000 samples: the verdict stays
-    chaotic, lambda is rough with the record's length and its standard error (at 2000
+    chaotic, lambda is rough with the record's length and its uncertainty (at 2000
     iterations it is not: test_chaotic_systems_other_than_lorenz_and_henon)."""
     short, _, series = bench(name, seed, 500, 1)
     assert short.verdict == "chaotic", short.reasons
     assert short.details["lambda_rough"] and not short.details["lambda_trusted_record"]
-    (reason,) = [r for r in short.reasons if r.startswith("lambda rough")]
+    (reason,) = [r for r in short.reasons if r.startswith("lambda rough: a map's record")]
     assert reason.startswith("lambda rough: a map's record shorter than 2000 samples (500)")
-    assert reason.endswith(f"+-{100 * short.details['lambda_spread']:.0f} %")
+    assert reason.endswith(f"uncertainty +-{100 * short.details['lambda_uncertainty']:.0f} %")
 
 
 @pytest.mark.slow

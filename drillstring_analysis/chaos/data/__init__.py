@@ -29,8 +29,9 @@ Steps (numpy/scipy, and numba for the divergence curves' pair separations; modul
    each divides its lambda by 1.75 or more (false neighbours) [analysis].
    ``max_lyapunov_range`` spans both and every curve with a scaling region.  A chaotic call's
    lambda is "rough" (a reason says why, the verdict stands) below 150 median periods (a map:
-   below 2000 samples), on a flow recorded below 20 samples per period, or with a standard
-   error above 15 % [analysis].  A map's divergence regions start after its first iteration.
+   below 2000 samples), on a flow recorded below 20 samples per period, or with an expanded
+   uncertainty (95 %: the growth rates' standard error and the estimator's spread) above 15 %
+   [analysis].  A map's divergence regions start after its first iteration.
    The analysis rate is 32 samples per median period, or 10 per cycle of the 90 % power
    frequency where the spectrum ends well below Nyquist (Chua's spiral); a coarser such record
    is interpolated (band-limited) to it [analysis].

@@ -59,12 +59,20 @@ FULL_JACOBIAN_SAMPLES_PER_PERIOD = 20
 FALSE_NEIGHBOUR_DROP = 1.75
 #: ... going up by at most this many coordinates (Ueda's x in 3: +880 %, 4: +160 %, 5: -7 %).
 UNFOLD_COORDINATES = 3
-#: lambda of a chaotic verdict is "rough" when its standard error (of the local growth rates' time
-#: average, jacobian.local_jacobian_growth: the fit's noise and the record's own finite-time
-#: spread) exceeds this share of it -- the 15 % the benchmark asks for: such a figure cannot claim
-#: it.  The verdict stands and the reason is added.  A smaller error does not make lambda right:
-#: the estimators' biases (Chua at 50 periods, Lorenz at 10 samples per period) do not show in it.
-LAMBDA_SPREAD_MAX = 0.15
+#: lambda of a chaotic verdict is "rough" when its expanded uncertainty (COVERAGE_FACTOR x the
+#: combined standard uncertainty, relative, :func:`_expanded_uncertainty`) exceeds this -- the 15 %
+#: the benchmark asks for: such a figure cannot claim it.  The verdict stands and the reason is
+#: added.  Held to one standard error instead (until this release), 3 of 20 Ueda records of 200
+#: periods out of sample (seeds 3-12) were more than 15 % off and not rough (-15, -21, -24 %), and
+#: a Rossler one (-35 %); held to U, none of 120 Ueda, Rossler, Lorenz and Chua records of 200 and
+#: 1000 periods was.  U exceeds 15 % on 15 of 20 Ueda and 17 of 20 Rossler records of 200
+#: periods, where a record's own lambda spreads 8.5 / 6 % (one standard deviation, from the
+#: equations), on 1 of their 20 of 1000 periods.  A small U does not make lambda right: the
+#: estimators' biases (Chua at 50 periods, Lorenz at 10 samples per period) do not show in it.
+LAMBDA_UNCERTAINTY_MAX = 0.15
+#: The coverage factor of the expanded uncertainty: 2, about 95 % of a normal error (GUM,
+#: JCGM 100:2008, 6.2-6.3).
+COVERAGE_FACTOR = 2.0
 #: The shortest record whose lambda is trusted to 15 %, in mean periods (as measured here: the
 #: benchmark's 200-period records measure 167-217, its 50-period ones 44-53).  From the equations
 #: (``python bench/data_chaos.py --spread``) a record's own finite-time lambda lies within 15 % of
@@ -237,6 +245,7 @@ def analyse(series, dt: float, settings: DataChaosSettings = DataChaosSettings()
     lam_jac, lam_jac_error = fits.get("lambda", nan2)
     lam, lam_method = _refined_lambda(lam_div, against, lam_jac, period)
     spread = lam_jac_error / lam_jac
+    uncertainty = _expanded_uncertainty(fits, None if lam_method == JACOBIANS else consensus[1] / lam)
     periods = len(raw) * f_mean * dt
     sur = surrogates.surrogate_test(x[:, 0], delays[0], min(m, 6), max(1, delays[0]), settings.n_surrogates,
                                     settings.seed, settings.surrogate_length)
@@ -250,13 +259,13 @@ def analyse(series, dt: float, settings: DataChaosSettings = DataChaosSettings()
     regions = (sum(c.has_region for c in curves), len(curves))
     coarse = given_period if _coarse_flow(period, given_period) else None
     map_samples = len(raw) if period < FLOW_SAMPLES_PER_PERIOD else None
-    rough_reasons = _rough_reasons(spread, periods, coarse, regions, map_samples) if verdict == regimes.CHAOTIC else []
+    rough_reasons = _rough_reasons(uncertainty, periods, coarse, regions, map_samples) if verdict == regimes.CHAOTIC else []
     reasons += rough_reasons
     rough = bool(rough_reasons)
     details = {"mean_period_s": t_mean, "analysis_dt_s": dta, "delays_s": [d * dta for d in delays],
                "channels": x.shape[1], "dimension_per_channel": m, "theiler_s": theiler * dta,
                "lambda_method": lam_method, "lambda_divergence": lam_div,
-               "lambda_spread": spread, "lambda_rough": rough,
+               "lambda_spread": spread, "lambda_uncertainty": uncertainty, "lambda_rough": rough,
                "lambda_jacobian": lam_jac, "lambda_jacobian_error": lam_jac_error,
                "lambda_jacobian_companion": fits.get("companion", nan2)[0],
                "lambda_jacobian_full": fits.get("full", nan2)[0],
@@ -388,6 +397,26 @@ def _jacobian_fits(against, x, dt, delays, m, theiler, fine_flow: bool) -> dict[
     return out
 
 
+def _expanded_uncertainty(fits: dict, divergence_spread: float | None = None) -> float:
+    """COVERAGE_FACTOR x the combined standard uncertainty of lambda, relative to it (NaN
+    without a fit): the standard error of the local growth rates' time average (the record's own
+    finite-time spread and the fit's noise, whichever estimator reports lambda) and the
+    estimator's own component.  For the fits' lambda (``divergence_spread`` None) that is half
+    their difference: lambda is their mean, and each has a bias of its own (jacobian's
+    docstring) that no time average shows.  For a divergence slope it is ``divergence_spread``,
+    the slopes' standard deviation over embeddings and radii relative to lambda (a slope that
+    holds for a range of both is the exponent: Kantz 1994; NaN, fewer than two regions: none,
+    that is a rough reason of its own) -- the Ikeda map at 2000 iterations, seed 3: one curve
+    +18.6 %, the median -5.3 %, U 19 %."""
+    lam, error = fits.get("lambda", (float("nan"), float("nan")))
+    if divergence_spread is None:
+        both = [fits[name][0] for name in ("companion", "full") if name in fits]
+        method = abs(both[0] - both[1]) / 2 / lam if len(both) == 2 else 0.0
+    else:
+        method = divergence_spread if np.isfinite(divergence_spread) else 0.0
+    return float(COVERAGE_FACTOR * np.hypot(error / lam, method))
+
+
 def _grows(fit) -> bool:
     """Whether a fit (lambda, error) has a positive lambda."""
     return bool(np.isfinite(fit[0]) and fit[0] > 0)
@@ -465,24 +494,26 @@ def _long_enough(periods: float, map_samples: int | None) -> bool:
     return periods >= TRUSTED_PERIODS if map_samples is None else map_samples >= TRUSTED_MAP_SAMPLES
 
 
-def _rough_reasons(spread: float, periods: float, coarse: float | None, regions: tuple[int, int],
+def _rough_reasons(uncertainty: float, periods: float, coarse: float | None, regions: tuple[int, int],
                    map_samples: int | None = None) -> list[str]:
     """Why the lambda of a chaotic verdict cannot claim 15 % (none: it can, as far as the data
-    show).  ``regions``: (curves with a scaling region, curves) -- a slope found on one curve only
-    is not confirmed over embeddings and radii (Kantz 1994), whatever the verdict made of it;
+    show).  ``uncertainty``: its expanded uncertainty, relative (:func:`_expanded_uncertainty`);
+    ``regions``: (curves with a scaling region, curves) -- a slope found on one curve only is not
+    confirmed over embeddings and radii (Kantz 1994), whatever the verdict made of it;
     ``map_samples``: see :func:`_long_enough`."""
     out = []
-    error = f"+-{100 * spread:.0f} %" if np.isfinite(spread) else "unknown"
-    if not spread <= LAMBDA_SPREAD_MAX:
-        what = error if np.isfinite(spread) else "unknown (no local-Jacobian fit)"
-        out.append(f"lambda rough: standard error {what} from the local growth rates over {periods:.0f} mean "
-                   f"periods (> {100 * LAMBDA_SPREAD_MAX:.0f} %): lambda within 15 % needs a longer record")
+    error = f"+-{100 * uncertainty:.0f} %" if np.isfinite(uncertainty) else "unknown"
+    if not uncertainty <= LAMBDA_UNCERTAINTY_MAX:
+        what = error if np.isfinite(uncertainty) else "unknown (no local-Jacobian fit)"
+        out.append(f"lambda rough: uncertainty {what} (95 %: the local growth rates' standard error and the estimator's "
+                   f"spread) over {periods:.0f} mean periods (> {100 * LAMBDA_UNCERTAINTY_MAX:.0f} %): lambda "
+                   f"within 15 % needs a longer record")
     if not _long_enough(periods, map_samples):
         out.append(f"lambda rough: record shorter than {TRUSTED_PERIODS} mean periods ({periods:.0f}): there a "
-                   f"record's own lambda can lie more than 15 % from the asymptotic one; standard error {error}"
+                   f"record's own lambda can lie more than 15 % from the asymptotic one; uncertainty {error}"
                    if map_samples is None else
                    f"lambda rough: a map's record shorter than {TRUSTED_MAP_SAMPLES} samples ({map_samples}): "
-                   f"there the divergence slopes were up to 17 % off; standard error {error}")
+                   f"there the divergence slopes were up to 17 % off; uncertainty {error}")
     if coarse is not None:
         out.append(f"lambda rough: {coarse:.0f} samples per mean period, lambda of a flow needs >= "
                    f"{TRUSTED_SAMPLES_PER_PERIOD}")
