@@ -31,7 +31,7 @@ from drillstring_analysis.drillstring.stick_slip import StickSlipUpdate
 from drillstring_analysis.drillstring.whirl import BACKWARD_WHIRL, FORWARD_WHIRL
 
 from .stick_slip_monitor import SpeedStickSlip, torsional_agreement
-from .whirl_monitor import LateralWhirl
+from .whirl_monitor import LATERAL_REGIME_KEY, LateralWhirl
 
 
 @dataclass
@@ -74,7 +74,7 @@ def dysfunction_status(d: Dysfunctions, level: int, message: str, values: dict,
             values["torsional_agreement_tol"] = f"{d.agreement_tol:g}"
     if d.whirl is not None:
         whirl_values = d.whirl.key_values(chaotic)
-        regime = whirl_values["lateral_regime"]
+        regime = whirl_values[LATERAL_REGIME_KEY]
         if regime in (FORWARD_WHIRL, BACKWARD_WHIRL):
             level = max(level, DiagnosticLevel.WARN)
         if d.whirl.last is not None:

@@ -52,6 +52,9 @@ from drillstring_analysis.drillstring.whirl import CHAOTIC_LATERAL, WhirlEstimat
 
 from .samples import NameMap, SampleError, parse_lateral_state
 
+#: The /diagnostics key of the lateral word (the replay reads it back from recorded statuses).
+LATERAL_REGIME_KEY = "lateral_regime"
+
 #: Columns of a lateral sample (LATERAL_NAMES order) kept: the midspan and the lower stabilizer, x and y.
 KEPT = np.array([0, 1, 4, 5])
 #: The lower stabilizer's x and y columns (its contact force in the effort).
@@ -239,7 +242,7 @@ class LateralWhirl:
         u = self.last
         mid = u.midspan if u else None
         stab = u.stabilizer if u else None
-        values = {"lateral_regime": self.regime(chaotic),
+        values = {LATERAL_REGIME_KEY: self.regime(chaotic),
                   "whirl_direction": mid.direction if mid and mid.ready else NOT_AVAILABLE,
                   "whirl_frequency_hz": diagnostic_text(mid.frequency_hz if mid and mid.ready else None, "+.4f"),
                   "whirl_period_s": diagnostic_text(u.period_s if u else None, ".4g"),

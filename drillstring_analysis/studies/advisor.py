@@ -302,24 +302,25 @@ class OperatingAdvice:
         move whirls backward, the nearest free point that does not ('...; without backward whirl:
         raise rpm to 60')."""
         here = f"{self.rpm:g} rpm, {1e-3 * self.wob_n:g} kN"
+        options = self.options()
         if self.keeps:
             text = f"keep {here}: no stick-slip, no chaos" + _whirl_note(self.current, "here")
-        elif self.options():
-            text = " or ".join(_move_text(self.rpm, self.wob_n, p) for p in self.options())
+        elif options:
+            text = " or ".join(_move_text(self.rpm, self.wob_n, p) for p in options)
         else:
             return f"no point without stick-slip and chaos near {here}"
         calm = self.without_backward_whirl
         return text + (f"; without backward whirl: {_move_text(self.rpm, self.wob_n, calm)}" if calm else "")
 
     def to_dict(self) -> dict:
-        nearest = self.nearest
+        nearest, calm = self.nearest, self.without_backward_whirl
         return {"kind": "operating_point", "rpm": self.rpm, "wob_n": self.wob_n,
                 "current_regime": None if self.current is None else self.current["regime"],
                 "advised_rpm": None if nearest is None else nearest["rpm"],
                 "advised_wob_n": None if nearest is None else nearest["wob_n"],
                 "advice": self.text(), "distance": f"hypot(d_rpm / {RPM_SCALE:g}, d_WOB / {WOB_SCALE_N:g} N)",
                 "options": [_brief(p) for p in self.options()],
-                "without_backward_whirl": None if self.without_backward_whirl is None else _brief(self.without_backward_whirl),
+                "without_backward_whirl": None if calm is None else _brief(calm),
                 "points": self.points, "config_hash": self.config_hash, "computed_at": self.computed_at,
                 "wall_time_s": self.wall_time_s}
 

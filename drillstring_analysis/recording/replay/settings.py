@@ -9,14 +9,15 @@ import yaml
 
 from drillstring_analysis import live
 from drillstring_analysis.live.whirl_monitor import WhirlMonitorSettings
-from drillstring_analysis.ros.analysis_parameters import analysis_specs, measured_fields, settings_from, whirl_settings
+from drillstring_analysis.ros.analysis_parameters import (WHIRL_SPECS, analysis_specs, measured_fields, settings_from,
+                                                           whirl_settings)
 
 from .measured import MeasuredInput
 
 #: The analysis node's measured-path parameters that ``--settings`` takes as well.
 MEASURED_SETTINGS = ('window_s', 'min_window_s', 'update_period_s', 'stick_slip_agreement_tol')
 #: ... and its whirl monitor's (the lateral path of source model or both).
-WHIRL_SETTINGS = ('whirl_window_s', 'whirl_hold_s', 'whirl_stick_slip_cycles')
+WHIRL_SETTINGS = tuple(spec.name for spec in WHIRL_SPECS)
 
 
 def parse_settings(items: list[str], base: live.LiveSettings = live.LiveSettings()) -> live.LiveSettings:

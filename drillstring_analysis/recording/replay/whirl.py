@@ -22,10 +22,7 @@ from dataclasses import dataclass, field
 
 from drillstring_analysis.chaos import regimes
 from drillstring_analysis.chaos.values import finite_or_none
-from drillstring_analysis.live.whirl_monitor import LateralWhirl, WhirlMonitorSettings
-
-#: The /diagnostics key of the lateral word.
-LATERAL_KEY = 'lateral_regime'
+from drillstring_analysis.live.whirl_monitor import LATERAL_REGIME_KEY, LateralWhirl, WhirlMonitorSettings
 
 
 @dataclass(frozen=True)
@@ -39,7 +36,7 @@ class LateralUpdate:
     contact_fraction: float | None  # of the lower stabilizer over the window
 
     def entry(self) -> dict:
-        return {'t': self.t, 'lateral_regime': self.regime, 'whirl_direction': self.direction,
+        return {'t': self.t, LATERAL_REGIME_KEY: self.regime, 'whirl_direction': self.direction,
                 'whirl_frequency_hz': finite_or_none(self.frequency_hz),
                 'stabilizer_contact_fraction': finite_or_none(self.contact_fraction)}
 
@@ -74,7 +71,7 @@ class WhirlPath:
         """A recorded /diagnostics array: the lateral word of any status that has one."""
         for status in msg.status:
             for kv in status.values:
-                if kv.key == LATERAL_KEY:
+                if kv.key == LATERAL_REGIME_KEY:
                     self.recorded.append((log_time_s, kv.value))
 
     def agreement(self) -> dict:
@@ -106,7 +103,7 @@ def agreement_lines(agreement: dict) -> list[str]:
     a = agreement
     replayed = ' -> '.join(a['replayed_words']) or 'none'
     if not a['recorded_statuses']:
-        return [f'lateral: no {LATERAL_KEY} on /diagnostics in the file: nothing to compare (replayed: {replayed})']
+        return [f'lateral: no {LATERAL_REGIME_KEY} on /diagnostics in the file: nothing to compare (replayed: {replayed})']
     if not a['compared']:
         return [f'lateral: replayed {replayed}; not compared with the {a["recorded_statuses"]} recorded statuses '
                 f'(--from/--to limit the samples, and a status carries no sample time)']
